@@ -1,0 +1,47 @@
+# make train [ARGS="hydra overrides"] / make test [ARGS="pytest args"] / make bench / make lint
+#
+# Uses the active virtualenv or conda env when there is one; otherwise creates .venv here.
+# Both distributions (uav-rl and transforms/ torchrl-fd) are installed editable with the dev extra,
+# only when the installed copy is missing or older than the pyproject files.
+
+SHELL := /bin/bash
+PYTHON_BOOTSTRAP ?= python3
+# The CPU wheel this project is developed on; override (e.g. TORCH_SPEC=torch) for a CUDA build.
+TORCH_SPEC ?= torch==2.13.0
+
+ifneq ($(strip $(VIRTUAL_ENV)),)
+  ENV_DIR := $(VIRTUAL_ENV)
+else ifneq ($(strip $(CONDA_PREFIX)),)
+  ENV_DIR := $(CONDA_PREFIX)
+else
+  ENV_DIR := .venv
+endif
+PYTHON := $(ENV_DIR)/bin/python
+STAMP := $(ENV_DIR)/.uav-rl-installed
+
+.PHONY: train test test-all bench lint install
+
+$(PYTHON):
+	$(PYTHON_BOOTSTRAP) -m venv $(ENV_DIR)
+
+$(STAMP): pyproject.toml transforms/pyproject.toml | $(PYTHON)
+	$(PYTHON) -c "import torch" 2>/dev/null || $(PYTHON) -m pip install "$(TORCH_SPEC)"
+	$(PYTHON) -m pip install -e ./transforms -e ".[dev]"
+	touch $(STAMP)
+
+install: $(STAMP)
+
+train: $(STAMP)
+	$(PYTHON) -m uav_rl.train $(ARGS)
+
+test: $(STAMP)
+	$(PYTHON) -m pytest $(ARGS)
+
+test-all: $(STAMP)
+	$(PYTHON) -m pytest -m "" $(ARGS)
+
+bench: $(STAMP)
+	$(PYTHON) bench/env_throughput.py $(ARGS)
+
+lint: $(STAMP)
+	$(PYTHON) -m ruff check .

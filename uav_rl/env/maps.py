@@ -1,0 +1,318 @@
+"""Maps: the built-in layouts, YAML/dict loading with validation, and the random map generator.
+
+The paper does not publish its maps; ``simple``, ``mixed`` and ``dense`` reconstruct Fig. 6, 8 and 10 at
+the paper's scale (start (0, 0), goal (250, 250): a straight start-goal distance of 353.6 m).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+import yaml
+
+from uav_rl.env import geometry
+from uav_rl.env.config import RandomMapConfig
+
+MAP_KEYS = ("start", "goal", "goal_radius", "bounds", "circles", "rectangles")
+PAPER_BOUNDS = ((-300.0, 800.0), (-300.0, 800.0))  # Table 1
+
+
+class MapError(ValueError):
+    """A map that cannot be flown: the message names the field, the value and what is allowed."""
+
+
+@dataclass(frozen=True)
+class MapSpec:
+    """One static layout. Circles are (x, y, r); rectangles are (x_min, y_min, x_max, y_max), in metres."""
+
+    start: tuple[float, float] = (0.0, 0.0)
+    goal: tuple[float, float] = (250.0, 250.0)
+    goal_radius: float = 12.0
+    bounds: tuple[tuple[float, float], tuple[float, float]] = PAPER_BOUNDS
+    circles: tuple[tuple[float, float, float], ...] = ()
+    rectangles: tuple[tuple[float, float, float, float], ...] = ()
+    name: str = "custom"
+
+    def to_dict(self) -> dict[str, Any]:
+        """The DESIGN.md dict format (what :func:`load_map` reads back)."""
+        return {
+            "start": list(self.start),
+            "goal": list(self.goal),
+            "goal_radius": self.goal_radius,
+            "bounds": [list(b) for b in self.bounds],
+            "circles": [list(c) for c in self.circles],
+            "rectangles": [list(r) for r in self.rectangles],
+        }
+
+
+BUILTIN_MAPS: dict[str, MapSpec] = {
+    "simple": MapSpec(
+        name="simple",
+        circles=((70, 40, 25), (125, 125, 40), (60, 170, 30), (190, 80, 30), (215, 190, 22)),
+    ),
+    "mixed": MapSpec(
+        name="mixed",
+        circles=((60, 110, 28), (170, 55, 25), (205, 175, 24)),
+        rectangles=((20, 20, 70, 60), (95, 70, 150, 185), (150, 205, 230, 230), (-40, 150, 15, 200)),
+    ),
+    "dense": MapSpec(
+        name="dense",
+        circles=(
+            (40, 30, 14), (90, 20, 16), (140, 40, 15), (200, 30, 14), (30, 90, 15), (80, 80, 18),
+            (135, 100, 16), (190, 95, 15), (235, 120, 14), (45, 150, 16), (100, 140, 14), (150, 160, 18),
+            (205, 160, 14), (70, 205, 15), (120, 210, 14), (175, 220, 16), (230, 200, 12),
+        ),
+        rectangles=((-10, 235, 40, 260), (245, 40, 270, 90)),
+    ),
+}
+MAP_NAMES = (*BUILTIN_MAPS, "random")
+
+
+def load_map(source: str | Path | dict[str, Any] | MapSpec) -> MapSpec | str:
+    """Resolve a map argument: a built-in name, a YAML path, a dict or a :class:`MapSpec`.
+
+    Returns the validated :class:`MapSpec`, or the string ``"random"`` for the generator.
+
+    Raises:
+        MapError: unknown name, missing or broken file, or an invalid layout.
+    """
+    if isinstance(source, MapSpec):
+        validate_map(source)
+        return source
+    if isinstance(source, dict):
+        return map_from_dict(source)
+    text = str(source)
+    if text == "random":
+        return "random"
+    if text in BUILTIN_MAPS:
+        return BUILTIN_MAPS[text]
+    path = Path(text).expanduser()
+    if path.suffix.lower() not in (".yaml", ".yml", ".json") and not path.exists():
+        raise MapError(f"map={text!r}: not a built-in map {list(MAP_NAMES)} nor a YAML file")
+    if not path.is_file():
+        raise MapError(f"map={text!r}: file not found")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        first_line = str(error).splitlines()[0] if str(error) else type(error).__name__
+        raise MapError(f"map={text!r}: broken YAML ({first_line})") from None
+    if not isinstance(data, dict):
+        raise MapError(f"map={text!r}: must hold a mapping with keys {list(MAP_KEYS)}, got {type(data).__name__}")
+    return map_from_dict(data, name=path.stem)
+
+
+def map_from_dict(data: dict[str, Any], *, name: str = "custom") -> MapSpec:
+    """Parse and validate the DESIGN.md dict format."""
+    unknown = sorted(set(data) - set(MAP_KEYS))
+    if unknown:
+        raise MapError(f"map: unknown key(s) {unknown}; allowed: {list(MAP_KEYS)}")
+    default = MapSpec()
+    spec = MapSpec(
+        start=_vector(data.get("start", default.start), "start", 2),
+        goal=_vector(data.get("goal", default.goal), "goal", 2),
+        goal_radius=_number(data.get("goal_radius", default.goal_radius), "goal_radius"),
+        bounds=_bounds(data.get("bounds", default.bounds)),
+        circles=tuple(_vector(c, f"circles[{i}]", 3) for i, c in enumerate(data.get("circles") or ())),
+        rectangles=tuple(_vector(r, f"rectangles[{i}]", 4) for i, r in enumerate(data.get("rectangles") or ())),
+        name=name,
+    )
+    validate_map(spec)
+    return spec
+
+
+def validate_map(spec: MapSpec) -> None:
+    """Raise :class:`MapError` for a layout that cannot be flown."""
+    (x_lo, x_hi), (y_lo, y_hi) = spec.bounds
+    if not (x_lo < x_hi and y_lo < y_hi):
+        raise MapError(f"map.bounds={[list(b) for b in spec.bounds]}: each range must be [low, high] with low < high")
+    if spec.goal_radius <= 0:
+        raise MapError(f"map.goal_radius={spec.goal_radius}: must be > 0")
+    for i, (_, _, radius) in enumerate(spec.circles):
+        if radius <= 0:
+            raise MapError(f"map.circles[{i}]={list(spec.circles[i])}: radius must be > 0")
+    for i, (x0, y0, x1, y1) in enumerate(spec.rectangles):
+        if not (x0 < x1 and y0 < y1):
+            raise MapError(f"map.rectangles[{i}]={list(spec.rectangles[i])}: need x_min < x_max and y_min < y_max")
+    for label, point in (("start", spec.start), ("goal", spec.goal)):
+        x, y = point
+        if not (x_lo < x < x_hi and y_lo < y < y_hi):
+            raise MapError(f"map.{label}={list(point)}: must lie strictly inside bounds {[list(b) for b in spec.bounds]}")
+        distance = obstacle_distance_at(spec, point)
+        if distance <= 0:
+            raise MapError(f"map.{label}={list(point)}: lies inside an obstacle")
+
+
+def obstacle_distance_at(spec: MapSpec, point: tuple[float, float]) -> float:
+    """Signed distance from ``point`` to the nearest obstacle surface (inf without obstacles)."""
+    circles, rectangles = obstacle_tensors([spec])
+    p = torch.tensor([[point]], dtype=torch.float32)
+    return float(geometry.obstacle_distance(p[:, 0], circles, rectangles)[0])
+
+
+# Padding for per-env obstacle tensors: a zero-size obstacle far outside any map, so padded slots need no
+# mask in the hot path (they never collide, never intersect a ray, never count as nearest).
+PAD_COORDINATE = 1.0e6
+
+
+def obstacle_tensors(
+    specs: list[MapSpec], *, max_circles: int | None = None, max_rectangles: int | None = None
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Stack layouts into padded ``circles [B, C, 3]`` and ``rectangles [B, R, 4]`` (C, R >= 1)."""
+    num_c = max(1, max_circles or 0, *(len(s.circles) for s in specs))
+    num_r = max(1, max_rectangles or 0, *(len(s.rectangles) for s in specs))
+    circles = torch.tensor([[PAD_COORDINATE, PAD_COORDINATE, 0.0]]).repeat(len(specs), num_c, 1)
+    rectangles = torch.tensor([[PAD_COORDINATE, PAD_COORDINATE, PAD_COORDINATE, PAD_COORDINATE]]).repeat(
+        len(specs), num_r, 1
+    )
+    for b, spec in enumerate(specs):
+        if spec.circles:
+            circles[b, : len(spec.circles)] = torch.tensor(spec.circles, dtype=torch.float32)
+        if spec.rectangles:
+            rectangles[b, : len(spec.rectangles)] = torch.tensor(spec.rectangles, dtype=torch.float32)
+    return circles, rectangles
+
+
+def _vector(value: Any, field: str, length: int) -> tuple[float, ...]:
+    if not isinstance(value, (list, tuple)) or len(value) != length:
+        raise MapError(f"map.{field}={value!r}: must be a list of {length} numbers")
+    return tuple(_number(v, field) for v in value)
+
+
+def _number(value: Any, field: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise MapError(f"map.{field}={value!r}: must be a finite number")
+    return float(value)
+
+
+def _bounds(value: Any) -> tuple[tuple[float, float], tuple[float, float]]:
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
+        raise MapError(f"map.bounds={value!r}: must be [[x_lo, x_hi], [y_lo, y_hi]]")
+    x_range, y_range = (_vector(v, "bounds", 2) for v in value)
+    return (x_range, y_range)  # type: ignore[return-value]
+
+
+# ---------------------------------------------------------------------------------------------------
+# Random maps
+# ---------------------------------------------------------------------------------------------------
+
+
+@dataclass
+class RandomLayouts:
+    """A batch of generated layouts as padded tensors."""
+
+    goal: torch.Tensor  # [B, 2]
+    circles: torch.Tensor  # [B, C, 3]
+    rectangles: torch.Tensor  # [B, R, 4]
+
+
+def random_layouts(
+    num: int,
+    config: RandomMapConfig,
+    *,
+    generator: torch.Generator,
+    start: tuple[float, float] = (0.0, 0.0),
+    bounds: tuple[tuple[float, float], tuple[float, float]] = PAPER_BOUNDS,
+    device: torch.device | str = "cpu",
+) -> RandomLayouts:
+    """Sample ``num`` layouts with a reachable goal, batched (resampling only the failures).
+
+    Obstacles that come within ``config.clearance`` of the start or goal are dropped (become padding);
+    reachability is a flood fill on an occupancy grid of ``config.grid_cell`` metres.
+    """
+    goal = torch.empty(num, 2, device=device)
+    circles = torch.empty(num, config.num_circles[1] or 1, 3, device=device)
+    rectangles = torch.empty(num, config.num_rectangles[1] or 1, 4, device=device)
+    pending = torch.arange(num, device=device)
+    for _ in range(config.max_tries):
+        layout = _sample_layouts(len(pending), config, generator, start, device)
+        ok = _goal_reachable(layout, config, start, bounds)
+        accepted = pending[ok]
+        goal[accepted], circles[accepted], rectangles[accepted] = (
+            layout.goal[ok], layout.circles[ok], layout.rectangles[ok]
+        )
+        pending = pending[~ok]
+        if len(pending) == 0:
+            return RandomLayouts(goal, circles, rectangles)
+    raise MapError(
+        f"map=random: {len(pending)} layout(s) stayed unreachable after random.max_tries={config.max_tries}; "
+        "lower random.num_circles / random.num_rectangles or their sizes"
+    )
+
+
+def _uniform(shape: tuple[int, ...], low: float, high: float, generator: torch.Generator, device) -> torch.Tensor:
+    return low + (high - low) * torch.rand(shape, generator=generator, device=device)
+
+
+def _count_mask(num: int, count_range: tuple[int, int], generator, device) -> torch.Tensor:
+    low, high = count_range
+    counts = torch.randint(low, high + 1, (num, 1), generator=generator, device=device)
+    return torch.arange(max(high, 1), device=device) < counts
+
+
+def _sample_layouts(num, config: RandomMapConfig, generator, start, device) -> RandomLayouts:
+    start_t = torch.tensor(start, dtype=torch.float32, device=device)
+    distance = _uniform((num, 1), *config.goal_distance, generator, device)
+    angle = _uniform((num, 1), *config.goal_angle, generator, device)
+    goal = start_t + distance * torch.cat([torch.cos(angle), torch.sin(angle)], dim=-1)
+    low = torch.minimum(goal, start_t) - config.margin  # [num, 2]
+    high = torch.maximum(goal, start_t) + config.margin
+
+    num_c, num_r = max(config.num_circles[1], 1), max(config.num_rectangles[1], 1)
+    centres = low[:, None] + (high - low)[:, None] * torch.rand(num, num_c, 2, generator=generator, device=device)
+    radii = _uniform((num, num_c, 1), *config.circle_radius, generator, device)
+    circles = torch.cat([centres, radii], dim=-1)
+    corner = low[:, None] + (high - low)[:, None] * torch.rand(num, num_r, 2, generator=generator, device=device)
+    size = _uniform((num, num_r, 2), *config.rectangle_size, generator, device)
+    rectangles = torch.cat([corner, corner + size], dim=-1)
+
+    pad_c = torch.tensor([PAD_COORDINATE, PAD_COORDINATE, 0.0], device=device)
+    pad_r = torch.full((4,), PAD_COORDINATE, device=device)
+    keep_c = _count_mask(num, config.num_circles, generator, device)
+    keep_r = _count_mask(num, config.num_rectangles, generator, device)
+    # Keep start and goal clear: drop obstacles whose surface comes within `clearance` of either.
+    for point in (start_t.expand(num, 2), goal):
+        keep_c &= geometry.circle_signed_distance(point, circles) > config.clearance
+        keep_r &= geometry.rectangle_signed_distance(point, rectangles) > config.clearance
+    circles = torch.where(keep_c[..., None], circles, pad_c)
+    rectangles = torch.where(keep_r[..., None], rectangles, pad_r)
+    return RandomLayouts(goal, circles, rectangles)
+
+
+def _goal_reachable(layout: RandomLayouts, config: RandomMapConfig, start, bounds) -> torch.Tensor:
+    """Flood fill from the start cell over free cells of a grid covering the bounds; [B] bool."""
+    (x_lo, x_hi), (y_lo, y_hi) = bounds
+    cell = config.grid_cell
+    xs = torch.arange(x_lo + cell / 2, x_hi, cell, device=layout.goal.device)
+    ys = torch.arange(y_lo + cell / 2, y_hi, cell, device=layout.goal.device)
+    grid = torch.stack(torch.meshgrid(xs, ys, indexing="ij"), dim=-1).reshape(1, -1, 2)  # [1, X*Y, 2]
+    num = layout.goal.shape[0]
+    # A cell is free when its centre is at least half a cell diagonal from every obstacle surface.
+    points = grid.expand(num, -1, -1)
+    distance = geometry.obstacle_distance(points, layout.circles.unsqueeze(1), layout.rectangles.unsqueeze(1))
+    free = (distance > cell * math.sqrt(0.5)).reshape(num, 1, len(xs), len(ys)).float()
+
+    def cell_index(p: torch.Tensor) -> torch.Tensor:
+        ix = ((p[..., 0] - x_lo) / cell).long().clamp(0, len(xs) - 1)
+        iy = ((p[..., 1] - y_lo) / cell).long().clamp(0, len(ys) - 1)
+        return ix * len(ys) + iy
+
+    start_t = torch.tensor(start, dtype=torch.float32, device=layout.goal.device).expand(num, 2)
+    reached = torch.zeros(num, len(xs) * len(ys), device=layout.goal.device)
+    reached[torch.arange(num), cell_index(start_t)] = 1.0
+    reached = reached.reshape(num, 1, len(xs), len(ys)) * free
+    goal_cells = cell_index(layout.goal)
+    # Each dilation grows the reached set by one cell; the longest free path is bounded by the cell count.
+    for step in range(len(xs) * len(ys)):
+        grown = torch.nn.functional.max_pool2d(reached, 3, stride=1, padding=1) * free
+        if step % 8 == 0:
+            at_goal = grown.reshape(num, -1).gather(1, goal_cells[:, None]).squeeze(1) > 0
+            if bool(at_goal.all()) or torch.equal(grown, reached):
+                return at_goal
+        if torch.equal(grown, reached):
+            break
+        reached = grown
+    return reached.reshape(num, -1).gather(1, goal_cells[:, None]).squeeze(1) > 0

@@ -1,0 +1,60 @@
+"""The heuristic reward of eq. (11)-(14) as a pure function that also returns its terms."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import torch
+
+from uav_rl.env.config import RewardConfig
+
+
+class RewardTerms(NamedTuple):
+    """Each term of R = r1 + r2 + r3 + a / d1 + r_collision, ``[..., 1]`` float."""
+
+    r1: torch.Tensor
+    r2: torch.Tensor
+    r3: torch.Tensor
+    distance: torch.Tensor
+    collision: torch.Tensor
+
+    @property
+    def total(self) -> torch.Tensor:
+        return self.r1 + self.r2 + self.r3 + self.distance + self.collision
+
+
+def heuristic_reward(
+    *,
+    goal_distance: torch.Tensor,
+    previous_goal_distance: torch.Tensor,
+    obstacle_distance: torch.Tensor,
+    reached_goal: torch.Tensor,
+    out_of_bounds: torch.Tensor,
+    collided: torch.Tensor,
+    decisions: torch.Tensor,
+    goal_radius: torch.Tensor | float,
+    params: RewardConfig,
+) -> RewardTerms:
+    """Eq. (11)-(14) with the constants of ``params``; all inputs ``[..., 1]``.
+
+    Args:
+        goal_distance: d1(t), end position to goal centre, m.
+        previous_goal_distance: d1(t-1), m.
+        obstacle_distance: d2(t), end position to the nearest obstacle surface, m.
+        reached_goal: the goal circle was entered during this step.
+        out_of_bounds: the UAV left the bounds during this step.
+        collided: the UAV touched an obstacle during this step.
+        decisions: L_step, decisions taken this episode including this one.
+        goal_radius: floor of d1 in a / d1, so the shaping stays bounded at the goal (our choice).
+        params: the reward constants.
+    """
+    zero = torch.zeros_like(goal_distance)
+    # eq. (11): the goal case takes precedence, then proximity, then progress.
+    progress = torch.where(goal_distance < previous_goal_distance, zero, zero + params.not_closer)
+    r1 = torch.where(obstacle_distance < params.d_obs, zero + params.near_obstacle, progress)
+    r1 = torch.where(reached_goal, zero + params.goal_bonus, r1)
+    r2 = torch.where(out_of_bounds, zero + params.out_of_bounds, zero)  # eq. (12)
+    r3 = torch.where(reached_goal, params.c - decisions.to(goal_distance.dtype) / 2, zero)  # eq. (13)
+    distance = params.a / torch.clamp(goal_distance, min=goal_radius)  # eq. (14)
+    collision = torch.where(collided, zero + params.collision_penalty, zero)
+    return RewardTerms(r1=r1, r2=r2, r3=r3, distance=distance, collision=collision)
