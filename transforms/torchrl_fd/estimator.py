@@ -313,9 +313,3 @@ class FrequencyDecompositionReturn(ValueEstimatorBase):
         """Return the value target (G_FD with ``lmbda=1``, eq. 8) without touching ``tensordict``."""
         out = self.forward(tensordict.copy(), params=params, target_params=target_params, time_dim=time_dim)
         return out.get(self.tensor_keys.value_target)
-
-    def extra_repr(self) -> str:
-        return (
-            f"critic={self.critic!r}, k={self.k}, num_segments={self.num_segments}, "
-            f"weights={self.weights.tolist()}, gamma={self.gamma.tolist()}, lmbda={self.lmbda.tolist()}"
-        )

@@ -1,0 +1,27 @@
+# The paper's template ("PPO-PyTorch"): Monte-Carlo returns (lmbda = 1), K = 80 full-batch epochs, an
+# update every 800 frames, lr_actor 3e-4, lr_critic 1e-3, Gaussian std 0.6 decayed by 0.05 every 250k
+# frames to 0.1. Deviations: TorchRL's ClipPPOLoss value loss is MSE x critic_coeff 0.5 (the template's
+# 0.5 MSE), advantages are standardised per batch (as the template does), gradients are not clipped.
+defaults:
+  - base_algo
+  - _self_
+
+name: fdppo
+lmbda: 1.0
+epochs: 80
+frames_per_batch: 800
+minibatch_size: 800
+lr_actor: 3.0e-4
+lr_critic: 1.0e-3
+entropy_coeff: 0.01
+critic_coeff: 0.5
+max_grad_norm: 1.0e9
+policy: gaussian
+action_std_init: 0.6
+action_std_decay: 0.05
+action_std_decay_frames: 250000
+action_std_min: 0.1
+k: 2.0
+num_segments: 6
+weights: uniform
+critic: shared

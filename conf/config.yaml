@@ -1,0 +1,24 @@
+# python -m uav_rl.train [overrides]; every field is documented in uav_rl/config.py.
+defaults:
+  - base_train
+  - env: mixed
+  - algo: fdppo
+  - logger: wandb
+  - _self_
+  - experiment: null
+
+seed: 0
+device: auto
+total_frames: 200000
+num_threads: 1
+
+hydra:
+  run:
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${algo.name}_s${seed}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}_${hydra.job.override_dirname}
+  job:
+    config:
+      override_dirname:
+        exclude_keys: [checkpoint.resume]

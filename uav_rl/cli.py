@@ -1,0 +1,80 @@
+"""Shared start-up of the Hydra apps: config -> validated dataclass -> run, with one-line errors.
+
+Bad input never reaches a traceback: it ends the command with one line naming the field, the value and
+what is allowed, exit code 2, and removes the run directory Hydra made for it (nothing was written yet).
+"""
+
+from __future__ import annotations
+
+import shutil
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
+
+from uav_rl.checkpoint import CheckpointError
+from uav_rl.config import ConfigError, validate
+from uav_rl.env.maps import MapError, load_map
+
+EXIT_BAD_INPUT = 2
+EXIT_FAILED = 1
+
+
+def to_dataclass(cfg: DictConfig, schema: type) -> Any:
+    """Resolve and convert to the schema's dataclass, running each dataclass's own validation."""
+    merged = OmegaConf.merge(OmegaConf.structured(schema), cfg)
+    return OmegaConf.to_object(merged)
+
+
+def _error(message: str) -> None:
+    print(f"error: {message}", file=sys.stderr)
+
+
+def _remove_empty_run_dir(run_dir: Path) -> None:
+    """Remove a run dir that holds nothing but Hydra's own files (it was made for a run that never started)."""
+    ours = {".hydra", "train.log", "evaluate.log", "plan.log"}
+    if run_dir.is_dir() and all(p.name in ours or p.name.endswith(".log") for p in run_dir.iterdir()):
+        shutil.rmtree(run_dir, ignore_errors=True)
+
+
+def run_app(cfg: DictConfig, schema: type, main: Callable[[Any, Path], Any], *, check: Callable[[Any], None] | None = None) -> int:
+    """Validate ``cfg`` against ``schema`` and call ``main(config, run_dir)``; returns the exit code."""
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    try:
+        config = to_dataclass(cfg, schema)
+        (check or _check_train)(config)
+    except (ConfigError, MapError, CheckpointError) as error:
+        _error(str(error))
+        _remove_empty_run_dir(run_dir)
+        return EXIT_BAD_INPUT
+    except (ValueError, OmegaConfBaseException) as error:
+        _error(_first_line(error))
+        _remove_empty_run_dir(run_dir)
+        return EXIT_BAD_INPUT
+    try:
+        main(config, run_dir)
+    except (FloatingPointError, CheckpointError) as error:
+        _error(str(error))
+        return EXIT_FAILED
+    return 0
+
+
+def _check_train(config: Any) -> None:
+    validate(config)
+    load_map(config.env.map)
+    if config.checkpoint.resume:
+        from uav_rl.checkpoint import load_checkpoint
+
+        load_checkpoint(config.checkpoint.resume)
+
+
+def _first_line(error: BaseException) -> str:
+    text = str(error).strip()
+    cause = error.__cause__ or error.__context__
+    if isinstance(error, OmegaConfBaseException) and cause is not None and str(cause):
+        text = str(cause)
+    return text.splitlines()[0] if text else type(error).__name__

@@ -1,0 +1,213 @@
+"""Structured configs: dataclass schemas stored in Hydra's ConfigStore.
+
+The YAML files under ``conf/`` start from these schemas (``defaults: [base_..., _self_]``), so a mistyped
+key or a wrong type fails at start with Hydra's own message; :func:`validate` checks the ranges.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from hydra.core.config_store import ConfigStore
+
+from uav_rl.env.config import EnvConfig
+
+ALGORITHMS = ("ppo", "fdppo")
+WEIGHT_SCHEMES = ("geometric", "uniform", "sqrt")
+CRITICS = ("shared", "per_segment")
+POLICIES = ("tanh_normal", "gaussian")
+LOGGERS = ("wandb", "csv", "tensorboard", "none")
+
+
+@dataclass
+class TrainEnvConfig(EnvConfig):
+    """The ``env`` group: an :class:`EnvConfig` plus the map and the batch size."""
+
+    map: str = "mixed"
+    """Built-in name (simple, mixed, dense, random) or a path to a YAML map."""
+    num_envs: int = 32
+    """UAVs simulated in parallel by the collector."""
+
+
+@dataclass
+class AlgoConfig:
+    """The ``algo`` group: PPO hyper-parameters; FD-PPO adds k, num_segments, weights and critic."""
+
+    name: str = "fdppo"
+    """``ppo`` (GAE on the raw reward) or ``fdppo`` (FrequencyDecompositionReturn)."""
+    gamma: float = 0.99
+    """Discount factor (paper section V.A)."""
+    lmbda: float = 0.95
+    """GAE lambda; 1.0 gives the paper's Monte-Carlo returns."""
+    clip_epsilon: float = 0.2
+    """PPO clip range ε (paper section V.A)."""
+    epochs: int = 10
+    """Passes over each collected batch (the paper's template uses K = 80 full-batch epochs)."""
+    frames_per_batch: int = 4096
+    """Frames collected between updates (num_envs x steps)."""
+    minibatch_size: int = 512
+    """Frames per gradient step."""
+    lr_actor: float = 3.0e-4
+    """Actor learning rate (paper section V.A)."""
+    lr_critic: float = 1.0e-3
+    """Critic learning rate (the template's 1e-3)."""
+    anneal_lr: bool = False
+    """Decay both learning rates linearly to 0 over total_frames."""
+    entropy_coeff: float = 0.0
+    """Entropy bonus c2 of eq. (5)/(10)."""
+    critic_coeff: float = 0.5
+    """Value-loss weight c1 of eq. (5)/(10)."""
+    max_grad_norm: float = 0.5
+    """Global gradient-norm clip."""
+    normalize_advantage: bool = True
+    """Standardise advantages per minibatch (ours; the template does it per batch)."""
+    hidden_sizes: list[int] = field(default_factory=lambda: [64, 64])
+    """Hidden layer widths of both actor and critic MLPs."""
+    activation: str = "tanh"
+    """Hidden activation: tanh or relu."""
+    policy: str = "tanh_normal"
+    """``tanh_normal`` (learned state-independent std, squashed to the yaw-rate bounds) or ``gaussian``
+    (the template's fixed std, decayed on a schedule; the env clamps the action)."""
+    action_std_init: float = 0.6
+    """Initial std of the action distribution (the template's 0.6)."""
+    action_std_decay: float = 0.05
+    """gaussian only: std decrement per ``action_std_decay_frames`` (the template's 0.05)."""
+    action_std_decay_frames: int = 250_000
+    """gaussian only: frames between std decrements (the template's 250k)."""
+    action_std_min: float = 0.1
+    """gaussian only: std floor (the template's 0.1)."""
+    # --- FD-PPO (ignored by ppo) ---
+    k: float = 2.0
+    """Base of the frequency decomposition, eq. (6)-(7)."""
+    num_segments: int = 6
+    """M, the number of frequency segments, eq. (8)."""
+    weights: Any = "sqrt"
+    """Segment weights ω_j of eq. (8): geometric (k^j: exactly PPO), uniform, sqrt (k^(j/2)) or a list of M."""
+    critic: str = "shared"
+    """``shared`` (one V_FD head) or ``per_segment`` (one head per frequency segment)."""
+
+
+@dataclass
+class LoggerConfig:
+    """The ``logger`` group (torchrl.record.loggers)."""
+
+    backend: str = "wandb"
+    """wandb, csv, tensorboard or none."""
+    mode: str = "offline"
+    """wandb only: offline (default, no network needed) or online."""
+    project: str = "uav-rl"
+    """wandb only: project name."""
+    interval_frames: int = 4096
+    """Frames between training-metric log lines (at most once per batch)."""
+
+
+@dataclass
+class EvalConfig:
+    episodes: int = 200
+    """Deterministic evaluation episodes (the paper tests 200), run as one batch of envs."""
+    interval_frames: int = 16384
+    """Frames between evaluations; one more runs at the end."""
+    seed_offset: int = 10_000
+    """The evaluation env is seeded with seed + seed_offset, apart from the training env."""
+    target_success: float = 0.975
+    """frames_to_target is the first evaluation at or above this success rate (Table 2's 97.5 %)."""
+    trajectories: int = 12
+    """Evaluation paths drawn in trajectories.png."""
+    planner: bool = False
+    """evaluate only: compare each successful path with the hybrid-A* planner's."""
+    render: bool = False
+    """evaluate only: write trajectories.png."""
+
+
+@dataclass
+class CheckpointConfig:
+    interval_frames: int = 65536
+    """Frames between checkpoints (always one at the end)."""
+    resume: str | None = None
+    """Path to a checkpoint to continue from (models, optimisers, frames, RNG, logger step)."""
+
+
+@dataclass
+class TrainConfig:
+    """Top level of ``python -m uav_rl.train``."""
+
+    env: TrainEnvConfig = field(default_factory=TrainEnvConfig)
+    algo: AlgoConfig = field(default_factory=AlgoConfig)
+    logger: LoggerConfig = field(default_factory=LoggerConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    checkpoint: CheckpointConfig = field(default_factory=CheckpointConfig)
+    seed: int = 0
+    """Seeds torch, the training env (seed) and the evaluation env (seed + eval.seed_offset)."""
+    device: str = "auto"
+    """auto (cuda when available), cpu or cuda."""
+    total_frames: int = 200_000
+    """Environment frames to train for."""
+    num_threads: int = 1
+    """torch intra-op threads; 1 is fastest on small machines (contended threads collapse throughput)."""
+    progress: bool = True
+    """Show a tqdm progress bar."""
+
+
+def register_configs() -> None:
+    """Store the schemas so YAML files can start from them (``defaults: [base_train, _self_]``)."""
+    store = ConfigStore.instance()
+    store.store(name="base_train", node=TrainConfig)
+    store.store(group="env", name="base_env", node=TrainEnvConfig)
+    store.store(group="algo", name="base_algo", node=AlgoConfig)
+    store.store(group="logger", name="base_logger", node=LoggerConfig)
+
+
+class ConfigError(ValueError):
+    """A config value outside its allowed range; the message names field, value and what is allowed."""
+
+
+def validate(cfg: Any) -> None:
+    """Check ranges that types alone cannot; raises :class:`ConfigError` on the first violation."""
+    algo = cfg.algo
+    _check(algo.name in ALGORITHMS, "algo.name", algo.name, f"one of {ALGORITHMS}")
+    _check(0 < algo.gamma <= 1, "algo.gamma", algo.gamma, "in (0, 1]")
+    _check(0 <= algo.lmbda <= 1, "algo.lmbda", algo.lmbda, "in [0, 1]")
+    _check(algo.clip_epsilon > 0, "algo.clip_epsilon", algo.clip_epsilon, "> 0")
+    for name in ("lr_actor", "lr_critic"):
+        value = getattr(algo, name)
+        _check(math.isfinite(value) and value > 0, f"algo.{name}", value, "a finite number > 0")
+    for name in ("epochs", "frames_per_batch", "minibatch_size", "num_segments"):
+        _check(getattr(algo, name) >= 1, f"algo.{name}", getattr(algo, name), "an integer >= 1")
+    _check(algo.minibatch_size <= algo.frames_per_batch, "algo.minibatch_size", algo.minibatch_size,
+           f"<= algo.frames_per_batch ({algo.frames_per_batch})")
+    _check(algo.frames_per_batch % cfg.env.num_envs == 0, "algo.frames_per_batch", algo.frames_per_batch,
+           f"a multiple of env.num_envs ({cfg.env.num_envs})")
+    _check(algo.k > 1 and math.isfinite(algo.k), "algo.k", algo.k, "a finite number > 1")
+    _check(algo.critic in CRITICS, "algo.critic", algo.critic, f"one of {CRITICS}")
+    _check(algo.policy in POLICIES, "algo.policy", algo.policy, f"one of {POLICIES}")
+    _check(algo.activation in ("tanh", "relu"), "algo.activation", algo.activation, "tanh or relu")
+    _check(len(algo.hidden_sizes) >= 1 and all(h >= 1 for h in algo.hidden_sizes), "algo.hidden_sizes",
+           list(algo.hidden_sizes), "a non-empty list of integers >= 1")
+    _check(algo.action_std_init > 0, "algo.action_std_init", algo.action_std_init, "> 0")
+    weights = algo.weights
+    if isinstance(weights, str):
+        _check(weights in WEIGHT_SCHEMES, "algo.weights", weights, f"one of {WEIGHT_SCHEMES} or a list")
+    else:
+        values = list(weights)
+        _check(len(values) == algo.num_segments, "algo.weights", values,
+               f"a list of algo.num_segments={algo.num_segments} numbers")
+        _check(all(isinstance(w, (int, float)) and math.isfinite(w) and w >= 0 for w in values),
+               "algo.weights", values, "finite, non-negative numbers")
+    _check(cfg.env.num_envs >= 1, "env.num_envs", cfg.env.num_envs, "an integer >= 1")
+    _check(cfg.total_frames >= 1, "total_frames", cfg.total_frames, "an integer >= 1")
+    _check(cfg.num_threads >= 1, "num_threads", cfg.num_threads, "an integer >= 1")
+    _check(cfg.device in ("auto", "cpu", "cuda") or cfg.device.startswith("cuda:"), "device", cfg.device,
+           "auto, cpu or cuda")
+    _check(cfg.logger.backend in LOGGERS, "logger.backend", cfg.logger.backend, f"one of {LOGGERS}")
+    _check(cfg.logger.mode in ("offline", "online"), "logger.mode", cfg.logger.mode, "offline or online")
+    _check(cfg.eval.episodes >= 1, "eval.episodes", cfg.eval.episodes, "an integer >= 1")
+    _check(cfg.eval.interval_frames >= 1, "eval.interval_frames", cfg.eval.interval_frames, "an integer >= 1")
+    _check(cfg.checkpoint.interval_frames >= 1, "checkpoint.interval_frames", cfg.checkpoint.interval_frames,
+           "an integer >= 1")
+
+
+def _check(ok: bool, name: str, value: Any, allowed: str) -> None:
+    if not ok:
+        raise ConfigError(f"{name}={value!r}: must be {allowed}")

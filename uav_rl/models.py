@@ -1,0 +1,101 @@
+"""Actor and critic builders that read their shapes from the env specs."""
+
+from __future__ import annotations
+
+import torch
+from tensordict.nn import TensorDictModule
+from torch import nn
+from torchrl.envs import EnvBase
+from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
+from torchrl.modules.distributions import IndependentNormal
+
+from uav_rl.config import AlgoConfig
+
+ACTIVATIONS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU}
+
+
+class StateIndependentScale(nn.Module):
+    """Appends a std that does not depend on the state: learned (log-parameterised) or fixed.
+
+    A fixed std follows the paper template's schedule through :meth:`set_std`.
+    """
+
+    def __init__(self, action_dim: int, *, init_std: float, learned: bool) -> None:
+        super().__init__()
+        log_std = torch.full((action_dim,), float(torch.tensor(init_std).log()))
+        if learned:
+            self.log_std = nn.Parameter(log_std)
+        else:
+            self.register_buffer("log_std", log_std)
+
+    def forward(self, loc: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return loc, self.log_std.exp().expand_as(loc)
+
+    def set_std(self, std: float) -> None:
+        with torch.no_grad():
+            self.log_std.fill_(float(torch.tensor(std).log()))
+
+    @property
+    def std(self) -> float:
+        return float(self.log_std.exp().mean())
+
+
+def _mlp(in_features: int, out_features: int, cfg: AlgoConfig, *, out_gain: float) -> nn.Module:
+    net = MLP(
+        in_features=in_features,
+        out_features=out_features,
+        num_cells=list(cfg.hidden_sizes),
+        activation_class=ACTIVATIONS[cfg.activation],
+    )
+    # Orthogonal init as in CleanRL / the PPO implementation details; small output gain for the policy.
+    for layer in net.modules():
+        if isinstance(layer, nn.Linear):
+            nn.init.orthogonal_(layer.weight, gain=2**0.5)
+            nn.init.zeros_(layer.bias)
+    last = [m for m in net.modules() if isinstance(m, nn.Linear)][-1]
+    nn.init.orthogonal_(last.weight, gain=out_gain)
+    return net
+
+
+def build_actor(env: EnvBase, cfg: AlgoConfig) -> ProbabilisticActor:
+    """A Gaussian policy over the yaw rate: TanhNormal within the action bounds, or the template's Normal."""
+    obs_dim = env.observation_spec["observation"].shape[-1]
+    action_spec = env.action_spec
+    action_dim = action_spec.shape[-1]
+    learned = cfg.policy == "tanh_normal"
+    loc_net = _mlp(obs_dim, action_dim, cfg, out_gain=0.01)
+    scale = StateIndependentScale(action_dim, init_std=cfg.action_std_init, learned=learned)
+    module = TensorDictModule(nn.Sequential(loc_net, scale), in_keys=["observation"], out_keys=["loc", "scale"])
+    if learned:
+        distribution_class, kwargs = TanhNormal, {"low": action_spec.space.low, "high": action_spec.space.high}
+    else:
+        # The template samples an unbounded Gaussian and the env clamps the action.
+        distribution_class, kwargs = IndependentNormal, {}
+    return ProbabilisticActor(
+        module,
+        in_keys=["loc", "scale"],
+        spec=action_spec,
+        distribution_class=distribution_class,
+        distribution_kwargs=kwargs,
+        return_log_prob=True,
+        default_interaction_type="random",
+    )
+
+
+def critic_width(cfg: AlgoConfig) -> int:
+    """1, or M heads for the FD-PPO per-segment critic."""
+    return cfg.num_segments if cfg.name == "fdppo" and cfg.critic == "per_segment" else 1
+
+
+def build_critic(env: EnvBase, cfg: AlgoConfig) -> ValueOperator:
+    obs_dim = env.observation_spec["observation"].shape[-1]
+    net = _mlp(obs_dim, critic_width(cfg), cfg, out_gain=1.0)
+    return ValueOperator(net, in_keys=["observation"], out_keys=["state_value"])
+
+
+def policy_scale(actor: ProbabilisticActor) -> StateIndependentScale:
+    """The std module inside an actor built by :func:`build_actor`."""
+    return next(m for m in actor.modules() if isinstance(m, StateIndependentScale))
+
+
+__all__ = ["StateIndependentScale", "build_actor", "build_critic", "critic_width", "policy_scale"]
