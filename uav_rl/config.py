@@ -166,6 +166,7 @@ class ConfigError(ValueError):
 def validate(cfg: Any) -> None:
     """Check ranges that types alone cannot; raises :class:`ConfigError` on the first violation."""
     algo = cfg.algo
+    _check(cfg.env.num_envs >= 1, "env.num_envs", cfg.env.num_envs, "an integer >= 1")
     _check(algo.name in ALGORITHMS, "algo.name", algo.name, f"one of {ALGORITHMS}")
     _check(0 < algo.gamma <= 1, "algo.gamma", algo.gamma, "in (0, 1]")
     _check(0 <= algo.lmbda <= 1, "algo.lmbda", algo.lmbda, "in [0, 1]")
@@ -195,7 +196,6 @@ def validate(cfg: Any) -> None:
                f"a list of algo.num_segments={algo.num_segments} numbers")
         _check(all(isinstance(w, (int, float)) and math.isfinite(w) and w >= 0 for w in values),
                "algo.weights", values, "finite, non-negative numbers")
-    _check(cfg.env.num_envs >= 1, "env.num_envs", cfg.env.num_envs, "an integer >= 1")
     _check(cfg.total_frames >= 1, "total_frames", cfg.total_frames, "an integer >= 1")
     _check(cfg.num_threads >= 1, "num_threads", cfg.num_threads, "an integer >= 1")
     _check(cfg.device in ("auto", "cpu", "cuda") or cfg.device.startswith("cuda:"), "device", cfg.device,

@@ -219,6 +219,9 @@ class Trainer:
             policy_scale(self.actor).set_std(std)
 
     def evaluate(self) -> dict[str, Any]:
+        # Re-seeded every time: each evaluation flies the same initial headings (and random layouts), so
+        # evaluations are comparable over training and a resumed run evaluates as the uninterrupted one.
+        self.eval_env.set_seed(self.cfg.seed + self.cfg.eval.seed_offset)
         results = run_episodes(self.eval_env, self.actor)
         self.final_episodes = results
         metrics = results.metrics()
@@ -257,7 +260,6 @@ class Trainer:
             "wall_time_s": self.wall_time,
             "torch_rng": torch.get_rng_state(),
             "env_rng": base_env._generator.get_state(),
-            "eval_env_rng": self.eval_env._generator.get_state(),
             # The collector's carry-over tensordict is the state of every episode in flight (the env keeps
             # its state in the tensordict), so a resumed run continues those episodes exactly.
             "carrier": self.collector._carrier.clone(),
@@ -281,7 +283,6 @@ class Trainer:
         self.collector._carrier.update(state["carrier"].to(self.device))
         torch.set_rng_state(state["torch_rng"])
         base_env._generator.set_state(state["env_rng"])
-        self.eval_env._generator.set_state(state["eval_env_rng"])
         self.logger.load_state_dict(state.get("logger", {}))
         self.schedule()
 

@@ -8,7 +8,6 @@ import pytest
 import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
 from torchrl_fd import (
     decomposition_capacity,
     frequency_decompose,
@@ -186,7 +185,9 @@ segment_counts = st.integers(min_value=1, max_value=10)
 @PROPERTY
 @given(reward=rewards, k=bases, num_segments=segment_counts)
 def test_components_lie_in_unit_interval(reward, k, num_segments):
-    components = frequency_decompose(torch.tensor([reward], dtype=torch.float64), k=k, num_segments=num_segments)
+    components = frequency_decompose(
+        torch.tensor([reward], dtype=torch.float64), k=k, num_segments=num_segments
+    )
     assert bool(((components >= -1) & (components <= 1)).all())
     # every component shares the sign of the reward
     assert bool((components * reward >= 0).all())
@@ -205,7 +206,9 @@ def test_components_are_monotone_in_reward(a, b, k, num_segments):
 @PROPERTY
 @given(reward=rewards, k=bases, num_segments=segment_counts)
 def test_decomposition_is_odd(reward, k, num_segments):
-    both = frequency_decompose(torch.tensor([[reward], [-reward]], dtype=torch.float64), k=k, num_segments=num_segments)
+    both = frequency_decompose(
+        torch.tensor([[reward], [-reward]], dtype=torch.float64), k=k, num_segments=num_segments
+    )
     assert torch.equal(both[1], -both[0])
 
 
@@ -216,12 +219,18 @@ def test_geometric_weights_reconstruct_within_capacity(fraction, k, num_segments
     reward = torch.tensor([fraction * capacity], dtype=torch.float64)
     components = frequency_decompose(reward, k=k, num_segments=num_segments)
     weights = segment_weights("geometric", k=k, num_segments=num_segments, dtype=torch.float64)
-    torch.testing.assert_close(frequency_recompose(components, weights), reward, rtol=1e-12, atol=1e-9 * capacity)
+    torch.testing.assert_close(
+        frequency_recompose(components, weights), reward, rtol=1e-12, atol=1e-9 * capacity
+    )
 
 
 @PROPERTY
-@given(excess=st.floats(min_value=1.001, max_value=100.0), sign=st.sampled_from([-1.0, 1.0]), k=bases,
-       num_segments=segment_counts)
+@given(
+    excess=st.floats(min_value=1.001, max_value=100.0),
+    sign=st.sampled_from([-1.0, 1.0]),
+    k=bases,
+    num_segments=segment_counts,
+)
 def test_beyond_capacity_saturates_at_capacity(excess, sign, k, num_segments):
     capacity = decomposition_capacity(k, num_segments)
     reward = torch.tensor([sign * capacity * excess], dtype=torch.float64)

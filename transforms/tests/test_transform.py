@@ -26,7 +26,6 @@ from torchrl.envs import (
 )
 from torchrl.envs.custom import PendulumEnv
 from torchrl.envs.utils import check_env_specs
-
 from torchrl_fd import FrequencyDecomposition, frequency_decompose
 
 M = 6
@@ -114,7 +113,7 @@ def test_transform_no_env():
     # ... and a reward under "next" (collected data)
     batch = transform(TensorDict({"next": {"reward": torch.tensor([[1.5]])}}, [1]))
     assert batch["next", "fd_reward"].tolist() == [[1, 0.25, 0, 0, 0, 0]]
-    assert "fd_reward" not in batch.keys()
+    assert "fd_reward" not in batch
 
 
 def test_transform_no_env_missing_reward():
@@ -129,12 +128,16 @@ def test_transform_compose():
 
 
 def test_transform_env():
-    env = TransformedEnv(PendulumEnv(seed=0), Compose(StepCounter(max_steps=4), FrequencyDecomposition(num_segments=M)))
+    env = TransformedEnv(
+        PendulumEnv(seed=0), Compose(StepCounter(max_steps=4), FrequencyDecomposition(num_segments=M))
+    )
     reset = env.reset()
-    assert "fd_reward" not in reset.keys()  # rewards exist only after a step
+    assert "fd_reward" not in reset  # rewards exist only after a step
     step = env.rand_step(reset)
     assert step["next", "fd_reward"].shape == (M,)
-    torch.testing.assert_close(step["next", "fd_reward"], frequency_decompose(step["next", "reward"], num_segments=M))
+    torch.testing.assert_close(
+        step["next", "fd_reward"], frequency_decompose(step["next", "reward"], num_segments=M)
+    )
     data = env.rollout(10, break_when_any_done=False)
     assert_components_match_reward(data)
     # the step-limit reset happened mid-rollout and the transform kept writing components
@@ -147,19 +150,23 @@ def test_transform_model():
     nn.init.ones_(head.weight)
     reader = TensorDictModule(head, in_keys=[("next", "fd_reward")], out_keys=["fd_sum"])
     data = TensorDict({"next": {"reward": torch.tensor([[9.0], [39.0]])}}, [2])
-    for model in (nn.Sequential(FrequencyDecomposition(num_segments=M), reader),
-                  TensorDictSequential(FrequencyDecomposition(num_segments=M), reader)):
+    for model in (
+        nn.Sequential(FrequencyDecomposition(num_segments=M), reader),
+        TensorDictSequential(FrequencyDecomposition(num_segments=M), reader),
+    ):
         out = model(data.clone())
         # uniform sum of the components: 9 -> 3.25, 39 -> 5.25 (see test_decomposition.py)
         torch.testing.assert_close(out["fd_sum"], torch.tensor([[3.25], [5.25]]))
 
 
 def test_transform_rb():
-    buffer = ReplayBuffer(storage=LazyTensorStorage(8), transform=FrequencyDecomposition(num_segments=M), batch_size=4)
+    buffer = ReplayBuffer(
+        storage=LazyTensorStorage(8), transform=FrequencyDecomposition(num_segments=M), batch_size=4
+    )
     rewards = torch.tensor([[9.0], [-1.5], [0.0], [63.0]])
     buffer.extend(TensorDict({"index": torch.arange(4), "next": {"reward": rewards}}, [4]))
     # stored data is left as it was (the inverse pass is the identity) ...
-    assert "fd_reward" not in buffer.storage[:]["next"].keys()
+    assert "fd_reward" not in buffer.storage[:]["next"]
     # ... and the components are added on sampling
     sample = buffer.sample()
     expected = frequency_decompose(rewards, num_segments=M)[sample["index"]]
@@ -184,7 +191,9 @@ def test_collector_with_partial_resets():
 
     env = SerialEnv(2, [lambda: make_env(3), lambda: make_env(5)])
     env = TransformedEnv(env, RewardSum(in_keys=["reward"]))
-    collector = Collector(env, None, frames_per_batch=30, total_frames=30, auto_register_policy_transforms=False)
+    collector = Collector(
+        env, None, frames_per_batch=30, total_frames=30, auto_register_policy_transforms=False
+    )
     try:
         batch = next(iter(collector))
     finally:

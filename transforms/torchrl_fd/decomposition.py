@@ -102,7 +102,7 @@ def frequency_decompose(reward: Tensor, *, k: float = 2.0, num_segments: int = 6
 
 
 def segment_weights(
-    scheme: str | Sequence[float] | Tensor = "uniform",
+    scheme: str | Sequence[float] | Tensor,
     *,
     k: float = 2.0,
     num_segments: int = 6,

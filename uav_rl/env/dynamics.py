@@ -60,6 +60,16 @@ def exact_step(
     return arc_points(position, heading, omega, speed=speed, times=times)[..., 0, :], heading + omega * dt
 
 
+def wrap_heading(heading: torch.Tensor) -> torch.Tensor:
+    """Heading wrapped to [0, 2π).
+
+    ``torch.remainder`` alone can return 2π itself: in float32, remainder(-1e-8, 2π) = 2π - 1e-8 rounds up
+    to float32(2π); that value is folded onto 0.
+    """
+    heading = torch.remainder(heading, TWO_PI)
+    return torch.where(heading >= TWO_PI, heading - TWO_PI, heading)
+
+
 def integrate(
     position: torch.Tensor,
     heading: torch.Tensor,
@@ -72,4 +82,4 @@ def integrate(
     """Advance one decision with the named integrator; the returned heading is wrapped to [0, 2π)."""
     step = rk4_step if integrator == "rk4" else exact_step
     position, heading = step(position, heading, omega, speed=speed, dt=dt)
-    return position, torch.remainder(heading, TWO_PI)
+    return position, wrap_heading(heading)

@@ -55,14 +55,27 @@ def segment_hits_circles(start: torch.Tensor, end: torch.Tensor, circles: torch.
 
 def segment_hits_rectangles(start: torch.Tensor, end: torch.Tensor, rectangles: torch.Tensor) -> torch.Tensor:
     """Whether each segment touches each closed box (Liang-Barsky slab test): ``[..., R]`` bool."""
-    direction = end - start
-    direction = torch.where(direction.abs() < _PARALLEL_EPS, _PARALLEL_EPS, direction).unsqueeze(-2)
-    origin = start.unsqueeze(-2)
-    t_low = (rectangles[..., :2] - origin) / direction
-    t_high = (rectangles[..., 2:] - origin) / direction
-    t_enter = torch.minimum(t_low, t_high).amax(dim=-1).clamp(min=0.0)
-    t_exit = torch.maximum(t_low, t_high).amin(dim=-1).clamp(max=1.0)
-    return t_enter <= t_exit
+    t_near, t_far = _slab_interval(start.unsqueeze(-2), (end - start).unsqueeze(-2), rectangles)
+    return t_near.clamp(min=0.0) <= t_far.clamp(max=1.0)
+
+
+def _slab_interval(
+    origin: torch.Tensor, direction: torch.Tensor, rectangles: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Parameters where the line ``origin + t * direction`` enters and leaves each closed box: ``[..., R]`` each.
+
+    A direction component parallel to a slab (below ``_PARALLEL_EPS``) puts the line inside that slab for
+    every t when the origin lies within it, faces included, and for no t otherwise. (Dividing by a tiny
+    positive stand-in instead gets an origin exactly on the upper face wrong: 0 / eps = 0 ends the slab.)
+    """
+    low, high = rectangles[..., :2], rectangles[..., 2:]
+    parallel = direction.abs() < _PARALLEL_EPS
+    safe = torch.where(parallel, 1.0, direction)
+    t_low, t_high = (low - origin) / safe, (high - origin) / safe
+    within = (origin >= low) & (origin <= high)
+    t_near = torch.where(parallel, torch.where(within, -torch.inf, torch.inf), torch.minimum(t_low, t_high))
+    t_far = torch.where(parallel, torch.where(within, torch.inf, -torch.inf), torch.maximum(t_low, t_high))
+    return t_near.amax(dim=-1), t_far.amin(dim=-1)
 
 
 def ray_distances(
@@ -98,16 +111,12 @@ def ray_distances(
     t_circle = torch.where(c <= 0, 0.0, torch.where((disc >= 0) & (root >= 0), root, inf)).amin(-1)
 
     # Rectangles: slab test on the half-line.
-    safe_u = torch.where(directions.abs() < _PARALLEL_EPS, _PARALLEL_EPS, directions).unsqueeze(-2)  # [N, K, 1, 2]
-    o = origin.unsqueeze(-2)  # [N, 1, 1, 2]
-    t_low = (rectangles[..., :2].unsqueeze(-3) - o) / safe_u  # [N, K, R, 2]
-    t_high = (rectangles[..., 2:].unsqueeze(-3) - o) / safe_u
-    t_enter = torch.minimum(t_low, t_high).amax(-1)
-    t_exit = torch.maximum(t_low, t_high).amin(-1)
+    t_enter, t_exit = _slab_interval(origin.unsqueeze(-2), directions.unsqueeze(-2), rectangles.unsqueeze(-3))
     hit = (t_enter <= t_exit) & (t_exit >= 0)
     t_rect = torch.where(hit, t_enter.clamp(min=0), inf).amin(-1)
 
     # Bounds, from inside: the nearer wall along each axis the ray moves towards.
+    safe_u = torch.where(directions.abs() < _PARALLEL_EPS, _PARALLEL_EPS, directions).unsqueeze(-2)  # [N, K, 1, 2]
     wall = torch.where(safe_u.squeeze(-2) > 0, bounds[..., 2:].unsqueeze(-2), bounds[..., :2].unsqueeze(-2))
     t_bounds = ((wall - origin) / safe_u.squeeze(-2)).clamp(min=0).amin(-1)
 

@@ -19,7 +19,7 @@ from torchrl.envs import EnvBase
 
 from uav_rl.env import geometry
 from uav_rl.env.config import EnvConfig
-from uav_rl.env.dynamics import TWO_PI, arc_points, integrate
+from uav_rl.env.dynamics import TWO_PI, arc_points, integrate, wrap_heading
 from uav_rl.env.maps import MapSpec, load_map, obstacle_tensors, random_layouts
 from uav_rl.env.reward import RewardTerms, heuristic_reward
 
@@ -178,7 +178,9 @@ class UAVEnv(EnvBase):
         if cfg.initial_heading is None:
             heading = torch.rand(n, 1, generator=self._generator, device=dev) * TWO_PI
         else:
-            heading = torch.full((n, 1), math.remainder(cfg.initial_heading, TWO_PI) % TWO_PI, device=dev)
+            # Wrapped in float64 first (precise for large angles), then again after the cast to float32.
+            wrapped = math.remainder(cfg.initial_heading, TWO_PI) % TWO_PI
+            heading = wrap_heading(torch.full((n, 1), wrapped, device=dev))
         position = self._start.expand(n, 2).clone()
         false = torch.zeros(n, 1, dtype=torch.bool, device=dev)
         out = {

@@ -1,0 +1,66 @@
+"""Env steps/s through ``env.rollout`` for each map and batch size, one torch thread.
+
+    python bench/env_throughput.py [--sizes 1 64 1024 4096] [--maps simple mixed dense random] [--steps 200]
+
+Writes the table to docs/PERFORMANCE.md (section env-throughput) and prints it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import write_section  # noqa: E402
+
+from uav_rl.env import UAVEnv  # noqa: E402
+
+
+def measure(map_name: str, num_envs: int, steps: int, observation: str, device: str, repeats: int = 3) -> float:
+    """Best-of-``repeats`` steps/s of a random-action rollout with automatic partial resets."""
+    env = UAVEnv(map_name, num_envs, seed=0, observation=observation, device=device)
+    env.rollout(10, break_when_any_done=False)  # warm-up
+    best = 0.0
+    for _ in range(repeats):
+        start = time.perf_counter()
+        env.rollout(steps, break_when_any_done=False)
+        if device.startswith("cuda"):
+            torch.cuda.synchronize()
+        best = max(best, num_envs * steps / (time.perf_counter() - start))
+    return best
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024, 4096])
+    parser.add_argument("--maps", nargs="+", default=["simple", "mixed", "dense", "random"])
+    parser.add_argument("--observations", nargs="+", default=["paper", "sensor"])
+    parser.add_argument("--steps", type=int, default=200)
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--no-write", action="store_true", help="print only; leave docs/ untouched")
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+
+    rows = []
+    for observation in args.observations:
+        for map_name in args.maps:
+            rates = [measure(map_name, n, args.steps, observation, args.device) for n in args.sizes]
+            rows.append((observation, map_name, rates))
+            print(observation, map_name, " ".join(f"{r:,.0f}" for r in rates), flush=True)
+    header = "| observation | map | " + " | ".join(f"N={n}" for n in args.sizes) + " |"
+    lines = [header, "|" + "---|" * (len(args.sizes) + 2)]
+    lines += [f"| {o} | {m} | " + " | ".join(f"{r:,.0f}" for r in rates) + " |" for o, m, rates in rows]
+    body = ("### Env throughput (steps/s, `env.rollout` with random actions and partial resets, best of 3)\n\n"
+            + "\n".join(lines))
+    print(body)
+    if not args.no_write:
+        write_section(f"env-throughput-{args.device}", body)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,81 @@
+"""Bad input is validated before anything runs: one line naming field, value and what is allowed; exit 2."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from uav_rl.config import ConfigError, validate
+from tests.test_train import CONF, ROOT, make_config
+
+_ = CONF
+
+RULES = [
+    ("algo.k=1.0", "algo.k"),
+    ("algo.k=0.5", "algo.k"),
+    ("algo.num_segments=0", "algo.num_segments"),
+    ("algo.weights=[1,2,3]", "algo.weights"),
+    ("algo.weights=[1,2,3,4,5,-1]", "algo.weights"),
+    ("algo.weights=bogus", "algo.weights"),
+    ("algo.gamma=0", "algo.gamma"),
+    ("algo.gamma=1.5", "algo.gamma"),
+    ("algo.lmbda=-0.1", "algo.lmbda"),
+    ("algo.lmbda=1.1", "algo.lmbda"),
+    ("algo.lr_actor=0", "algo.lr_actor"),
+    ("algo.lr_critic=-1e-3", "algo.lr_critic"),
+    ("env.num_envs=0", "env.num_envs"),
+    ("total_frames=0", "total_frames"),
+    ("algo.critic=both", "algo.critic"),
+    ("algo.minibatch_size=100000", "algo.minibatch_size"),
+]
+
+
+@pytest.mark.parametrize(("override", "field"), RULES)
+def test_each_rule_names_the_field(override: str, field: str) -> None:
+    cfg = make_config(override)
+    with pytest.raises(ConfigError) as error:
+        validate(cfg)
+    message = str(error.value)
+    assert message.startswith(f"{field}=")
+    assert "must be" in message
+
+
+def test_valid_defaults_pass() -> None:
+    validate(make_config())
+    validate(make_config("algo=ppo", "env=dense"))
+    validate(make_config("algo.weights=[1,1,2,2,4,4]"))
+
+
+def run_cli(*overrides: str, tmp_path: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "uav_rl.train", "logger=none", "progress=false", *overrides,
+         f"hydra.run.dir={tmp_path / 'run'}"],
+        capture_output=True, text=True, cwd=ROOT, timeout=120,
+    )
+
+
+@pytest.mark.parametrize(
+    ("override", "expected"),
+    [
+        ("algo.k=1", "algo.k=1.0: must be a finite number > 1"),
+        ("env.map=nowhere.yaml", "map='nowhere.yaml': file not found"),
+        ("env.speed=-3", "speed=-3.0: must be a finite number > 0"),
+    ],
+)
+def test_cli_bad_input_exits_2_with_one_line(override: str, expected: str, tmp_path: Path) -> None:
+    result = run_cli(override, tmp_path=tmp_path)
+    assert result.returncode == 2
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert lines == [f"error: {expected}"], result.stderr
+    assert "Traceback" not in result.stderr + result.stdout
+    assert not (tmp_path / "run").exists()
+
+
+def test_cli_unknown_key_is_hydras_error(tmp_path: Path) -> None:
+    result = run_cli("algo.kk=2", tmp_path=tmp_path)
+    assert result.returncode != 0
+    assert "kk" in result.stderr
+    assert "Traceback" not in result.stderr

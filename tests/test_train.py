@@ -1,0 +1,136 @@
+"""The training app: config composition, outputs, the FD estimator really used, resume, learning."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from torchrl.objectives.value import GAE
+
+import torchrl_fd as fd
+from uav_rl.cli import to_dataclass
+from uav_rl.config import TrainConfig
+from uav_rl.train import Trainer, build_advantage, train
+
+ROOT = Path(__file__).resolve().parents[1]
+CONF = ROOT / "conf"
+TINY = [
+    "logger=none",
+    "env.num_envs=8",
+    "algo.frames_per_batch=256",
+    "algo.minibatch_size=128",
+    "algo.epochs=2",
+    "eval.episodes=8",
+    "eval.interval_frames=256",
+    "total_frames=512",
+    "progress=false",
+    "device=cpu",
+]
+SUMMARY_KEYS = {
+    "algo", "env", "seed", "frames", "wall_time_s", "success_rate", "collision_rate", "out_of_bounds_rate",
+    "timeout_rate", "average_reward", "path_length", "episodes", "frames_to_target",
+}
+
+
+def make_config(*overrides: str) -> TrainConfig:
+    with initialize_config_dir(config_dir=str(CONF), version_base=None):
+        cfg = compose("config", overrides=list(overrides))
+    return to_dataclass(cfg, TrainConfig)
+
+
+@pytest.mark.parametrize("env", ["simple", "mixed", "dense", "random"])
+@pytest.mark.parametrize("algo", ["ppo", "fdppo", "ppo_paper", "fdppo_paper"])
+def test_every_env_and_algo_composes(env: str, algo: str) -> None:
+    cfg = make_config(f"env={env}", f"algo={algo}")
+    assert cfg.env.map == env
+    assert cfg.algo.name == algo.removesuffix("_paper")
+    if algo.endswith("_paper"):
+        assert (cfg.algo.lmbda, cfg.algo.epochs, cfg.algo.frames_per_batch) == (1.0, 80, 800)
+        assert cfg.algo.policy == "gaussian"
+
+
+def test_defaults_are_mixed_fdppo_wandb_offline() -> None:
+    cfg = make_config()
+    assert (cfg.env.map, cfg.algo.name, cfg.logger.backend, cfg.logger.mode) == ("mixed", "fdppo", "wandb", "offline")
+    assert cfg.num_threads == 1
+
+
+def test_paper_experiment_uses_paper_observation() -> None:
+    cfg = make_config("experiment=paper_fdppo")
+    assert cfg.env.observation == "paper"
+    assert cfg.algo.name == "fdppo" and cfg.algo.weights == "uniform" and cfg.algo.epochs == 80
+
+
+def test_cli_tiny_run_writes_every_output(tmp_path: Path) -> None:
+    run_dir = tmp_path / "run"
+    result = subprocess.run(
+        [sys.executable, "-m", "uav_rl.train", *TINY, "logger=csv", f"hydra.run.dir={run_dir}"],
+        capture_output=True, text=True, cwd=ROOT, timeout=300,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert set(summary) == SUMMARY_KEYS
+    assert summary["frames"] == 512 and summary["episodes"] == 8
+    rates = [summary[k] for k in ("success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate")]
+    assert sum(rates) == pytest.approx(1.0)
+    for name in ("checkpoints/last.pt", "trajectories.png", "learning_curve.png", ".hydra/config.yaml"):
+        assert (run_dir / name).is_file(), name
+    assert list((run_dir / "logs").rglob("eval/success_rate.csv"))
+
+
+def test_fdppo_per_segment_critic_has_one_head_per_segment(tmp_path: Path) -> None:
+    cfg = make_config(*TINY, "algo=fdppo", "algo.critic=per_segment", "algo.num_segments=5", "algo.weights=uniform")
+    trainer = Trainer(cfg, tmp_path)
+    assert isinstance(trainer.advantage, fd.FrequencyDecompositionReturn)
+    batch = next(iter(trainer.collector))
+    trainer.advantage(batch)
+    assert batch["state_value"].shape[-1] == 5
+    assert batch["value_target"].shape[-1] == 5
+    assert batch["advantage"].shape[-1] == 1
+    trainer.collector.shutdown()
+
+
+@pytest.mark.parametrize(("weights", "same"), [("geometric", True), ("uniform", False), ("sqrt", False)])
+def test_fdppo_advantage_differs_from_ppo_unless_geometric(tmp_path: Path, weights: str, same: bool) -> None:
+    cfg = make_config(*TINY, "algo=fdppo", f"algo.weights={weights}", "algo.num_segments=8")
+    trainer = Trainer(cfg, tmp_path)
+    batch = next(iter(trainer.collector))
+    trainer.collector.shutdown()
+    # Rewards on the goal step reach ~45, inside the 2^8 - 1 = 255 capacity of M = 8 geometric segments.
+    gae = GAE(gamma=cfg.algo.gamma, lmbda=cfg.algo.lmbda, value_network=trainer.critic)
+    expected = gae(batch.clone())["advantage"]
+    got = build_advantage(cfg, trainer.critic)(batch.clone())["advantage"]
+    assert torch.allclose(got, expected, atol=1e-4) is same
+
+
+def test_resume_ends_like_the_uninterrupted_run(tmp_path: Path) -> None:
+    full = ["eval.interval_frames=256", "checkpoint.interval_frames=256"]
+    cfg = make_config(*TINY, *full, "total_frames=768")
+    uninterrupted = train(cfg, tmp_path / "full")
+    weights_full = torch.load(tmp_path / "full/checkpoints/last.pt", weights_only=False)["actor"]
+
+    train(make_config(*TINY, *full, "total_frames=512"), tmp_path / "part")  # the "interrupted" run
+    resumed_cfg = make_config(*TINY, *full, "total_frames=768",
+                              f"checkpoint.resume={tmp_path / 'part/checkpoints/last.pt'}")
+    resumed = train(resumed_cfg, tmp_path / "resumed")
+    weights_resumed = torch.load(tmp_path / "resumed/checkpoints/last.pt", weights_only=False)["actor"]
+
+    for key in ("frames", "success_rate", "average_reward", "collision_rate", "path_length", "frames_to_target"):
+        assert resumed[key] == uninterrupted[key], key
+    for name, tensor in weights_full.items():
+        assert torch.equal(tensor, weights_resumed[name]), name
+
+
+@pytest.mark.slow
+def test_ppo_learns_on_simple(tmp_path: Path) -> None:
+    cfg = make_config("env=simple", "algo=ppo", "logger=none", "progress=false", "device=cpu",
+                      "total_frames=65536", "eval.interval_frames=16384", "eval.episodes=100")
+    summary = train(cfg, tmp_path)
+    history = json.loads((tmp_path / "summary.json").read_text())
+    assert history["frames"] == 65536
+    assert summary["success_rate"] >= 0.8
