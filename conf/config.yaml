@@ -9,7 +9,7 @@ defaults:
 
 seed: 0
 device: auto
-total_frames: 200000
+total_frames: 100000
 num_threads: 1
 
 hydra:

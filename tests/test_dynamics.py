@@ -39,21 +39,25 @@ def test_straight_flight_north_west():
     torch.testing.assert_close(positions[-1], torch.tensor([-2 * step, 2 * step], dtype=torch.float64), atol=1e-5, rtol=0)
 
 
-@pytest.mark.parametrize(("integrator", "tolerance"), [("rk4", 1e-2), ("exact", 1e-4)])
+# RK4's position update is Simpson's rule on v e^{i psi(t)}: an error of v omega^4 dt^5 / 2880 = 5.2e-3 m per
+# step, along the velocity at mid-step, so it turns by omega dt each step. Summed, |sum_k e^{ik}| <= 1 / sin(1/2):
+# the drift stays below 5.2e-3 / sin(0.5) = 1.09e-2 m forever instead of growing.
+RK4_CIRCLE_BOUND = SPEED / 2880 / math.sin(0.5) + 1e-4
+
+
+@pytest.mark.parametrize(("integrator", "tolerance"), [("rk4", RK4_CIRCLE_BOUND), ("exact", 1e-4)])
 def test_constant_turn_stays_on_the_analytic_circle(integrator, tolerance):
     # omega = 1 rad/s at 15 m/s from heading 0: a left turn on the circle of radius v / omega = 15 m around
     # (0, 15); after t seconds the analytic position is (15 sin t, 15 (1 - cos t)).
-    steps = 20
+    steps = 60
     positions, headings = fly([1.0] * steps, integrator=integrator)
     centre = torch.tensor([0.0, 15.0], dtype=torch.float64)
     radius = torch.linalg.vector_norm(positions - centre, dim=-1)
     assert (radius - 15.0).abs().max() < tolerance
     times = torch.arange(steps + 1, dtype=torch.float64)
     analytic = torch.stack([15 * torch.sin(times), 15 * (1 - torch.cos(times))], dim=-1)
-    # RK4 position error per step is Simpson's: v * omega^4 * dt^5 / 2880 = 5.2e-3 m, mostly along track.
-    along_track = 20 * 15 / 2880 if integrator == "rk4" else 1e-4
-    assert (positions - analytic).norm(dim=-1).max() < along_track + 1e-4
-    torch.testing.assert_close(headings, torch.remainder(times, 2 * math.pi), atol=1e-5, rtol=0)
+    assert (positions - analytic).norm(dim=-1).max() < tolerance
+    torch.testing.assert_close(headings, torch.remainder(times, 2 * math.pi), atol=1e-4, rtol=0)
 
 
 def test_right_turn_goes_clockwise():
@@ -100,7 +104,7 @@ def test_wrap_heading_by_hand():
 
 @settings(max_examples=50, deadline=None)
 @given(
-    heading=st.floats(0.0, 6.28318, width=32),
+    heading=st.floats(-10.0, 10.0, width=32),
     omega=st.floats(-1.0, 1.0, width=32),
     integrator=st.sampled_from(["rk4", "exact"]),
 )

@@ -45,9 +45,9 @@ class AlgoConfig:
     """PPO clip range ε (paper section V.A)."""
     epochs: int = 10
     """Passes over each collected batch (the paper's template uses K = 80 full-batch epochs)."""
-    frames_per_batch: int = 4096
+    frames_per_batch: int = 2048
     """Frames collected between updates (num_envs x steps)."""
-    minibatch_size: int = 512
+    minibatch_size: int = 256
     """Frames per gradient step."""
     lr_actor: float = 3.0e-4
     """Actor learning rate (paper section V.A)."""
@@ -107,7 +107,7 @@ class LoggerConfig:
 class EvalConfig:
     episodes: int = 200
     """Deterministic evaluation episodes (the paper tests 200), run as one batch of envs."""
-    interval_frames: int = 16384
+    interval_frames: int = 8192
     """Frames between evaluations; one more runs at the end."""
     seed_offset: int = 10_000
     """The evaluation env is seeded with seed + seed_offset, apart from the training env."""
@@ -142,7 +142,7 @@ class TrainConfig:
     """Seeds torch, the training env (seed) and the evaluation env (seed + eval.seed_offset)."""
     device: str = "auto"
     """auto (cuda when available), cpu or cuda."""
-    total_frames: int = 200_000
+    total_frames: int = 100_000
     """Environment frames to train for."""
     num_threads: int = 1
     """torch intra-op threads; 1 is fastest on small machines (contended threads collapse throughput)."""

@@ -312,3 +312,14 @@ def test_device_argument_and_data_device(device, critic):
     assert out["advantage"].device.type == out["value_target"].device.type == device
     torch.testing.assert_close(out["advantage"].cpu(), expected["advantage"], rtol=1e-5, atol=1e-4)
     torch.testing.assert_close(out["value_target"].cpu(), expected["value_target"], rtol=1e-5, atol=1e-4)
+
+
+def test_value_estimate_returns_the_target_and_leaves_the_data_alone():
+    data, critic = make_batch(), make_critic(M)
+    estimator = FrequencyDecompositionReturn(
+        gamma=GAMMA, lmbda=LMBDA, value_network=critic, critic="per_segment"
+    )
+    keys_before = set(data.keys(True, True))
+    target = estimator.value_estimate(data)
+    assert set(data.keys(True, True)) == keys_before
+    torch.testing.assert_close(target, estimator(data.clone())["value_target"])

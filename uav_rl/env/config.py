@@ -105,11 +105,11 @@ class EnvConfig:
         _positive("dt", self.dt)
         _positive("position_scale", self.position_scale)
         _positive("ray_range", self.ray_range)
-        if not isinstance(self.max_steps, int) or self.max_steps < 1:
+        if not _integer(self.max_steps) or self.max_steps < 1:
             raise ValueError(f"max_steps={self.max_steps!r}: must be an integer >= 1")
-        if not isinstance(self.collision_substeps, int) or self.collision_substeps < 1:
+        if not _integer(self.collision_substeps) or self.collision_substeps < 1:
             raise ValueError(f"collision_substeps={self.collision_substeps!r}: must be an integer >= 1")
-        if not isinstance(self.n_rays, int) or self.n_rays < 1:
+        if not _integer(self.n_rays) or self.n_rays < 1:
             raise ValueError(f"n_rays={self.n_rays!r}: must be an integer >= 1")
         if self.integrator not in INTEGRATORS:
             raise ValueError(f"integrator={self.integrator!r}: must be one of {INTEGRATORS}")
@@ -134,6 +134,11 @@ def _build(cls: type, params: dict[str, Any], where: str) -> Any:
     if unknown:
         raise ValueError(f"{where}: unknown parameter(s) {unknown}; allowed: {sorted(names)}")
     return cls(**params)
+
+
+def _integer(value: Any) -> bool:
+    # bool is an int subclass: max_steps=True would silently mean 1.
+    return isinstance(value, int) and not isinstance(value, bool)
 
 
 def _finite(value: Any) -> bool:

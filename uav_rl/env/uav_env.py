@@ -65,7 +65,10 @@ class UAVEnv(EnvBase):
         elif params:
             import dataclasses
 
-            config = dataclasses.replace(config, **params)
+            # Through from_kwargs rather than dataclasses.replace, so an unknown name is a ValueError that
+            # lists the allowed ones (replace raises a bare TypeError).
+            fields = {f.name: getattr(config, f.name) for f in dataclasses.fields(config)}
+            config = EnvConfig.from_kwargs({**fields, **params})
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         self.config = config
         self.num_envs = num_envs

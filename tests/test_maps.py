@@ -1,0 +1,280 @@
+"""Map loading and validation, and the random map generator (clearance, reachability, per-env resampling)."""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+import pytest
+import torch
+import yaml
+
+from uav_rl.env import BUILTIN_MAPS, MAP_NAMES, MapError, MapSpec, RandomMapConfig, UAVEnv, load_map
+from uav_rl.env.maps import RandomLayouts, _goal_reachable, obstacle_tensors, random_layouts
+
+# ------------------------------------------------------------------ built-in maps and loading
+
+
+def test_builtin_names():
+    assert set(MAP_NAMES) == {"simple", "mixed", "dense", "random"}
+    assert load_map("random") == "random"
+
+
+@pytest.mark.parametrize("name", sorted(BUILTIN_MAPS))
+def test_builtin_maps_follow_table_1(name):
+    spec = load_map(name)
+    assert isinstance(spec, MapSpec)
+    assert spec.name == name
+    assert spec.start == (0.0, 0.0)
+    assert spec.goal_radius == 12.0
+    assert spec.bounds == ((-300.0, 800.0), (-300.0, 800.0))
+    assert math.dist(spec.start, spec.goal) == pytest.approx(353.553, abs=1e-3)  # 250 * sqrt(2)
+    assert spec.circles or spec.rectangles
+
+
+def test_yaml_round_trip(tmp_path):
+    original = load_map("mixed")
+    path = tmp_path / "my_map.yaml"
+    path.write_text(yaml.safe_dump(original.to_dict()))
+    loaded = load_map(path)
+    assert loaded.to_dict() == original.to_dict()
+    assert loaded.name == "my_map"
+    assert load_map(str(path)).to_dict() == original.to_dict()  # a str path too
+
+
+def test_dict_map_with_defaults():
+    spec = load_map({"goal": [100, 50], "circles": [[40, 20, 5]]})
+    assert spec.start == (0.0, 0.0)
+    assert spec.goal == (100.0, 50.0)
+    assert spec.goal_radius == 12.0
+    assert spec.circles == ((40.0, 20.0, 5.0),)
+    assert spec.rectangles == ()
+
+
+def test_a_mapspec_passes_through_validation():
+    spec = MapSpec(goal=(10.0, 10.0))
+    assert load_map(spec) is spec
+    with pytest.raises(MapError, match=r"map\.goal=\[900\.0, 0\.0\]"):
+        load_map(MapSpec(goal=(900.0, 0.0)))
+
+
+@pytest.mark.parametrize(
+    ("overrides", "pattern"),
+    [
+        ({"start": [60, 110], "circles": [[60, 110, 28]]}, r"map\.start=\[60\.0, 110\.0\]: lies inside an obstacle"),
+        ({"rectangles": [[-5, -5, 5, 5]]}, r"map\.start=\[0\.0, 0\.0\]: lies inside an obstacle"),
+        ({"goal": [250, 250], "circles": [[250, 255, 10]]}, r"map\.goal=\[250\.0, 250\.0\]: lies inside an obstacle"),
+        ({"goal": [900, 0]}, r"map\.goal=\[900\.0, 0\.0\]: must lie strictly inside bounds"),
+        ({"start": [-300, 0]}, r"map\.start=\[-300\.0, 0\.0\]: must lie strictly inside bounds"),
+        ({"circles": [[100, 100, 0]]}, r"map\.circles\[0\]=\[100\.0, 100\.0, 0\.0\]: radius must be > 0"),
+        ({"circles": [[5, 5, 1], [100, 100, -3]]}, r"map\.circles\[1\]=\[100\.0, 100\.0, -3\.0\]: radius must be > 0"),
+        ({"goal_radius": 0}, r"map\.goal_radius=0\.0: must be > 0"),
+        ({"bounds": [[10, -10], [-300, 800]]}, r"map\.bounds=\[\[10\.0, -10\.0\], \[-300\.0, 800\.0\]\]: each range"),
+        ({"bounds": [[-300, 800], [5, 5]]}, r"map\.bounds=\[\[-300\.0, 800\.0\], \[5\.0, 5\.0\]\]: each range"),
+        ({"rectangles": [[30, 30, 20, 40]]}, r"map\.rectangles\[0\]=\[30\.0, 30\.0, 20\.0, 40\.0\]: need x_min < x_max"),
+        ({"obstacles": []}, r"unknown key\(s\) \['obstacles'\]"),
+        ({"circles": [[1, 2]]}, r"map\.circles\[0\]=\[1, 2\]: must be a list of 3 numbers"),
+        ({"goal": [1, float("nan")]}, r"map\.goal=nan: must be a finite number"),
+        ({"goal_radius": "12"}, r"map\.goal_radius='12': must be a finite number"),
+        ({"goal": [100, True]}, r"map\.goal=True: must be a finite number"),
+    ],
+)
+def test_invalid_dict_maps_name_field_and_value(overrides, pattern):
+    with pytest.raises(MapError, match=pattern):
+        load_map(overrides)
+
+
+def test_map_errors_are_value_errors_and_reach_the_env():
+    assert issubclass(MapError, ValueError)
+    with pytest.raises(MapError, match=r"map\.goal_radius=-1\.0"):
+        UAVEnv({"goal_radius": -1}, num_envs=1)
+
+
+def test_broken_yaml_names_the_file(tmp_path):
+    path = tmp_path / "broken.yaml"
+    path.write_text("start: [0, 0\ngoal: [1, 2]\n")
+    with pytest.raises(MapError, match=r"map='.*broken\.yaml': broken YAML"):
+        load_map(path)
+
+
+def test_yaml_holding_a_list_is_rejected(tmp_path):
+    path = tmp_path / "list.yaml"
+    path.write_text("- 1\n- 2\n")
+    with pytest.raises(MapError, match=r"list\.yaml'.*must hold a mapping.*got list"):
+        load_map(path)
+
+
+def test_yaml_with_an_invalid_layout_names_the_field(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump({"goal": [250, 250], "circles": [[250, 250, 30]]}))
+    with pytest.raises(MapError, match=r"map\.goal=\[250\.0, 250\.0\]: lies inside an obstacle"):
+        load_map(path)
+
+
+def test_missing_file(tmp_path):
+    missing = tmp_path / "nowhere.yaml"
+    with pytest.raises(MapError, match=r"map='.*nowhere\.yaml': file not found"):
+        load_map(missing)
+
+
+def test_unknown_name_lists_the_builtins():
+    with pytest.raises(MapError, match=r"map='mixd': not a built-in map \['simple', 'mixed', 'dense', 'random'\]"):
+        load_map("mixd")
+
+
+def test_obstacle_tensors_pad_with_far_zero_size_obstacles():
+    circles, rectangles = obstacle_tensors([load_map("simple"), load_map("mixed")])
+    assert circles.shape == (2, 5, 3) and rectangles.shape == (2, 4, 4)
+    # mixed has 3 circles: slots 3 and 4 are padding; simple has no rectangles: all 4 slots are padding.
+    torch.testing.assert_close(circles[1, 3:], torch.tensor([[1e6, 1e6, 0.0]] * 2))
+    torch.testing.assert_close(rectangles[0], torch.full((4, 4), 1e6))
+    torch.testing.assert_close(circles[1, :3], torch.tensor(load_map("mixed").circles, dtype=torch.float32))
+
+
+# ------------------------------------------------------------------ random maps
+
+CONFIG = RandomMapConfig()
+CELL = 5.0
+# A 10 m cell of the generator's grid is free as a whole; its 5 m quarters then have centres at least 2.5 m
+# from any obstacle, so whatever the generator accepted has a path of such centres.
+MIN_CLEARANCE = 2.4
+
+
+def _signed_distance_numpy(points: np.ndarray, circles: np.ndarray, rectangles: np.ndarray) -> np.ndarray:
+    """Independent float64 re-implementation of the obstacle signed distance, ``[P]``."""
+    distance = np.full(len(points), np.inf)
+    for x, y, r in circles:
+        if r > 0:
+            distance = np.minimum(distance, np.hypot(points[:, 0] - x, points[:, 1] - y) - r)
+    for x0, y0, x1, y1 in rectangles:
+        if x0 < 0.5e6:
+            dx = np.maximum(np.maximum(x0 - points[:, 0], points[:, 0] - x1), 0.0)
+            dy = np.maximum(np.maximum(y0 - points[:, 1], points[:, 1] - y1), 0.0)
+            inside = np.minimum(np.maximum(np.maximum(x0 - points[:, 0], points[:, 0] - x1),
+                                           np.maximum(y0 - points[:, 1], points[:, 1] - y1)), 0.0)
+            distance = np.minimum(distance, np.hypot(dx, dy) + inside)
+    return distance
+
+
+def _reachable_by_bfs(start, goal, circles: np.ndarray, rectangles: np.ndarray) -> bool:
+    """Breadth-first search on a 5 m grid (8-neighbour) over cells whose centre is 2.4 m clear of obstacles.
+
+    The grid covers the obstacles, start and goal grown by 40 m: beyond the obstacles everything is free,
+    so a path leaving that box can always be rerouted along its free rim.
+    """
+    real_c = circles[circles[:, 2] > 0]
+    real_r = rectangles[rectangles[:, 0] < 0.5e6]
+    corners = [np.array(start), np.array(goal)]
+    corners += [c[:2] - c[2] for c in real_c] + [c[:2] + c[2] for c in real_c]
+    corners += [r[:2] for r in real_r] + [r[2:] for r in real_r]
+    low, high = np.min(corners, axis=0) - 40.0, np.max(corners, axis=0) + 40.0
+    xs, ys = np.arange(low[0], high[0], CELL), np.arange(low[1], high[1], CELL)
+    grid = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
+    free = (_signed_distance_numpy(grid, real_c, real_r) > MIN_CLEARANCE).reshape(len(xs), len(ys))
+
+    def cell(point):
+        return int(round((point[0] - low[0]) / CELL)), int(round((point[1] - low[1]) / CELL))
+
+    source, target = cell(start), cell(goal)
+    assert free[source] and free[target]
+    seen = np.zeros_like(free)
+    seen[source] = True
+    queue = deque([source])
+    while queue:
+        i, j = queue.popleft()
+        if (i, j) == target:
+            return True
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                a, b = i + di, j + dj
+                if 0 <= a < len(xs) and 0 <= b < len(ys) and free[a, b] and not seen[a, b]:
+                    seen[a, b] = True
+                    queue.append((a, b))
+    return False
+
+
+def _layouts(seed: int, num: int = 4, config: RandomMapConfig = CONFIG) -> RandomLayouts:
+    generator = torch.Generator().manual_seed(seed)
+    return random_layouts(num, config, generator=generator)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_random_layouts_keep_clearance_and_a_reachable_goal(seed):
+    layouts = _layouts(seed)
+    for b in range(4):
+        goal = layouts.goal[b].double().numpy()
+        circles, rectangles = layouts.circles[b].double().numpy(), layouts.rectangles[b].double().numpy()
+        distance = math.dist(goal, (0.0, 0.0))
+        assert CONFIG.goal_distance[0] - 1e-3 <= distance <= CONFIG.goal_distance[1] + 1e-3
+        angle = math.atan2(goal[1], goal[0])
+        assert CONFIG.goal_angle[0] - 1e-6 <= angle <= CONFIG.goal_angle[1] + 1e-6
+        clearance = _signed_distance_numpy(np.array([[0.0, 0.0], goal]), circles, rectangles)
+        assert (clearance > CONFIG.clearance).all(), clearance
+        assert _reachable_by_bfs((0.0, 0.0), goal, circles, rectangles)
+        real = circles[:, 2] > 0
+        assert real.sum() <= CONFIG.num_circles[1]
+        assert ((circles[real, 2] >= CONFIG.circle_radius[0]) & (circles[real, 2] <= CONFIG.circle_radius[1])).all()
+
+
+def test_random_layouts_differ_per_env_and_repeat_per_seed():
+    first, again, other = _layouts(5), _layouts(5), _layouts(6)
+    goals = first.goal
+    assert torch.cdist(goals, goals)[~torch.eye(4, dtype=torch.bool)].min() > 1.0  # pairwise distinct goals
+    assert not torch.equal(first.circles[0], first.circles[1])
+    for a, b in ((first.goal, again.goal), (first.circles, again.circles), (first.rectangles, again.rectangles)):
+        assert torch.equal(a, b)
+    assert not torch.equal(first.goal, other.goal)
+
+
+def _box_around(x: float, y: float, inner: float, gap: float = 0.0) -> list[list[float]]:
+    """Four 10 m thick walls around (x, y) at half-width ``inner``; ``gap`` opens the south wall."""
+    w = 10.0
+    south = [[x - inner - w, y - inner - w, x - gap / 2, y - inner]]
+    if gap:
+        south.append([x + gap / 2, y - inner - w, x + inner + w, y - inner])
+    else:
+        south = [[x - inner - w, y - inner - w, x + inner + w, y - inner]]
+    return [
+        *south,
+        [x - inner - w, y + inner, x + inner + w, y + inner + w],  # north
+        [x - inner - w, y - inner, x - inner, y + inner],  # west
+        [x + inner, y - inner, x + inner + w, y + inner],  # east
+    ]
+
+
+@pytest.mark.parametrize(("gap", "reachable"), [(0.0, False), (40.0, True)])
+def test_flood_fill_sees_walls_and_gaps(gap, reachable):
+    walls = torch.tensor(_box_around(200.0, 100.0, inner=50.0, gap=gap))
+    layout = RandomLayouts(
+        goal=torch.tensor([[200.0, 100.0]]),
+        circles=torch.tensor([[[1e6, 1e6, 0.0]]]),
+        rectangles=walls[None],
+    )
+    assert _goal_reachable(layout, CONFIG, (0.0, 0.0), ((-300.0, 800.0), (-300.0, 800.0))).tolist() == [reachable]
+    assert _reachable_by_bfs((0.0, 0.0), (200.0, 100.0), layout.circles[0].numpy(), walls.numpy()) is reachable
+
+
+def test_unsatisfiable_generator_config_fails_with_a_clear_error():
+    crowded = RandomMapConfig(num_circles=(60, 60), circle_radius=(45.0, 60.0), clearance=1.0, max_tries=2)
+    with pytest.raises(MapError, match=r"map=random: \d+ layout\(s\) stayed unreachable after random\.max_tries=2"):
+        _layouts(0, num=2, config=crowded)
+
+
+def test_partial_reset_resamples_only_the_reset_envs():
+    env = UAVEnv("random", num_envs=4, seed=0, observation="paper")
+    state = env.reset()
+    goals, circles, rectangles = env._goal.clone(), env._circles.clone(), env._rectangles.clone()
+    observation = state["observation"].clone()
+    reset = torch.tensor([True, False, False, True])
+    state["_reset"] = reset[:, None]
+    state = env.reset(state)
+    changed = (env._goal != goals).any(-1)
+    assert changed.tolist() == reset.tolist()
+    keep = ~reset
+    assert torch.equal(env._circles[keep], circles[keep]) and torch.equal(env._rectangles[keep], rectangles[keep])
+    assert torch.equal(state["observation"][keep], observation[keep])
+    # the reset envs observe their new layout: the last three entries are (goal x, goal y, radius) / 300
+    torch.testing.assert_close(state["observation"][reset, -3:-1], env._goal[reset] / 300.0)
+    assert env.layout(0).goal == pytest.approx(tuple(env._goal[0].tolist()))
+    assert env.layout(0).name == "random[0]"
