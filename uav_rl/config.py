@@ -150,10 +150,25 @@ class TrainConfig:
     """Show a tqdm progress bar."""
 
 
+@dataclass
+class EvaluateConfig:
+    """Top level of ``python -m uav_rl.evaluate``: the checkpoint's stored config is the default; the
+    overrides given on the command line (``env=...``, ``env.*``, ``eval.*``, ``seed``) replace its values."""
+
+    checkpoint: str = "???"
+    """Path to a checkpoint written by ``uav_rl.train`` (``.../checkpoints/last.pt``)."""
+    env: TrainEnvConfig = field(default_factory=TrainEnvConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    seed: int = 0
+    device: str = "auto"
+    num_threads: int = 1
+
+
 def register_configs() -> None:
     """Store the schemas so YAML files can start from them (``defaults: [base_train, _self_]``)."""
     store = ConfigStore.instance()
     store.store(name="base_train", node=TrainConfig)
+    store.store(name="base_evaluate", node=EvaluateConfig)
     store.store(group="env", name="base_env", node=TrainEnvConfig)
     store.store(group="algo", name="base_algo", node=AlgoConfig)
     store.store(group="logger", name="base_logger", node=LoggerConfig)

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
 
 import torch
 from tensordict.nn import TensorDictModuleBase
@@ -95,3 +97,118 @@ def run_episodes(env: UAVEnv, policy: TensorDictModuleBase, *, deterministic: bo
         initial_heading=initial_heading.cpu(),
         trajectories=trajectories,
     )
+
+
+# ---------------------------------------------------------------------------------------------------
+# python -m uav_rl.evaluate checkpoint=PATH [overrides]
+# ---------------------------------------------------------------------------------------------------
+
+EVALUATE_KEYS = ("env", "eval", "seed", "device", "num_threads")
+
+
+def merged_config(stored: dict[str, Any], cli: Any, overrides: list[str]) -> Any:
+    """The checkpoint's training config with the command line's overrides applied on top."""
+    from omegaconf import OmegaConf
+
+    from uav_rl.cli import to_dataclass
+    from uav_rl.config import TrainConfig
+
+    config = OmegaConf.merge(OmegaConf.structured(TrainConfig), stored)
+    cli = OmegaConf.structured(cli)
+    for override in overrides:
+        key = override.lstrip("+~").split("=", 1)[0]
+        if key.split(".")[0] not in EVALUATE_KEYS:
+            continue
+        # `env=dense` selects a whole group; `env.speed=12` one field.
+        OmegaConf.update(config, key, OmegaConf.select(cli, key), merge=False)
+    return to_dataclass(config, TrainConfig)
+
+
+def evaluate_checkpoint(cfg: Any, run_dir: Path) -> dict[str, Any]:
+    """Load ``cfg.checkpoint``, fly ``eval.episodes`` deterministic episodes, write evaluation.json."""
+    from hydra.core.hydra_config import HydraConfig
+
+    from uav_rl import checkpoint as ckpt
+    from uav_rl.config import ConfigError
+    from uav_rl.models import build_actor
+    from uav_rl.train import make_env, resolve_device
+
+    state = ckpt.load_checkpoint(cfg.checkpoint)
+    config = merged_config(state["config"], cfg, list(HydraConfig.get().overrides.task))
+    torch.set_num_threads(config.num_threads)
+    device = resolve_device(config.device)
+    env = make_env(config, num_envs=config.eval.episodes, seed=config.seed + config.eval.seed_offset, device=device)
+    actor = build_actor(env, config.algo).to(device)
+    try:
+        actor.load_state_dict(state["actor"])
+    except RuntimeError:
+        width = state["actor"]["module.0.module.0.0.weight"].shape[-1] if "module.0.module.0.0.weight" in state["actor"] else "?"
+        raise ConfigError(
+            f"env={config.env.map!r} with observation={config.env.observation!r} gives "
+            f"{env.observation_size} observation entries but the checkpoint's actor takes {width}: the 'paper' "
+            "observation depends on the map's obstacle count; evaluate on a map with the same counts or train "
+            "with env.observation=sensor"
+        ) from None
+    results = run_episodes(env, actor)
+    metrics = {"checkpoint": str(cfg.checkpoint), "algo": config.algo.name, "env": config.env.map,
+               "seed": config.seed, "frames": state["frames"], **results.metrics()}
+    ckpt.write_json(run_dir / "evaluation.json", metrics)
+    print(markdown_metrics(metrics))
+    if config.eval.render:
+        from uav_rl.plotting import plot_map
+
+        count = config.eval.trajectories
+        plot_map(env.layout(0), trajectories=results.trajectories[:count] if not env.is_random else results.trajectories[:1],
+                 successes=results.success[:count].tolist(), path=run_dir / "trajectories.png",
+                 title=f"{config.algo.name} on {config.env.map}: evaluation paths")
+    return metrics
+
+
+def markdown_metrics(metrics: dict[str, Any]) -> str:
+    """A Table-2-style markdown table of one evaluation."""
+    def fmt(value: Any, digits: int = 2) -> str:
+        return "–" if value is None else f"{value:.{digits}f}"
+
+    return "\n".join([
+        "| algorithm | map | episodes | average reward | path length (m) | success (%) | collision (%) | "
+        "out of bounds (%) | timeout (%) | mean abs ω (rad/s) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+        f"| {metrics['algo']} | {metrics['env']} | {metrics['episodes']} | {fmt(metrics['average_reward'])} | "
+        f"{fmt(metrics['path_length'])} ± {fmt(metrics['path_length_std'])} | {100 * metrics['success_rate']:.1f} | "
+        f"{100 * metrics['collision_rate']:.1f} | {100 * metrics['out_of_bounds_rate']:.1f} | "
+        f"{100 * metrics['timeout_rate']:.1f} | {fmt(metrics['mean_abs_omega'], 3)} |",
+    ])
+
+
+def _check_evaluate(config: Any) -> None:
+    from uav_rl.checkpoint import load_checkpoint
+    from uav_rl.config import ConfigError
+
+    if config.eval.episodes < 1:
+        raise ConfigError(f"eval.episodes={config.eval.episodes!r}: must be an integer >= 1")
+    if config.eval.planner:
+        raise ConfigError("eval.planner=true: the hybrid-A* planner comparison is not available yet")
+    load_checkpoint(config.checkpoint)
+
+
+def _main() -> None:
+    import sys
+
+    import hydra
+
+    from uav_rl.cli import run_app
+    from uav_rl.config import EvaluateConfig, register_configs
+
+    register_configs()
+
+    @hydra.main(version_base=None, config_path="../conf", config_name="evaluate")
+    def main(cfg: Any) -> None:
+        code = run_app(cfg, EvaluateConfig, evaluate_checkpoint, check=_check_evaluate)
+        if code:
+            sys.exit(code)
+
+    main()
+
+
+if __name__ == "__main__":
+    _main()

@@ -173,6 +173,7 @@ class Trainer:
         self.save()
         self.collector.shutdown()
         summary = self.summary()
+        ckpt.write_json(self.run_dir / "evaluations.json", {"evaluations": self.history})
         ckpt.write_json(self.run_dir / "summary.json", summary)
         self.logger.finish(self.history, self.final_episodes, self.eval_env.layout(0))
         return summary

@@ -1,0 +1,58 @@
+"""python -m uav_rl.evaluate: the checkpoint's config as default, overrides on top, evaluation.json."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.test_train import ROOT, TINY, make_config
+from uav_rl.train import train
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    run_dir = tmp_path_factory.mktemp("run")
+    train(make_config(*TINY, "env=simple"), run_dir)
+    return run_dir / "checkpoints" / "last.pt"
+
+
+def evaluate(*overrides: str, run_dir: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "uav_rl.evaluate", *overrides, f"hydra.run.dir={run_dir}"],
+                          capture_output=True, text=True, cwd=ROOT, timeout=300)
+
+
+def test_evaluate_uses_stored_config_and_overrides(checkpoint: Path, tmp_path: Path) -> None:
+    result = evaluate(f"checkpoint={checkpoint}", "env=dense", "eval.episodes=6", "eval.render=true",
+                      run_dir=tmp_path)
+    assert result.returncode == 0, result.stderr[-2000:]
+    metrics = json.loads((tmp_path / "evaluation.json").read_text())
+    assert metrics["env"] == "dense" and metrics["episodes"] == 6 and metrics["algo"] == "fdppo"
+    assert metrics["frames"] == 512
+    total = sum(metrics[k] for k in ("success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate"))
+    assert total == pytest.approx(1.0)
+    assert "| fdppo | dense | 6 |" in result.stdout
+    assert (tmp_path / "trajectories.png").is_file()
+
+
+def test_evaluate_without_overrides_keeps_training_map(checkpoint: Path, tmp_path: Path) -> None:
+    result = evaluate(f"checkpoint={checkpoint}", "eval.episodes=4", run_dir=tmp_path)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert json.loads((tmp_path / "evaluation.json").read_text())["env"] == "simple"
+
+
+def test_missing_checkpoint_is_one_line_exit_2(tmp_path: Path) -> None:
+    result = evaluate(f"checkpoint={tmp_path / 'none.pt'}", run_dir=tmp_path / "run")
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [f"error: checkpoint='{tmp_path / 'none.pt'}': file not found"]
+
+
+def test_foreign_file_is_a_clear_error(tmp_path: Path) -> None:
+    bogus = tmp_path / "bogus.pt"
+    bogus.write_bytes(b"not a checkpoint at all")
+    result = evaluate(f"checkpoint={bogus}", run_dir=tmp_path / "run")
+    assert result.returncode == 2
+    assert "not a readable checkpoint" in result.stderr and "Traceback" not in result.stderr
