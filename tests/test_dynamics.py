@@ -67,6 +67,31 @@ def test_right_turn_goes_clockwise():
     torch.testing.assert_close(positions[-1], expected, atol=1e-5, rtol=0)
 
 
+@pytest.mark.parametrize("omega", [0.3, 1e-3, 1e-4, 1e-5, 3e-6, 1.1e-6, -2e-6, 5e-7, 0.0])
+@pytest.mark.parametrize("heading", [0.0, 1.0, 2.5, 4.0])
+def test_exact_arc_stays_accurate_for_tiny_yaw_rates(omega, heading):
+    # float64 reference: x = v/omega (sin(psi + omega) - sin psi), y = -v/omega (cos(psi + omega) - cos psi).
+    if omega == 0.0:
+        expected = [15 * math.cos(heading), 15 * math.sin(heading)]
+    else:
+        radius = 15 / omega
+        expected = [
+            radius * (math.sin(heading + omega) - math.sin(heading)),
+            -radius * (math.cos(heading + omega) - math.cos(heading)),
+        ]
+    position, _ = integrate(
+        torch.zeros(1, 2), torch.tensor([[heading]]), torch.tensor([[omega]]), speed=SPEED, dt=DT, integrator="exact"
+    )
+    # The substep points of the swept collision test come from the same closed form.
+    points = arc_points(
+        torch.zeros(1, 2), torch.tensor([[heading]]), torch.tensor([[omega]]), speed=SPEED, times=torch.tensor([0.5, 1.0])
+    )
+    torch.testing.assert_close(position[0].double(), torch.tensor(expected, dtype=torch.float64), atol=1e-4, rtol=0)
+    torch.testing.assert_close(points[0, 1].double(), torch.tensor(expected, dtype=torch.float64), atol=1e-4, rtol=0)
+    half_chord = 7.5 if omega == 0.0 else 2 * 15 / abs(omega) * math.sin(abs(omega) * 0.25)  # after 0.5 s
+    assert float(points[0, 0].norm()) == pytest.approx(half_chord, abs=1e-4)
+
+
 def test_rk4_matches_the_closed_form_step():
     position = torch.tensor([[3.0, -4.0]])
     heading = torch.tensor([[0.7]])

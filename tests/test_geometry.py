@@ -230,9 +230,10 @@ def test_ray_distances_match_marching(origin, angle, circles, boxes):
     ts, clearance = _march(origin, direction, circle_t, box_t, bounds, max_range, step)
     got = geometry.ray_distances(t([origin]), t([[direction]]), circle_t[None], box_t[None], bounds, max_range).item()
     # Contact lies between the first sample within step/2 of a surface (minus a step) and the first sample
-    # on or beyond it; none at all -> max_range.
-    near = (clearance <= step / 2).nonzero()
-    touched = (clearance <= 0).nonzero()
+    # inside; none at all -> max_range. Grazing by less than ROUNDING may count either way (float32, and
+    # direction components below 1e-12 are treated as parallel).
+    near = (clearance <= step / 2 + ROUNDING).nonzero()
+    touched = (clearance <= -ROUNDING).nonzero()
     lower = max(float(ts[near[0]]) - step, 0.0) if len(near) else max_range
     upper = float(ts[touched[0]]) if len(touched) else max_range
     assert lower - ROUNDING <= got <= min(upper, max_range) + ROUNDING

@@ -174,7 +174,7 @@ def _reachable_by_bfs(start, goal, circles: np.ndarray, rectangles: np.ndarray) 
     free = (_signed_distance_numpy(grid, real_c, real_r) > MIN_CLEARANCE).reshape(len(xs), len(ys))
 
     def cell(point):
-        return int(round((point[0] - low[0]) / CELL)), int(round((point[1] - low[1]) / CELL))
+        return round((point[0] - low[0]) / CELL), round((point[1] - low[1]) / CELL)
 
     source, target = cell(start), cell(goal)
     assert free[source] and free[target]

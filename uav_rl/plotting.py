@@ -103,7 +103,9 @@ def plot_map(
     return figure
 
 
-def render_rgb(map: MapSpec | str | Path | dict[str, Any], trajectories: Sequence[Any] | Any | None) -> np.ndarray:
+def render_rgb(
+    map: MapSpec | str | Path | dict[str, Any], trajectories: Sequence[Any] | Any | None = None
+) -> np.ndarray:
     """The :func:`plot_map` picture as an RGB frame ``[H, W, 3]`` uint8 (for ``render_mode="rgb_array"``)."""
     figure = Figure(figsize=RENDER_SIZE_IN, dpi=RENDER_DPI)
     canvas = FigureCanvasAgg(figure)

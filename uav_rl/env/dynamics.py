@@ -11,8 +11,6 @@ import math
 import torch
 
 TWO_PI = 2 * math.pi
-# Below this |omega * dt| the arc formulas divide by ~0; the straight-line limit is exact to O(omega*dt^2).
-_STRAIGHT_EPS = 1e-6
 
 
 def unicycle_derivative(heading: torch.Tensor, omega: torch.Tensor, speed: float) -> torch.Tensor:
@@ -37,18 +35,16 @@ def arc_points(
 ) -> torch.Tensor:
     """Exact positions on the constant-yaw-rate arc after each of ``times [S]``: ``[..., S, 2]``.
 
-    Closed form: x(t) = x0 + v/omega (sin(psi0 + omega t) - sin psi0), y(t) = y0 - v/omega (cos(...) - cos psi0),
-    with the straight line as the omega -> 0 limit.
+    Closed form: after t the UAV has moved along the chord of the arc, of length 2 v/omega sin(omega t / 2)
+    = v t sinc(omega t / 2), in the direction of the mid-arc heading psi0 + omega t / 2. (The textbook form
+    v/omega (sin(psi0 + omega t) - sin psi0) is the same in exact arithmetic but cancels catastrophically in
+    float32 for small omega: 3 m wrong in a 15 m step at omega = 1e-6 rad/s. The sinc form is exact at omega = 0.)
     """
-    turned = heading + omega * times  # [..., S]
-    straight = omega.abs() * times.max() < _STRAIGHT_EPS  # [..., 1]
-    safe_omega = torch.where(straight, 1.0, omega)
-    radius = speed / safe_omega
-    sin0, cos0 = torch.sin(heading), torch.cos(heading)
-    arc_dx = radius * (torch.sin(turned) - sin0)
-    arc_dy = -radius * (torch.cos(turned) - cos0)
-    dx = torch.where(straight, speed * times * cos0, arc_dx)
-    dy = torch.where(straight, speed * times * sin0, arc_dy)
+    half_turn = 0.5 * omega * times  # [..., S]
+    chord = speed * times * torch.sinc(half_turn / math.pi)  # torch.sinc(x) = sin(pi x) / (pi x)
+    mid_heading = heading + half_turn
+    dx = chord * torch.cos(mid_heading)
+    dy = chord * torch.sin(mid_heading)
     return position.unsqueeze(-2) + torch.stack([dx, dy], dim=-1)
 
 

@@ -16,18 +16,20 @@ _PARALLEL_EPS = 1e-12
 
 def circle_signed_distance(points: torch.Tensor, circles: torch.Tensor) -> torch.Tensor:
     """Distance from each point to each circle's surface, negative inside: ``[..., C]``."""
-    offset = points.unsqueeze(-2) - circles[..., :2]
-    return torch.linalg.vector_norm(offset, dim=-1) - circles[..., 2]
+    # x and y as separate [..., C] tensors: reductions over a trailing dim of 2 are slow on CPU.
+    dx = points[..., 0:1] - circles[..., 0]
+    dy = points[..., 1:2] - circles[..., 1]
+    return torch.sqrt(dx * dx + dy * dy) - circles[..., 2]
 
 
 def rectangle_signed_distance(points: torch.Tensor, rectangles: torch.Tensor) -> torch.Tensor:
     """Distance from each point to each rectangle's surface, negative inside: ``[..., R]``."""
-    centre = (rectangles[..., :2] + rectangles[..., 2:]) / 2
-    half = (rectangles[..., 2:] - rectangles[..., :2]) / 2
-    q = (points.unsqueeze(-2) - centre).abs() - half
-    outside = torch.linalg.vector_norm(q.clamp(min=0), dim=-1)
-    inside = q.amax(dim=-1).clamp(max=0)
-    return outside + inside
+    x, y = points[..., 0:1], points[..., 1:2]
+    # Per axis: positive outside the slab, negative inside (distance to the nearer face).
+    qx = torch.maximum(rectangles[..., 0] - x, x - rectangles[..., 2])
+    qy = torch.maximum(rectangles[..., 1] - y, y - rectangles[..., 3])
+    ox, oy = qx.clamp(min=0), qy.clamp(min=0)
+    return torch.sqrt(ox * ox + oy * oy) + torch.maximum(qx, qy).clamp(max=0)
 
 
 def obstacle_distance(points: torch.Tensor, circles: torch.Tensor, rectangles: torch.Tensor) -> torch.Tensor:
@@ -38,44 +40,57 @@ def obstacle_distance(points: torch.Tensor, circles: torch.Tensor, rectangles: t
     )
 
 
+def _segment_parameters(start: torch.Tensor, end: torch.Tensor, px: torch.Tensor, py: torch.Tensor):
+    """Offsets from the closest point of each segment to points (px, py ``[..., K]``): (ex, ey)."""
+    sx, sy = start[..., 0:1], start[..., 1:2]
+    dx, dy = end[..., 0:1] - sx, end[..., 1:2] - sy
+    fx, fy = px - sx, py - sy
+    inverse_length_sq = (dx * dx + dy * dy).clamp(min=1e-12).reciprocal()
+    t = ((fx * dx + fy * dy) * inverse_length_sq).clamp(0.0, 1.0)
+    return fx - t * dx, fy - t * dy
+
+
 def segment_point_distance(start: torch.Tensor, end: torch.Tensor, centres: torch.Tensor) -> torch.Tensor:
     """Distance from segments ``start -> end`` (``[..., 2]``) to points ``centres [..., K, 2]``: ``[..., K]``."""
-    direction = (end - start).unsqueeze(-2)
-    to_centre = centres - start.unsqueeze(-2)
-    length_sq = (direction * direction).sum(-1).clamp(min=1e-12)
-    t = ((to_centre * direction).sum(-1) / length_sq).clamp(0.0, 1.0)
-    closest = direction * t.unsqueeze(-1)
-    return torch.linalg.vector_norm(to_centre - closest, dim=-1)
+    ex, ey = _segment_parameters(start, end, centres[..., 0], centres[..., 1])
+    return torch.sqrt(ex * ex + ey * ey)
 
 
 def segment_hits_circles(start: torch.Tensor, end: torch.Tensor, circles: torch.Tensor) -> torch.Tensor:
     """Whether each segment touches each closed disc: ``[..., C]`` bool."""
-    return segment_point_distance(start, end, circles[..., :2]) <= circles[..., 2]
+    ex, ey = _segment_parameters(start, end, circles[..., 0], circles[..., 1])
+    radius = circles[..., 2]
+    return ex * ex + ey * ey <= radius * radius
+
+
+def _axis_interval(start: torch.Tensor, delta: torch.Tensor, low: torch.Tensor, high: torch.Tensor):
+    """Parameters (t_in, t_out) where ``start + t * delta`` lies within [low, high] along one axis.
+
+    A direction parallel to the slab (|delta| < eps) gives (-inf, inf) when the start lies within the
+    closed slab and an empty interval otherwise: dividing by a tiny delta would get faces touched
+    along their length wrong.
+    """
+    parallel = delta.abs() < _PARALLEL_EPS
+    inverse = torch.where(parallel, 1.0, delta).reciprocal()
+    t0, t1 = (low - start) * inverse, (high - start) * inverse
+    inside = (start >= low) & (start <= high)
+    big = torch.where(inside, float("inf"), float("-inf"))
+    t_in = torch.where(parallel, -big, torch.minimum(t0, t1))
+    t_out = torch.where(parallel, big, torch.maximum(t0, t1))
+    return t_in, t_out
+
+
+def _slab_interval(start: torch.Tensor, delta: torch.Tensor, rectangles: torch.Tensor):
+    """(t_enter, t_exit) of the line ``start + t * delta`` (``[..., 2]``) through boxes ``[..., R, 4]``."""
+    x_in, x_out = _axis_interval(start[..., 0:1], delta[..., 0:1], rectangles[..., 0], rectangles[..., 2])
+    y_in, y_out = _axis_interval(start[..., 1:2], delta[..., 1:2], rectangles[..., 1], rectangles[..., 3])
+    return torch.maximum(x_in, y_in), torch.minimum(x_out, y_out)
 
 
 def segment_hits_rectangles(start: torch.Tensor, end: torch.Tensor, rectangles: torch.Tensor) -> torch.Tensor:
     """Whether each segment touches each closed box (Liang-Barsky slab test): ``[..., R]`` bool."""
-    t_near, t_far = _slab_interval(start.unsqueeze(-2), (end - start).unsqueeze(-2), rectangles)
-    return t_near.clamp(min=0.0) <= t_far.clamp(max=1.0)
-
-
-def _slab_interval(
-    origin: torch.Tensor, direction: torch.Tensor, rectangles: torch.Tensor
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """Parameters where the line ``origin + t * direction`` enters and leaves each closed box: ``[..., R]`` each.
-
-    A direction component parallel to a slab (below ``_PARALLEL_EPS``) puts the line inside that slab for
-    every t when the origin lies within it, faces included, and for no t otherwise. (Dividing by a tiny
-    positive stand-in instead gets an origin exactly on the upper face wrong: 0 / eps = 0 ends the slab.)
-    """
-    low, high = rectangles[..., :2], rectangles[..., 2:]
-    parallel = direction.abs() < _PARALLEL_EPS
-    safe = torch.where(parallel, 1.0, direction)
-    t_low, t_high = (low - origin) / safe, (high - origin) / safe
-    within = (origin >= low) & (origin <= high)
-    t_near = torch.where(parallel, torch.where(within, -torch.inf, torch.inf), torch.minimum(t_low, t_high))
-    t_far = torch.where(parallel, torch.where(within, torch.inf, -torch.inf), torch.maximum(t_low, t_high))
-    return t_near.amax(dim=-1), t_far.amin(dim=-1)
+    t_enter, t_exit = _slab_interval(start, end - start, rectangles)
+    return t_enter.clamp(min=0.0) <= t_exit.clamp(max=1.0)
 
 
 def ray_distances(
@@ -99,25 +114,30 @@ def ray_distances(
     Returns:
         ``[N, K]`` distances; 0 for a ray starting inside an obstacle.
     """
-    origin = origins.unsqueeze(-2)  # [N, 1, 2]
+    ox, oy = origins[..., 0:1, None], origins[..., 1:2, None]  # [N, 1, 1]
+    ux, uy = directions[..., 0:1], directions[..., 1:2]  # [N, K, 1]
+    inf = torch.tensor(float("inf"), device=origins.device, dtype=origins.dtype)
+
     # Circles: |o + t u - c|^2 = r^2, the smaller root if it is ahead; 0 from inside.
-    to_origin = origin.unsqueeze(-2) - circles[..., :2].unsqueeze(-3)  # [N, 1|K, C, 2] -> broadcast with u
-    u = directions.unsqueeze(-2)  # [N, K, 1, 2]
-    b = (to_origin * u).sum(-1)  # [N, K, C]
-    c = (to_origin * to_origin).sum(-1) - circles[..., 2].unsqueeze(-2) ** 2
+    fx = ox - circles[..., None, :, 0]  # [N, 1, C]
+    fy = oy - circles[..., None, :, 1]
+    radius = circles[..., None, :, 2]
+    b = fx * ux + fy * uy  # [N, K, C]
+    c = fx * fx + fy * fy - radius * radius  # [N, 1, C]
     disc = b * b - c
     root = -b - disc.clamp(min=0).sqrt()
-    inf = torch.tensor(float("inf"), device=origins.device, dtype=origins.dtype)
     t_circle = torch.where(c <= 0, 0.0, torch.where((disc >= 0) & (root >= 0), root, inf)).amin(-1)
 
     # Rectangles: slab test on the half-line.
-    t_enter, t_exit = _slab_interval(origin.unsqueeze(-2), directions.unsqueeze(-2), rectangles.unsqueeze(-3))
+    t_enter, t_exit = _slab_interval(origins.unsqueeze(-2), directions, rectangles.unsqueeze(-3))
     hit = (t_enter <= t_exit) & (t_exit >= 0)
     t_rect = torch.where(hit, t_enter.clamp(min=0), inf).amin(-1)
 
-    # Bounds, from inside: the nearer wall along each axis the ray moves towards.
-    safe_u = torch.where(directions.abs() < _PARALLEL_EPS, _PARALLEL_EPS, directions).unsqueeze(-2)  # [N, K, 1, 2]
-    wall = torch.where(safe_u.squeeze(-2) > 0, bounds[..., 2:].unsqueeze(-2), bounds[..., :2].unsqueeze(-2))
-    t_bounds = ((wall - origin) / safe_u.squeeze(-2)).clamp(min=0).amin(-1)
+    # Bounds, from inside: the wall each axis moves towards; an axis the ray is parallel to never ends it.
+    t_bounds = None
+    for axis, (o, u) in enumerate(((ox[..., 0], ux[..., 0]), (oy[..., 0], uy[..., 0]))):
+        wall = torch.where(u > 0, bounds[..., axis + 2 : axis + 3], bounds[..., axis : axis + 1])
+        t_axis = torch.where(u.abs() < _PARALLEL_EPS, inf, ((wall - o) / u).clamp(min=0))
+        t_bounds = t_axis if t_bounds is None else torch.minimum(t_bounds, t_axis)
 
     return torch.minimum(torch.minimum(t_circle, t_rect), t_bounds).clamp(max=max_range)
