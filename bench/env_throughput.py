@@ -15,9 +15,9 @@ from pathlib import Path
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import write_section  # noqa: E402
+from common import write_section
 
-from uav_rl.env import UAVEnv  # noqa: E402
+from uav_rl.env import UAVEnv
 
 
 def measure(map_name: str, num_envs: int, steps: int, observation: str, device: str, repeats: int = 3) -> float:

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from uav_rl.config import ConfigError, validate
 from tests.test_train import CONF, ROOT, make_config
+from uav_rl.config import ConfigError, validate
 
 _ = CONF
 

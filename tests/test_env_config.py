@@ -65,3 +65,20 @@ def test_keywords_override_a_given_config_and_are_checked():
 def test_num_envs_must_be_a_positive_integer(num_envs):
     with pytest.raises(ValueError, match=rf"num_envs={num_envs!r}"):
         UAVEnv("simple", num_envs=num_envs)
+
+
+@pytest.mark.parametrize(
+    ("random", "field"),
+    [
+        ({"num_circles": [5, 2]}, "random.num_circles"),
+        ({"num_rectangles": [-1, 2]}, "random.num_rectangles"),
+        ({"circle_radius": [0.0, 10.0]}, "random.circle_radius"),
+        ({"goal_distance": [300.0, 200.0]}, "random.goal_distance"),
+        ({"grid_cell": 0.0}, "random.grid_cell"),
+        ({"clearance": -5.0}, "random.clearance"),
+        ({"max_tries": 0}, "random.max_tries"),
+    ],
+)
+def test_random_map_ranges_are_validated(random: dict, field: str) -> None:
+    with pytest.raises(ValueError, match=rf"^{field}="):
+        EnvConfig(random=random)

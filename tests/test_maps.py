@@ -11,7 +11,7 @@ import torch
 import yaml
 
 from uav_rl.env import BUILTIN_MAPS, MAP_NAMES, MapError, MapSpec, RandomMapConfig, UAVEnv, load_map
-from uav_rl.env.maps import RandomLayouts, _goal_reachable, obstacle_tensors, random_layouts
+from uav_rl.env.maps import RandomLayouts, _goal_reachable, map_from_dict, obstacle_tensors, random_layouts
 
 # ------------------------------------------------------------------ built-in maps and loading
 
@@ -278,3 +278,8 @@ def test_partial_reset_resamples_only_the_reset_envs():
     torch.testing.assert_close(state["observation"][reset, -3:-1], env._goal[reset] / 300.0)
     assert env.layout(0).goal == pytest.approx(tuple(env._goal[0].tolist()))
     assert env.layout(0).name == "random[0]"
+
+
+def test_start_inside_goal_circle_is_rejected() -> None:
+    with pytest.raises(MapError, match=r"map.start=\[0.0, 0.0\]: lies inside the goal circle"):
+        map_from_dict({"start": [0, 0], "goal": [5, 5], "goal_radius": 12})

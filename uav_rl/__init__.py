@@ -2,4 +2,4 @@
 
 __version__ = "0.1.0"
 
-from uav_rl.env import gym as _gym  # noqa: E402,F401  registers "UAVPathPlanning-v0"
+from uav_rl.env import gym as _gym  # noqa: F401  registers "UAVPathPlanning-v0"

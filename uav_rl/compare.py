@@ -130,10 +130,8 @@ def markdown_table(rows: list[dict[str, Any]]) -> str:
 
 def plot_curves(runs: list[Run], path: Path) -> None:
     """Evaluation success and average reward against frames: mean and 95 % bootstrap band per group."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     from uav_rl.plotting import save_png
 
@@ -141,7 +139,9 @@ def plot_curves(runs: list[Run], path: Path) -> None:
     for run in runs:
         if run.evaluations:
             groups[run.group].append(run)
-    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4), dpi=110)
+    fig = Figure(figsize=(11, 4))
+    FigureCanvasAgg(fig)
+    left, right = fig.subplots(1, 2)
     for name, members in sorted(groups.items()):
         frames = sorted({e["frames"] for r in members for e in r.evaluations})
         for ax, key, scale in ((left, "success_rate", 100.0), (right, "average_reward", 1.0)):
@@ -156,11 +156,11 @@ def plot_curves(runs: list[Run], path: Path) -> None:
     for ax in (left, right):
         ax.set_xlabel("environment frames")
         ax.grid(alpha=0.3)
-    left.legend(fontsize=7, loc="lower right")
+    if groups:
+        left.legend(fontsize=7, loc="lower right")
     fig.suptitle("mean and 95 % bootstrap CI over seeds")
     fig.tight_layout()
     save_png(fig, path)
-    plt.close(fig)
 
 
 def _value_at(evaluations: list[dict[str, Any]], frames: int, key: str) -> float:

@@ -157,8 +157,9 @@ def evaluate_checkpoint(cfg: Any, run_dir: Path) -> dict[str, Any]:
     if config.eval.render:
         from uav_rl.plotting import plot_map
 
-        count = config.eval.trajectories
-        plot_map(env.layout(0), trajectories=results.trajectories[:count] if not env.is_random else results.trajectories[:1],
+        # A random map gives every env its own layout: draw env 0's path on env 0's layout.
+        count = 1 if env.is_random else config.eval.trajectories
+        plot_map(env.layout(0), trajectories=results.trajectories[:count],
                  successes=results.success[:count].tolist(), path=run_dir / "trajectories.png",
                  title=f"{config.algo.name} on {config.env.map}: evaluation paths")
     return metrics

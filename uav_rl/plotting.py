@@ -116,6 +116,45 @@ def render_rgb(
     return np.asarray(canvas.buffer_rgba())[..., :3].copy()
 
 
+def plot_learning_curve(
+    history: Sequence[dict[str, Any]],
+    *,
+    path: str | Path | None = None,
+    title: str | None = None,
+    target: float = 0.975,
+) -> Figure:
+    """Evaluation success rate (left axis) and average episode reward (right axis) against frames (Fig. 7).
+
+    Args:
+        history: one dict per evaluation with ``frames``, ``success_rate`` and ``average_reward``.
+        path: save the figure there as PNG.
+        title: axes title.
+        target: the success rate drawn as a dotted line (Table 2's 97.5 %).
+    """
+    frames = [h["frames"] for h in history]
+    figure = Figure(figsize=(6.4, 3.8))
+    FigureCanvasAgg(figure)
+    ax = figure.add_subplot()
+    ax.plot(frames, [100 * h["success_rate"] for h in history], "o-", color="tab:green", label="success rate")
+    ax.axhline(100 * target, color="tab:green", lw=0.8, ls=":", label=f"{100 * target:.1f} % target")
+    ax.set_xlabel("environment frames")
+    ax.set_ylabel("evaluation success (%)")
+    ax.set_ylim(-2, 102)
+    right = ax.twinx()
+    right.plot(frames, [h["average_reward"] for h in history], "s--", color="tab:red", ms=3,
+               label="average reward")
+    right.set_ylabel("average episode reward")
+    lines = ax.get_lines() + right.get_lines()
+    ax.legend(lines, [line.get_label() for line in lines], loc="lower right", fontsize=8)
+    ax.grid(alpha=0.3)
+    if title:
+        ax.set_title(title)
+    figure.tight_layout()
+    if path is not None:
+        save_png(figure, path)
+    return figure
+
+
 def save_png(figure: Figure, path: str | Path) -> None:
     """Write ``figure`` to ``path`` as PNG atomically: a temporary file in the same folder, then a rename."""
     target = Path(path)

@@ -91,12 +91,13 @@ class RunLogger:
 
     def finish(self, history: list[dict[str, Any]], episodes: Any, layout: Any) -> None:
         """Draw learning_curve.png and trajectories.png into the run dir, then close the logger."""
-        from uav_rl import curves, plotting
+        from uav_rl import plotting
 
-        curves.plot_learning_curve(history, path=self.run_dir / "learning_curve.png",
+        plotting.plot_learning_curve(history, path=self.run_dir / "learning_curve.png",
                                      title=f"{self.cfg.algo.name} on {self.cfg.env.map}, seed {self.cfg.seed}")
         if episodes is not None:
-            count = self.cfg.eval.trajectories
+            # A random map gives every evaluation env its own layout: draw env 0's path on env 0's layout.
+            count = 1 if self.cfg.env.map == "random" else self.cfg.eval.trajectories
             plotting.plot_map(layout, trajectories=episodes.trajectories[:count],
                               successes=episodes.success[:count].tolist(), path=self.run_dir / "trajectories.png",
                               title=f"{self.cfg.algo.name}: {count} evaluation paths")

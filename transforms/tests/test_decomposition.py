@@ -8,6 +8,7 @@ import pytest
 import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
 from torchrl_fd import (
     decomposition_capacity,
     frequency_decompose,

@@ -11,6 +11,7 @@ from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 from torch import nn
 from torchrl.objectives.value import GAE
+
 from torchrl_fd import (
     FrequencyDecomposition,
     FrequencyDecompositionReturn,

@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
+
 import torchrl_fd
 
 try:

@@ -11,6 +11,7 @@ from torchrl.envs import CatTensors, Compose, SerialEnv, StepCounter, Transforme
 from torchrl.envs.custom import PendulumEnv
 from torchrl.modules import ProbabilisticActor, TanhNormal, ValueOperator
 from torchrl.objectives import ClipPPOLoss
+
 from torchrl_fd import FrequencyDecomposition, FrequencyDecompositionReturn
 
 M = 6

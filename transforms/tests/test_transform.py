@@ -26,6 +26,7 @@ from torchrl.envs import (
 )
 from torchrl.envs.custom import PendulumEnv
 from torchrl.envs.utils import check_env_specs
+
 from torchrl_fd import FrequencyDecomposition, frequency_decompose
 
 M = 6

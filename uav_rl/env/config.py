@@ -41,7 +41,8 @@ class RandomMapConfig:
     """Ranges of the ``random`` map generator (all ours: the paper publishes no maps)."""
 
     num_circles: tuple[int, int] = (4, 10)
-    """Inclusive range of circular obstacles per map."""
+    """Inclusive range of circular obstacles drawn per map (those within ``clearance`` of start or goal are
+    then dropped, so a map can hold fewer)."""
     num_rectangles: tuple[int, int] = (0, 4)
     """Inclusive range of rectangular obstacles per map."""
     circle_radius: tuple[float, float] = (12.0, 35.0)
@@ -60,6 +61,27 @@ class RandomMapConfig:
     """Cell size of the occupancy grid of the reachability check, m."""
     max_tries: int = 20
     """Resampling attempts for an unreachable layout before giving up with an error."""
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` naming the first range or size outside what the generator can use."""
+        for name in ("num_circles", "num_rectangles", "circle_radius", "rectangle_size", "goal_distance",
+                     "goal_angle"):
+            value = list(getattr(self, name))
+            if len(value) != 2 or not all(_finite(v) for v in value) or value[0] > value[1]:
+                raise ValueError(f"random.{name}={value!r}: must be [low, high] with low <= high")
+        for name in ("num_circles", "num_rectangles"):
+            low, _ = getattr(self, name)
+            if not _integer(low) or low < 0 or not _integer(getattr(self, name)[1]):
+                raise ValueError(f"random.{name}={list(getattr(self, name))!r}: must be integers >= 0")
+        for name in ("circle_radius", "rectangle_size", "goal_distance"):
+            if getattr(self, name)[0] <= 0:
+                raise ValueError(f"random.{name}={list(getattr(self, name))!r}: must be > 0")
+        _positive("random.grid_cell", self.grid_cell)
+        for name in ("margin", "clearance"):
+            if not _finite(getattr(self, name)) or getattr(self, name) < 0:
+                raise ValueError(f"random.{name}={getattr(self, name)!r}: must be a finite number >= 0")
+        if not _integer(self.max_tries) or self.max_tries < 1:
+            raise ValueError(f"random.max_tries={self.max_tries!r}: must be an integer >= 1")
 
 
 @dataclass
@@ -117,6 +139,7 @@ class EnvConfig:
             raise ValueError(f"observation={self.observation!r}: must be one of {OBSERVATIONS}")
         if self.initial_heading is not None and not _finite(self.initial_heading):
             raise ValueError(f"initial_heading={self.initial_heading!r}: must be a finite float or null")
+        self.random.validate()
         _positive("reward.d_obs", self.reward.d_obs)
         for name in ("goal_bonus", "near_obstacle", "not_closer", "out_of_bounds", "c", "a", "collision_penalty"):
             if not _finite(getattr(self.reward, name)):

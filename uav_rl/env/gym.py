@@ -7,7 +7,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium
 import numpy as np
@@ -26,7 +26,7 @@ class UAVGymEnv(gymnasium.Env):
     Keyword arguments are those of :class:`UAVEnv` (``map``, ``seed``, EnvConfig fields).
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(self, map: Any = "mixed", *, render_mode: str | None = None, **params: Any) -> None:
         self.env = UAVEnv(map, num_envs=1, device="cpu", **params)

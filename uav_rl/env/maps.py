@@ -144,10 +144,14 @@ def validate_map(spec: MapSpec) -> None:
         distance = obstacle_distance_at(spec, point)
         if distance <= 0:
             raise MapError(f"map.{label}={list(point)}: lies inside an obstacle")
+    if math.dist(spec.start, spec.goal) <= spec.goal_radius:
+        raise MapError(f"map.start={list(spec.start)}: lies inside the goal circle (goal {list(spec.goal)}, "
+                       f"goal_radius {spec.goal_radius}); the episode would end before it starts")
 
 
 def obstacle_distance_at(spec: MapSpec, point: tuple[float, float]) -> float:
-    """Signed distance from ``point`` to the nearest obstacle surface (inf without obstacles)."""
+    """Signed distance from ``point`` to the nearest obstacle surface (about 1.4e6 m, the distance to the
+    padding slots, when the map has no obstacles)."""
     circles, rectangles = obstacle_tensors([spec])
     p = torch.tensor([[point]], dtype=torch.float32)
     return float(geometry.obstacle_distance(p[:, 0], circles, rectangles)[0])

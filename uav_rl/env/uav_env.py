@@ -13,8 +13,7 @@ from typing import Any
 
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Categorical, Composite, Unbounded
-from torchrl.data import Bounded
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from uav_rl.env import geometry
@@ -166,8 +165,10 @@ class UAVEnv(EnvBase):
     # ------------------------------------------------------------------ seeding
 
     def _set_seed(self, seed: int | None) -> None:
+        if seed is None:  # as at construction: a fresh random seed, not a fixed one
+            seed = int(torch.empty((), dtype=torch.int64).random_().item())
         self._generator = torch.Generator(device=self.device)
-        self._generator.manual_seed(int(seed) if seed is not None else 0)
+        self._generator.manual_seed(int(seed))
 
     # ------------------------------------------------------------------ reset / step
 
