@@ -51,9 +51,26 @@ def find_runs(paths: list[Path]) -> list[Run]:
             overrides_file = run_dir / ".hydra" / "overrides.yaml"
             overrides = yaml.safe_load(overrides_file.read_text()) if overrides_file.is_file() else []
             evaluations_file = run_dir / "evaluations.json"
-            evaluations = json.loads(evaluations_file.read_text())["evaluations"] if evaluations_file.is_file() else []
+            if evaluations_file.is_file():
+                evaluations = json.loads(evaluations_file.read_text())["evaluations"]
+            else:
+                evaluations = _evaluations_from_csv(run_dir)
             runs.append(Run(run_dir, json.loads((run_dir / "summary.json").read_text()), overrides or [], evaluations))
     return runs
+
+
+def _evaluations_from_csv(run_dir: Path) -> list[dict[str, Any]]:
+    """Evaluation history from a csv logger's ``scalars/eval/*.csv`` (runs without evaluations.json)."""
+    columns: dict[str, dict[int, float]] = {}
+    for key in ("success_rate", "average_reward"):
+        for csv in run_dir.glob(f"logs/*/scalars/eval/{key}.csv"):
+            rows = (line.split(",") for line in csv.read_text().splitlines() if line.strip())
+            columns[key] = {int(float(step)): float(value) for step, value in rows}
+    if len(columns) < 2:
+        return []
+    frames = sorted(set(columns["success_rate"]) & set(columns["average_reward"]))
+    return [{"frames": f, "success_rate": columns["success_rate"][f], "average_reward": columns["average_reward"][f]}
+            for f in frames]
 
 
 def bootstrap_ci(values: np.ndarray, *, level: float = 0.95, seed: int = 0) -> tuple[float, float]:

@@ -135,7 +135,7 @@ class Trainer:
         cfg, algo = self.cfg, self.cfg.algo
         bar = tqdm(total=cfg.total_frames, initial=self.frames, unit="f", disable=not cfg.progress,
                    dynamic_ncols=True, desc=f"{algo.name} {cfg.env.map}")
-        started = time.perf_counter() - self.wall_time
+        started = self._started = time.perf_counter() - self.wall_time
         collect_start = time.perf_counter()
         for batch in self.collector:
             collect_time = time.perf_counter() - collect_start
@@ -226,7 +226,8 @@ class Trainer:
         results = run_episodes(self.eval_env, self.actor)
         self.final_episodes = results
         metrics = results.metrics()
-        self.history.append({"frames": self.frames, **metrics})
+        elapsed = time.perf_counter() - self._started if hasattr(self, "_started") else self.wall_time
+        self.history.append({"frames": self.frames, "wall_time_s": round(elapsed, 2), **metrics})
         if self.frames_to_target is None and metrics["success_rate"] >= self.cfg.eval.target_success:
             self.frames_to_target = self.frames
         return {f"eval/{k}": v for k, v in metrics.items() if v is not None}
