@@ -20,10 +20,12 @@ from common import write_section
 from uav_rl.env import UAVEnv
 
 
-def measure(map_name: str, num_envs: int, steps: int, observation: str, device: str, repeats: int = 3) -> float:
+def measure(map_name: str, num_envs: int, steps: int, observation: str, device: str, *, compiled: bool,
+            repeats: int = 3) -> float:
     """Best-of-``repeats`` steps/s of a random-action rollout with automatic partial resets."""
-    env = UAVEnv(map_name, num_envs, seed=0, observation=observation, device=device)
-    env.rollout(10, break_when_any_done=False)  # warm-up
+    extra = {"compile": {"warmup": 4}} if compiled else {}
+    env = UAVEnv(map_name, num_envs, seed=0, observation=observation, device=device, **extra)
+    env.rollout(20, break_when_any_done=False)  # warm-up (and compilation)
     best = 0.0
     for _ in range(repeats):
         start = time.perf_counter()
@@ -42,6 +44,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=200)
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--compile", action="store_true", help="TorchRL's compile={'warmup': 4} (torch.compile)")
     parser.add_argument("--no-write", action="store_true", help="print only; leave docs/ untouched")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -49,17 +52,19 @@ def main() -> None:
     rows = []
     for observation in args.observations:
         for map_name in args.maps:
-            rates = [measure(map_name, n, args.steps, observation, args.device) for n in args.sizes]
+            rates = [measure(map_name, n, args.steps, observation, args.device, compiled=args.compile)
+                     for n in args.sizes]
             rows.append((observation, map_name, rates))
             print(observation, map_name, " ".join(f"{r:,.0f}" for r in rates), flush=True)
     header = "| observation | map | " + " | ".join(f"N={n}" for n in args.sizes) + " |"
     lines = [header, "|" + "---|" * (len(args.sizes) + 2)]
     lines += [f"| {o} | {m} | " + " | ".join(f"{r:,.0f}" for r in rates) + " |" for o, m, rates in rows]
-    body = ("### Env throughput (steps/s, `env.rollout` with random actions and partial resets, best of 3)\n\n"
-            + "\n".join(lines))
+    mode = "torch.compile (TorchRL `compile={'warmup': 4}`)" if args.compile else "eager"
+    body = (f"### Env throughput, {mode}, {args.device} (steps/s through `env.rollout({args.steps})` with random "
+            "actions and partial resets, best of 3)\n\n" + "\n".join(lines))
     print(body)
     if not args.no_write:
-        write_section(f"env-throughput-{args.device}", body)
+        write_section(f"env-throughput-{args.device}-{'compiled' if args.compile else 'eager'}", body)
 
 
 if __name__ == "__main__":

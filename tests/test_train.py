@@ -127,10 +127,12 @@ def test_resume_ends_like_the_uninterrupted_run(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_ppo_learns_on_simple(tmp_path: Path) -> None:
-    cfg = make_config("env=simple", "algo=ppo", "logger=none", "progress=false", "device=cpu",
-                      "total_frames=65536", "eval.interval_frames=16384", "eval.episodes=100")
+@pytest.mark.parametrize("algo", ["ppo", "fdppo"])
+def test_learns_on_simple(tmp_path: Path, algo: str) -> None:
+    cfg = make_config("env=simple", f"algo={algo}", "logger=none", "progress=false", "device=cpu",
+                      "total_frames=49152", "eval.interval_frames=8192", "eval.episodes=100")
     summary = train(cfg, tmp_path)
-    history = json.loads((tmp_path / "summary.json").read_text())
-    assert history["frames"] == 65536
-    assert summary["success_rate"] >= 0.8
+    evaluations = json.loads((tmp_path / "evaluations.json").read_text())["evaluations"]
+    # The first evaluation (8k frames) is near chance; by 49k frames the policy has learned.
+    assert evaluations[0]["success_rate"] < 0.5
+    assert summary["success_rate"] >= 0.9 > evaluations[0]["success_rate"]

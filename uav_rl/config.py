@@ -164,11 +164,37 @@ class EvaluateConfig:
     num_threads: int = 1
 
 
+@dataclass
+class PlannerSearchConfig:
+    """Hybrid-A* search parameters (uav_rl/planners/hybrid_astar.py)."""
+
+    yaw_rates: list[float] = field(default_factory=lambda: [-1.0, -0.5, 0.0, 0.5, 1.0])
+    """Yaw rates tried at each node, as fractions of omega_max."""
+    xy_resolution: float = 4.0
+    """Position bin size, m."""
+    heading_bins: int = 48
+    """Heading bins over 2π."""
+    batch_size: int = 16
+    """Frontier nodes expanded per tensor call (1 = textbook A*)."""
+    max_expansions: int = 400_000
+    """Give up after this many expansions."""
+
+
+@dataclass
+class PlanConfig:
+    """Top level of ``python -m uav_rl.plan``: the env (map, kinematics, initial_heading) and the search."""
+
+    env: TrainEnvConfig = field(default_factory=TrainEnvConfig)
+    planner: PlannerSearchConfig = field(default_factory=PlannerSearchConfig)
+    num_threads: int = 1
+
+
 def register_configs() -> None:
     """Store the schemas so YAML files can start from them (``defaults: [base_train, _self_]``)."""
     store = ConfigStore.instance()
     store.store(name="base_train", node=TrainConfig)
     store.store(name="base_evaluate", node=EvaluateConfig)
+    store.store(name="base_plan", node=PlanConfig)
     store.store(group="env", name="base_env", node=TrainEnvConfig)
     store.store(group="algo", name="base_algo", node=AlgoConfig)
     store.store(group="logger", name="base_logger", node=LoggerConfig)

@@ -262,13 +262,12 @@ class Trainer:
             "wall_time_s": self.wall_time,
             "torch_rng": torch.get_rng_state(),
             "env_rng": base_env._generator.get_state(),
+            "env_random_state": base_env.random_state() if base_env.is_random else None,
             # The collector's carry-over tensordict is the state of every episode in flight (the env keeps
             # its state in the tensordict), so a resumed run continues those episodes exactly.
             "carrier": self.collector._carrier.clone(),
             "logger": self.logger.state_dict(),
         }
-        if base_env.is_random:
-            state["layouts"] = (base_env._goal.clone(), base_env._circles.clone(), base_env._rectangles.clone())
         ckpt.save_checkpoint(self.run_dir / "checkpoints" / "last.pt", state)
 
     def restore(self, state: dict[str, Any]) -> None:
@@ -279,12 +278,11 @@ class Trainer:
         self.next_checkpoint, self.history = state["next_checkpoint"], state["history"]
         self.frames_to_target, self.wall_time = state["frames_to_target"], state["wall_time_s"]
         base_env = self.env.base_env
-        if "layouts" in state:
-            base_env._goal[:], base_env._circles[:], base_env._rectangles[:] = state["layouts"]
-            base_env._refresh_obstacle_observation()
         self.collector._carrier.update(state["carrier"].to(self.device))
         torch.set_rng_state(state["torch_rng"])
         base_env._generator.set_state(state["env_rng"])
+        if state.get("env_random_state") is not None:
+            base_env.load_random_state(state["env_random_state"])
         self.logger.load_state_dict(state.get("logger", {}))
         self.schedule()
 

@@ -61,6 +61,8 @@ class RandomMapConfig:
     """Cell size of the occupancy grid of the reachability check, m."""
     max_tries: int = 20
     """Resampling attempts for an unreachable layout before giving up with an error."""
+    batch: int = 64
+    """Layouts generated at a time (a pool the resets draw from: one batched check is cheaper than many small ones)."""
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first range or size outside what the generator can use."""
@@ -80,6 +82,8 @@ class RandomMapConfig:
         for name in ("margin", "clearance"):
             if not _finite(getattr(self, name)) or getattr(self, name) < 0:
                 raise ValueError(f"random.{name}={getattr(self, name)!r}: must be a finite number >= 0")
+        if not _integer(self.batch) or self.batch < 1:
+            raise ValueError(f"random.batch={self.batch!r}: must be an integer >= 1")
         if not _integer(self.max_tries) or self.max_tries < 1:
             raise ValueError(f"random.max_tries={self.max_tries!r}: must be an integer >= 1")
 

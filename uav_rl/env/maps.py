@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import torch
 import yaml
@@ -204,8 +204,7 @@ def _bounds(value: Any) -> tuple[tuple[float, float], tuple[float, float]]:
 # ---------------------------------------------------------------------------------------------------
 
 
-@dataclass
-class RandomLayouts:
+class RandomLayouts(NamedTuple):
     """A batch of generated layouts as padded tensors."""
 
     goal: torch.Tensor  # [B, 2]
@@ -287,36 +286,62 @@ def _sample_layouts(num, config: RandomMapConfig, generator, start, device) -> R
 
 
 def _goal_reachable(layout: RandomLayouts, config: RandomMapConfig, start, bounds) -> torch.Tensor:
-    """Flood fill from the start cell over free cells of a grid covering the bounds; [B] bool."""
+    """Flood fill from the start cell over free grid cells until the goal cell is reached; [B] bool.
+
+    The grid of each map covers its start, goal and obstacles grown by two free cells (clipped to the
+    bounds): any way around lies inside that window, so the answer equals a fill over the whole bounds at
+    a fraction of the cells.
+    """
+    device, cell, num = layout.goal.device, config.grid_cell, layout.goal.shape[0]
     (x_lo, x_hi), (y_lo, y_hi) = bounds
-    cell = config.grid_cell
-    xs = torch.arange(x_lo + cell / 2, x_hi, cell, device=layout.goal.device)
-    ys = torch.arange(y_lo + cell / 2, y_hi, cell, device=layout.goal.device)
-    grid = torch.stack(torch.meshgrid(xs, ys, indexing="ij"), dim=-1).reshape(1, -1, 2)  # [1, X*Y, 2]
-    num = layout.goal.shape[0]
-    # A cell is free when its centre is at least half a cell diagonal from every obstacle surface.
-    points = grid.expand(num, -1, -1)
+    bound_lo = torch.tensor([x_lo, y_lo], device=device)
+    bound_hi = torch.tensor([x_hi, y_hi], device=device)
+    start_t = torch.tensor(start, dtype=torch.float32, device=device).expand(num, 2)
+    real_circle = (layout.circles[..., 2:] > 0).expand(-1, -1, 2)
+    centre, radius = layout.circles[..., :2], layout.circles[..., 2:]
+    real_rectangle = (layout.rectangles[..., :1] < 0.5 * PAD_COORDINATE).expand(-1, -1, 2)
+    anchor = start_t.unsqueeze(1)  # padding slots fall back to the start: no effect on the extent
+    lows = torch.cat([torch.where(real_circle, centre - radius, anchor),
+                      torch.where(real_rectangle, layout.rectangles[..., :2], anchor),
+                      anchor, layout.goal.unsqueeze(1)], dim=1)
+    highs = torch.cat([torch.where(real_circle, centre + radius, anchor),
+                       torch.where(real_rectangle, layout.rectangles[..., 2:], anchor),
+                       anchor, layout.goal.unsqueeze(1)], dim=1)
+    low = torch.maximum(lows.amin(1) - 2 * cell, bound_lo)  # [B, 2]
+    high = torch.minimum(highs.amax(1) + 2 * cell, bound_hi)
+    nx, ny = (int(v) for v in torch.ceil((high - low).amax(0) / cell).tolist())
+    xs = low[:, :1] + cell * (torch.arange(nx, device=device) + 0.5)  # [B, nx]
+    ys = low[:, 1:] + cell * (torch.arange(ny, device=device) + 0.5)  # [B, ny]
+    points = torch.stack([xs[:, :, None].expand(-1, -1, ny), ys[:, None, :].expand(-1, nx, -1)], dim=-1)
+    points = points.reshape(num, nx * ny, 2)
+    # A cell is free when its centre lies inside the bounds, half a cell diagonal from every obstacle surface.
     distance = geometry.obstacle_distance(points, layout.circles.unsqueeze(1), layout.rectangles.unsqueeze(1))
-    free = (distance > cell * math.sqrt(0.5)).reshape(num, 1, len(xs), len(ys)).float()
+    inside = ((points > bound_lo) & (points < bound_hi)).all(-1)
+    free = ((distance > cell * math.sqrt(0.5)) & inside).reshape(num, nx, ny)
 
     def cell_index(p: torch.Tensor) -> torch.Tensor:
-        ix = ((p[..., 0] - x_lo) / cell).long().clamp(0, len(xs) - 1)
-        iy = ((p[..., 1] - y_lo) / cell).long().clamp(0, len(ys) - 1)
-        return ix * len(ys) + iy
+        index = ((p - low) / cell).long()
+        return index[:, 0].clamp(0, nx - 1) * ny + index[:, 1].clamp(0, ny - 1)
 
-    start_t = torch.tensor(start, dtype=torch.float32, device=layout.goal.device).expand(num, 2)
-    reached = torch.zeros(num, len(xs) * len(ys), device=layout.goal.device)
-    reached[torch.arange(num), cell_index(start_t)] = 1.0
-    reached = reached.reshape(num, 1, len(xs), len(ys)) * free
-    goal_cells = cell_index(layout.goal)
-    # Each dilation grows the reached set by one cell; the longest free path is bounded by the cell count.
-    for step in range(len(xs) * len(ys)):
-        grown = torch.nn.functional.max_pool2d(reached, 3, stride=1, padding=1) * free
+    reached = torch.zeros(num, nx * ny, dtype=torch.bool, device=device)
+    reached[torch.arange(num, device=device), cell_index(start_t)] = True
+    reached = reached.reshape(num, nx, ny) & free
+    goal_cells = cell_index(layout.goal)[:, None]
+    # Each dilation (a 3x3 box, done separably as shifted ORs: far cheaper than max_pool2d on CPU) grows the
+    # reached set by one cell; the longest free path is bounded by the cell count.
+    for step in range(nx * ny):
+        grown = reached.clone()
+        grown[:, 1:] |= reached[:, :-1]
+        grown[:, :-1] |= reached[:, 1:]
+        wide = grown.clone()
+        grown[:, :, 1:] |= wide[:, :, :-1]
+        grown[:, :, :-1] |= wide[:, :, 1:]
+        grown &= free
         if step % 8 == 0:
-            at_goal = grown.reshape(num, -1).gather(1, goal_cells[:, None]).squeeze(1) > 0
+            at_goal = grown.reshape(num, -1).gather(1, goal_cells).squeeze(1)
             if bool(at_goal.all()) or torch.equal(grown, reached):
                 return at_goal
         if torch.equal(grown, reached):
             break
         reached = grown
-    return reached.reshape(num, -1).gather(1, goal_cells[:, None]).squeeze(1) > 0
+    return reached.reshape(num, -1).gather(1, goal_cells).squeeze(1)

@@ -16,11 +16,11 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from uav_rl.env import geometry
 from uav_rl.env.config import EnvConfig
-from uav_rl.env.dynamics import TWO_PI, arc_points, integrate, wrap_heading
-from uav_rl.env.maps import MapSpec, load_map, obstacle_tensors, random_layouts
-from uav_rl.env.reward import RewardTerms, heuristic_reward
+from uav_rl.env.dynamics import TWO_PI, wrap_heading
+from uav_rl.env.maps import MapSpec, RandomLayouts, load_map, obstacle_tensors, random_layouts
+from uav_rl.env.reward import RewardTerms
+from uav_rl.env.step import Layout, observe, transition
 
 INFO_KEYS = ("success", "collision", "out_of_bounds")
 REWARD_TERM_KEYS = RewardTerms._fields
@@ -36,12 +36,19 @@ class UAVEnv(EnvBase):
         seed: seed of the env's generator (initial headings, random maps); ``None`` draws one.
         device: torch device of every tensor.
         reward_terms: also write each reward term under ``("reward_terms", name)`` for logging.
+
         config: an :class:`EnvConfig`; keyword ``params`` override its fields.
         **params: :class:`EnvConfig` fields (``speed``, ``dt``, ``observation``, ``reward={...}``, ...).
 
     Raises:
         ValueError: an unknown parameter or a value outside its allowed range (the message names it).
         uav_rl.env.maps.MapError: an invalid map.
+
+    Note:
+        TorchRL's own ``compile=`` keyword (handled by ``EnvBase``'s metaclass) compiles
+        ``step_and_maybe_reset`` with ``torch.compile``: ``UAVEnv("dense", 1024, compile={"warmup": 4})``
+        fuses the transition and the partial resets (faster rollouts, see docs/PERFORMANCE.md) at the
+        price of tens of seconds of compilation on first use.
     """
 
     batch_locked = True
@@ -72,9 +79,12 @@ class UAVEnv(EnvBase):
         self.config = config
         self.num_envs = num_envs
         self.write_reward_terms = reward_terms
+        self._transition = transition
         layout = load_map(map)
         self.is_random = layout == "random"
         self.map_spec: MapSpec = MapSpec(name="random") if self.is_random else layout  # type: ignore[assignment]
+        self._layout_pool: RandomLayouts | None = None
+        self._pool_next = 0
         self._init_layout()
         self._substep_times = torch.arange(1, config.collision_substeps + 1, device=self.device) * (
             config.dt / config.collision_substeps
@@ -169,6 +179,8 @@ class UAVEnv(EnvBase):
             seed = int(torch.empty((), dtype=torch.int64).random_().item())
         self._generator = torch.Generator(device=self.device)
         self._generator.manual_seed(int(seed))
+        # A new seed means a new sequence of random layouts: drop what the old one generated.
+        self._layout_pool, self._pool_next = None, 0
 
     # ------------------------------------------------------------------ reset / step
 
@@ -203,21 +215,53 @@ class UAVEnv(EnvBase):
         return TensorDict(out, batch_size=self.batch_size, device=dev)
 
     def _resample_layouts(self, mask: torch.Tensor | None) -> None:
+        """Give each reset env a new layout from the pool, generating a whole batch when it runs dry.
+
+        The flood-fill reachability check costs about the same for one layout as for a thousand (its loop
+        is over grid steps, not maps), so layouts are made ``random.batch`` at a time; none is reused.
+        """
         index = torch.arange(self.num_envs, device=self.device) if mask is None else mask.nonzero().squeeze(-1)
-        if index.numel() == 0:
+        count = index.numel()
+        if count == 0:
             return
-        spec = self.map_spec
-        layouts = random_layouts(
-            index.numel(),
-            self.config.random,
-            generator=self._generator,
-            start=spec.start,
-            bounds=spec.bounds,
-            device=self.device,
-        )
-        self._goal[index] = layouts.goal
-        self._circles[index] = layouts.circles
-        self._rectangles[index] = layouts.rectangles
+        pool = self._layout_pool
+        if pool is None or pool.goal.shape[0] - self._pool_next < count:
+            spec = self.map_spec
+            fresh = random_layouts(
+                max(count, self.config.random.batch),
+                self.config.random,
+                generator=self._generator,
+                start=spec.start,
+                bounds=spec.bounds,
+                device=self.device,
+            )
+            if pool is not None:  # keep the unused rest, in order
+                rest = slice(self._pool_next, None)
+                fresh = RandomLayouts(*(torch.cat([old[rest], new]) for old, new in zip(pool, fresh, strict=True)))
+            self._layout_pool, self._pool_next, pool = fresh, 0, fresh
+        taken = slice(self._pool_next, self._pool_next + count)
+        self._pool_next += count
+        self._goal[index] = pool.goal[taken]
+        self._circles[index] = pool.circles[taken]
+        self._rectangles[index] = pool.rectangles[taken]
+        self._refresh_obstacle_observation()
+
+    def random_state(self) -> dict[str, Any]:
+        """The layouts in flight and the unused pool (``random`` maps), for exact checkpoint/resume."""
+        return {
+            "layouts": (self._goal.clone(), self._circles.clone(), self._rectangles.clone()),
+            "pool": None if self._layout_pool is None else tuple(t.clone() for t in self._layout_pool),
+            "pool_next": self._pool_next,
+            "generator": self._generator.get_state(),
+        }
+
+    def load_random_state(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`random_state` returned."""
+        goal, circles, rectangles = state["layouts"]
+        self._goal[:], self._circles[:], self._rectangles[:] = goal, circles, rectangles
+        self._layout_pool = None if state["pool"] is None else RandomLayouts(*state["pool"])
+        self._pool_next = state["pool_next"]
+        self._generator.set_state(state["generator"])
         self._refresh_obstacle_observation()
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
@@ -225,102 +269,42 @@ class UAVEnv(EnvBase):
         action = tensordict.get("action")
         if not bool(torch.isfinite(action).all()):
             raise ValueError(f"UAVEnv.step: the action holds NaN or Inf ({action.flatten()[:8].tolist()} ...)")
-        omega = action.clamp(-cfg.omega_max, cfg.omega_max)
-        position, heading = tensordict.get("position"), tensordict.get("heading")
         decisions = tensordict.get("step_count") + 1
-        new_position, new_heading = integrate(
-            position, heading, omega, speed=cfg.speed, dt=cfg.dt, integrator=cfg.integrator
+        result = self._transition(
+            tensordict.get("position"),
+            tensordict.get("heading"),
+            action.clamp(-cfg.omega_max, cfg.omega_max),
+            decisions,
+            self._layout(),
+            cfg,
+            self._substep_times,
+            self._ray_angles,
         )
-        success, collision, out_of_bounds = self._swept_events(position, heading, omega, new_position)
-
-        goal_distance = torch.linalg.vector_norm(new_position - self._goal, dim=-1, keepdim=True)
-        terms = heuristic_reward(
-            goal_distance=goal_distance,
-            previous_goal_distance=torch.linalg.vector_norm(position - self._goal, dim=-1, keepdim=True),
-            obstacle_distance=geometry.obstacle_distance(new_position, self._circles, self._rectangles).unsqueeze(-1),
-            reached_goal=success,
-            out_of_bounds=out_of_bounds,
-            collided=collision,
-            decisions=decisions,
-            goal_radius=self._goal_radius,
-            params=cfg.reward,
-        )
-        terminated = success | collision | out_of_bounds
+        terminated = result.success | result.collision | result.out_of_bounds
         truncated = (decisions >= cfg.max_steps) & ~terminated
         out = {
-            "position": new_position,
-            "heading": new_heading,
+            "position": result.position,
+            "heading": result.heading,
             "step_count": decisions,
             "path_length": tensordict.get("path_length") + cfg.speed * cfg.dt,
-            "observation": self._observe(new_position, new_heading),
-            "reward": terms.total,
+            "observation": result.observation,
+            "reward": result.terms.total,
             "done": terminated | truncated,
             "terminated": terminated,
             "truncated": truncated,
-            "success": success,
-            "collision": collision,
-            "out_of_bounds": out_of_bounds,
+            "success": result.success,
+            "collision": result.collision,
+            "out_of_bounds": result.out_of_bounds,
         }
         if self.write_reward_terms:
-            out["reward_terms"] = terms._asdict()
+            out["reward_terms"] = result.terms._asdict()
         return TensorDict(out, batch_size=self.batch_size, device=self.device)
 
-    def _swept_events(
-        self, position: torch.Tensor, heading: torch.Tensor, omega: torch.Tensor, new_position: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Success, collision and out-of-bounds flags ``[N, 1]`` from the path flown during the step.
-
-        The arc is cut into ``collision_substeps`` chords; the first event along the path decides the
-        outcome, and an obstacle or bound touched in the same chord as the goal wins (conservative).
-        """
-        cfg, s = self.config, self.config.collision_substeps
-        points = arc_points(position, heading, omega, speed=cfg.speed, times=self._substep_times)  # [N, S, 2]
-        # The last point is the integrator's end position, so the swept path ends where the UAV is.
-        ends = torch.cat([points[:, :-1], new_position.unsqueeze(1)], dim=1)
-        starts = torch.cat([position.unsqueeze(1), ends[:, :-1]], dim=1)
-        hit = geometry.segment_hits_circles(starts, ends, self._circles.unsqueeze(1)).any(-1)
-        hit |= geometry.segment_hits_rectangles(starts, ends, self._rectangles.unsqueeze(1)).any(-1)
-        bounds = self._bounds.unsqueeze(1)
-        outside = ((ends <= bounds[..., :2]) | (ends >= bounds[..., 2:])).any(-1)
-        goal_distance = geometry.segment_point_distance(starts, ends, self._goal.unsqueeze(1).unsqueeze(1))
-        goal = goal_distance.squeeze(-1) <= self._goal_radius
-
-        order = torch.arange(s, device=self.device)
-        first_hit = torch.where(hit, order, s).amin(-1, keepdim=True)
-        first_out = torch.where(outside, order, s).amin(-1, keepdim=True)
-        first_goal = torch.where(goal, order, s).amin(-1, keepdim=True)
-        success = first_goal < torch.minimum(first_hit, first_out)
-        collision = ~success & (first_hit < s) & (first_hit <= first_out)
-        out_of_bounds = ~success & ~collision & (first_out < s)
-        return success, collision, out_of_bounds
+    def _layout(self) -> Layout:
+        return Layout(self._circles, self._rectangles, self._bounds, self._goal, self._goal_radius,
+                      self._obstacle_observation)
 
     # ------------------------------------------------------------------ observations
 
     def _observe(self, position: torch.Tensor, heading: torch.Tensor) -> torch.Tensor:
-        cfg = self.config
-        cos_h, sin_h = torch.cos(heading), torch.sin(heading)
-        if cfg.observation == "sensor":
-            return self._sensor_observation(position, cos_h, sin_h, heading)
-        n, scale = position.shape[0], cfg.position_scale
-        goal = torch.cat([self._goal.expand(n, 2), self._goal_radius.expand(n, 1)], dim=-1) / scale
-        speed = torch.full_like(cos_h, 1.0)  # v_p / speed: constant, kept because s_p holds it (section IV.B)
-        # s = [s_p, s_o, s_g]; heading as (cos, sin) rather than an angle is our deviation (no 2π jump).
-        return torch.cat(
-            [position / scale, speed, cos_h, sin_h, self._obstacle_observation.expand(n, -1), goal], dim=-1
-        )
-
-    def _sensor_observation(
-        self, position: torch.Tensor, cos_h: torch.Tensor, sin_h: torch.Tensor, heading: torch.Tensor
-    ) -> torch.Tensor:
-        cfg = self.config
-        to_goal = self._goal - position
-        distance = torch.linalg.vector_norm(to_goal, dim=-1, keepdim=True).clamp(min=1e-6)
-        # Goal bearing in the body frame: rotate the goal direction by -heading.
-        forward = (to_goal[:, :1] * cos_h + to_goal[:, 1:] * sin_h) / distance
-        left = (to_goal[:, 1:] * cos_h - to_goal[:, :1] * sin_h) / distance
-        angles = heading + self._ray_angles
-        directions = torch.stack([torch.cos(angles), torch.sin(angles)], dim=-1)
-        rays = geometry.ray_distances(
-            position, directions, self._circles, self._rectangles, self._bounds, cfg.ray_range
-        )
-        return torch.cat([distance / cfg.position_scale, forward, left, cos_h, sin_h, rays / cfg.ray_range], dim=-1)
+        return observe(position, heading, self._layout(), self.config, self._ray_angles)

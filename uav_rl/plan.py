@@ -1,0 +1,71 @@
+"""``python -m uav_rl.plan env=mixed env.initial_heading=0.785``: the hybrid-A* reference path.
+
+Writes ``plan.json`` (success, path_length, plan_time_s, expansions, the path) and ``plan.png``.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import hydra
+import torch
+from omegaconf import DictConfig
+
+from uav_rl import checkpoint as ckpt
+from uav_rl.cli import run_app
+from uav_rl.config import ConfigError, PlanConfig, register_configs
+from uav_rl.env.config import EnvConfig
+from uav_rl.env.maps import load_map
+from uav_rl.planners import PlannerConfig, plan
+
+register_configs()
+
+
+def _check(cfg: PlanConfig) -> None:
+    if cfg.env.map == "random":
+        raise ConfigError("env.map='random': the planner needs a fixed layout (a built-in name or a YAML file)")
+    if cfg.env.initial_heading is None:
+        raise ConfigError("env.initial_heading=null: the planner needs a start heading in rad, e.g. 0.785")
+    load_map(cfg.env.map)
+    if cfg.planner.batch_size < 1 or cfg.planner.heading_bins < 1 or cfg.planner.xy_resolution <= 0:
+        raise ConfigError(f"planner={vars(cfg.planner)}: batch_size, heading_bins >= 1 and xy_resolution > 0")
+
+
+def run(cfg: PlanConfig, run_dir: Path) -> dict[str, Any]:
+    torch.set_num_threads(cfg.num_threads)
+    spec = load_map(cfg.env.map)
+    env_config = EnvConfig.from_kwargs({k: v for k, v in vars(cfg.env).items() if k not in ("map", "num_envs")})
+    search = PlannerConfig(**{**vars(cfg.planner), "yaw_rates": tuple(cfg.planner.yaw_rates)})
+    result = plan(spec, initial_heading=float(cfg.env.initial_heading), env_config=env_config, config=search)
+    report = {
+        "map": cfg.env.map,
+        "initial_heading": cfg.env.initial_heading,
+        "success": result.success,
+        "path_length": result.path_length,
+        "plan_time_s": round(result.plan_time_s, 3),
+        "expansions": result.expansions,
+        "path": result.path.tolist(),
+        "yaw_rates": result.yaw_rates,
+    }
+    ckpt.write_json(run_dir / "plan.json", report)
+    from uav_rl.plotting import plot_map
+
+    length = f"{result.path_length:.1f} m" if result.success else "no path"
+    plot_map(spec, trajectories=[result.path] if result.success else None, path=run_dir / "plan.png",
+             title=f"hybrid A* on {cfg.env.map}: {length}")
+    print(f"{'found' if result.success else 'no path'}: path_length={result.path_length} m, "
+          f"plan_time_s={result.plan_time_s:.2f}, expansions={result.expansions} -> {run_dir / 'plan.json'}")
+    return report
+
+
+@hydra.main(version_base=None, config_path="../conf", config_name="plan")
+def main(cfg: DictConfig) -> None:
+    code = run_app(cfg, PlanConfig, run, check=_check)
+    if code:
+        sys.exit(code)
+
+
+if __name__ == "__main__":
+    main()

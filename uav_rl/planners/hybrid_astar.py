@@ -1,0 +1,155 @@
+"""Hybrid A* with the UAV's own kinematics and the env's own swept checks.
+
+States are continuous (x, y, heading) and binned for duplicate detection; each expansion flies one decision
+with a yaw rate from a small set through :func:`uav_rl.env.step.transition` (the env's RK4 and swept
+collision / goal tests, shared code, not a copy). The cost is path length; the heuristic
+max(0, |p - goal| - goal_radius) never overestimates it, so with ``batch_size=1`` the first path popped is the
+shortest over the binned search graph. Larger batches pop several of the best nodes per iteration and expand
+them in one tensor call: much faster, near-optimal.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from uav_rl.env.config import EnvConfig
+from uav_rl.env.dynamics import TWO_PI
+from uav_rl.env.maps import MapSpec, obstacle_tensors
+from uav_rl.env.step import Layout, transition
+
+
+@dataclass
+class PlannerConfig:
+    """Search parameters (all ours)."""
+
+    yaw_rates: tuple[float, ...] = (-1.0, -0.5, 0.0, 0.5, 1.0)
+    """Yaw rates tried at each node, as fractions of omega_max."""
+    xy_resolution: float = 4.0
+    """Position bin size, m."""
+    heading_bins: int = 48
+    """Heading bins over 2π."""
+    batch_size: int = 16
+    """Frontier nodes expanded per tensor call (1 = textbook A*)."""
+    max_expansions: int = 400_000
+    """Give up after this many expanded nodes."""
+
+
+@dataclass
+class PlanResult:
+    success: bool
+    path: np.ndarray  # [T + 1, 2] positions, start first
+    yaw_rates: list[float] = field(default_factory=list)
+    path_length: float | None = None  # m, speed x time flown; None without a path
+    plan_time_s: float = 0.0
+    expansions: int = 0
+
+
+def plan(
+    spec: MapSpec,
+    *,
+    initial_heading: float,
+    env_config: EnvConfig | None = None,
+    config: PlannerConfig | None = None,
+) -> PlanResult:
+    """Search a flyable path from ``spec.start`` with ``initial_heading`` into the goal circle.
+
+    Args:
+        spec: the layout.
+        initial_heading: yaw at the start, rad.
+        env_config: kinematics, decision interval, swept-check resolution and step limit of the env.
+        config: search parameters.
+    """
+    env_config = env_config or EnvConfig()
+    config = config or PlannerConfig()
+    started = time.perf_counter()
+    circles, rectangles = obstacle_tensors([spec])
+    (x_lo, x_hi), (y_lo, y_hi) = spec.bounds
+    layout = Layout(
+        circles=circles,
+        rectangles=rectangles,
+        bounds=torch.tensor([[x_lo, y_lo, x_hi, y_hi]]),
+        goal=torch.tensor([spec.goal], dtype=torch.float32),
+        goal_radius=torch.tensor([[spec.goal_radius]]),
+        obstacle_observation=torch.zeros(1, 0),
+    )
+    # The planner needs no observation: the paper's is the cheapest to compute.
+    step_config = EnvConfig(**{**vars(env_config), "observation": "paper"})
+    substeps = torch.arange(1, env_config.collision_substeps + 1) * (env_config.dt / env_config.collision_substeps)
+    no_rays = torch.zeros(0)
+    rates = torch.tensor(config.yaw_rates, dtype=torch.float32) * env_config.omega_max
+    step_length = env_config.speed * env_config.dt
+    goal = np.asarray(spec.goal, dtype=np.float64)
+
+    def heuristic(x: float, y: float) -> float:
+        return max(0.0, math.hypot(x - goal[0], y - goal[1]) - spec.goal_radius)
+
+    def bin_of(x: float, y: float, heading: float) -> tuple[int, int, int]:
+        return (int(math.floor(x / config.xy_resolution)), int(math.floor(y / config.xy_resolution)),
+                int(heading / TWO_PI * config.heading_bins) % config.heading_bins)
+
+    # Node arrays: position, heading, depth (decisions), parent index, yaw rate that led here.
+    nodes: list[tuple[float, float, float, int, int, float]] = [
+        (spec.start[0], spec.start[1], initial_heading % TWO_PI, 0, -1, 0.0)
+    ]
+    best_cost = {bin_of(*nodes[0][:3]): 0.0}
+    frontier: list[tuple[float, int, bool]] = [(heuristic(*spec.start), 0, False)]
+    expansions = 0
+    while frontier and expansions < config.max_expansions:
+        batch: list[int] = []
+        while frontier and len(batch) < config.batch_size:
+            _, index, is_goal = heapq.heappop(frontier)
+            if is_goal:
+                return _result(nodes, index, step_length, started, expansions)
+            batch.append(index)
+        if not batch:
+            break
+        expansions += len(batch)
+        parents = [nodes[i] for i in batch]
+        k = len(rates)
+        position = torch.tensor([[p[0], p[1]] for p in parents], dtype=torch.float32).repeat_interleave(k, 0)
+        heading = torch.tensor([[p[2]] for p in parents], dtype=torch.float32).repeat_interleave(k, 0)
+        depth = torch.tensor([[p[3]] for p in parents]).repeat_interleave(k, 0)
+        omega = rates.repeat(len(parents)).unsqueeze(-1)
+        result = transition(position, heading, omega, depth + 1, layout, step_config, substeps, no_rays)
+        failed = (result.collision | result.out_of_bounds).squeeze(-1).tolist()
+        success = result.success.squeeze(-1).tolist()
+        new_position = result.position.tolist()
+        new_heading = result.heading.squeeze(-1).tolist()
+        for child in range(len(failed)):
+            parent_index = batch[child // k]
+            child_depth = parents[child // k][3] + 1
+            if failed[child] or (child_depth >= env_config.max_steps and not success[child]):
+                continue
+            x, y = new_position[child]
+            cost = child_depth * step_length
+            nodes.append((x, y, new_heading[child], child_depth, parent_index, float(omega[child])))
+            if success[child]:
+                heapq.heappush(frontier, (cost, len(nodes) - 1, True))
+                continue
+            key = bin_of(x, y, new_heading[child])
+            if cost >= best_cost.get(key, math.inf):
+                nodes.pop()
+                continue
+            best_cost[key] = cost
+            heapq.heappush(frontier, (cost + heuristic(x, y), len(nodes) - 1, False))
+    return PlanResult(False, np.asarray([spec.start]), plan_time_s=time.perf_counter() - started,
+                      expansions=expansions)
+
+
+def _result(nodes, index: int, step_length: float, started: float, expansions: int) -> PlanResult:
+    points, rates = [], []
+    while index >= 0:
+        x, y, _, _, parent, rate = nodes[index]
+        points.append((x, y))
+        rates.append(rate)
+        index = parent
+    points.reverse()
+    rates = rates[::-1][1:]
+    return PlanResult(True, np.asarray(points), rates, path_length=len(rates) * step_length,
+                      plan_time_s=time.perf_counter() - started, expansions=expansions)
