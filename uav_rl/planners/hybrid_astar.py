@@ -90,7 +90,7 @@ def plan(
         return max(0.0, math.hypot(x - goal[0], y - goal[1]) - spec.goal_radius)
 
     def bin_of(x: float, y: float, heading: float) -> tuple[int, int, int]:
-        return (int(math.floor(x / config.xy_resolution)), int(math.floor(y / config.xy_resolution)),
+        return (math.floor(x / config.xy_resolution), math.floor(y / config.xy_resolution),
                 int(heading / TWO_PI * config.heading_bins) % config.heading_bins)
 
     # Node arrays: position, heading, depth (decisions), parent index, yaw rate that led here.
