@@ -28,6 +28,7 @@ from uav_rl.cli import run_app
 from uav_rl.config import TrainConfig, register_configs
 from uav_rl.env import UAVEnv
 from uav_rl.evaluate import run_episodes
+from uav_rl.interrupt import GracefulStop
 from uav_rl.models import build_actor, build_critic, policy_scale
 from uav_rl.run_logging import RunLogger, batch_metrics
 
@@ -70,6 +71,17 @@ def build_advantage(cfg: TrainConfig, critic: torch.nn.Module):
         weights=segment_weight_list(cfg),
         critic=algo.critic,
     )
+
+
+class Interrupted(Exception):
+    """Training stopped by a signal after writing its checkpoint."""
+
+    def __init__(self, signum: int, checkpoint: Path, frames: int) -> None:
+        super().__init__(
+            f"stopped by signal {signum} at {frames} frames; checkpoint written to {checkpoint}. Resume with:\n"
+            f"  python -m uav_rl.train <the same overrides> checkpoint.resume={checkpoint}"
+        )
+        self.signum = signum
 
 
 class Trainer:
@@ -137,6 +149,12 @@ class Trainer:
                    dynamic_ncols=True, desc=f"{algo.name} {cfg.env.map}")
         started = self._started = time.perf_counter() - self.wall_time
         collect_start = time.perf_counter()
+        with GracefulStop() as stop:
+            summary = self._loop(bar, started, collect_start, stop)
+        return summary
+
+    def _loop(self, bar: tqdm, started: float, collect_start: float, stop: GracefulStop) -> dict[str, Any]:
+        cfg = self.cfg
         for batch in self.collector:
             collect_time = time.perf_counter() - collect_start
             self.frames += batch.numel()
@@ -165,6 +183,11 @@ class Trainer:
                             fps=f"{metrics['collect_fps']:.0f}")
             if self.frames >= cfg.total_frames:
                 break
+            if stop.received is not None:
+                bar.close()
+                self.save()
+                self.collector.shutdown()
+                raise Interrupted(stop.received, self.run_dir / "checkpoints" / "last.pt", self.frames)
             if self.frames >= self.next_checkpoint:
                 self.save()
                 self.next_checkpoint += cfg.checkpoint.interval_frames
@@ -288,13 +311,21 @@ class Trainer:
 
 
 def train(cfg: TrainConfig, run_dir: Path) -> dict[str, Any]:
-    """Train with ``cfg``, writing every output under ``run_dir``; returns the summary."""
+    """Train with ``cfg``, writing every output under ``run_dir``; returns the summary.
+
+    Raises:
+        Interrupted: SIGTERM / SIGINT arrived; the checkpoint was written at the end of that batch.
+    """
     return Trainer(cfg, run_dir).run()
 
 
 @hydra.main(version_base=None, config_path="../conf", config_name="config")
 def main(cfg: DictConfig) -> None:
-    code = run_app(cfg, TrainConfig, train)
+    try:
+        code = run_app(cfg, TrainConfig, train)
+    except Interrupted as stop:
+        print(stop, file=sys.stderr)
+        code = 128 + stop.signum  # the shell's convention for "ended by this signal"
     if code:
         sys.exit(code)
 
