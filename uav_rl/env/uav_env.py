@@ -95,6 +95,15 @@ class UAVEnv(EnvBase):
             seed = int(torch.empty((), dtype=torch.int64).random_().item())
         self.set_seed(seed)
 
+    def compile(self, **kwargs: Any) -> UAVEnv:
+        """TorchRL's ``EnvBase.compile`` (``torch.compile`` of ``step_and_maybe_reset``); fixed maps only."""
+        if self.is_random:
+            raise ValueError(
+                "compile: not supported with map='random' (inductor fails to compile the layout generator's "
+                "data-dependent resets); use the eager env"
+            )
+        return super().compile(**kwargs)
+
     # ------------------------------------------------------------------ layout
 
     def _init_layout(self) -> None:
