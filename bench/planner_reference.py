@@ -16,10 +16,10 @@ from pathlib import Path
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import DOCS, write_section  # noqa: E402
+from common import DOCS, write_section
 
-from uav_rl.env import BUILTIN_MAPS  # noqa: E402
-from uav_rl.planners import PlannerConfig, plan  # noqa: E402
+from uav_rl.env import BUILTIN_MAPS
+from uav_rl.planners import PlannerConfig, plan
 
 
 def main() -> None:

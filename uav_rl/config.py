@@ -13,6 +13,7 @@ from typing import Any
 from hydra.core.config_store import ConfigStore
 
 from uav_rl.env.config import EnvConfig
+from uav_rl.planners.hybrid_astar import PlannerConfig
 
 ALGORITHMS = ("ppo", "fdppo")
 WEIGHT_SCHEMES = ("geometric", "uniform", "sqrt")
@@ -165,27 +166,11 @@ class EvaluateConfig:
 
 
 @dataclass
-class PlannerSearchConfig:
-    """Hybrid-A* search parameters (uav_rl/planners/hybrid_astar.py)."""
-
-    yaw_rates: list[float] = field(default_factory=lambda: [-1.0, -0.5, 0.0, 0.5, 1.0])
-    """Yaw rates tried at each node, as fractions of omega_max."""
-    xy_resolution: float = 4.0
-    """Position bin size, m."""
-    heading_bins: int = 48
-    """Heading bins over 2π."""
-    batch_size: int = 16
-    """Frontier nodes expanded per tensor call (1 = textbook A*)."""
-    max_expansions: int = 400_000
-    """Give up after this many expansions."""
-
-
-@dataclass
 class PlanConfig:
     """Top level of ``python -m uav_rl.plan``: the env (map, kinematics, initial_heading) and the search."""
 
     env: TrainEnvConfig = field(default_factory=TrainEnvConfig)
-    planner: PlannerSearchConfig = field(default_factory=PlannerSearchConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
     num_threads: int = 1
 
 

@@ -18,7 +18,7 @@ from uav_rl.cli import run_app
 from uav_rl.config import ConfigError, PlanConfig, register_configs
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.maps import load_map
-from uav_rl.planners import PlannerConfig, plan
+from uav_rl.planners import plan
 
 register_configs()
 
@@ -37,8 +37,7 @@ def run(cfg: PlanConfig, run_dir: Path) -> dict[str, Any]:
     torch.set_num_threads(cfg.num_threads)
     spec = load_map(cfg.env.map)
     env_config = EnvConfig.from_kwargs({k: v for k, v in vars(cfg.env).items() if k not in ("map", "num_envs")})
-    search = PlannerConfig(**{**vars(cfg.planner), "yaw_rates": tuple(cfg.planner.yaw_rates)})
-    result = plan(spec, initial_heading=float(cfg.env.initial_heading), env_config=env_config, config=search)
+    result = plan(spec, initial_heading=float(cfg.env.initial_heading), env_config=env_config, config=cfg.planner)
     report = {
         "map": cfg.env.map,
         "initial_heading": cfg.env.initial_heading,
