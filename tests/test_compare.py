@@ -64,3 +64,10 @@ def test_groups_by_overrides_other_than_seed(tmp_path: Path, capsys: pytest.Capt
 def test_missing_dir_is_a_clear_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert compare.main([str(tmp_path / "nope")]) == 2
     assert "no such directory" in capsys.readouterr().err
+
+
+def test_presets_with_the_same_algo_name_stay_apart(tmp_path: Path) -> None:
+    write_run(tmp_path, "a", seed=0, success=1.0, overrides=["algo=ppo"], target=1)
+    write_run(tmp_path, "b", seed=0, success=0.5, overrides=["algo=ppo_paper"], target=None)
+    groups = {row["group"] for row in compare.group_rows(compare.find_runs([tmp_path]))}
+    assert groups == {"ppo on mixed", "ppo on mixed (algo=ppo_paper)"}

@@ -56,3 +56,15 @@ def test_foreign_file_is_a_clear_error(tmp_path: Path) -> None:
     result = evaluate(f"checkpoint={bogus}", run_dir=tmp_path / "run")
     assert result.returncode == 2
     assert "not a readable checkpoint" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_env_override_changes_the_map_only(tmp_path: Path) -> None:
+    run_dir = tmp_path / "paper"
+    train(make_config(*TINY, "env=simple", "env.observation=paper", "env.max_steps=50"), run_dir)
+    result = evaluate(f"checkpoint={run_dir / 'checkpoints' / 'last.pt'}", "env=simple", "eval.episodes=4",
+                      run_dir=tmp_path / "eval")
+    assert result.returncode == 0, result.stderr[-2000:]  # paper observation and max_steps kept
+    other = evaluate(f"checkpoint={run_dir / 'checkpoints' / 'last.pt'}", "env=dense", "eval.episodes=4",
+                     run_dir=tmp_path / "eval2")
+    assert other.returncode == 2
+    assert other.stderr.startswith("error: env='dense' with observation='paper'") and "Traceback" not in other.stderr

@@ -136,3 +136,14 @@ def test_learns_on_simple(tmp_path: Path, algo: str) -> None:
     # The first evaluation (8k frames) is near chance; by 49k frames the policy has learned.
     assert evaluations[0]["success_rate"] < 0.5
     assert summary["success_rate"] >= 0.9 > evaluations[0]["success_rate"]
+
+
+def test_resume_with_other_overrides_is_a_clear_error(tmp_path: Path) -> None:
+    from uav_rl.cli import _check_train
+    from uav_rl.config import ConfigError
+
+    train(make_config(*TINY, "total_frames=256"), tmp_path / "part")
+    resume = f"checkpoint.resume={tmp_path / 'part/checkpoints/last.pt'}"
+    _check_train(make_config(*TINY, "total_frames=1024", resume))  # frames may change
+    with pytest.raises(ConfigError, match=r"^checkpoint.resume: algo.name='ppo' differs from the checkpoint's"):
+        _check_train(make_config(*TINY, "algo=ppo", resume))

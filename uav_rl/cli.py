@@ -57,10 +57,17 @@ def run_app(cfg: DictConfig, schema: type, main: Callable[[Any, Path], Any], *, 
         return EXIT_BAD_INPUT
     try:
         main(config, run_dir)
+    except (ConfigError, MapError) as error:  # found once the run had its inputs (e.g. a checkpoint's shapes)
+        _error(str(error))
+        return EXIT_BAD_INPUT
     except (FloatingPointError, CheckpointError) as error:
         _error(str(error))
         return EXIT_FAILED
     return 0
+
+
+# Fields a resumed run may change; any other difference from the checkpoint's config is an error.
+RESUMABLE_CHANGES = ("checkpoint", "logger", "progress", "device", "total_frames", "num_threads")
 
 
 def _check_train(config: Any) -> None:
@@ -69,7 +76,32 @@ def _check_train(config: Any) -> None:
     if config.checkpoint.resume:
         from uav_rl.checkpoint import load_checkpoint
 
-        load_checkpoint(config.checkpoint.resume)
+        stored = load_checkpoint(config.checkpoint.resume)["config"]
+        current = OmegaConf.to_container(OmegaConf.structured(config))
+        difference = _first_difference(stored, current, RESUMABLE_CHANGES)
+        if difference is not None:
+            key, old, new = difference
+            raise ConfigError(
+                f"checkpoint.resume: {key}={new!r} differs from the checkpoint's {key}={old!r}; resume with the "
+                "run's original overrides (only checkpoint.*, logger.*, total_frames, device, progress and "
+                "num_threads may change)"
+            )
+
+
+def _first_difference(old: Any, new: Any, ignored: tuple[str, ...], prefix: str = "") -> tuple[str, Any, Any] | None:
+    """The first dotted key whose value differs between two nested dicts (skipping ``ignored`` roots)."""
+    for key in sorted(set(old) | set(new)):
+        name = f"{prefix}{key}"
+        if not prefix and key in ignored:
+            continue
+        a, b = old.get(key), new.get(key)
+        if isinstance(a, dict) and isinstance(b, dict):
+            found = _first_difference(a, b, ignored, f"{name}.")
+            if found is not None:
+                return found
+        elif a != b:
+            return name, a, b
+    return None
 
 
 def _first_line(error: BaseException) -> str:

@@ -36,7 +36,9 @@ class Run:
         kept = [o for o in self.overrides if o.lstrip("+~").split("=", 1)[0].split(".")[0] not in IGNORED_OVERRIDES
                 and not o.lstrip("+~").startswith("hydra")]
         base = f"{self.summary.get('algo')} on {self.summary.get('env')}"
-        extra = [o for o in kept if not o.startswith(("algo=", "env="))]
+        # `algo=ppo` is already in the name; `algo=ppo_paper` (same algo.name, other preset) is not.
+        named = {f"algo={self.summary.get('algo')}", f"env={self.summary.get('env')}"}
+        extra = [o for o in kept if o not in named]
         return base + (f" ({', '.join(sorted(extra))})" if extra else "")
 
 

@@ -116,8 +116,6 @@ class EvalConfig:
     """frames_to_target is the first evaluation at or above this success rate (Table 2's 97.5 %)."""
     trajectories: int = 12
     """Evaluation paths drawn in trajectories.png."""
-    planner: bool = False
-    """evaluate only: compare each successful path with the hybrid-A* planner's."""
     render: bool = False
     """evaluate only: write trajectories.png."""
 
@@ -204,6 +202,8 @@ def validate(cfg: Any) -> None:
         _check(getattr(algo, name) >= 1, f"algo.{name}", getattr(algo, name), "an integer >= 1")
     _check(algo.minibatch_size <= algo.frames_per_batch, "algo.minibatch_size", algo.minibatch_size,
            f"<= algo.frames_per_batch ({algo.frames_per_batch})")
+    _check(algo.frames_per_batch % algo.minibatch_size == 0, "algo.minibatch_size", algo.minibatch_size,
+           f"a divisor of algo.frames_per_batch ({algo.frames_per_batch}), so every epoch sees every frame once")
     _check(algo.frames_per_batch % cfg.env.num_envs == 0, "algo.frames_per_batch", algo.frames_per_batch,
            f"a multiple of env.num_envs ({cfg.env.num_envs})")
     _check(algo.k > 1 and math.isfinite(algo.k), "algo.k", algo.k, "a finite number > 1")

@@ -119,8 +119,11 @@ def merged_config(stored: dict[str, Any], cli: Any, overrides: list[str]) -> Any
         key = override.lstrip("+~").split("=", 1)[0]
         if key.split(".")[0] not in EVALUATE_KEYS:
             continue
-        # `env=dense` selects a whole group; `env.speed=12` one field.
-        OmegaConf.update(config, key, OmegaConf.select(cli, key), merge=False)
+        if key == "env":
+            # `env=dense` changes the map only: observation, kinematics and reward stay the checkpoint's.
+            OmegaConf.update(config, "env.map", cli.env.map)
+        else:
+            OmegaConf.update(config, key, OmegaConf.select(cli, key), merge=False)
     return to_dataclass(config, TrainConfig)
 
 
@@ -184,11 +187,11 @@ def markdown_metrics(metrics: dict[str, Any]) -> str:
 def _check_evaluate(config: Any) -> None:
     from uav_rl.checkpoint import load_checkpoint
     from uav_rl.config import ConfigError
+    from uav_rl.env.maps import load_map
 
     if config.eval.episodes < 1:
         raise ConfigError(f"eval.episodes={config.eval.episodes!r}: must be an integer >= 1")
-    if config.eval.planner:
-        raise ConfigError("eval.planner=true: the hybrid-A* planner comparison is not available yet")
+    load_map(config.env.map)
     load_checkpoint(config.checkpoint)
 
 

@@ -137,6 +137,7 @@ class Trainer:
         self.frames_to_target: int | None = None
         self.wall_time = 0.0
         self.final_episodes = None
+        self._started = time.perf_counter()
         self.logger = RunLogger(cfg, run_dir)
         if cfg.checkpoint.resume:
             self.restore(ckpt.load_checkpoint(cfg.checkpoint.resume))
@@ -174,7 +175,8 @@ class Trainer:
                            advantage_time_s=advantage_time)
             if self.frames >= self.next_eval or self.frames >= cfg.total_frames:
                 metrics.update(self.evaluate())
-                self.next_eval += cfg.eval.interval_frames
+                while self.next_eval <= self.frames:  # a schedule of multiples, whatever the batch size
+                    self.next_eval += cfg.eval.interval_frames
             self.wall_time = time.perf_counter() - started
             self.logger.log(metrics, self.frames)
             bar.update(batch.numel())
@@ -190,7 +192,8 @@ class Trainer:
                 raise Interrupted(stop.received, self.run_dir / "checkpoints" / "last.pt", self.frames)
             if self.frames >= self.next_checkpoint:
                 self.save()
-                self.next_checkpoint += cfg.checkpoint.interval_frames
+                while self.next_checkpoint <= self.frames:
+                    self.next_checkpoint += cfg.checkpoint.interval_frames
             collect_start = time.perf_counter()
         bar.close()
         self.save()
@@ -249,7 +252,7 @@ class Trainer:
         results = run_episodes(self.eval_env, self.actor)
         self.final_episodes = results
         metrics = results.metrics()
-        elapsed = time.perf_counter() - self._started if hasattr(self, "_started") else self.wall_time
+        elapsed = time.perf_counter() - self._started
         self.history.append({"frames": self.frames, "wall_time_s": round(elapsed, 2), **metrics})
         if self.frames_to_target is None and metrics["success_rate"] >= self.cfg.eval.target_success:
             self.frames_to_target = self.frames
@@ -284,6 +287,7 @@ class Trainer:
             "frames_to_target": self.frames_to_target,
             "wall_time_s": self.wall_time,
             "torch_rng": torch.get_rng_state(),
+            "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
             "env_rng": base_env._generator.get_state(),
             "env_random_state": base_env.random_state() if base_env.is_random else None,
             # The collector's carry-over tensordict is the state of every episode in flight (the env keeps
@@ -303,6 +307,8 @@ class Trainer:
         base_env = self.env.base_env
         self.collector._carrier.update(state["carrier"].to(self.device))
         torch.set_rng_state(state["torch_rng"])
+        if state.get("cuda_rng") is not None and torch.cuda.is_available():
+            torch.cuda.set_rng_state_all(state["cuda_rng"])
         base_env._generator.set_state(state["env_rng"])
         if state.get("env_random_state") is not None:
             base_env.load_random_state(state["env_random_state"])

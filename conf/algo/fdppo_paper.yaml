@@ -1,7 +1,9 @@
 # The paper's template ("PPO-PyTorch"): Monte-Carlo returns (lmbda = 1), K = 80 full-batch epochs, an
 # update every 800 frames, lr_actor 3e-4, lr_critic 1e-3, Gaussian std 0.6 decayed by 0.05 every 250k
-# frames to 0.1. Deviations: TorchRL's ClipPPOLoss value loss is MSE x critic_coeff 0.5 (the template's
-# 0.5 MSE), advantages are standardised per batch (as the template does), gradients are not clipped.
+# frames to 0.1. Deviations: the template standardises the Monte-Carlo returns (the critic target); here
+# the returns stay raw and ClipPPOLoss standardises the advantages per minibatch; its actor mean ends in a
+# Tanh, ours is linear (the env clamps the yaw rate); the value loss is MSE x critic_coeff 0.5 as in the
+# template; gradients are not clipped (max_grad_norm 1e9).
 defaults:
   - base_algo
   - _self_
