@@ -147,3 +147,13 @@ def test_resume_with_other_overrides_is_a_clear_error(tmp_path: Path) -> None:
     _check_train(make_config(*TINY, "total_frames=1024", resume))  # frames may change
     with pytest.raises(ConfigError, match=r"^checkpoint.resume: algo.name='ppo' differs from the checkpoint's"):
         _check_train(make_config(*TINY, "algo=ppo", resume))
+
+
+def test_same_seed_same_summary_other_seed_differs(tmp_path: Path) -> None:
+    runs = [train(make_config(*TINY, f"seed={seed}"), tmp_path / f"run{i}") for i, seed in enumerate((5, 5, 6))]
+    for run in runs:
+        run.pop("wall_time_s")
+    assert runs[0] == runs[1]
+    weights = [torch.load(tmp_path / f"run{i}/checkpoints/last.pt", weights_only=False)["actor"] for i in range(3)]
+    assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
+    assert not all(torch.equal(weights[0][k], weights[2][k]) for k in weights[0])
