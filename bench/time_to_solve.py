@@ -15,12 +15,12 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import write_section  # noqa: E402
-from hydra import compose, initialize_config_dir  # noqa: E402
+from common import write_section
+from hydra import compose, initialize_config_dir
 
-from uav_rl.cli import to_dataclass  # noqa: E402
-from uav_rl.config import TrainConfig  # noqa: E402
-from uav_rl.train import Trainer  # noqa: E402
+from uav_rl.cli import to_dataclass
+from uav_rl.config import TrainConfig
+from uav_rl.train import Trainer
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
