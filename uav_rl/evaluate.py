@@ -158,14 +158,21 @@ def evaluate_checkpoint(cfg: Any, run_dir: Path) -> dict[str, Any]:
     ckpt.write_json(run_dir / "evaluation.json", metrics)
     print(markdown_metrics(metrics))
     if config.eval.render:
-        from uav_rl.plotting import plot_map
-
-        # A random map gives every env its own layout: draw env 0's path on env 0's layout.
-        count = 1 if env.is_random else config.eval.trajectories
-        plot_map(env.layout(0), trajectories=results.trajectories[:count],
-                 successes=results.success[:count].tolist(), path=run_dir / "trajectories.png",
-                 title=f"{config.algo.name} on {config.env.map}: evaluation paths")
+        plot_episodes(env, results, count=config.eval.trajectories, path=run_dir / "trajectories.png",
+                      title=f"{config.algo.name} on {config.env.map}: evaluation paths")
     return metrics
+
+
+def plot_episodes(env: UAVEnv, results: EpisodeResults, *, count: int, path: Path, title: str) -> None:
+    """Draw the first ``count`` evaluation paths over the map (trajectories.png).
+
+    A random map gives every env its own layout, so there only env 0's path is drawn, on env 0's layout.
+    """
+    from uav_rl.plotting import plot_map
+
+    count = 1 if env.is_random else count
+    plot_map(env.layout(0), trajectories=results.trajectories[:count], successes=results.success[:count].tolist(),
+             path=path, title=title)
 
 
 def markdown_metrics(metrics: dict[str, Any]) -> str:

@@ -89,18 +89,16 @@ class RunLogger:
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.next_log = state.get("next_log", 0)
 
-    def finish(self, history: list[dict[str, Any]], episodes: Any, layout: Any) -> None:
+    def finish(self, history: list[dict[str, Any]], episodes: Any, eval_env: Any) -> None:
         """Draw learning_curve.png and trajectories.png into the run dir, then close the logger."""
-        from uav_rl import plotting
+        from uav_rl.evaluate import plot_episodes
+        from uav_rl.plotting import plot_learning_curve
 
-        plotting.plot_learning_curve(history, path=self.run_dir / "learning_curve.png",
-                                     title=f"{self.cfg.algo.name} on {self.cfg.env.map}, seed {self.cfg.seed}")
+        plot_learning_curve(history, path=self.run_dir / "learning_curve.png",
+                            title=f"{self.cfg.algo.name} on {self.cfg.env.map}, seed {self.cfg.seed}")
         if episodes is not None:
-            # A random map gives every evaluation env its own layout: draw env 0's path on env 0's layout.
-            count = 1 if self.cfg.env.map == "random" else self.cfg.eval.trajectories
-            plotting.plot_map(layout, trajectories=episodes.trajectories[:count],
-                              successes=episodes.success[:count].tolist(), path=self.run_dir / "trajectories.png",
-                              title=f"{self.cfg.algo.name}: {count} evaluation paths")
+            plot_episodes(eval_env, episodes, count=self.cfg.eval.trajectories,
+                          path=self.run_dir / "trajectories.png", title=f"{self.cfg.algo.name}: evaluation paths")
         if self.logger is not None and hasattr(self.logger, "experiment"):
             finish = getattr(self.logger.experiment, "finish", None)
             if callable(finish):

@@ -201,7 +201,7 @@ class Trainer:
         summary = self.summary()
         ckpt.write_json(self.run_dir / "evaluations.json", {"evaluations": self.history})
         ckpt.write_json(self.run_dir / "summary.json", summary)
-        self.logger.finish(self.history, self.final_episodes, self.eval_env.layout(0))
+        self.logger.finish(self.history, self.final_episodes, self.eval_env)
         return summary
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:

@@ -256,12 +256,14 @@ class UAVEnv(EnvBase):
         self._refresh_obstacle_observation()
 
     def random_state(self) -> dict[str, Any]:
-        """The layouts in flight and the unused pool (``random`` maps), for exact checkpoint/resume."""
+        """The layouts in flight and the unused pool (``random`` maps), for exact checkpoint/resume.
+
+        The generator's state is not included: save and restore it with ``env._generator`` as for any map.
+        """
         return {
             "layouts": (self._goal.clone(), self._circles.clone(), self._rectangles.clone()),
             "pool": None if self._layout_pool is None else tuple(t.clone() for t in self._layout_pool),
             "pool_next": self._pool_next,
-            "generator": self._generator.get_state(),
         }
 
     def load_random_state(self, state: dict[str, Any]) -> None:
@@ -270,7 +272,6 @@ class UAVEnv(EnvBase):
         self._goal[:], self._circles[:], self._rectangles[:] = goal, circles, rectangles
         self._layout_pool = None if state["pool"] is None else RandomLayouts(*state["pool"])
         self._pool_next = state["pool_next"]
-        self._generator.set_state(state["generator"])
         self._refresh_obstacle_observation()
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
