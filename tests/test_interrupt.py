@@ -12,6 +12,7 @@ from pathlib import Path
 import torch
 
 from tests.test_train import ROOT, TINY, make_config
+from uav_rl import checkpoint as ckpt
 from uav_rl.checkpoint import load_checkpoint
 from uav_rl.train import train
 
@@ -45,3 +46,53 @@ def test_sigterm_checkpoints_and_resume_matches_uninterrupted(tmp_path: Path) ->
         assert torch.equal(tensor, weights[1][name]), name
     history = json.loads((tmp_path / "resumed" / "evaluations.json").read_text())["evaluations"]
     assert [h["frames"] for h in history] == list(range(256, end + 1, 256))
+
+
+# A writer that saves ever-changing 8 MB checkpoints as fast as it can: SIGKILL lands mid-write.
+WRITER = """
+import sys, torch
+from uav_rl.checkpoint import save_checkpoint
+for i in range(10**6):
+    save_checkpoint(sys.argv[1], {"i": i, "blob": torch.full((2_000_000,), float(i))})
+    print(i, flush=True)
+"""
+
+
+def test_sigkill_during_a_checkpoint_write_never_leaves_a_corrupt_file(tmp_path: Path) -> None:
+    path = tmp_path / "checkpoints" / "last.pt"
+    for delay in (0.0, 0.011, 0.037):  # kills at different points of a write
+        process = subprocess.Popen([sys.executable, "-c", WRITER, str(path)], cwd=ROOT, stdout=subprocess.PIPE,
+                                   text=True)
+        assert process.stdout is not None
+        first = int(process.stdout.readline())  # one write has completed: last.pt exists
+        time.sleep(delay)
+        process.kill()
+        process.wait(timeout=30)
+        state = load_checkpoint(path)  # never truncated or half-written
+        assert state["i"] >= first and torch.equal(state["blob"], torch.full((2_000_000,), float(state["i"])))
+    # A kill mid-write leaves its temporary file beside last.pt; the next successful write clears it.
+    (path.parent / ".last.pt.leftover.tmp").write_bytes(b"half a checkpoint")
+    ckpt.save_checkpoint(path, {"i": -1})
+    assert not list(path.parent.glob(".last.pt.*.tmp"))
+    assert load_checkpoint(path)["i"] == -1
+
+
+def test_second_signal_stops_at_once(tmp_path: Path) -> None:
+    run_dir = tmp_path / "run"
+    slow = [*LONG, "algo.frames_per_batch=65536", "env.num_envs=64", "algo.minibatch_size=512", "algo.epochs=50"]
+    process = subprocess.Popen([sys.executable, "-m", "uav_rl.train", *slow, f"hydra.run.dir={run_dir}"],
+                               cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert process.stderr is not None
+    time.sleep(8)  # start-up; each batch then takes far longer than this test waits
+    process.send_signal(signal.SIGTERM)
+    lines = []
+    for line in process.stderr:  # wait for the first signal's message, then send the second
+        lines.append(line)
+        if "SIGTERM received" in line:
+            break
+    started = time.perf_counter()
+    process.send_signal(signal.SIGTERM)
+    process.wait(timeout=30)
+    assert process.returncode == -signal.SIGTERM, "".join(lines)  # ended by the signal itself, at once
+    assert time.perf_counter() - started < 10
+    assert not (run_dir / "checkpoints" / "last.pt").exists()  # no half-written checkpoint either

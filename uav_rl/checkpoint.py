@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import glob
 import json
 import os
 import tempfile
@@ -31,6 +32,10 @@ def atomic_write_bytes(path: str | Path, write: Any) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+    # A process killed mid-write (SIGKILL, power loss) leaves its temporary file behind, never a broken
+    # ``path``; the next successful write clears those leftovers.
+    for stale in path.parent.glob(f".{glob.escape(path.name)}.*.tmp"):
+        stale.unlink(missing_ok=True)
 
 
 def write_json(path: str | Path, data: dict[str, Any]) -> None:

@@ -8,12 +8,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
 
 from uav_rl.env.config import EnvConfig
 from uav_rl.planners.hybrid_astar import PlannerConfig
+
+# The Hydra config tree, by absolute path: the apps work however they are started (python -m, import, tests).
+CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
 
 ALGORITHMS = ("ppo", "fdppo")
 WEIGHT_SCHEMES = ("geometric", "uniform", "sqrt")

@@ -208,11 +208,11 @@ def _main() -> None:
     import hydra
 
     from uav_rl.cli import run_app
-    from uav_rl.config import EvaluateConfig, register_configs
+    from uav_rl.config import CONF_DIR, EvaluateConfig, register_configs
 
     register_configs()
 
-    @hydra.main(version_base=None, config_path="../conf", config_name="evaluate")
+    @hydra.main(version_base=None, config_path=CONF_DIR, config_name="evaluate")
     def main(cfg: Any) -> None:
         code = run_app(cfg, EvaluateConfig, evaluate_checkpoint, check=_check_evaluate)
         if code:

@@ -15,7 +15,7 @@ from omegaconf import DictConfig
 
 from uav_rl import checkpoint as ckpt
 from uav_rl.cli import run_app
-from uav_rl.config import ConfigError, PlanConfig, register_configs
+from uav_rl.config import CONF_DIR, ConfigError, PlanConfig, register_configs
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.maps import load_map
 from uav_rl.planners import plan
@@ -59,7 +59,7 @@ def run(cfg: PlanConfig, run_dir: Path) -> dict[str, Any]:
     return report
 
 
-@hydra.main(version_base=None, config_path="../conf", config_name="plan")
+@hydra.main(version_base=None, config_path=CONF_DIR, config_name="plan")
 def main(cfg: DictConfig) -> None:
     code = run_app(cfg, PlanConfig, run, check=_check)
     if code:

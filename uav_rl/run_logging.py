@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -49,10 +50,14 @@ class RunLogger:
     def __init__(self, cfg: Any, run_dir: Path) -> None:
         self.cfg, self.run_dir = cfg, run_dir
         self.next_log = 0
+        self.fallback = False  # True once a failing logger was replaced by csv
         self.logger: Logger | None = self._make(cfg.logger.backend)
 
+    def _name(self) -> str:
+        return f"{self.cfg.algo.name}_{Path(str(self.cfg.env.map)).stem}_s{self.cfg.seed}"
+
     def _make(self, backend: str) -> Logger | None:
-        name = f"{self.cfg.algo.name}_{Path(str(self.cfg.env.map)).stem}_s{self.cfg.seed}"
+        name = self._name()
         if backend == "none":
             return None
         if backend == "csv":
@@ -61,15 +66,26 @@ class RunLogger:
             from torchrl.record.loggers.tensorboard import TensorboardLogger
 
             return TensorboardLogger(exp_name=name, log_dir=str(self.run_dir / "tensorboard"))
-        from torchrl.record.loggers.wandb import WandbLogger
+        try:
+            from torchrl.record.loggers.wandb import WandbLogger
 
-        return WandbLogger(
-            exp_name=name,
-            offline=self.cfg.logger.mode == "offline",
-            save_dir=str(self.run_dir),
-            project=self.cfg.logger.project,
-            config=_plain_config(self.cfg),
-        )
+            return WandbLogger(
+                exp_name=name,
+                offline=self.cfg.logger.mode == "offline",
+                save_dir=str(self.run_dir),
+                project=self.cfg.logger.project,
+                config=_plain_config(self.cfg),
+            )
+        except Exception as error:  # no network (online mode), an unwritable wandb dir, a broken install
+            return self._fall_back(error, "could not start")
+
+    def _fall_back(self, error: Exception, what: str) -> Logger:
+        """Warn once and continue with a csv logger: a logging failure never costs the run."""
+        detail = str(error).strip().splitlines()[0] if str(error).strip() else ""
+        print(f"warning: {self.cfg.logger.backend} {what} ({type(error).__name__}: {detail}); logging to csv in "
+              f"{self.run_dir / 'logs'} instead", file=sys.stderr, flush=True)
+        self.fallback = True
+        return CSVLogger(exp_name=self._name(), log_dir=str(self.run_dir / "logs"))
 
     def log(self, metrics: dict[str, Any], frames: int) -> None:
         """Log every metric at step = frames, at most once per ``logger.interval_frames`` (eval always)."""
@@ -79,9 +95,15 @@ class RunLogger:
         if frames < self.next_log and not has_eval:
             return
         self.next_log = frames + self.cfg.logger.interval_frames
-        for key, value in metrics.items():
-            if value is not None:
-                self.logger.log_scalar(key, float(value), step=frames)
+        try:
+            for key, value in metrics.items():
+                if value is not None:
+                    self.logger.log_scalar(key, float(value), step=frames)
+        except Exception as error:
+            if self.fallback or self.cfg.logger.backend == "csv":  # csv is the last resort: say it failed
+                raise
+            self.logger = self._fall_back(error, "failed while logging")
+            self.log(metrics, frames)
 
     def state_dict(self) -> dict[str, Any]:
         return {"next_log": self.next_log}
@@ -102,7 +124,11 @@ class RunLogger:
         if self.logger is not None and hasattr(self.logger, "experiment"):
             finish = getattr(self.logger.experiment, "finish", None)
             if callable(finish):
-                finish()
+                try:
+                    finish()
+                except Exception as error:  # summary and checkpoints are already on disk
+                    print(f"warning: {self.cfg.logger.backend} failed to finish ({type(error).__name__}: {error})",
+                          file=sys.stderr, flush=True)
 
 
 def _plain_config(cfg: Any) -> dict[str, Any]:

@@ -25,7 +25,7 @@ from tqdm import tqdm
 import torchrl_fd as fd
 from uav_rl import checkpoint as ckpt
 from uav_rl.cli import run_app
-from uav_rl.config import TrainConfig, register_configs
+from uav_rl.config import CONF_DIR, TrainConfig, register_configs
 from uav_rl.env import UAVEnv
 from uav_rl.evaluate import run_episodes
 from uav_rl.interrupt import GracefulStop
@@ -325,7 +325,7 @@ def train(cfg: TrainConfig, run_dir: Path) -> dict[str, Any]:
     return Trainer(cfg, run_dir).run()
 
 
-@hydra.main(version_base=None, config_path="../conf", config_name="config")
+@hydra.main(version_base=None, config_path=CONF_DIR, config_name="config")
 def main(cfg: DictConfig) -> None:
     try:
         code = run_app(cfg, TrainConfig, train)
