@@ -19,14 +19,14 @@ from common import write_section
 from hydra import compose, initialize_config_dir
 
 from uav_rl.cli import to_dataclass
-from uav_rl.config import TrainConfig
+from uav_rl.config import CONF_DIR, TrainConfig
 from uav_rl.train import Trainer
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
+
 
 
 def run(algo: str, env: str, seed: int, total_frames: int, run_dir: Path) -> dict:
-    with initialize_config_dir(config_dir=str(CONF), version_base=None):
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
         cfg = compose("config", overrides=[f"algo={algo}", f"env={env}", f"seed={seed}", "logger=none",
                                            "progress=false", "device=cpu", f"total_frames={total_frames}"])
     trainer = Trainer(to_dataclass(cfg, TrainConfig), run_dir)

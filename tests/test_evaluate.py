@@ -68,3 +68,33 @@ def test_env_override_changes_the_map_only(tmp_path: Path) -> None:
                      run_dir=tmp_path / "eval2")
     assert other.returncode == 2
     assert other.stderr.startswith("error: env='dense' with observation='paper'") and "Traceback" not in other.stderr
+
+
+def test_optimality_ratios_against_the_bound_and_the_planner() -> None:
+    import torch
+
+    from uav_rl.env import UAVEnv
+    from uav_rl.evaluate import EpisodeResults, optimality
+    from uav_rl.planners import plan, visibility_lower_bound
+
+    env = UAVEnv("simple", 2)
+    flags = torch.tensor([True, False])
+    results = EpisodeResults(success=flags, collision=~flags, out_of_bounds=torch.zeros(2, dtype=torch.bool),
+                             timeout=torch.zeros(2, dtype=torch.bool), episode_reward=torch.zeros(2),
+                             path_length=torch.tensor([420.0, 30.0]), steps=torch.tensor([28, 2]),
+                             mean_abs_omega=torch.zeros(2), initial_heading=torch.tensor([0.785, 3.0]))
+    out = optimality(env, results, make_config("env=simple"), planner=True)
+    bound = visibility_lower_bound(env.map_spec).length
+    assert out["path_length_lower_bound"] == pytest.approx(bound, abs=0.01)
+    assert out["path_ratio_lower_bound"] == pytest.approx(420.0 / bound)  # the failed episode does not count
+    assert out["path_ratio_planner"] == pytest.approx(420.0 / plan(env.map_spec, initial_heading=0.785).path_length)
+    assert out["planner_failures"] == 0
+
+
+def test_evaluate_reports_optimality_keys(checkpoint: Path, tmp_path: Path) -> None:
+    result = evaluate(f"checkpoint={checkpoint}", "eval.episodes=4", "eval.planner=true", run_dir=tmp_path)
+    assert result.returncode == 0, result.stderr[-2000:]
+    metrics = json.loads((tmp_path / "evaluation.json").read_text())
+    assert metrics["path_length_lower_bound"] > 341.6  # the straight line to the goal edge; simple has obstacles
+    assert {"path_ratio_lower_bound", "path_ratio_planner", "planner_failures"} <= set(metrics)
+    assert "path / lower bound" in result.stdout

@@ -73,7 +73,8 @@ def test_plan_cli_writes_plan_json(tmp_path: Path) -> None:
     assert run.returncode == 0, run.stderr[-2000:]
     report = json.loads((tmp_path / "plan.json").read_text())
     assert report["success"] is True
-    assert report["path_length"] >= math.dist((0, 0), (250, 250)) - 12
+    assert report["path_length"] >= report["lower_bound"] >= math.dist((0, 0), (250, 250)) - 12
+    assert report["lower_bound_path"][0] == [0.0, 0.0] and report["lower_bound_path"][-1] == [250.0, 250.0]
     assert report["plan_time_s"] > 0
     assert (tmp_path / "plan.png").is_file()
 

@@ -122,6 +122,9 @@ class EvalConfig:
     """Evaluation paths drawn in trajectories.png."""
     render: bool = False
     """evaluate only: write trajectories.png."""
+    planner: bool = False
+    """evaluate only: the ratio of each successful path to the hybrid-A* path from the same start heading
+    (one plan per successful episode, ~0.3-1 s each on one core; fixed maps only)."""
 
 
 @dataclass

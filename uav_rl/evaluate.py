@@ -155,12 +155,44 @@ def evaluate_checkpoint(cfg: Any, run_dir: Path) -> dict[str, Any]:
     results = run_episodes(env, actor)
     metrics = {"checkpoint": str(cfg.checkpoint), "algo": config.algo.name, "env": config.env.map,
                "seed": config.seed, "frames": state["frames"], **results.metrics()}
+    if not env.is_random:
+        metrics.update(optimality(env, results, config, planner=config.eval.planner))
     ckpt.write_json(run_dir / "evaluation.json", metrics)
     print(markdown_metrics(metrics))
     if config.eval.render:
         plot_episodes(env, results, count=config.eval.trajectories, path=run_dir / "trajectories.png",
                       title=f"{config.algo.name} on {config.env.map}: evaluation paths")
     return metrics
+
+
+def optimality(env: UAVEnv, results: EpisodeResults, config: Any, *, planner: bool) -> dict[str, Any]:
+    """Path lengths against references: the visibility-graph lower bound and, with ``planner``, hybrid A*.
+
+    ``path_ratio_lower_bound`` is the mean over successful episodes of path / lower bound (>= 1);
+    ``path_ratio_planner`` the mean of path / hybrid-A* path from the episode's own start heading (can be
+    below 1: the planner's bins and yaw-rate set make it near-optimal, not optimal).
+    """
+    from tqdm import tqdm
+
+    from uav_rl.env.config import EnvConfig
+    from uav_rl.planners import plan, visibility_lower_bound
+
+    bound = visibility_lower_bound(env.map_spec).length
+    ok = results.success.nonzero().flatten().tolist()
+    paths = results.path_length
+    out: dict[str, Any] = {"path_length_lower_bound": round(bound, 2),
+                           "path_ratio_lower_bound": float((paths[ok] / bound).mean()) if ok else None}
+    if planner:
+        env_config = EnvConfig.from_kwargs({k: v for k, v in vars(config.env).items() if k not in ("map", "num_envs")})
+        ratios, failures = [], 0
+        for i in tqdm(ok, desc="planner", unit="episode", disable=not ok):
+            reference = plan(env.map_spec, initial_heading=float(results.initial_heading[i]), env_config=env_config)
+            if reference.success:
+                ratios.append(float(paths[i]) / reference.path_length)
+            else:
+                failures += 1
+        out.update(path_ratio_planner=sum(ratios) / len(ratios) if ratios else None, planner_failures=failures)
+    return out
 
 
 def plot_episodes(env: UAVEnv, results: EpisodeResults, *, count: int, path: Path, title: str) -> None:
@@ -188,6 +220,10 @@ def markdown_metrics(metrics: dict[str, Any]) -> str:
         f"{fmt(metrics['path_length'])} ± {fmt(metrics['path_length_std'])} | {100 * metrics['success_rate']:.1f} | "
         f"{100 * metrics['collision_rate']:.1f} | {100 * metrics['out_of_bounds_rate']:.1f} | "
         f"{100 * metrics['timeout_rate']:.1f} | {fmt(metrics['mean_abs_omega'], 3)} |",
+        *([f"\npath / lower bound ({fmt(metrics['path_length_lower_bound'], 1)} m): "
+           f"{fmt(metrics['path_ratio_lower_bound'], 3)}"] if "path_length_lower_bound" in metrics else []),
+        *([f"path / hybrid A* from the same heading: {fmt(metrics['path_ratio_planner'], 3)} "
+           f"({metrics['planner_failures']} plans failed)"] if "path_ratio_planner" in metrics else []),
     ])
 
 

@@ -1,6 +1,7 @@
 """``python -m uav_rl.plan env=mixed env.initial_heading=0.785``: the hybrid-A* reference path.
 
-Writes ``plan.json`` (success, path_length, plan_time_s, expansions, the path) and ``plan.png``.
+Writes ``plan.json`` (success, path_length, plan_time_s, expansions, the path, and the visibility-graph
+lower bound with its relaxed path) and ``plan.png``.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from uav_rl.cli import run_app
 from uav_rl.config import CONF_DIR, ConfigError, PlanConfig, register_configs
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.maps import load_map
-from uav_rl.planners import plan
+from uav_rl.planners import plan, visibility_lower_bound
 
 register_configs()
 
@@ -38,11 +39,14 @@ def run(cfg: PlanConfig, run_dir: Path) -> dict[str, Any]:
     spec = load_map(cfg.env.map)
     env_config = EnvConfig.from_kwargs({k: v for k, v in vars(cfg.env).items() if k not in ("map", "num_envs")})
     result = plan(spec, initial_heading=float(cfg.env.initial_heading), env_config=env_config, config=cfg.planner)
+    bound = visibility_lower_bound(spec)
     report = {
         "map": cfg.env.map,
         "initial_heading": cfg.env.initial_heading,
         "success": result.success,
         "path_length": result.path_length,
+        "lower_bound": round(bound.length, 2),  # visibility graph, no turn limit: any path is at least this
+        "lower_bound_path": bound.path.tolist(),
         "plan_time_s": round(result.plan_time_s, 3),
         "expansions": result.expansions,
         "path": result.path.tolist(),
@@ -54,7 +58,8 @@ def run(cfg: PlanConfig, run_dir: Path) -> dict[str, Any]:
     length = f"{result.path_length:.1f} m" if result.success else "no path"
     plot_map(spec, trajectories=[result.path] if result.success else None, path=run_dir / "plan.png",
              title=f"hybrid A* on {cfg.env.map}: {length}")
-    print(f"{'found' if result.success else 'no path'}: path_length={result.path_length} m, "
+    print(f"{'found' if result.success else 'no path'}: path_length={result.path_length} m "
+          f"(lower bound {bound.length:.1f} m), "
           f"plan_time_s={result.plan_time_s:.2f}, expansions={result.expansions} -> {run_dir / 'plan.json'}")
     return report
 
