@@ -37,6 +37,7 @@ from uav_rl.env.gym import UAVGymEnv
 from uav_rl.evaluate import run_episodes
 from uav_rl.train import make_env
 
+
 def batched_vec_env(n: int, map_name: str, params: dict, seed: int):
     """SB3's VecEnv interface over one batched ``UAVEnv(num_envs=n)``: one tensor step moves all n UAVs.
 

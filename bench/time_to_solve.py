@@ -23,8 +23,6 @@ from uav_rl.config import CONF_DIR, TrainConfig
 from uav_rl.train import Trainer
 
 
-
-
 def run(algo: str, env: str, seed: int, total_frames: int, run_dir: Path) -> dict:
     with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
         cfg = compose("config", overrides=[f"algo={algo}", f"env={env}", f"seed={seed}", "logger=none",
