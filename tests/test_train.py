@@ -33,7 +33,7 @@ TINY = [
 ]
 SUMMARY_KEYS = {
     "algo", "env", "seed", "frames", "wall_time_s", "success_rate", "collision_rate", "out_of_bounds_rate",
-    "timeout_rate", "average_reward", "path_length", "episodes", "frames_to_target",
+    "timeout_rate", "average_reward", "path_length", "episodes", "frames_to_target", "phase_time_s",
 }
 
 
@@ -78,6 +78,10 @@ def test_cli_tiny_run_writes_every_output(tmp_path: Path) -> None:
     assert summary["frames"] == 512 and summary["episodes"] == 8
     rates = [summary[k] for k in ("success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate")]
     assert sum(rates) == pytest.approx(1.0)
+    phases = summary["phase_time_s"]
+    assert set(phases) == {"collect", "advantage", "update", "eval", "log", "checkpoint"}
+    assert all(phases[k] > 0 for k in ("collect", "advantage", "update", "eval", "log"))
+    assert sum(phases.values()) <= summary["wall_time_s"] + 0.01  # the phases partition the loop's time
     for name in ("checkpoints/last.pt", "trajectories.png", "learning_curve.png", ".hydra/config.yaml"):
         assert (run_dir / name).is_file(), name
     assert list((run_dir / "logs").rglob("eval/success_rate.csv"))
@@ -152,7 +156,7 @@ def test_resume_with_other_overrides_is_a_clear_error(tmp_path: Path) -> None:
 def test_same_seed_same_summary_other_seed_differs(tmp_path: Path) -> None:
     runs = [train(make_config(*TINY, f"seed={seed}"), tmp_path / f"run{i}") for i, seed in enumerate((5, 5, 6))]
     for run in runs:
-        run.pop("wall_time_s")
+        run.pop("wall_time_s"), run.pop("phase_time_s")
     assert runs[0] == runs[1]
     weights = [torch.load(tmp_path / f"run{i}/checkpoints/last.pt", weights_only=False)["actor"] for i in range(3)]
     assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0])

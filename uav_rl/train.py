@@ -73,6 +73,10 @@ def build_advantage(cfg: TrainConfig, critic: torch.nn.Module):
     )
 
 
+# Phases of the loop timed into summary.json's phase_time_s (wall seconds; the final save is not included).
+PHASES = ("collect", "advantage", "update", "eval", "log", "checkpoint")
+
+
 class Interrupted(Exception):
     """Training stopped by a signal after writing its checkpoint."""
 
@@ -136,6 +140,7 @@ class Trainer:
         self.history: list[dict[str, Any]] = []
         self.frames_to_target: int | None = None
         self.wall_time = 0.0
+        self.phase_time = dict.fromkeys(PHASES, 0.0)  # wall seconds spent in each phase of the loop
         self.final_episodes = None
         self._started = time.perf_counter()
         self.logger = RunLogger(cfg, run_dir)
@@ -169,20 +174,27 @@ class Trainer:
             losses = self.update(batch)
             update_time = time.perf_counter() - phase
             self.schedule()
+            self._add_phase_times(collect=collect_time, advantage=advantage_time, update=update_time)
 
+            phase = time.perf_counter()
             metrics = batch_metrics(batch, cfg, losses)
             metrics.update(collect_fps=batch.numel() / collect_time, update_fps=batch.numel() / update_time,
                            advantage_time_s=advantage_time)
+            log_time = time.perf_counter() - phase
             if self.frames >= self.next_eval or self.frames >= cfg.total_frames:
+                phase = time.perf_counter()
                 metrics.update(self.evaluate())
+                self._add_phase_times(eval=time.perf_counter() - phase)
                 while self.next_eval <= self.frames:  # a schedule of multiples, whatever the batch size
                     self.next_eval += cfg.eval.interval_frames
-            self.wall_time = time.perf_counter() - started
+            phase = time.perf_counter()
             self.logger.log(metrics, self.frames)
             bar.update(batch.numel())
             bar.set_postfix(success=f"{self.history[-1]['success_rate']:.2f}" if self.history else "-",
                             train_success=f"{metrics.get('train/success_rate', float('nan')):.2f}",
                             fps=f"{metrics['collect_fps']:.0f}")
+            self._add_phase_times(log=log_time + time.perf_counter() - phase)
+            self.wall_time = time.perf_counter() - started
             if self.frames >= cfg.total_frames:
                 break
             if stop.received is not None:
@@ -191,7 +203,9 @@ class Trainer:
                 self.collector.shutdown()
                 raise Interrupted(stop.received, self.run_dir / "checkpoints" / "last.pt", self.frames)
             if self.frames >= self.next_checkpoint:
+                phase = time.perf_counter()
                 self.save()
+                self._add_phase_times(checkpoint=time.perf_counter() - phase)
                 while self.next_checkpoint <= self.frames:
                     self.next_checkpoint += cfg.checkpoint.interval_frames
             collect_start = time.perf_counter()
@@ -203,6 +217,10 @@ class Trainer:
         ckpt.write_json(self.run_dir / "summary.json", summary)
         self.logger.finish(self.history, self.final_episodes, self.eval_env)
         return summary
+
+    def _add_phase_times(self, **seconds: float) -> None:
+        for name, value in seconds.items():
+            self.phase_time[name] += value
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
         """``algo.epochs`` passes of minibatch ClipPPOLoss steps over the batch."""
@@ -271,6 +289,7 @@ class Trainer:
             **{k: last[k] for k in ("success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate",
                                     "average_reward", "path_length", "episodes")},
             "frames_to_target": self.frames_to_target,
+            "phase_time_s": {k: round(v, 3) for k, v in self.phase_time.items()},
         }
 
     def save(self) -> None:
@@ -286,6 +305,7 @@ class Trainer:
             "history": self.history,
             "frames_to_target": self.frames_to_target,
             "wall_time_s": self.wall_time,
+            "phase_time_s": self.phase_time,
             "torch_rng": torch.get_rng_state(),
             "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
             "env_rng": base_env._generator.get_state(),
@@ -304,6 +324,7 @@ class Trainer:
         self.frames, self.next_eval = state["frames"], state["next_eval"]
         self.next_checkpoint, self.history = state["next_checkpoint"], state["history"]
         self.frames_to_target, self.wall_time = state["frames_to_target"], state["wall_time_s"]
+        self.phase_time.update(state.get("phase_time_s", {}))
         base_env = self.env.base_env
         self.collector._carrier.update(state["carrier"].to(self.device))
         torch.set_rng_state(state["torch_rng"])
