@@ -1,7 +1,7 @@
 """Time to solve `mixed`: our PPO / FD-PPO against Stable-Baselines3 PPO, side by side in one invocation.
 
     pip install -e ".[bench]"
-    python bench/sb3_peer.py [--env mixed] [--seeds 0 1 2] [--sb3-max-frames 400000] [--sb3-max-seconds 900]
+    python bench/sb3_peer.py [--env mixed] [--seeds 0 1 2] [--sb3-max-frames 400000] [--sb3-max-seconds 240]
 
 Every run is judged by the same evaluation: 200 deterministic episodes on ``UAVEnv(num_envs=200)`` seeded
 ``seed + eval.seed_offset`` (the headings our trainer evaluates on), every 8192 frames, until success first
@@ -175,10 +175,10 @@ def main() -> None:
     parser.add_argument("--env", default="mixed")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--ours", nargs="+", default=["ppo", "fdppo"])
-    parser.add_argument("--sb3", nargs="+", default=list(SB3_SETTINGS), choices=list(SB3_SETTINGS))
+    parser.add_argument("--sb3", nargs="+", default=["sb3-default", "sb3-tuned-batched"], choices=list(SB3_SETTINGS))
     parser.add_argument("--our-frames", type=int, default=100_000)
     parser.add_argument("--sb3-max-frames", type=int, default=400_000)
-    parser.add_argument("--sb3-max-seconds", type=float, default=900.0)
+    parser.add_argument("--sb3-max-seconds", type=float, default=240.0)
     parser.add_argument("--no-write", action="store_true")
     args = parser.parse_args()
     torch.set_num_threads(1)

@@ -1,0 +1,133 @@
+"""The whole reproduction study of docs/RESULTS.md in one command: sweeps, tables, figures, Table 2.
+
+    python bench/study.py [--stages defaults paper ablation] [--jobs 2] [--force] [--report-only]
+
+Each stage is one Hydra multirun into ``multirun/study/<stage>`` (a stage whose runs are all there is not
+rerun unless ``--force``), then ``uav_rl.compare`` turns it into a table with 95 % bootstrap CIs and a
+learning-curve figure (docs/figures/study_<stage>.png), written into docs/RESULTS.md between markers.
+The Table-2 section puts the paper's numbers beside ours per map, with the hybrid-A* reference path and
+the visibility-graph lower bound. About 25 + 75 + 35 minutes for the three stages on 2 CPU cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import DOCS, write_section
+
+from uav_rl.compare import find_runs, group_rows, markdown_table, plot_curves
+from uav_rl.env import BUILTIN_MAPS
+from uav_rl.planners import plan, visibility_lower_bound
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = DOCS / "RESULTS.md"
+MAPS = ("simple", "mixed", "dense")
+STAGES: dict[str, tuple[list[str], str]] = {
+    "defaults": (["env=simple,mixed,dense", "algo=ppo,fdppo", "seed=0,1,2,3,4"],
+                 "PPO and FD-PPO with our defaults on the three maps, 5 seeds, 100k frames"),
+    "paper": (["experiment=paper_ppo,paper_fdppo", "env=simple,mixed,dense", "seed=0,1,2,3,4"],
+              "the paper presets (paper observation, the template's hyper-parameters, 300k frames), 5 seeds"),
+    "ablation": (["env=mixed", "algo=fdppo", "algo.k=2,3,4", "algo.weights=geometric,uniform,sqrt",
+                  "algo.critic=shared,per_segment", "seed=0,1,2", "total_frames=65536"],
+                 "FD-PPO on mixed: k x segment weights x critic, 3 seeds, 65k frames"),
+}
+# Table 2 of the paper (one unpublished map; 200 test episodes).
+PAPER_TABLE2 = {"fdppo": (29.59, 377.75, 97.5), "ppo": (18.36, 431.82, 91.9)}
+
+
+def expected_runs(overrides: list[str]) -> int:
+    return math.prod(len(o.split("=", 1)[1].split(",")) for o in overrides)
+
+
+def sweep_dir(stage: str) -> Path:
+    return ROOT / "multirun" / "study" / stage
+
+
+def run_stage(stage: str, jobs: int, force: bool) -> None:
+    overrides, _ = STAGES[stage]
+    folder = sweep_dir(stage)
+    done = len(list(folder.rglob("summary.json"))) if folder.exists() else 0
+    if done >= expected_runs(overrides) and not force:
+        print(f"{stage}: all {done} runs present in {folder}, not rerun (--force to rerun)")
+        return
+    command = [sys.executable, "-m", "uav_rl.train", "-m", "hydra/launcher=joblib", f"hydra.launcher.n_jobs={jobs}",
+               "logger=csv", "progress=false", *overrides, f"hydra.sweep.dir={folder}"]
+    print(" ".join(command[1:]), flush=True)
+    subprocess.run(command, cwd=ROOT, check=True)
+
+
+def report_stage(stage: str, jobs: int) -> list[dict]:
+    overrides, title = STAGES[stage]
+    runs = find_runs([sweep_dir(stage)])
+    rows = group_rows(runs)
+    figure = DOCS / "figures" / f"study_{stage}.png"
+    plot_curves(runs, figure)
+    command = (f"python -m uav_rl.train -m hydra/launcher=joblib hydra.launcher.n_jobs={jobs} logger=csv "
+               f"progress=false {' '.join(overrides)}")
+    body = (f"### {title}\n\nSweep: `{command}` ({len(runs)} runs, `multirun/study/{stage}`)\n\n"
+            + markdown_table(rows) + f"\n\n![{stage}: evaluation success and reward against frames]"
+            f"(figures/{figure.name})")
+    write_section(f"study-{stage}", body, path=RESULTS)
+    print(body)
+    return rows
+
+
+def references(headings: int = 8) -> dict[str, tuple[float, float]]:
+    """Per map: mean hybrid-A* path over evenly spaced start headings, and the visibility lower bound."""
+    out = {}
+    for name in MAPS:
+        spec = BUILTIN_MAPS[name]
+        lengths = [plan(spec, initial_heading=2 * math.pi * i / headings).path_length for i in range(headings)]
+        out[name] = (statistics.mean(x for x in lengths if x is not None), visibility_lower_bound(spec).length)
+    return out
+
+
+def table2(rows_by_stage: dict[str, list[dict]]) -> None:
+    refs = references()
+    lines = ["| map | method | seeds | average reward | path length m | success % |", "|---|---|---|---|---|---|"]
+    lines += [f"| paper's map | paper: {algo.upper().replace('DPPO', 'D-PPO')} | 1 | {r:.2f} | {p:.2f} | {s:.1f} |"
+              for algo, (r, p, s) in PAPER_TABLE2.items()]
+    for name in MAPS:
+        for stage, rows in rows_by_stage.items():
+            for row in rows:
+                if f" on {name}" not in row["group"] or stage == "ablation":
+                    continue
+                label = f"{'paper preset' if stage == 'paper' else 'defaults'}: {row['group'].split(' on ')[0]}"
+                ci, pci, rci = row["success_ci"], row["path_length_ci"], row["reward_ci"]
+                path = f"{row['path_length']:.1f} [{pci[0]:.1f}, {pci[1]:.1f}]" if row["path_length"] else "–"
+                lines.append(f"| {name} | {label} | {len(row['seeds'])} | {row['average_reward']:.2f} "
+                             f"[{rci[0]:.2f}, {rci[1]:.2f}] | {path} | {row['success_mean']:.1f} "
+                             f"[{ci[0]:.1f}, {ci[1]:.1f}] |")
+        planned, bound = refs[name]
+        lines.append(f"| {name} | hybrid A* (mean of 8 start headings) | – | – | {planned:.1f} | 100 |")
+        lines.append(f"| {name} | lower bound (visibility graph, no turn limit) | – | – | {bound:.1f} | – |")
+    body = ("### Table 2 side by side (ours: mean [95 % bootstrap CI] over seeds, 200 evaluation episodes per "
+            "run)\n\n" + "\n".join(lines))
+    write_section("study-table2", body, path=RESULTS)
+    print(body)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--stages", nargs="+", default=list(STAGES), choices=list(STAGES))
+    parser.add_argument("--jobs", type=int, default=2, help="parallel training jobs (joblib launcher)")
+    parser.add_argument("--force", action="store_true", help="rerun stages whose runs are already there")
+    parser.add_argument("--report-only", action="store_true", help="only rebuild the tables from existing runs")
+    args = parser.parse_args()
+    rows = {}
+    for stage in args.stages:
+        if not args.report_only:
+            run_stage(stage, args.jobs, args.force)
+        if sweep_dir(stage).exists():
+            rows[stage] = report_stage(stage, args.jobs)
+    table2(rows)
+
+
+if __name__ == "__main__":
+    main()
