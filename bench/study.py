@@ -18,6 +18,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import torch
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import DOCS, write_section
 
@@ -120,6 +122,7 @@ def main() -> None:
     parser.add_argument("--force", action="store_true", help="rerun stages whose runs are already there")
     parser.add_argument("--report-only", action="store_true", help="only rebuild the tables from existing runs")
     args = parser.parse_args()
+    torch.set_num_threads(1)  # as every training job (num_threads=1): the machine line reports it so
     rows = {}
     for stage in args.stages:
         if not args.report_only:
