@@ -211,6 +211,9 @@ def main() -> None:
     ratios = []
     for ours in (n for n in results if n.startswith("uav-rl")):
         for peer in (n for n in results if n.startswith("sb3")):
+            if summary[ours][2]:  # our median is itself a cap: the ratio bounds nothing
+                ratios.append(f"{peer} / {ours}: n/a (not every seed of ours solved)")
+                continue
             bound = "≥ " if summary[peer][2] else ""
             ratios.append(f"{peer} / {ours}: {bound}{summary[peer][1] / summary[ours][1]:.1f}x wall time, "
                           f"{bound}{summary[peer][0] / summary[ours][0]:.1f}x frames")

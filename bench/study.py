@@ -64,6 +64,18 @@ def run_stage(stage: str, jobs: int, force: bool) -> None:
     subprocess.run(command, cwd=ROOT, check=True)
 
 
+def per_seed_table(runs: list) -> str:
+    """One row per run from its summary.json (frames_to_target: first evaluation at >= 97.5 %)."""
+    lines = ["| group | seed | final success % | frames_to_target | path length m | average reward | wall s |",
+             "|---|---|---|---|---|---|---|"]
+    for run in sorted(runs, key=lambda r: (r.group, r.summary.get("seed", 0))):
+        s = run.summary
+        path = "–" if s.get("path_length") is None else f"{s['path_length']:.1f}"
+        lines.append(f"| {run.group} | {s.get('seed')} | {100 * s['success_rate']:.1f} | {s.get('frames_to_target') or '–'} | "
+                     f"{path} | {s['average_reward']:.2f} | {s.get('wall_time_s', math.nan):.1f} |")
+    return "\n".join(lines)
+
+
 def report_stage(stage: str, jobs: int) -> list[dict]:
     overrides, title = STAGES[stage]
     runs = find_runs([sweep_dir(stage)])
@@ -75,18 +87,22 @@ def report_stage(stage: str, jobs: int) -> list[dict]:
     body = (f"### {title}\n\nSweep: `{command}` ({len(runs)} runs, `multirun/study/{stage}`)\n\n"
             + markdown_table(rows) + f"\n\n![{stage}: evaluation success and reward against frames]"
             f"(figures/{figure.name})")
+    if stage != "ablation":  # 54 rows there; the group table says it
+        body += "\n\nPer seed:\n\n" + per_seed_table(runs)
     write_section(f"study-{stage}", body, path=RESULTS)
     print(body)
     return rows
 
 
-def references(headings: int = 8) -> dict[str, tuple[float, float]]:
-    """Per map: mean hybrid-A* path over evenly spaced start headings, and the visibility lower bound."""
+def references(headings: int = 8) -> dict[str, tuple[float | None, int, float]]:
+    """Per map: mean hybrid-A* path over evenly spaced start headings (None if none found), how many were
+    found, and the visibility lower bound."""
     out = {}
     for name in MAPS:
         spec = BUILTIN_MAPS[name]
         lengths = [plan(spec, initial_heading=2 * math.pi * i / headings).path_length for i in range(headings)]
-        out[name] = (statistics.mean(x for x in lengths if x is not None), visibility_lower_bound(spec).length)
+        found = [x for x in lengths if x is not None]
+        out[name] = (statistics.mean(found) if found else None, len(found), visibility_lower_bound(spec).length)
     return out
 
 
@@ -106,8 +122,10 @@ def table2(rows_by_stage: dict[str, list[dict]]) -> None:
                 lines.append(f"| {name} | {label} | {len(row['seeds'])} | {row['average_reward']:.2f} "
                              f"[{rci[0]:.2f}, {rci[1]:.2f}] | {path} | {row['success_mean']:.1f} "
                              f"[{ci[0]:.1f}, {ci[1]:.1f}] |")
-        planned, bound = refs[name]
-        lines.append(f"| {name} | hybrid A* (mean of 8 start headings) | – | – | {planned:.1f} | 100 |")
+        planned, found, bound = refs[name]
+        length = "–" if planned is None else f"{planned:.1f}"
+        lines.append(f"| {name} | hybrid A* (mean over the {found} of 8 start headings it solved) | – | – | {length} "
+                     "| – |")
         lines.append(f"| {name} | lower bound (visibility graph, no turn limit) | – | – | {bound:.1f} | – |")
     body = ("### Table 2 side by side (ours: mean [95 % bootstrap CI] over seeds, 200 evaluation episodes per "
             "run)\n\n" + "\n".join(lines))

@@ -97,4 +97,5 @@ def test_evaluate_reports_optimality_keys(checkpoint: Path, tmp_path: Path) -> N
     metrics = json.loads((tmp_path / "evaluation.json").read_text())
     assert metrics["path_length_lower_bound"] > 341.6  # the straight line to the goal edge; simple has obstacles
     assert {"path_ratio_lower_bound", "path_ratio_planner", "planner_failures"} <= set(metrics)
+    assert metrics["path_ratio_lower_bound"] is None or metrics["path_ratio_lower_bound"] >= 1
     assert "path / lower bound" in result.stdout

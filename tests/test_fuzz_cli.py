@@ -26,8 +26,10 @@ from uav_rl.env import UAVEnv
 from uav_rl.env.config import RandomMapConfig
 
 HYDRA_HINT = "Set the environment variable HYDRA_FULL_ERROR=1"
-# Valid overrides mixed in with the invalid ones (never enough to make a config valid again).
-VALID = st.sampled_from(["env=dense", "env=simple", "algo=fdppo", "seed=7", "env.num_envs=16", "algo.k=3"])
+# Valid overrides mixed in with the invalid ones: none sets a key the invalid ones set (the last value of a key
+# wins, so that could make the config valid again), and at most one group choice per group.
+VALID = st.sampled_from(["env=dense", "algo=fdppo", "seed=7", "eval.episodes=16", "env.omega_max=0.8"])
+assert not {v.split("=")[0] for v in VALID.elements} & set(INVALID)  # type: ignore[attr-defined]
 
 
 def run_main(argv: list[str], run_dir: Path) -> tuple[int, str]:
@@ -111,7 +113,7 @@ def test_valid_random_maps_never_crash_or_produce_nan(random, observation, seed,
     generator = torch.Generator().manual_seed(seed)
     td = env.reset()
     episodes = 0
-    for _ in range(120):  # long enough for several episodes to end (collisions, exits, timeouts) and reset
+    for _ in range(120):  # long enough for several episodes to end (collisions, exits) and reset
         action = (torch.rand(6, 1, generator=generator) * 4 - 2)  # beyond the yaw-rate bounds: clamped
         out, td = env.step_and_maybe_reset(td.set("action", action))
         nxt = out["next"]

@@ -79,20 +79,27 @@ def test_sigkill_during_a_checkpoint_write_never_leaves_a_corrupt_file(tmp_path:
 
 def test_second_signal_stops_at_once(tmp_path: Path) -> None:
     run_dir = tmp_path / "run"
-    slow = [*LONG, "algo.frames_per_batch=65536", "env.num_envs=64", "algo.minibatch_size=512", "algo.epochs=50"]
-    process = subprocess.Popen([sys.executable, "-m", "uav_rl.train", *slow, f"hydra.run.dir={run_dir}"],
-                               cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    checkpoint = run_dir / "checkpoints" / "last.pt"
+    batches = [*LONG, "algo.frames_per_batch=8192", "env.num_envs=64", "algo.minibatch_size=256",
+               "checkpoint.interval_frames=8192"]
+    process = subprocess.Popen([sys.executable, "-m", "uav_rl.train", *batches, f"hydra.run.dir={run_dir}"],
+                               cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     assert process.stderr is not None
-    time.sleep(8)  # start-up; each batch then takes far longer than this test waits
+    deadline = time.monotonic() + 120
+    while not checkpoint.exists():  # one batch done: the loop (and its signal handlers) is running
+        assert process.poll() is None and time.monotonic() < deadline, "training did not start"
+        time.sleep(0.2)
     process.send_signal(signal.SIGTERM)
     lines = []
-    for line in process.stderr:  # wait for the first signal's message, then send the second
+    for line in process.stderr:  # the first signal's message, then the second signal at once
         lines.append(line)
         if "SIGTERM received" in line:
             break
+    assert any("SIGTERM received" in line for line in lines), "".join(lines)
     started = time.perf_counter()
     process.send_signal(signal.SIGTERM)
-    process.wait(timeout=30)
-    assert process.returncode == -signal.SIGTERM, "".join(lines)  # ended by the signal itself, at once
+    rest = process.communicate(timeout=30)[1]
+    assert process.returncode == -signal.SIGTERM, rest  # ended by the signal itself, not the graceful path
     assert time.perf_counter() - started < 10
-    assert not (run_dir / "checkpoints" / "last.pt").exists()  # no half-written checkpoint either
+    assert "checkpoint.resume=" not in rest
+    assert load_checkpoint(checkpoint)["frames"] % 8192 == 0  # whatever was on disk is still whole

@@ -37,7 +37,7 @@ def test_unwritable_wandb_dir_falls_back_to_csv(tmp_path: Path, capsys: pytest.C
     (tmp_path / "wandb").write_text("a file where wandb wants its directory")
     summary = train(make_config(*WANDB), tmp_path)
     err = capsys.readouterr().err
-    assert "warning: wandb could not start (NotADirectoryError" in err and "logging to csv" in err
+    assert "warning: wandb could not start (" in err and "logging to csv" in err
     outputs_complete(tmp_path)
     assert summary["frames"] == 512 and "success_rate.csv" in csv_scalars(tmp_path)
 
@@ -59,10 +59,12 @@ def test_wandb_failing_mid_run_switches_to_csv_and_keeps_the_metrics(tmp_path: P
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(WandbLogger, "log_scalar", disk_full)
-    train(make_config(*WANDB), tmp_path)
+    train(make_config(*WANDB, "eval.interval_frames=512"), tmp_path)  # the first batch (256) has no evaluation
     assert capsys.readouterr().err.count("warning: wandb failed while logging (OSError") == 1
     outputs_complete(tmp_path)
-    assert "success_rate.csv" in csv_scalars(tmp_path)  # the batch that failed is logged to csv too
+    assert "success_rate.csv" in csv_scalars(tmp_path)
+    total = next((tmp_path / "logs").rglob("total.csv")).read_text().split()
+    assert [row.split(",")[0] for row in total] == ["256", "512"]  # the batch that failed is logged to csv too
 
 
 def test_a_failing_csv_logger_is_not_hidden(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -34,7 +34,7 @@ def test_one_circle_matches_tangent_arc_tangent_from_below(offset: float) -> Non
     spec = MapSpec(goal=(300.0, 0.0), circles=((150.0, offset, 60.0),))
     exact = around_circle(np.array([0.0, 0.0]), np.array([300.0, 0.0]), np.array([150.0, offset]), 60.0)
     bounds = [visibility_lower_bound(spec, polygon_sides=n).length + R for n in (8, 16, 64)]
-    assert bounds[0] <= bounds[1] <= bounds[2] <= exact + 1e-6  # nested polygons: tighter, never above
+    assert bounds[0] <= bounds[1] <= bounds[2] <= exact + 1e-6  # more sides: tighter here, never above
     assert bounds[2] >= 0.995 * exact
 
 
@@ -52,7 +52,7 @@ def test_enclosed_goal_has_no_finite_bound() -> None:
 
 
 def test_obstacle_over_the_goal_circle_is_relaxed_away() -> None:
-    spec = MapSpec(goal=(200.0, 0.0), circles=((205.0, 14.0, 6.0),))  # overlaps the goal circle
+    spec = MapSpec(goal=(200.0, 0.0), circles=((190.0, 0.0, 5.0),))  # on the straight line, overlapping the goal circle
     assert visibility_lower_bound(spec).length == pytest.approx(200.0 - R)
 
 

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import glob
 import json
 import os
+import re
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -33,9 +35,12 @@ def atomic_write_bytes(path: str | Path, write: Any) -> None:
         Path(tmp).unlink(missing_ok=True)
         raise
     # A process killed mid-write (SIGKILL, power loss) leaves its temporary file behind, never a broken
-    # ``path``; the next successful write clears those leftovers.
+    # ``path``; the next successful write clears those leftovers (best effort: never fails the write).
+    leftover = re.compile(rf"\.{re.escape(path.name)}\.[a-z0-9_]{{8}}\.tmp")  # mkstemp's names for this path
     for stale in path.parent.glob(f".{glob.escape(path.name)}.*.tmp"):
-        stale.unlink(missing_ok=True)
+        if leftover.fullmatch(stale.name):
+            with contextlib.suppress(OSError):
+                stale.unlink(missing_ok=True)
 
 
 def write_json(path: str | Path, data: dict[str, Any]) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -180,8 +181,9 @@ def optimality(env: UAVEnv, results: EpisodeResults, config: Any, *, planner: bo
     bound = visibility_lower_bound(env.map_spec).length
     ok = results.success.nonzero().flatten().tolist()
     paths = results.path_length
-    out: dict[str, Any] = {"path_length_lower_bound": round(bound, 2),
-                           "path_ratio_lower_bound": float((paths[ok] / bound).mean()) if ok else None}
+    finite = math.isfinite(bound)  # inf: the goal is enclosed (JSON has no inf: written as null)
+    out: dict[str, Any] = {"path_length_lower_bound": round(bound, 2) if finite else None,
+                           "path_ratio_lower_bound": float((paths[ok] / bound).mean()) if ok and finite else None}
     if planner:
         env_config = EnvConfig.from_kwargs({k: v for k, v in vars(config.env).items() if k not in ("map", "num_envs")})
         ratios, failures = [], 0

@@ -6,6 +6,7 @@ lower bound with its relaxed path) and ``plan.png``.
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -45,7 +46,8 @@ def run(cfg: PlanConfig, run_dir: Path) -> dict[str, Any]:
         "initial_heading": cfg.env.initial_heading,
         "success": result.success,
         "path_length": result.path_length,
-        "lower_bound": round(bound.length, 2),  # visibility graph, no turn limit: any path is at least this
+        # Visibility graph, no turn limit: any path is at least this long (null: the goal is enclosed).
+        "lower_bound": round(bound.length, 2) if math.isfinite(bound.length) else None,
         "lower_bound_path": bound.path.tolist(),
         "plan_time_s": round(result.plan_time_s, 3),
         "expansions": result.expansions,

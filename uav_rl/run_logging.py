@@ -96,14 +96,18 @@ class RunLogger:
             return
         self.next_log = frames + self.cfg.logger.interval_frames
         try:
-            for key, value in metrics.items():
-                if value is not None:
-                    self.logger.log_scalar(key, float(value), step=frames)
+            self._write(metrics, frames)
         except Exception as error:
             if self.fallback or self.cfg.logger.backend == "csv":  # csv is the last resort: say it failed
                 raise
             self.logger = self._fall_back(error, "failed while logging")
-            self.log(metrics, frames)
+            self._write(metrics, frames)  # the batch that failed goes to csv too
+
+    def _write(self, metrics: dict[str, Any], frames: int) -> None:
+        assert self.logger is not None
+        for key, value in metrics.items():
+            if value is not None:
+                self.logger.log_scalar(key, float(value), step=frames)
 
     def state_dict(self) -> dict[str, Any]:
         return {"next_log": self.next_log}

@@ -29,7 +29,8 @@ class LowerBound:
     length: float
     """Lower bound on the length of any collision-free path from start into the goal circle, m."""
     path: np.ndarray
-    """[K, 2] vertices of the relaxed shortest path, start first, goal centre last."""
+    """[K, 2] vertices of the relaxed shortest path, start first, goal centre last (only the start when
+    ``length`` is inf: the goal is enclosed even in the relaxed space)."""
     polygon_sides: int
 
 
@@ -91,9 +92,13 @@ def visibility_lower_bound(spec: MapSpec, *, polygon_sides: int = 32) -> LowerBo
     nodes = np.concatenate([np.asarray([spec.start, spec.goal], dtype=float), polygon_vertices, corners])
     n = len(nodes)
     i, j = np.triu_indices(n, k=1)
-    a, b = nodes[i], nodes[j]
     incircle = circles[:, 2] * math.cos(math.pi / polygon_sides)
-    visible = _segments_miss_discs(a, b, circles[:, :2], incircle) & _segments_miss_boxes(a, b, boxes)
+    visible = np.empty(len(i), dtype=bool)
+    chunk = max(1, 2_000_000 // max(len(circles) + len(boxes), 1))  # pairs per call: bounded memory on big maps
+    for lo in range(0, len(i), chunk):
+        a, b = nodes[i[lo:lo + chunk]], nodes[j[lo:lo + chunk]]
+        visible[lo:lo + chunk] = _segments_miss_discs(a, b, circles[:, :2], incircle) & _segments_miss_boxes(a, b, boxes)
+    a, b = nodes[i], nodes[j]
     weights = np.full((n, n), np.inf)
     lengths = np.linalg.norm(b - a, axis=-1)
     weights[i[visible], j[visible]] = lengths[visible]
