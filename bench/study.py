@@ -21,7 +21,7 @@ from pathlib import Path
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import DOCS, write_section
+from common import DOCS, git_revision, write_section
 
 from uav_rl.compare import find_runs, group_rows, markdown_table, plot_curves
 from uav_rl.env import BUILTIN_MAPS
@@ -61,6 +61,8 @@ def run_stage(stage: str, jobs: int, force: bool) -> None:
     command = [sys.executable, "-m", "uav_rl.train", "-m", "hydra/launcher=joblib", f"hydra.launcher.n_jobs={jobs}",
                "logger=csv", "progress=false", *overrides, f"hydra.sweep.dir={folder}"]
     print(" ".join(command[1:]), flush=True)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "REVISION").write_text(git_revision() + "\n")  # the code the runs were made with
     subprocess.run(command, cwd=ROOT, check=True)
 
 
@@ -84,7 +86,10 @@ def report_stage(stage: str, jobs: int) -> list[dict]:
     plot_curves(runs, figure)
     command = (f"python -m uav_rl.train -m hydra/launcher=joblib hydra.launcher.n_jobs={jobs} logger=csv "
                f"progress=false {' '.join(overrides)}")
-    body = (f"### {title}\n\nSweep: `{command}` ({len(runs)} runs, `multirun/study/{stage}`)\n\n"
+    made = sweep_dir(stage) / "REVISION"
+    revision = made.read_text().strip() if made.is_file() else "unknown"
+    body = (f"### {title}\n\nSweep: `{command}` ({len(runs)} runs, `multirun/study/{stage}`, made at revision "
+            f"{revision})\n\n"
             + markdown_table(rows) + f"\n\n![{stage}: evaluation success and reward against frames]"
             f"(figures/{figure.name})")
     if stage != "ablation":  # 54 rows there; the group table says it
