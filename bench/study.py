@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import shutil
 import statistics
 import subprocess
 import sys
@@ -78,6 +79,17 @@ def per_seed_table(runs: list) -> str:
     return "\n".join(lines)
 
 
+def trajectory_figures(runs: list) -> str:
+    """Copy each map's seed-0 evaluation paths (trajectories.png of the run) for both algorithms into docs."""
+    images = []
+    for run in sorted(runs, key=lambda r: (r.summary["env"], r.summary["algo"])):
+        if run.summary.get("seed") == 0 and (run.path / "trajectories.png").is_file():
+            name = f"trajectories_{run.summary['algo']}_{run.summary['env']}.png"
+            shutil.copyfile(run.path / "trajectories.png", DOCS / "figures" / name)
+            images.append(f"![{run.summary['algo']} on {run.summary['env']}, seed 0: evaluation paths](figures/{name})")
+    return "Evaluation paths of seed 0 (the first 12 of the 200 start headings; failed paths grey, ending in a cross):\n\n" + "\n".join(images)
+
+
 def report_stage(stage: str, jobs: int) -> list[dict]:
     overrides, title = STAGES[stage]
     runs = find_runs([sweep_dir(stage)])
@@ -92,6 +104,8 @@ def report_stage(stage: str, jobs: int) -> list[dict]:
             f"{revision})\n\n"
             + markdown_table(rows) + f"\n\n![{stage}: evaluation success and reward against frames]"
             f"(figures/{figure.name})")
+    if stage == "defaults":
+        body += "\n\n" + trajectory_figures(runs)
     if stage != "ablation":  # 54 rows there; the group table says it
         body += "\n\nPer seed:\n\n" + per_seed_table(runs)
     write_section(f"study-{stage}", body, path=RESULTS)
