@@ -6,7 +6,8 @@ Each stage is one Hydra multirun into ``multirun/study/<stage>`` (a stage whose 
 rerun unless ``--force``), then ``uav_rl.compare`` turns it into a table with 95 % bootstrap CIs and a
 learning-curve figure (docs/figures/study_<stage>.png), written into docs/RESULTS.md between markers.
 The Table-2 section puts the paper's numbers beside ours per map, with the hybrid-A* reference path and
-the visibility-graph lower bound. About 25 + 75 + 35 minutes for the three stages on 2 CPU cores.
+the visibility-graph lower bound. The stages took 13 (defaults), 75 (paper, sharing the machine with other
+work) and 12 (ablation) minutes here with two jobs on 2 CPU cores.
 """
 
 from __future__ import annotations
