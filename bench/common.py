@@ -58,3 +58,15 @@ def write_section(name: str, body: str, *, path: Path = DOCS / "PERFORMANCE.md")
     text = pattern.sub(lambda _: block, text) if pattern.search(text) else text.rstrip() + "\n\n" + block + "\n"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(text)
+
+
+def bench_config(*overrides: str):
+    """The training config a benchmark runs: the defaults plus ``overrides``, no logger, no bar, CPU."""
+    from hydra import compose, initialize_config_dir
+
+    from uav_rl.cli import to_dataclass
+    from uav_rl.config import CONF_DIR, TrainConfig
+
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        cfg = compose("config", overrides=["logger=none", "progress=false", "device=cpu", *overrides])
+    return to_dataclass(cfg, TrainConfig)

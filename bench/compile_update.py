@@ -20,12 +20,9 @@ from pathlib import Path
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import write_section
-from hydra import compose, initialize_config_dir
+from common import bench_config, write_section
 from torchrl.objectives import ClipPPOLoss
 
-from uav_rl.cli import to_dataclass
-from uav_rl.config import CONF_DIR, TrainConfig
 from uav_rl.train import Trainer
 
 
@@ -46,9 +43,7 @@ def main() -> None:
     parser.add_argument("--no-write", action="store_true")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
-        cfg = compose("config", overrides=["logger=none", "progress=false", "device=cpu"])
-    trainer = Trainer(to_dataclass(cfg, TrainConfig), Path(tempfile.mkdtemp()))
+    trainer = Trainer(bench_config(), Path(tempfile.mkdtemp()))
     batch = next(iter(trainer.collector))
     with torch.no_grad():
         trainer.advantage(batch)

@@ -26,13 +26,10 @@ from pathlib import Path
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import write_section
-from hydra import compose, initialize_config_dir
+from common import bench_config, write_section
 from tensordict.nn import TensorDictModule
 from time_to_solve import run as run_ours
 
-from uav_rl.cli import to_dataclass
-from uav_rl.config import CONF_DIR, TrainConfig
 from uav_rl.env.gym import UAVGymEnv
 from uav_rl.evaluate import run_episodes
 from uav_rl.train import make_env
@@ -112,20 +109,13 @@ SB3_SETTINGS = {
 }
 
 
-def config(env: str, seed: int) -> TrainConfig:
-    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
-        cfg = compose("config", overrides=[f"env={env}", f"seed={seed}", "logger=none", "progress=false",
-                                           "device=cpu"])
-    return to_dataclass(cfg, TrainConfig)
-
-
 def run_sb3(name: str, env: str, seed: int, max_frames: int, max_seconds: float) -> dict:
     """Train SB3 PPO until our evaluation reaches the target (or a cap); frames and seconds to the target."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.env_util import make_vec_env
 
-    cfg = config(env, seed)
+    cfg = bench_config(f"env={env}", f"seed={seed}")
     params = {k: v for k, v in vars(cfg.env).items() if k not in ("map", "num_envs")}
     setting = SB3_SETTINGS[name]
     if setting.get("batched"):

@@ -15,19 +15,14 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import DOCS, write_section
-from hydra import compose, initialize_config_dir
+from common import DOCS, bench_config, write_section
 
-from uav_rl.cli import to_dataclass
-from uav_rl.config import CONF_DIR, TrainConfig
 from uav_rl.train import PHASES, Trainer
 
 
 def run(algo: str, env: str, seed: int, total_frames: int, run_dir: Path) -> dict:
-    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
-        cfg = compose("config", overrides=[f"algo={algo}", f"env={env}", f"seed={seed}", "logger=none",
-                                           "progress=false", "device=cpu", f"total_frames={total_frames}"])
-    return Trainer(to_dataclass(cfg, TrainConfig), run_dir).run()
+    cfg = bench_config(f"algo={algo}", f"env={env}", f"seed={seed}", f"total_frames={total_frames}")
+    return Trainer(cfg, run_dir).run()
 
 
 def plot(rows: dict[str, dict], path: Path) -> None:
