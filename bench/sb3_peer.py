@@ -116,7 +116,7 @@ def run_sb3(name: str, env: str, seed: int, max_frames: int, max_seconds: float)
     from stable_baselines3.common.env_util import make_vec_env
 
     cfg = bench_config(f"env={env}", f"seed={seed}")
-    params = {k: v for k, v in vars(cfg.env).items() if k not in ("map", "num_envs")}
+    params = cfg.env.env_fields()
     setting = SB3_SETTINGS[name]
     if setting.get("batched"):
         vec_env = batched_vec_env(setting["n_envs"], cfg.env.map, params, seed)

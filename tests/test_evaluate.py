@@ -83,7 +83,7 @@ def test_optimality_ratios_against_the_bound_and_the_planner() -> None:
                              timeout=torch.zeros(2, dtype=torch.bool), episode_reward=torch.zeros(2),
                              path_length=torch.tensor([420.0, 30.0]), steps=torch.tensor([28, 2]),
                              mean_abs_omega=torch.zeros(2), initial_heading=torch.tensor([0.785, 3.0]))
-    out = optimality(env, results, make_config("env=simple"), planner=True)
+    out = optimality(env, results, planner=True)
     bound = visibility_lower_bound(env.map_spec).length
     assert out["path_length_lower_bound"] == pytest.approx(bound, abs=0.01)
     assert out["path_ratio_lower_bound"] == pytest.approx(420.0 / bound)  # the failed episode does not count

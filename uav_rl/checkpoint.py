@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import glob
 import json
 import os
 import re
@@ -37,7 +36,7 @@ def atomic_write_bytes(path: str | Path, write: Any) -> None:
     # A process killed mid-write (SIGKILL, power loss) leaves its temporary file behind, never a broken
     # ``path``; the next successful write clears those leftovers (best effort: never fails the write).
     leftover = re.compile(rf"\.{re.escape(path.name)}\.[a-z0-9_]{{8}}\.tmp")  # mkstemp's names for this path
-    for stale in path.parent.glob(f".{glob.escape(path.name)}.*.tmp"):
+    for stale in path.parent.iterdir():
         if leftover.fullmatch(stale.name):
             with contextlib.suppress(OSError):
                 stale.unlink(missing_ok=True)

@@ -7,7 +7,7 @@ key or a wrong type fails at start with Hydra's own message; :func:`validate` ch
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +34,10 @@ class TrainEnvConfig(EnvConfig):
     """Built-in name (simple, mixed, dense, random) or a path to a YAML map."""
     num_envs: int = 32
     """UAVs simulated in parallel by the collector."""
+
+    def env_fields(self) -> dict[str, Any]:
+        """The :class:`EnvConfig` fields alone (UAVEnv's keywords), without ``map`` and ``num_envs``."""
+        return {f.name: getattr(self, f.name) for f in fields(EnvConfig)}
 
 
 @dataclass

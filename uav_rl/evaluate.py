@@ -157,7 +157,7 @@ def evaluate_checkpoint(cfg: Any, run_dir: Path) -> dict[str, Any]:
     metrics = {"checkpoint": str(cfg.checkpoint), "algo": config.algo.name, "env": config.env.map,
                "seed": config.seed, "frames": state["frames"], **results.metrics()}
     if not env.is_random:
-        metrics.update(optimality(env, results, config, planner=config.eval.planner))
+        metrics.update(optimality(env, results, planner=config.eval.planner))
     ckpt.write_json(run_dir / "evaluation.json", metrics)
     print(markdown_metrics(metrics))
     if config.eval.render:
@@ -166,7 +166,7 @@ def evaluate_checkpoint(cfg: Any, run_dir: Path) -> dict[str, Any]:
     return metrics
 
 
-def optimality(env: UAVEnv, results: EpisodeResults, config: Any, *, planner: bool) -> dict[str, Any]:
+def optimality(env: UAVEnv, results: EpisodeResults, *, planner: bool) -> dict[str, Any]:
     """Path lengths against references: the visibility-graph lower bound and, with ``planner``, hybrid A*.
 
     ``path_ratio_lower_bound`` is the mean over successful episodes of path / lower bound (>= 1);
@@ -175,7 +175,6 @@ def optimality(env: UAVEnv, results: EpisodeResults, config: Any, *, planner: bo
     """
     from tqdm import tqdm
 
-    from uav_rl.env.config import EnvConfig
     from uav_rl.planners import plan, visibility_lower_bound
 
     bound = visibility_lower_bound(env.map_spec).length
@@ -185,10 +184,9 @@ def optimality(env: UAVEnv, results: EpisodeResults, config: Any, *, planner: bo
     out: dict[str, Any] = {"path_length_lower_bound": round(bound, 2) if finite else None,
                            "path_ratio_lower_bound": float((paths[ok] / bound).mean()) if ok and finite else None}
     if planner:
-        env_config = EnvConfig.from_kwargs({k: v for k, v in vars(config.env).items() if k not in ("map", "num_envs")})
         ratios, failures = [], 0
         for i in tqdm(ok, desc="planner", unit="episode", disable=not ok):
-            reference = plan(env.map_spec, initial_heading=float(results.initial_heading[i]), env_config=env_config)
+            reference = plan(env.map_spec, initial_heading=float(results.initial_heading[i]), env_config=env.config)
             if reference.success:
                 ratios.append(float(paths[i]) / reference.path_length)
             else:

@@ -38,7 +38,7 @@ def _check(cfg: PlanConfig) -> None:
 def run(cfg: PlanConfig, run_dir: Path) -> dict[str, Any]:
     torch.set_num_threads(cfg.num_threads)
     spec = load_map(cfg.env.map)
-    env_config = EnvConfig.from_kwargs({k: v for k, v in vars(cfg.env).items() if k not in ("map", "num_envs")})
+    env_config = EnvConfig.from_kwargs(cfg.env.env_fields())
     result = plan(spec, initial_heading=float(cfg.env.initial_heading), env_config=env_config, config=cfg.planner)
     bound = visibility_lower_bound(spec)
     report = {

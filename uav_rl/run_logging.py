@@ -50,7 +50,6 @@ class RunLogger:
     def __init__(self, cfg: Any, run_dir: Path) -> None:
         self.cfg, self.run_dir = cfg, run_dir
         self.next_log = 0
-        self.fallback = False  # True once a failing logger was replaced by csv
         self.logger: Logger | None = self._make(cfg.logger.backend)
 
     def _name(self) -> str:
@@ -84,7 +83,6 @@ class RunLogger:
         detail = str(error).strip().splitlines()[0] if str(error).strip() else ""
         print(f"warning: {self.cfg.logger.backend} {what} ({type(error).__name__}: {detail}); logging to csv in "
               f"{self.run_dir / 'logs'} instead", file=sys.stderr, flush=True)
-        self.fallback = True
         return CSVLogger(exp_name=self._name(), log_dir=str(self.run_dir / "logs"))
 
     def log(self, metrics: dict[str, Any], frames: int) -> None:
@@ -98,7 +96,7 @@ class RunLogger:
         try:
             self._write(metrics, frames)
         except Exception as error:
-            if self.fallback or self.cfg.logger.backend == "csv":  # csv is the last resort: say it failed
+            if isinstance(self.logger, CSVLogger):  # csv (chosen or fallen back to) is the last resort
                 raise
             self.logger = self._fall_back(error, "failed while logging")
             self._write(metrics, frames)  # the batch that failed goes to csv too

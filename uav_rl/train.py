@@ -45,8 +45,7 @@ def resolve_device(name: str) -> torch.device:
 
 def make_env(cfg: TrainConfig, *, num_envs: int, seed: int, device: torch.device, reward_terms: bool = False) -> UAVEnv:
     """The UAV env described by ``cfg.env`` (every EnvConfig field passes through)."""
-    params = {k: v for k, v in vars(cfg.env).items() if k not in ("map", "num_envs")}
-    return UAVEnv(cfg.env.map, num_envs, seed=seed, device=device, reward_terms=reward_terms, **params)
+    return UAVEnv(cfg.env.map, num_envs, seed=seed, device=device, reward_terms=reward_terms, **cfg.env.env_fields())
 
 
 def segment_weight_list(cfg: TrainConfig) -> Any:
