@@ -1,4 +1,5 @@
-# make train [ARGS="hydra overrides"] / make test [ARGS="pytest args"] / make bench / make lint
+# make train [ARGS="hydra overrides"] / make test [ARGS="pytest args"] / make bench
+# make lint: ruff check, lint-imports (the import contracts) and mypy (pyproject.toml configures all three)
 #
 # Uses the active virtualenv or conda env when there is one; otherwise creates .venv here.
 # Both distributions (uav-rl and transforms/ torchrl-fd) are installed editable with the dev extra,
@@ -43,5 +44,10 @@ test-all: $(STAMP)
 bench: $(STAMP)
 	$(PYTHON) bench/env_throughput.py $(ARGS)
 
+# All three run even when one fails (every report in one go); the target fails if any of them did.
 lint: $(STAMP)
-	$(PYTHON) -m ruff check .
+	@status=0; \
+	echo "ruff check ."; $(PYTHON) -m ruff check . || status=1; \
+	echo "lint-imports"; $(ENV_DIR)/bin/lint-imports --no-cache || status=1; \
+	echo "mypy"; $(PYTHON) -m mypy || status=1; \
+	exit $$status

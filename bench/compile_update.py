@@ -21,8 +21,8 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import bench_config, write_section
-from torchrl.objectives import ClipPPOLoss
 
+from uav_rl.build import build_loss, build_optimizer, build_value_estimator
 from uav_rl.train import Trainer
 
 
@@ -52,10 +52,9 @@ def main() -> None:
     algo = trainer.cfg.algo
 
     def variant(actor, critic):
-        loss = ClipPPOLoss(actor, critic, clip_epsilon=algo.clip_epsilon, entropy_coeff=algo.entropy_coeff,
-                           critic_coeff=algo.critic_coeff, loss_critic_type="l2")
-        optimizer = torch.optim.Adam(list(actor.parameters()) + list(critic.parameters()), eps=1e-5)
-        return loss, optimizer
+        # The trainer's own builders: the same loss (normalize_advantage included) and Adam as in training.
+        loss = build_loss(algo, actor, critic, build_value_estimator(algo, critic))
+        return loss, build_optimizer(algo, actor, critic)
 
     variants = {"eager": variant(copy.deepcopy(trainer.actor), copy.deepcopy(trainer.critic)),
                 "compiled MLPs": variant(compiled_mlps(trainer.actor), compiled_mlps(trainer.critic))}

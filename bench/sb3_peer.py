@@ -30,9 +30,9 @@ from common import bench_config, write_section
 from tensordict.nn import TensorDictModule
 from time_to_solve import run as run_ours
 
-from uav_rl.env.gym import UAVGymEnv
-from uav_rl.evaluate import run_episodes
-from uav_rl.train import make_env
+from uav_rl.build import make_env
+from uav_rl.evaluation import run_episodes
+from uav_rl.gym import UAVGymEnv
 
 
 def batched_vec_env(n: int, map_name: str, params: dict, seed: int):

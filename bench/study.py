@@ -3,11 +3,12 @@
     python bench/study.py [--stages defaults paper ablation] [--jobs 2] [--force] [--report-only]
 
 Each stage is one Hydra multirun into ``multirun/study/<stage>`` (a stage whose runs are all there is not
-rerun unless ``--force``), then ``uav_rl.compare`` turns it into a table with 95 % bootstrap CIs and a
-learning-curve figure (docs/figures/study_<stage>.png), written into docs/RESULTS.md between markers.
-The Table-2 section puts the paper's numbers beside ours per map, with the hybrid-A* reference path and
-the visibility-graph lower bound. The stages took 13 (defaults), 75 (paper, sharing the machine with other
-work) and 12 (ablation) minutes here with two jobs on 2 CPU cores.
+rerun unless ``--force``), then ``uav_rl.compare`` turns it into a table with 95 % stratified-bootstrap CIs
+(rliable) and a learning-curve figure (docs/figures/study_<stage>.png), written into docs/RESULTS.md between
+markers. The Table-2 section puts the paper's numbers beside ours per map, with the hybrid-A* reference path,
+the visibility-graph lower bound and the probability of improvement P(FD-PPO > PPO) per map. The stages took
+13 (defaults), 75 (paper, sharing the machine with other work) and 12 (ablation) minutes here with two jobs
+on 2 CPU cores.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import DOCS, git_revision, write_section
 
-from uav_rl.compare import find_runs, group_rows, markdown_table, plot_curves
+from uav_rl.compare import Improvement, find_runs, group_rows, improvements, markdown_table, write_curves
 from uav_rl.env import BUILTIN_MAPS
 from uav_rl.planners import plan, visibility_lower_bound
 
@@ -37,8 +38,8 @@ STAGES: dict[str, tuple[list[str], str]] = {
                  "PPO and FD-PPO with our defaults on the three maps, 5 seeds, 100k frames"),
     "paper": (["experiment=paper_ppo,paper_fdppo", "env=simple,mixed,dense", "seed=0,1,2,3,4"],
               "the paper presets (paper observation, the template's hyper-parameters, 300k frames), 5 seeds"),
-    "ablation": (["env=mixed", "algo=fdppo", "algo.k=2,3,4", "algo.weights=geometric,uniform,sqrt",
-                  "algo.critic=shared,per_segment", "seed=0,1,2", "total_frames=65536"],
+    "ablation": (["env=mixed", "algo=fdppo", "algo.fd.k=2,3,4", "algo.fd.weights=geometric,uniform,sqrt",
+                  "algo.fd.critic_heads=shared,per_segment", "seed=0,1,2", "total_frames=65536"],
                  "FD-PPO on mixed: k x segment weights x critic, 3 seeds, 65k frames"),
 }
 # Table 2 of the paper (one unpublished map; 200 test episodes).
@@ -91,12 +92,13 @@ def trajectory_figures(runs: list) -> str:
     return "Evaluation paths of seed 0 (the first 12 of the 200 start headings; failed paths grey, ending in a cross):\n\n" + "\n".join(images)
 
 
-def report_stage(stage: str, jobs: int) -> list[dict]:
+def report_stage(stage: str, jobs: int) -> tuple[list[dict], list[Improvement]]:
+    """Write the stage's section; return its group rows and its P(FD-PPO > PPO) per map (for Table 2)."""
     overrides, title = STAGES[stage]
     runs = find_runs([sweep_dir(stage)])
     rows = group_rows(runs)
     figure = DOCS / "figures" / f"study_{stage}.png"
-    plot_curves(runs, figure)
+    write_curves(runs, figure)
     command = (f"python -m uav_rl.train -m hydra/launcher=joblib hydra.launcher.n_jobs={jobs} logger=csv "
                f"progress=false {' '.join(overrides)}")
     made = sweep_dir(stage) / "REVISION"
@@ -111,7 +113,7 @@ def report_stage(stage: str, jobs: int) -> list[dict]:
         body += "\n\nPer seed:\n\n" + per_seed_table(runs)
     write_section(f"study-{stage}", body, path=RESULTS)
     print(body)
-    return rows
+    return rows, improvements(runs, "fdppo", "ppo")
 
 
 def references(headings: int = 8) -> dict[str, tuple[float | None, int, float]]:
@@ -126,7 +128,20 @@ def references(headings: int = 8) -> dict[str, tuple[float | None, int, float]]:
     return out
 
 
-def table2(rows_by_stage: dict[str, list[dict]]) -> None:
+def improvement_lines(improvements_by_stage: dict[str, list[Improvement]]) -> list[str]:
+    """The P(FD-PPO > PPO) per map table: the chance that an FD-PPO run's success beats a PPO run's."""
+    lines = ["| map | sweep | FD-PPO group | PPO group | runs FD-PPO / PPO | P(FD-PPO > PPO) [95 % CI] |",
+             "|---|---|---|---|---|---|"]
+    for name in MAPS:
+        for stage, items in improvements_by_stage.items():
+            for item in (i for i in items if i.map == name):
+                lines.append(f"| {name} | {'paper preset' if stage == 'paper' else stage} | {item.x_group} | "
+                             f"{item.y_group} | {item.x_runs} / {item.y_runs} | {item.probability:.2f} "
+                             f"[{item.ci[0]:.2f}, {item.ci[1]:.2f}] |")
+    return lines
+
+
+def table2(rows_by_stage: dict[str, list[dict]], improvements_by_stage: dict[str, list[Improvement]]) -> None:
     refs = references()
     lines = ["| map | method | seeds | average reward | path length m | success % |", "|---|---|---|---|---|---|"]
     lines += [f"| paper's map | paper: {algo.upper().replace('DPPO', 'D-PPO')} | 1 | {r:.2f} | {p:.2f} | {s:.1f} |"
@@ -147,8 +162,13 @@ def table2(rows_by_stage: dict[str, list[dict]]) -> None:
         lines.append(f"| {name} | hybrid A* (mean over the {found} of 8 start headings it solved) | – | – | {length} "
                      "| – |")
         lines.append(f"| {name} | lower bound (visibility graph, no turn limit) | – | – | {bound:.1f} | – |")
-    body = ("### Table 2 side by side (ours: mean [95 % bootstrap CI] over seeds, 200 evaluation episodes per "
-            "run)\n\n" + "\n".join(lines))
+    body = ("### Table 2 side by side (ours: mean [95 % stratified-bootstrap CI] over seeds, 200 evaluation "
+            "episodes per run)\n\n" + "\n".join(lines))
+    pairs = {stage: items for stage, items in improvements_by_stage.items() if items and stage != "ablation"}
+    if pairs:
+        body += ("\n\nP(FD-PPO > PPO) per map: the probability that an FD-PPO run's success rate beats a PPO "
+                 "run's (ties count 1/2; rliable, stratified-bootstrap 95 % CI over runs):\n\n"
+                 + "\n".join(improvement_lines(pairs)))
     write_section("study-table2", body, path=RESULTS)
     print(body)
 
@@ -161,13 +181,13 @@ def main() -> None:
     parser.add_argument("--report-only", action="store_true", help="only rebuild the tables from existing runs")
     args = parser.parse_args()
     torch.set_num_threads(1)  # as every training job (num_threads=1): the machine line reports it so
-    rows = {}
+    rows, pairs = {}, {}
     for stage in args.stages:
         if not args.report_only:
             run_stage(stage, args.jobs, args.force)
         if sweep_dir(stage).exists():
-            rows[stage] = report_stage(stage, args.jobs)
-    table2(rows)
+            rows[stage], pairs[stage] = report_stage(stage, args.jobs)
+    table2(rows, pairs)
 
 
 if __name__ == "__main__":

@@ -14,12 +14,12 @@ from uav_rl.config import ConfigError, validate
 _ = CONF
 
 RULES = [
-    ("algo.k=1.0", "algo.k"),
-    ("algo.k=0.5", "algo.k"),
-    ("algo.num_segments=0", "algo.num_segments"),
-    ("algo.weights=[1,2,3]", "algo.weights"),
-    ("algo.weights=[1,2,3,4,5,-1]", "algo.weights"),
-    ("algo.weights=bogus", "algo.weights"),
+    ("algo.fd.k=1.0", "algo.fd.k"),
+    ("algo.fd.k=0.5", "algo.fd.k"),
+    ("algo.fd.num_segments=0", "algo.fd.num_segments"),
+    ("algo.fd.weights=[1,2,3]", "algo.fd.weights"),
+    ("algo.fd.weights=[1,2,3,4,5,-1]", "algo.fd.weights"),
+    ("algo.fd.weights=bogus", "algo.fd.weights"),
     ("algo.gamma=0", "algo.gamma"),
     ("algo.gamma=1.5", "algo.gamma"),
     ("algo.lmbda=-0.1", "algo.lmbda"),
@@ -28,7 +28,10 @@ RULES = [
     ("algo.lr_critic=-1e-3", "algo.lr_critic"),
     ("env.num_envs=0", "env.num_envs"),
     ("total_frames=0", "total_frames"),
-    ("algo.critic=both", "algo.critic"),
+    ("algo.fd.critic_heads=both", "algo.fd.critic_heads"),
+    ("algo.critic_loss=l3", "algo.critic_loss"),
+    ("algo.adam_eps=0", "algo.adam_eps"),
+    ("algo.name=ppo", "algo.name"),
     ("algo.minibatch_size=100000", "algo.minibatch_size"),
 ]
 
@@ -46,7 +49,8 @@ def test_each_rule_names_the_field(override: str, field: str) -> None:
 def test_valid_defaults_pass() -> None:
     validate(make_config())
     validate(make_config("algo=ppo", "env=dense"))
-    validate(make_config("algo.weights=[1,1,2,2,4,4]"))
+    validate(make_config("algo.fd.weights=[1,1,2,2,4,4]"))
+    validate(make_config("algo.fd.weights=SQRT"))
 
 
 def run_cli(*overrides: str, tmp_path: Path) -> subprocess.CompletedProcess[str]:
@@ -60,7 +64,7 @@ def run_cli(*overrides: str, tmp_path: Path) -> subprocess.CompletedProcess[str]
 @pytest.mark.parametrize(
     ("override", "expected"),
     [
-        ("algo.k=1", "algo.k=1.0: must be a finite number > 1"),
+        ("algo.fd.k=1", "algo.fd.k=1.0: must be a finite number > 1"),
         ("env.map=nowhere.yaml", "map='nowhere.yaml': file not found"),
         ("env.speed=-3", "speed=-3.0: must be a finite number > 0"),
     ],

@@ -74,7 +74,7 @@ def test_optimality_ratios_against_the_bound_and_the_planner() -> None:
     import torch
 
     from uav_rl.env import UAVEnv
-    from uav_rl.evaluate import EpisodeResults, optimality
+    from uav_rl.evaluation import EpisodeResults, optimality
     from uav_rl.planners import plan, visibility_lower_bound
 
     env = UAVEnv("simple", 2)

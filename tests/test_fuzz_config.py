@@ -1,63 +1,175 @@
-"""Fuzzed bad input: every invalid override or map file is refused by validation with one clear message."""
+"""Bad input: every invalid override or map file is refused with a first line naming field, value and rule.
+
+Each table entry holds the exact first line of the refusal, written out by hand. Range errors are our own
+validation (``FIELD=VALUE: must be ...``; env fields are named as ``EnvConfig`` names them); wrong types are
+refused by Hydra while it composes, and its cause says what the value could not become.
+tests/test_fuzz_cli.py fuzzes the same values through the command line (exit code, stderr, run dir).
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import pytest
-from hydra.errors import HydraException
-from hypothesis import HealthCheck, given, settings
+from hydra.errors import ConfigCompositionException
+from hypothesis import given, settings
 from hypothesis import strategies as st
-from omegaconf.errors import OmegaConfBaseException
 
 from tests.test_train import make_config
-from uav_rl.cli import _check_train
 from uav_rl.config import ConfigError
 from uav_rl.env.maps import MapError
+from uav_rl.train import check_train
 
-# (override key, invalid values): wrong ranges and wrong types.
-INVALID = {
-    "algo.k": st.sampled_from(["1", "0.5", "-2", "nan", "inf", "abc"]),
-    "algo.num_segments": st.sampled_from(["0", "-3", "1.5", "x"]),
-    "algo.gamma": st.sampled_from(["0", "-0.1", "1.01", "nan", "g"]),
-    "algo.lmbda": st.sampled_from(["-0.01", "1.5", "nan"]),
-    "algo.lr_actor": st.sampled_from(["0", "-1e-3", "nan", "inf"]),
-    "algo.lr_critic": st.sampled_from(["0", "-1", "inf"]),
-    "algo.weights": st.sampled_from(["[1,2]", "[1,1,1,1,1,-1]", "[1,1,1,1,1,nan]", "bogus"]),
-    "algo.critic": st.sampled_from(["both", "none", "1"]),
-    "env.num_envs": st.sampled_from(["0", "-4", "two"]),
-    "total_frames": st.sampled_from(["0", "-10", "1e9x"]),
-    "env.speed": st.sampled_from(["0", "-15", "nan"]),
-    "env.integrator": st.sampled_from(["euler", "RK4", ""]),
-    "env.observation": st.sampled_from(["pixels", ""]),
-    "env.max_steps": st.sampled_from(["0", "-1", "true"]),
-    "env.map": st.sampled_from(["nowhere", "nowhere.yaml", "/dev/null/x.yaml"]),
-    "env.random.num_circles": st.sampled_from(["[5,2]", "[-1,3]"]),
+# override key -> (the error type, {bad value in range-checked fields: the refusal's first line}).
+RANGE: dict[str, tuple[type[Exception], dict[str, str]]] = {
+    "algo.fd.k": (ConfigError, {
+        "1": "algo.fd.k=1.0: must be a finite number > 1",
+        "0.5": "algo.fd.k=0.5: must be a finite number > 1",
+        "-2": "algo.fd.k=-2.0: must be a finite number > 1",
+        "nan": "algo.fd.k=nan: must be a finite number > 1",
+        "inf": "algo.fd.k=inf: must be a finite number > 1",
+    }),
+    "algo.fd.num_segments": (ConfigError, {
+        "0": "algo.fd.num_segments=0: must be an integer >= 1",
+        "-3": "algo.fd.num_segments=-3: must be an integer >= 1",
+    }),
+    "algo.gamma": (ConfigError, {
+        "0": "algo.gamma=0.0: must be in (0, 1]",
+        "-0.1": "algo.gamma=-0.1: must be in (0, 1]",
+        "1.01": "algo.gamma=1.01: must be in (0, 1]",
+        "nan": "algo.gamma=nan: must be in (0, 1]",
+    }),
+    "algo.lmbda": (ConfigError, {
+        "-0.01": "algo.lmbda=-0.01: must be in [0, 1]",
+        "1.5": "algo.lmbda=1.5: must be in [0, 1]",
+        "nan": "algo.lmbda=nan: must be in [0, 1]",
+    }),
+    "algo.lr_actor": (ConfigError, {
+        "0": "algo.lr_actor=0.0: must be a finite number > 0",
+        "-1e-3": "algo.lr_actor=-0.001: must be a finite number > 0",
+        "nan": "algo.lr_actor=nan: must be a finite number > 0",
+        "inf": "algo.lr_actor=inf: must be a finite number > 0",
+    }),
+    "algo.lr_critic": (ConfigError, {
+        "0": "algo.lr_critic=0.0: must be a finite number > 0",
+        "-1": "algo.lr_critic=-1.0: must be a finite number > 0",
+        "inf": "algo.lr_critic=inf: must be a finite number > 0",
+    }),
+    "algo.fd.weights": (ConfigError, {  # the fdppo default has algo.fd.num_segments=6
+        "[1,2]": "algo.fd.weights=[1, 2]: must be a list of algo.fd.num_segments=6 numbers",
+        "[1,1,1,1,1,-1]": "algo.fd.weights=[1, 1, 1, 1, 1, -1]: must be finite, non-negative numbers",
+        "[1,1,1,1,1,nan]": "algo.fd.weights=[1, 1, 1, 1, 1, nan]: must be finite, non-negative numbers",
+        "bogus": "algo.fd.weights='bogus': must be one of ('geometric', 'uniform', 'sqrt') or a list",
+    }),
+    "algo.fd.critic_heads": (ConfigError, {
+        "both": "algo.fd.critic_heads='both': must be one of ('shared', 'per_segment')",
+        "none": "algo.fd.critic_heads='none': must be one of ('shared', 'per_segment')",
+        "1": "algo.fd.critic_heads='1': must be one of ('shared', 'per_segment')",
+    }),
+    "env.num_envs": (ConfigError, {
+        "0": "env.num_envs=0: must be an integer >= 1",
+        "-4": "env.num_envs=-4: must be an integer >= 1",
+    }),
+    "total_frames": (ConfigError, {
+        "0": "total_frames=0: must be an integer >= 1",
+        "-10": "total_frames=-10: must be an integer >= 1",
+    }),
+    "env.speed": (ValueError, {
+        "0": "speed=0.0: must be a finite number > 0",
+        "-15": "speed=-15.0: must be a finite number > 0",
+        "nan": "speed=nan: must be a finite number > 0",
+    }),
+    "env.integrator": (ValueError, {
+        "euler": "integrator='euler': must be one of ('rk4', 'exact')",
+        "RK4": "integrator='RK4': must be one of ('rk4', 'exact')",
+        "": "integrator='': must be one of ('rk4', 'exact')",
+    }),
+    "env.observation": (ValueError, {
+        "pixels": "observation='pixels': must be one of ('paper', 'sensor')",
+        "": "observation='': must be one of ('paper', 'sensor')",
+    }),
+    "env.max_steps": (ValueError, {
+        "0": "max_steps=0: must be an integer >= 1",
+        "-1": "max_steps=-1: must be an integer >= 1",
+    }),
+    "env.map": (MapError, {
+        "nowhere": "map='nowhere': not a built-in map ['simple', 'mixed', 'dense', 'random'] nor a YAML file",
+        "nowhere.yaml": "map='nowhere.yaml': file not found",
+        "/dev/null/x.yaml": "map='/dev/null/x.yaml': file not found",
+    }),
+    "env.random.num_circles": (ValueError, {
+        "[5,2]": "random.num_circles=[5, 2]: must be [low, high] with low <= high",
+        "[-1,3]": "random.num_circles=[-1, 3]: must be integers >= 0",
+    }),
 }
-# Wrong types fail while Hydra composes (its own message); wrong ranges fail in our validation.
-ERRORS = (ConfigError, MapError, ValueError, OmegaConfBaseException, HydraException)
+# override key -> {value of the wrong type: the first line of the ValidationError Hydra's refusal wraps}.
+WRONG_TYPE: dict[str, dict[str, str]] = {
+    "algo.fd.k": {"abc": "Value 'abc' of type 'str' could not be converted to Float"},
+    "algo.fd.num_segments": {
+        "1.5": "Value '1.5' of type 'float' could not be converted to Integer",
+        "x": "Value 'x' of type 'str' could not be converted to Integer",
+    },
+    "algo.gamma": {"g": "Value 'g' of type 'str' could not be converted to Float"},
+    "env.num_envs": {"two": "Value 'two' of type 'str' could not be converted to Integer"},
+    "total_frames": {"1e9x": "Value '1e9x' of type 'str' could not be converted to Integer"},
+    "env.max_steps": {"true": "Value 'True' of type 'bool' could not be converted to Integer"},
+}
+CASES = sorted({(key, value) for key, (_, lines) in RANGE.items() for value in lines}
+               | {(key, value) for key, lines in WRONG_TYPE.items() for value in lines})
+# The same values as strategies, for fuzzing combinations here and in tests/test_fuzz_cli.py.
+INVALID = {key: st.sampled_from(sorted(v for k, v in CASES if k == key)) for key in sorted({k for k, _ in CASES})}
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(key=st.sampled_from(sorted(INVALID)), data=st.data())
-def test_invalid_override_is_refused_with_one_line(key: str, data: st.DataObject) -> None:
-    value = data.draw(INVALID[key])
-    with pytest.raises(ERRORS) as error:
-        _check_train(make_config(f"{key}={value}"))
-    message = str(error.value).strip()
-    assert message and "Traceback" not in message
+def first_line(error: BaseException) -> str:
+    return str(error).splitlines()[0]
 
 
-MAP_FILES = [
-    "start: [0, 0\n",  # broken YAML
-    "- just\n- a list\n",  # not a mapping
-    "goal: [250, 250]\ncircles: [[0, 0, 5]]\n",  # start inside an obstacle
-    "goal: [5000, 0]\n",  # goal outside the bounds
-    "circles: [[10, 10, -3]]\n",  # non-positive radius
-    "rectangles: [[50, 50, 40, 60]]\n",  # x_min >= x_max
-    "goal: [250, 250]\nwalls: []\n",  # unknown key
-    "goal: [1, 1]\n",  # start inside the goal circle
-]
+def expected_refusal(key: str, value: str) -> tuple[type[Exception], str, str | None]:
+    """The error type, its first line and (for Hydra's type errors) its cause's first line."""
+    if value in WRONG_TYPE.get(key, {}):
+        return ConfigCompositionException, f"Error merging override {key}={value}", WRONG_TYPE[key][value]
+    kind, lines = RANGE[key]
+    return kind, lines[value], None
+
+
+@pytest.mark.parametrize(("key", "value"), CASES)
+def test_invalid_override_names_field_value_and_rule(key: str, value: str) -> None:
+    kind, line, cause = expected_refusal(key, value)
+    with pytest.raises(kind) as error:
+        check_train(make_config(f"{key}={value}"))
+    assert first_line(error.value) == line
+    if cause is not None:
+        assert first_line(error.value.__cause__) == cause
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(keys=st.lists(st.sampled_from(sorted(INVALID)), min_size=2, max_size=3, unique=True), data=st.data())
+def test_several_invalid_overrides_are_refused_naming_one_of_them(keys: list[str], data: st.DataObject) -> None:
+    overrides = {key: data.draw(INVALID[key], label=key) for key in keys}
+    expected = [expected_refusal(key, value)[:2] for key, value in overrides.items()]
+    with pytest.raises(tuple(kind for kind, _ in expected)) as error:
+        check_train(make_config(*(f"{key}={value}" for key, value in overrides.items())))
+    # Whichever check runs first refuses the config; its line is the one that override alone would get.
+    assert any(isinstance(error.value, kind) and first_line(error.value) == line for kind, line in expected), (
+        overrides, first_line(error.value))
+
+
+# map file text -> the refusal's first line ({path} is the file).
+MAP_ERRORS = {
+    "start: [0, 0\n": "map='{path}': broken YAML (while parsing a flow sequence)",
+    "- just\n- a list\n": "map='{path}': must hold a mapping with keys ['start', 'goal', 'goal_radius', 'bounds', "
+                          "'circles', 'rectangles'], got list",
+    "goal: [250, 250]\ncircles: [[0, 0, 5]]\n": "map.start=[0.0, 0.0]: lies inside an obstacle",
+    "goal: [5000, 0]\n": "map.goal=[5000.0, 0.0]: must lie strictly inside bounds [[-300.0, 800.0], [-300.0, 800.0]]",
+    "circles: [[10, 10, -3]]\n": "map.circles[0]=[10.0, 10.0, -3.0]: radius must be > 0",
+    "rectangles: [[50, 50, 40, 60]]\n": "map.rectangles[0]=[50.0, 50.0, 40.0, 60.0]: need x_min < x_max and "
+                                        "y_min < y_max",
+    "goal: [250, 250]\nwalls: []\n": "map: unknown key(s) ['walls']; allowed: ['start', 'goal', 'goal_radius', "
+                                     "'bounds', 'circles', 'rectangles']",
+    "goal: [1, 1]\n": "map.start=[0.0, 0.0]: lies inside the goal circle (goal [1.0, 1.0], goal_radius 12.0); the "
+                      "episode would end before it starts",
+}
+MAP_FILES = list(MAP_ERRORS)  # broken YAML, not a mapping, start in an obstacle, goal out of bounds, ...
 
 
 @pytest.mark.parametrize("text", MAP_FILES)
@@ -65,5 +177,5 @@ def test_invalid_map_file_names_the_problem(text: str, tmp_path: Path) -> None:
     path = tmp_path / "map.yaml"
     path.write_text(text)
     with pytest.raises(MapError) as error:
-        _check_train(make_config(f"env.map={path}"))
-    assert str(error.value).startswith("map")
+        check_train(make_config(f"env.map={path}"))
+    assert first_line(error.value) == MAP_ERRORS[text].format(path=path)

@@ -11,7 +11,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import uav_rl  # noqa: F401  registers UAVPathPlanning-v0
-from uav_rl.env.gym import ENV_ID, UAVGymEnv
+from uav_rl.gym import ENV_ID, UAVGymEnv
 
 INFO_KEYS = {"success", "collision", "out_of_bounds", "path_length", "position", "is_success"}
 

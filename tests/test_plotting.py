@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import math
 import os
 import subprocess
 import sys
@@ -17,9 +18,46 @@ from matplotlib.patches import Circle, Rectangle
 
 import uav_rl.env
 from uav_rl.env import MapSpec, load_map
-from uav_rl.plotting import plot_map, render_rgb, save_png
+from uav_rl.plotting import SAVE_DPI, plot_map, render_rgb, save_png
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+PURE_RED = (255, 0, 0)  # the paths' colour; the goal area's tab:red is (214, 39, 40)
+
+
+def _read_rgb(path: Path) -> np.ndarray:
+    """A saved PNG as [H, W, 3] uint8, checked opaque."""
+    image = matplotlib.image.imread(path)
+    assert image.dtype == np.float32 and image.shape[-1] == 4 and (image[..., 3] == 1.0).all()
+    return np.round(image[..., :3] * 255).astype(np.uint8)
+
+
+def _assert_saved_tight_at_save_dpi(figure: Figure, rgb: np.ndarray) -> None:
+    # save_png writes bbox_inches="tight": the figure's tight bounding box, padded by savefig.pad_inches,
+    # at SAVE_DPI dots per inch (matplotlib truncates to whole pixels).
+    figure.set_dpi(SAVE_DPI)
+    box = figure.get_tightbbox(figure.canvas.get_renderer()).padded(matplotlib.rcParams["savefig.pad_inches"])
+    height, width = rgb.shape[:2]
+    assert abs(width - box.width * SAVE_DPI) <= 1 and abs(height - box.height * SAVE_DPI) <= 1, (rgb.shape, box)
+
+
+def _assert_obstacles_are_black(figure: Figure, spec: MapSpec, rgb: np.ndarray) -> None:
+    """As many pure black pixels as the obstacles' area in pixels (plus a little black text)."""
+    figure.set_dpi(SAVE_DPI)
+    (x0, y0), (x1, y1) = figure.axes[0].transData.transform([[0.0, 0.0], [1.0, 1.0]])  # pixels per metre
+    area_m2 = sum(math.pi * r**2 for _, _, r in spec.circles) + sum(
+        (x_hi - x_lo) * (y_hi - y_lo) for x_lo, y_lo, x_hi, y_hi in spec.rectangles)
+    obstacles_px = area_m2 * (x1 - x0) * (y1 - y0)
+    black = int((rgb == 0).all(-1).sum())
+    text_px = 0.01 * rgb.shape[0] * rgb.shape[1]  # tick labels, title and frame: about 0.2 % on an empty map
+    assert 0.95 * obstacles_px <= black <= obstacles_px + text_px, (black, obstacles_px)
+
+
+def _colour_count(rgb: np.ndarray) -> int:
+    return len(np.unique(rgb.reshape(-1, 3), axis=0))
+
+
+def _count(rgb: np.ndarray, colour: tuple[int, int, int]) -> int:
+    return int((rgb == np.array(colour, dtype=np.uint8)).all(-1).sum())
 
 
 def _patches(figure: Figure, kind: type) -> list:
@@ -85,11 +123,19 @@ def test_draws_into_given_axes_with_a_title():
 
 def test_saves_a_png_atomically(tmp_path):
     target = tmp_path / "figures" / "mixed.png"
-    plot_map("mixed", [np.array([[0.0, 0.0], [30.0, 5.0]])], path=target)
+    figure = plot_map("mixed", [np.array([[0.0, 0.0], [30.0, 5.0]])], path=target)
     assert target.read_bytes()[:8] == PNG_SIGNATURE
-    image = matplotlib.image.imread(target)
-    assert image.ndim == 3 and image.shape[0] > 300 and image.shape[1] > 300
     assert os.listdir(target.parent) == ["mixed.png"]  # no temporary file left behind
+    rgb = _read_rgb(target)
+    _assert_saved_tight_at_save_dpi(figure, rgb)
+    assert tuple(figure.get_size_inches()) == (6.0, 6.0)
+    assert rgb.shape[0] < 900 and rgb.shape[1] < 900  # the tight crop trims the 6 in x 150 dpi canvas
+    assert _colour_count(rgb) > 50  # not blank: white, black, greys, greens, reds and their antialiasing
+    _assert_obstacles_are_black(figure, load_map("mixed"), rgb)
+    # The path is the only pure red: absent from the same map saved without it.
+    without = tmp_path / "without.png"
+    plot_map("mixed", path=without)
+    assert _count(rgb, PURE_RED) > 20 and _count(_read_rgb(without), PURE_RED) == 0
 
 
 def test_a_failed_save_keeps_the_old_file(tmp_path, monkeypatch):
@@ -133,6 +179,12 @@ def test_env_layouts_plot(tmp_path):
     figure = plot_map(layout, path=tmp_path / "random.png")
     assert len(_patches(figure, Circle)) == len(layout.circles) + 1
     assert figure.axes[0].get_title() == "random[1]"
+    rgb = _read_rgb(tmp_path / "random.png")
+    _assert_saved_tight_at_save_dpi(figure, rgb)
+    assert _colour_count(rgb) > 50
+    assert layout.circles  # obstacles to find in black
+    _assert_obstacles_are_black(figure, layout, rgb)
+    assert _count(rgb, PURE_RED) == 0  # no path drawn
 
 
 @pytest.mark.parametrize(

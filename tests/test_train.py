@@ -13,9 +13,10 @@ from hydra import compose, initialize_config_dir
 from torchrl.objectives.value import GAE
 
 import torchrl_fd as fd
+from uav_rl.build import build_value_estimator
 from uav_rl.cli import to_dataclass
 from uav_rl.config import TrainConfig
-from uav_rl.train import Trainer, build_advantage, train
+from uav_rl.train import Trainer, check_train, train
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"
@@ -31,6 +32,7 @@ TINY = [
     "progress=false",
     "device=cpu",
 ]
+PHASES = ("collect", "advantage", "update", "eval", "log", "checkpoint")  # summary.json's phase_time_s, in order
 SUMMARY_KEYS = {
     "algo", "env", "seed", "frames", "wall_time_s", "success_rate", "collision_rate", "out_of_bounds_rate",
     "timeout_rate", "average_reward", "path_length", "episodes", "frames_to_target", "phase_time_s",
@@ -63,7 +65,7 @@ def test_defaults_are_mixed_fdppo_wandb_offline() -> None:
 def test_paper_experiment_uses_paper_observation() -> None:
     cfg = make_config("experiment=paper_fdppo")
     assert cfg.env.observation == "paper"
-    assert cfg.algo.name == "fdppo" and cfg.algo.weights == "uniform" and cfg.algo.epochs == 80
+    assert cfg.algo.name == "fdppo" and cfg.algo.fd.weights == "uniform" and cfg.algo.epochs == 80
 
 
 def test_cli_tiny_run_writes_every_output(tmp_path: Path) -> None:
@@ -73,22 +75,54 @@ def test_cli_tiny_run_writes_every_output(tmp_path: Path) -> None:
         capture_output=True, text=True, cwd=ROOT, timeout=300,
     )
     assert result.returncode == 0, result.stderr[-2000:]
+    # What the user sees: one line of ours (the Table-2 numbers and the run dir's files), no library INFO.
+    lines = result.stdout.strip().splitlines()
+    assert len(lines) == 1, result.stdout
+    assert lines[0].startswith("fdppo on mixed (seed 0, 512 frames, ")
+    assert f"-> {run_dir} (evaluations.json, learning_curve.png, summary.json, trajectories.png, " in lines[0]
+    assert "Initialized LazyTensorStorage" not in result.stdout + result.stderr
+    assert "Initialized LazyTensorStorage" in (run_dir / "train.log").read_text()
     summary = json.loads((run_dir / "summary.json").read_text())
     assert set(summary) == SUMMARY_KEYS
     assert summary["frames"] == 512 and summary["episodes"] == 8
     rates = [summary[k] for k in ("success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate")]
     assert sum(rates) == pytest.approx(1.0)
     phases = summary["phase_time_s"]
-    assert set(phases) == {"collect", "advantage", "update", "eval", "log", "checkpoint"}
+    assert tuple(phases) == PHASES
     assert all(phases[k] > 0 for k in ("collect", "advantage", "update", "eval", "log"))
+    assert phases["checkpoint"] == 0  # the 65536-frame default interval is not reached; the final save is no phase
     assert sum(phases.values()) <= summary["wall_time_s"] + 0.01  # the phases partition the loop's time
     for name in ("checkpoints/last.pt", "trajectories.png", "learning_curve.png", ".hydra/config.yaml"):
         assert (run_dir / name).is_file(), name
     assert list((run_dir / "logs").rglob("eval/success_rate.csv"))
 
 
+def test_phase_times_count_the_phases_that_ran_and_survive_a_resume(tmp_path: Path) -> None:
+    # Two batches; checkpoint.interval_frames=256 makes the first one also write a periodic checkpoint.
+    every_batch = [*TINY, "checkpoint.interval_frames=256"]
+    first = train(make_config(*every_batch), tmp_path / "first")
+    phases = first["phase_time_s"]
+    assert tuple(phases) == PHASES and all(phases[k] > 0 for k in PHASES)
+    assert sum(phases.values()) <= first["wall_time_s"] + 0.01
+    stored = torch.load(tmp_path / "first/checkpoints/last.pt", weights_only=False)
+    assert {k: round(v, 3) for k, v in stored["phase_time_s"].items()} == phases  # the final save holds them
+
+    # One more batch from that checkpoint: the times go on from the stored ones. It is the last batch, so
+    # no periodic checkpoint is due and that phase's time stays where it was.
+    resume = f"checkpoint.resume={tmp_path / 'first/checkpoints/last.pt'}"
+    resumed = train(make_config(*every_batch, "total_frames=768", resume), tmp_path / "resumed")
+    after = resumed["phase_time_s"]
+    assert tuple(after) == PHASES
+    assert after["checkpoint"] == phases["checkpoint"]
+    assert all(after[k] >= phases[k] for k in PHASES)
+    assert all(after[k] > phases[k] for k in ("collect", "update", "eval"))  # a batch, its update, an evaluation
+    assert resumed["wall_time_s"] > first["wall_time_s"]
+    assert sum(after.values()) <= resumed["wall_time_s"] + 0.01
+
+
 def test_fdppo_per_segment_critic_has_one_head_per_segment(tmp_path: Path) -> None:
-    cfg = make_config(*TINY, "algo=fdppo", "algo.critic=per_segment", "algo.num_segments=5", "algo.weights=uniform")
+    cfg = make_config(*TINY, "algo=fdppo", "algo.fd.critic_heads=per_segment", "algo.fd.num_segments=5",
+                      "algo.fd.weights=uniform")
     trainer = Trainer(cfg, tmp_path)
     assert isinstance(trainer.advantage, fd.FrequencyDecompositionReturn)
     batch = next(iter(trainer.collector))
@@ -101,14 +135,14 @@ def test_fdppo_per_segment_critic_has_one_head_per_segment(tmp_path: Path) -> No
 
 @pytest.mark.parametrize(("weights", "same"), [("geometric", True), ("uniform", False), ("sqrt", False)])
 def test_fdppo_advantage_differs_from_ppo_unless_geometric(tmp_path: Path, weights: str, same: bool) -> None:
-    cfg = make_config(*TINY, "algo=fdppo", f"algo.weights={weights}", "algo.num_segments=8")
+    cfg = make_config(*TINY, "algo=fdppo", f"algo.fd.weights={weights}", "algo.fd.num_segments=8")
     trainer = Trainer(cfg, tmp_path)
     batch = next(iter(trainer.collector))
     trainer.collector.shutdown()
     # Rewards on the goal step reach ~45, inside the 2^8 - 1 = 255 capacity of M = 8 geometric segments.
     gae = GAE(gamma=cfg.algo.gamma, lmbda=cfg.algo.lmbda, value_network=trainer.critic)
     expected = gae(batch.clone())["advantage"]
-    got = build_advantage(cfg, trainer.critic)(batch.clone())["advantage"]
+    got = build_value_estimator(cfg.algo, trainer.critic)(batch.clone())["advantage"]
     assert torch.allclose(got, expected, atol=1e-4) is same
 
 
@@ -143,14 +177,13 @@ def test_learns_on_simple(tmp_path: Path, algo: str) -> None:
 
 
 def test_resume_with_other_overrides_is_a_clear_error(tmp_path: Path) -> None:
-    from uav_rl.cli import _check_train
     from uav_rl.config import ConfigError
 
     train(make_config(*TINY, "total_frames=256"), tmp_path / "part")
     resume = f"checkpoint.resume={tmp_path / 'part/checkpoints/last.pt'}"
-    _check_train(make_config(*TINY, "total_frames=1024", resume))  # frames may change
-    with pytest.raises(ConfigError, match=r"^checkpoint.resume: algo.name='ppo' differs from the checkpoint's"):
-        _check_train(make_config(*TINY, "algo=ppo", resume))
+    check_train(make_config(*TINY, "total_frames=1024", resume))  # frames may change
+    with pytest.raises(ConfigError, match=r"^checkpoint.resume: algo.fd=None differs from the checkpoint's algo.fd="):
+        check_train(make_config(*TINY, "algo=ppo", resume))
 
 
 def test_same_seed_same_summary_other_seed_differs(tmp_path: Path) -> None:

@@ -6,6 +6,7 @@ what is allowed, exit code 2, and removes the run directory Hydra made for it (n
 
 from __future__ import annotations
 
+import logging
 import shutil
 import sys
 from collections.abc import Callable
@@ -17,8 +18,8 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from uav_rl.checkpoint import CheckpointError
-from uav_rl.config import ConfigError, validate
-from uav_rl.env.maps import MapError, load_map
+from uav_rl.config import ConfigError
+from uav_rl.env.maps import MapError
 
 EXIT_BAD_INPUT = 2
 EXIT_FAILED = 1
@@ -28,6 +29,28 @@ def to_dataclass(cfg: DictConfig, schema: type) -> Any:
     """Resolve and convert to the schema's dataclass, running each dataclass's own validation."""
     merged = OmegaConf.merge(OmegaConf.structured(schema), cfg)
     return OmegaConf.to_object(merged)
+
+
+def override_key(override: str) -> str:
+    """The dotted key of a Hydra override string: ``+env.dt=0.5`` -> ``env.dt``, ``~logger`` -> ``logger``."""
+    return override.lstrip("+~").split("=", 1)[0]
+
+
+def library_logs_to_file() -> None:
+    """Keep libraries' INFO lines (torchrl's storage messages, ...) out of the terminal and the progress bar.
+
+    torchrl logs through its own stdout handler and does not propagate; its records go to the run's log file
+    (Hydra's file handler, ``<app>.log``) instead, and Hydra's console handler shows warnings and errors only.
+    """
+    root_handlers = logging.getLogger().handlers
+    torchrl_logger = logging.getLogger("torchrl")
+    for handler in list(torchrl_logger.handlers):
+        torchrl_logger.removeHandler(handler)
+    for handler in root_handlers:
+        if isinstance(handler, logging.FileHandler):
+            torchrl_logger.addHandler(handler)
+        elif isinstance(handler, logging.StreamHandler):
+            handler.setLevel(logging.WARNING)
 
 
 def _error(message: str) -> None:
@@ -41,12 +64,17 @@ def _remove_empty_run_dir(run_dir: Path) -> None:
         shutil.rmtree(run_dir, ignore_errors=True)
 
 
-def run_app(cfg: DictConfig, schema: type, main: Callable[[Any, Path], Any], *, check: Callable[[Any], None] | None = None) -> int:
-    """Validate ``cfg`` against ``schema`` and call ``main(config, run_dir)``; returns the exit code."""
+def run_app(cfg: DictConfig, schema: type, main: Callable[[Any, Path], Any], *, check: Callable[[Any], None]) -> int:
+    """Validate ``cfg`` against ``schema``, run ``check(config)``, then ``main(config, run_dir)``.
+
+    Returns the exit code: 0, :data:`EXIT_BAD_INPUT` for input refused before or during the run (one line
+    on stderr), :data:`EXIT_FAILED` for a run that failed (a non-finite loss, an unreadable checkpoint).
+    """
     run_dir = Path(HydraConfig.get().runtime.output_dir)
+    library_logs_to_file()
     try:
         config = to_dataclass(cfg, schema)
-        (check or _check_train)(config)
+        check(config)
     except (ConfigError, MapError, CheckpointError) as error:
         _error(str(error))
         _remove_empty_run_dir(run_dir)
@@ -66,29 +94,7 @@ def run_app(cfg: DictConfig, schema: type, main: Callable[[Any, Path], Any], *, 
     return 0
 
 
-# Fields a resumed run may change; any other difference from the checkpoint's config is an error.
-RESUMABLE_CHANGES = ("checkpoint", "logger", "progress", "device", "total_frames", "num_threads")
-
-
-def _check_train(config: Any) -> None:
-    validate(config)
-    load_map(config.env.map)
-    if config.checkpoint.resume:
-        from uav_rl.checkpoint import load_checkpoint
-
-        stored = load_checkpoint(config.checkpoint.resume)["config"]
-        current = OmegaConf.to_container(OmegaConf.structured(config))
-        difference = _first_difference(stored, current, RESUMABLE_CHANGES)
-        if difference is not None:
-            key, old, new = difference
-            raise ConfigError(
-                f"checkpoint.resume: {key}={new!r} differs from the checkpoint's {key}={old!r}; resume with the "
-                "run's original overrides (only checkpoint.*, logger.*, total_frames, device, progress and "
-                "num_threads may change)"
-            )
-
-
-def _first_difference(old: Any, new: Any, ignored: tuple[str, ...], prefix: str = "") -> tuple[str, Any, Any] | None:
+def first_difference(old: Any, new: Any, ignored: tuple[str, ...], prefix: str = "") -> tuple[str, Any, Any] | None:
     """The first dotted key whose value differs between two nested dicts (skipping ``ignored`` roots)."""
     for key in sorted(set(old) | set(new)):
         name = f"{prefix}{key}"
@@ -96,7 +102,7 @@ def _first_difference(old: Any, new: Any, ignored: tuple[str, ...], prefix: str 
             continue
         a, b = old.get(key), new.get(key)
         if isinstance(a, dict) and isinstance(b, dict):
-            found = _first_difference(a, b, ignored, f"{name}.")
+            found = first_difference(a, b, ignored, f"{name}.")
             if found is not None:
                 return found
         elif a != b:

@@ -1,9 +1,16 @@
-"""``python -m uav_rl.compare DIR [DIR ...] [--plot FILE]``: runs -> tables with 95 % bootstrap CIs.
+"""``python -m uav_rl.compare DIR [DIR ...] [--plot FILE] [--profile FILE]``: runs -> tables with 95 % CIs.
 
 A DIR is a run dir (holding ``summary.json``) or any folder above run dirs (a multirun sweep). Runs are
 grouped by their Hydra overrides other than ``seed`` (and bookkeeping keys such as ``logger``); each group
-gives one row: seeds, success rate mean [95 % bootstrap CI], IQM, path length, average reward and the
-median of frames_to_target.
+gives one row: seeds, success rate mean and IQM, path length and average reward, each with a 95 %
+stratified-bootstrap CI, and the median of frames_to_target. Where the runs hold groups of both algorithms of
+``--improvement X Y`` (default ``fdppo ppo``) on one map, the probability of improvement P(X > Y) of that map
+follows the table.
+
+The statistics are rliable's (Agarwal et al., "Deep RL at the edge of the statistical precipice", NeurIPS
+2021): the score of a run is its final success rate, the tasks are the maps, and a group (one algorithm on
+one map) is a ``[runs, 1]`` score matrix (``uav_rl.statistics`` wraps rliable; ``uav_rl.plotting`` draws the
+figures). This module only reads the run dirs, groups them and writes the tables.
 """
 
 from __future__ import annotations
@@ -19,13 +26,26 @@ from typing import Any
 
 import numpy as np
 import yaml
+from rliable import metrics
 
-IGNORED_OVERRIDES = ("seed", "logger", "progress", "device", "num_threads", "hydra", "checkpoint")
-BOOTSTRAP_SAMPLES = 10_000
+from uav_rl import plotting, statistics
+from uav_rl.cli import override_key
+from uav_rl.config import BOOKKEEPING_FIELDS
+from uav_rl.plotting import PROFILE_MIN_SIZE_PX, PROFILE_SIZE_PX, BandedCurve
+from uav_rl.statistics import BOOTSTRAP_REPS, BOOTSTRAP_SEED, CONFIDENCE, PROFILE_THRESHOLDS, score_matrix
+
+IGNORED_OVERRIDES = ("seed", "hydra", *BOOKKEEPING_FIELDS)
+"""Override keys that do not split runs into groups: the seed, Hydra's own and the bookkeeping fields."""
+DEFAULT_IMPROVEMENT = ("fdppo", "ppo")
+"""The algorithms X, Y of the default ``P(X > Y)`` per map."""
+CI_LABEL = f"{100 * CONFIDENCE:g} % stratified-bootstrap CI"
+"""How the figures name their bands."""
 
 
 @dataclass
 class Run:
+    """One run dir: its ``summary.json``, Hydra overrides and evaluation history."""
+
     path: Path
     summary: dict[str, Any]
     overrides: list[str]
@@ -33,8 +53,9 @@ class Run:
 
     @property
     def group(self) -> str:
-        kept = [o for o in self.overrides if o.lstrip("+~").split("=", 1)[0].split(".")[0] not in IGNORED_OVERRIDES
-                and not o.lstrip("+~").startswith("hydra")]
+        """``ALGO on MAP``, plus the overrides other than :data:`IGNORED_OVERRIDES` that tell the runs apart."""
+        kept = [o for o in self.overrides
+                if override_key(o).split(".")[0] not in IGNORED_OVERRIDES and not override_key(o).startswith("hydra")]
         base = f"{self.summary.get('algo')} on {self.summary.get('env')}"
         # `algo=ppo` is already in the name; `algo=ppo_paper` (same algo.name, other preset) is not.
         named = {f"algo={self.summary.get('algo')}", f"env={self.summary.get('env')}"}
@@ -75,54 +96,109 @@ def _evaluations_from_csv(run_dir: Path) -> list[dict[str, Any]]:
             for f in frames]
 
 
-def bootstrap_ci(values: np.ndarray, *, level: float = 0.95, seed: int = 0) -> tuple[float, float]:
-    """Percentile bootstrap CI of the mean (resampling seeds); a single value gives (v, v)."""
-    values = np.asarray(values, dtype=float)
-    if len(values) < 2:
-        return (float(values.mean()), float(values.mean())) if len(values) else (math.nan, math.nan)
-    rng = np.random.default_rng(seed)
-    means = rng.choice(values, size=(BOOTSTRAP_SAMPLES, len(values)), replace=True).mean(axis=1)
-    low, high = np.quantile(means, [(1 - level) / 2, (1 + level) / 2])
-    return float(low), float(high)
+@dataclass
+class Improvement:
+    """``P(X > Y)``: the probability that a run of group X scores above a run of group Y (ties count 1/2)."""
+
+    x_group: str
+    y_group: str
+    map: str
+    x_runs: int
+    y_runs: int
+    probability: float
+    ci: tuple[float, float]
 
 
-def iqm(values: np.ndarray) -> float:
-    """Interquartile mean: the mean of the middle 50 % (Agarwal et al., 2021), interpolating partial runs."""
-    values = np.sort(np.asarray(values, dtype=float))
-    n = len(values)
-    if n == 0:
-        return math.nan
-    # Weight each sorted value by its overlap with the quantile range [0.25 n, 0.75 n].
-    edges = np.arange(n + 1)
-    weights = np.clip(np.minimum(edges[1:], 0.75 * n) - np.maximum(edges[:-1], 0.25 * n), 0, None)
-    return float((values * weights).sum() / weights.sum())
+def _groups(runs: list[Run]) -> dict[str, list[Run]]:
+    groups: dict[str, list[Run]] = defaultdict(list)
+    for run in runs:
+        groups[run.group].append(run)
+    return dict(sorted(groups.items()))
+
+
+def _success(members: list[Run]) -> np.ndarray:
+    """The ``[runs, 1]`` success-rate matrix of a group (one map), %."""
+    return score_matrix([100 * r.summary["success_rate"] for r in members])
+
+
+def probability_of_improvement(
+    runs: list[Run], x_group: str, y_group: str, *, reps: int = BOOTSTRAP_REPS, seed: int = BOOTSTRAP_SEED
+) -> Improvement:
+    """P(X > Y) of two groups with a stratified-bootstrap CI (``rliable.metrics.probability_of_improvement``).
+
+    The score of a run is its success rate. rliable averages ``P(X_m > Y_m)`` over the tasks m (maps); a group
+    is one algorithm on one map, so that is one task. The two groups' runs are resampled independently.
+
+    Args:
+        runs: runs from :func:`find_runs`.
+        x_group: a group name (:attr:`Run.group`), the X of ``P(X > Y)``.
+        y_group: another group name, the Y.
+        reps: bootstrap resamples.
+        seed: seed of the resampling.
+
+    Raises:
+        KeyError: a group that no run belongs to.
+        ValueError: the groups are on different maps.
+    """
+    groups = _groups(runs)
+    for name in (x_group, y_group):
+        if name not in groups:
+            raise KeyError(f"no runs in group {name!r}; groups: {', '.join(groups)}")
+    x_map, y_map = (str(groups[name][0].summary.get("env")) for name in (x_group, y_group))
+    if x_map != y_map:
+        raise ValueError(f"{x_group!r} is on {x_map}, {y_group!r} on {y_map}: P(X > Y) compares one map")
+    x_scores, y_scores = _success(groups[x_group]), _success(groups[y_group])
+    probability, ci = statistics.probability_of_improvement(x_scores, y_scores, reps=reps, seed=seed)
+    return Improvement(x_group, y_group, x_map, len(x_scores), len(y_scores), probability, ci)
+
+
+def improvements(runs: list[Run], x_algo: str, y_algo: str, **bootstrap: int) -> list[Improvement]:
+    """``P(x_algo > y_algo)`` for every pair of an ``x_algo`` group and a ``y_algo`` group on the same map."""
+    by_map: dict[str, dict[str, list[str]]] = defaultdict(lambda: defaultdict(list))
+    for name, members in _groups(runs).items():
+        by_map[str(members[0].summary.get("env"))][str(members[0].summary.get("algo"))].append(name)
+    return [probability_of_improvement(runs, x, y, **bootstrap)
+            for _, algos in sorted(by_map.items()) for x in algos[x_algo] for y in algos[y_algo]]
+
+
+def improvement_table(items: list[Improvement], x_algo: str, y_algo: str) -> str:
+    """The markdown table of :func:`improvements`, one row per pair of groups."""
+    lines = [f"P({x_algo} > {y_algo}) per map (success rate per run; stratified-bootstrap 95 % CI over runs):", "",
+             "| map | X | Y | runs X / Y | P(X > Y) [95 % CI] |", "|---|---|---|---|---|"]
+    lines += [f"| {i.map} | {i.x_group} | {i.y_group} | {i.x_runs} / {i.y_runs} | "
+              f"{i.probability:.2f} [{i.ci[0]:.2f}, {i.ci[1]:.2f}] |" for i in items]
+    return "\n".join(lines)
 
 
 def _fmt(value: float | None, digits: int = 1) -> str:
     return "–" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}f}"
 
 
-def group_rows(runs: list[Run]) -> list[dict[str, Any]]:
-    groups: dict[str, list[Run]] = defaultdict(list)
-    for run in runs:
-        groups[run.group].append(run)
+def group_rows(runs: list[Run], **bootstrap: int) -> list[dict[str, Any]]:
+    """One row per group: success mean and IQM, path length and reward, each with its 95 % stratified-bootstrap CI."""
     rows = []
-    for name, members in sorted(groups.items()):
-        success = np.array([r.summary["success_rate"] for r in members]) * 100
+    for name, members in _groups(runs).items():
+        # IQM: the mean of the middle 50 % of runs x tasks (scipy's 25 % trimmed mean).
+        success = statistics.interval_estimates(
+            _success(members), {"mean": metrics.aggregate_mean, "iqm": metrics.aggregate_iqm}, **bootstrap)
+        mean = {"mean": metrics.aggregate_mean}
         paths = [r.summary["path_length"] for r in members if r.summary.get("path_length") is not None]
-        rewards = np.array([r.summary["average_reward"] for r in members])
+        path = statistics.interval_estimates(score_matrix(paths), mean, **bootstrap)["mean"] if paths else None
+        rewards = score_matrix([r.summary["average_reward"] for r in members])
+        reward = statistics.interval_estimates(rewards, mean, **bootstrap)["mean"]
         targets = [r.summary.get("frames_to_target") for r in members]
         reached = [t for t in targets if t is not None]
         rows.append({
             "group": name,
             "seeds": sorted(r.summary.get("seed") for r in members),
-            "success_mean": float(success.mean()),
-            "success_ci": bootstrap_ci(success),
-            "success_iqm": iqm(success),
-            "path_length": float(np.mean(paths)) if paths else None,
-            "path_length_ci": bootstrap_ci(np.array(paths)) if paths else None,
-            "average_reward": float(rewards.mean()),
-            "reward_ci": bootstrap_ci(rewards),
+            "success_mean": success["mean"][0],
+            "success_ci": success["mean"][1],
+            "success_iqm": success["iqm"][0],
+            "success_iqm_ci": success["iqm"][1],
+            "path_length": path[0] if path else None,
+            "path_length_ci": path[1] if path else None,
+            "average_reward": reward[0],
+            "reward_ci": reward[1],
             "frames_to_target_median": float(np.median(reached)) if len(reached) == len(targets) else None,
             "reached_target": f"{len(reached)}/{len(targets)}",
             "wall_time_s_median": float(np.median([r.summary.get("wall_time_s", math.nan) for r in members])),
@@ -131,55 +207,66 @@ def group_rows(runs: list[Run]) -> list[dict[str, Any]]:
 
 
 def markdown_table(rows: list[dict[str, Any]]) -> str:
-    header = ("| group | seeds | success % (mean [95 % CI]) | IQM | path length m | average reward | "
-              "reached 97.5 % | frames_to_target (median) | wall s (median) |")
+    header = ("| group | seeds | success % (mean [95 % stratified-bootstrap CI]) | IQM [95 % CI] | path length m | "
+              "average reward | reached 97.5 % | frames_to_target (median) | wall s (median) |")
     lines = [header, "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        ci = r["success_ci"]
+        ci, iqm_ci = r["success_ci"], r["success_iqm_ci"]
         path = "–" if r["path_length"] is None else (
             f"{r['path_length']:.1f} [{r['path_length_ci'][0]:.1f}, {r['path_length_ci'][1]:.1f}]")
         lines.append(
             f"| {r['group']} | {len(r['seeds'])} | {r['success_mean']:.1f} [{ci[0]:.1f}, {ci[1]:.1f}] | "
-            f"{r['success_iqm']:.1f} | {path} | {r['average_reward']:.2f} [{r['reward_ci'][0]:.2f}, "
-            f"{r['reward_ci'][1]:.2f}] | {r['reached_target']} | {_fmt(r['frames_to_target_median'], 0)} | "
-            f"{_fmt(r['wall_time_s_median'])} |"
+            f"{r['success_iqm']:.1f} [{iqm_ci[0]:.1f}, {iqm_ci[1]:.1f}] | {path} | {r['average_reward']:.2f} "
+            f"[{r['reward_ci'][0]:.2f}, {r['reward_ci'][1]:.2f}] | {r['reached_target']} | "
+            f"{_fmt(r['frames_to_target_median'], 0)} | {_fmt(r['wall_time_s_median'])} |"
         )
     return "\n".join(lines)
 
 
-def plot_curves(runs: list[Run], path: Path) -> None:
-    """Evaluation success and average reward against frames: mean and 95 % bootstrap band per group."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+def performance_profiles(
+    runs: list[Run], *, reps: int = BOOTSTRAP_REPS, seed: int = BOOTSTRAP_SEED
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Per group, the fraction of runs whose success rate (%) exceeds each τ of :data:`PROFILE_THRESHOLDS`.
 
-    from uav_rl.plotting import save_png
+    Returns:
+        group -> (profile ``[τ]``, its 95 % stratified-bootstrap CI ``[2, τ]``); see
+        :func:`uav_rl.statistics.performance_profiles`.
+    """
+    scores = {name: _success(members) for name, members in _groups(runs).items()}
+    return statistics.performance_profiles(scores, reps=reps, seed=seed)
 
-    groups: dict[str, list[Run]] = defaultdict(list)
-    for run in runs:
-        if run.evaluations:
-            groups[run.group].append(run)
-    fig = Figure(figsize=(11, 4))
-    FigureCanvasAgg(fig)
-    left, right = fig.subplots(1, 2)
-    for name, members in sorted(groups.items()):
-        frames = sorted({e["frames"] for r in members for e in r.evaluations})
-        for ax, key, scale in ((left, "success_rate", 100.0), (right, "average_reward", 1.0)):
+
+def write_profile(
+    runs: list[Run], path: Path, *, size_px: tuple[int, int] = PROFILE_SIZE_PX, **bootstrap: int
+) -> None:
+    """Draw :func:`performance_profiles` with their bands into the PNG ``path`` of ``size_px`` pixels."""
+    sizes = {name: len(members) for name, members in _groups(runs).items()}
+    curves = {name: BandedCurve(PROFILE_THRESHOLDS, profile, PROFILE_THRESHOLDS, band, sizes[name])
+              for name, (profile, band) in performance_profiles(runs, **bootstrap).items()}
+    plotting.plot_performance_profile(curves, path, size_px=size_px, title=f"score distributions, {CI_LABEL}")
+
+
+def write_curves(runs: list[Run], path: Path, **bootstrap: int) -> None:
+    """Evaluation success and average reward against frames: mean and 95 % stratified-bootstrap band per group.
+
+    The band is rliable's interval of the mean over runs at each evaluation frame
+    (:func:`uav_rl.statistics.mean_band`); frames where some run has no evaluation yet get the mean line but
+    no band. Runs without evaluations are left out.
+    """
+    success: dict[str, BandedCurve] = {}
+    reward: dict[str, BandedCurve] = {}
+    for name, members in _groups(runs).items():
+        evaluated = [r for r in members if r.evaluations]
+        if not evaluated:
+            continue
+        frames = np.array(sorted({e["frames"] for r in evaluated for e in r.evaluations}))
+        for curves, key, scale in ((success, "success_rate", 100.0), (reward, "average_reward", 1.0)):
             # Each run's curve is held constant after its last evaluation (step interpolation).
-            table = np.array([[_value_at(r.evaluations, f, key) * scale for f in frames] for r in members])
-            mean = np.nanmean(table, axis=0)
-            bands = np.array([bootstrap_ci(table[:, i][~np.isnan(table[:, i])]) for i in range(len(frames))])
-            (line,) = ax.plot(frames, mean, label=f"{name} (n={len(members)})")
-            ax.fill_between(frames, bands[:, 0], bands[:, 1], color=line.get_color(), alpha=0.2)
-    left.set_ylabel("evaluation success (%)")
-    right.set_ylabel("average episode reward")
-    for ax in (left, right):
-        ax.set_xlabel("environment frames")
-        ax.grid(alpha=0.3)
-    if groups:
-        left.legend(fontsize=7, loc="lower right")
-    fig.suptitle("mean and 95 % bootstrap CI over seeds")
-    fig.tight_layout()
-    save_png(fig, path)
+            table = np.array([[_value_at(r.evaluations, f, key) * scale for f in frames] for r in evaluated])
+            complete = ~np.isnan(table).any(axis=0)
+            band = statistics.mean_band(table[:, complete], **bootstrap) if complete.any() else np.empty((2, 0))
+            curves[name] = BandedCurve(frames, np.nanmean(table, axis=0), frames[complete], band, len(evaluated))
+    plotting.plot_curves(success, reward, path, title=f"mean and {CI_LABEL} over seeds")
 
 
 def _value_at(evaluations: list[dict[str, Any]], frames: int, key: str) -> float:
@@ -187,10 +274,27 @@ def _value_at(evaluations: list[dict[str, Any]], frames: int, key: str) -> float
     return float(before[-1][key]) if before else math.nan
 
 
+def _size(text: str) -> tuple[int, int]:
+    try:
+        width, height = (int(part) for part in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected WIDTHxHEIGHT in pixels, e.g. 900x600") from None
+    if width < PROFILE_MIN_SIZE_PX[0] or height < PROFILE_MIN_SIZE_PX[1]:
+        raise argparse.ArgumentTypeError(f"{text!r}: at least {PROFILE_MIN_SIZE_PX[0]}x{PROFILE_MIN_SIZE_PX[1]}")
+    return width, height
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m uav_rl.compare", description=__doc__.splitlines()[0])
     parser.add_argument("dirs", nargs="+", type=Path, help="run dirs or multirun dirs")
     parser.add_argument("--plot", type=Path, help="write the learning-curve figure here (PNG)")
+    parser.add_argument("--profile", type=Path, help="write the performance profiles of success rate here (PNG)")
+    parser.add_argument("--profile-size", type=_size, default=PROFILE_SIZE_PX, metavar="WIDTHxHEIGHT",
+                        help=f"size of the --profile PNG in pixels (default {PROFILE_SIZE_PX[0]}x{PROFILE_SIZE_PX[1]})")
+    parser.add_argument("--improvement", nargs=2, default=DEFAULT_IMPROVEMENT, metavar=("X", "Y"),
+                        help="print P(X > Y) per map for these algorithms (default: fdppo ppo)")
+    parser.add_argument("--reps", type=int, default=BOOTSTRAP_REPS, help="bootstrap resamples per interval")
+    parser.add_argument("--seed", type=int, default=BOOTSTRAP_SEED, help="seed of the bootstrap")
     parser.add_argument("--json", type=Path, help="also write the rows as JSON")
     args = parser.parse_args(argv)
     try:
@@ -201,13 +305,20 @@ def main(argv: list[str] | None = None) -> int:
     if not runs:
         print(f"error: no summary.json under {', '.join(map(str, args.dirs))}", file=sys.stderr)
         return 2
-    rows = group_rows(runs)
+    bootstrap = {"reps": args.reps, "seed": args.seed}
+    rows = group_rows(runs, **bootstrap)
     print(markdown_table(rows))
+    pairs = improvements(runs, *args.improvement, **bootstrap)
+    if pairs:
+        print("\n" + improvement_table(pairs, *args.improvement))
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2))
     if args.plot:
-        plot_curves(runs, args.plot)
+        write_curves(runs, args.plot, **bootstrap)
         print(f"wrote {args.plot}")
+    if args.profile:
+        write_profile(runs, args.profile, size_px=args.profile_size, **bootstrap)
+        print(f"wrote {args.profile}")
     return 0
 
 

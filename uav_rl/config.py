@@ -13,6 +13,7 @@ from typing import Any
 
 from hydra.core.config_store import ConfigStore
 
+from torchrl_fd import CRITIC_MODES, WEIGHT_SCHEMES
 from uav_rl.env.config import EnvConfig
 from uav_rl.planners.hybrid_astar import PlannerConfig
 
@@ -20,10 +21,12 @@ from uav_rl.planners.hybrid_astar import PlannerConfig
 CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
 
 ALGORITHMS = ("ppo", "fdppo")
-WEIGHT_SCHEMES = ("geometric", "uniform", "sqrt")
-CRITICS = ("shared", "per_segment")
 POLICIES = ("tanh_normal", "gaussian")
 LOGGERS = ("wandb", "csv", "tensorboard", "none")
+# Top-level fields that change how a run is run, logged or stored, not what it learns (resume may change them;
+# compare does not group runs by them).
+BOOKKEEPING_FIELDS = ("checkpoint", "logger", "progress", "device", "num_threads")
+CRITIC_LOSSES = ("l2", "l1", "smooth_l1")  # torchrl.objectives.utils.distance_loss
 
 
 @dataclass
@@ -41,11 +44,26 @@ class TrainEnvConfig(EnvConfig):
 
 
 @dataclass
-class AlgoConfig:
-    """The ``algo`` group: PPO hyper-parameters; FD-PPO adds k, num_segments, weights and critic."""
+class FDConfig:
+    """``algo.fd``: the frequency decomposition of FD-PPO (torchrl_fd.FrequencyDecompositionReturn)."""
 
-    name: str = "fdppo"
-    """``ppo`` (GAE on the raw reward) or ``fdppo`` (FrequencyDecompositionReturn)."""
+    k: float = 2.0
+    """Base of the frequency decomposition, eq. (6)-(7)."""
+    num_segments: int = 6
+    """M, the number of frequency segments, eq. (8)."""
+    weights: Any = "sqrt"
+    """Segment weights ω_j of eq. (8): geometric (k^j: exactly PPO), uniform (the paper), sqrt (k^(j/2), our
+    default) or a list of M non-negative numbers."""
+    critic_heads: str = "shared"
+    """``shared`` (one V_FD head, eq. 9) or ``per_segment`` (one value head per frequency segment)."""
+
+
+@dataclass
+class AlgoConfig:
+    """The ``algo`` group: PPO hyper-parameters; ``fd`` turns PPO into FD-PPO."""
+
+    name: str = "ppo"
+    """The algorithm's label in run names and summaries: ``ppo`` (no ``fd``) or ``fdppo`` (with ``fd``)."""
     gamma: float = 0.99
     """Discount factor (paper section V.A)."""
     lmbda: float = 0.95
@@ -87,15 +105,12 @@ class AlgoConfig:
     """gaussian only: frames between std decrements (the template's 250k)."""
     action_std_min: float = 0.1
     """gaussian only: std floor (the template's 0.1)."""
-    # --- FD-PPO (ignored by ppo) ---
-    k: float = 2.0
-    """Base of the frequency decomposition, eq. (6)-(7)."""
-    num_segments: int = 6
-    """M, the number of frequency segments, eq. (8)."""
-    weights: Any = "sqrt"
-    """Segment weights ω_j of eq. (8): geometric (k^j: exactly PPO), uniform, sqrt (k^(j/2)) or a list of M."""
-    critic: str = "shared"
-    """``shared`` (one V_FD head) or ``per_segment`` (one head per frequency segment)."""
+    critic_loss: str = "l2"
+    """Value-loss type of ClipPPOLoss: l2 (the template's MSE), l1 or smooth_l1."""
+    adam_eps: float = 1.0e-5
+    """Adam's epsilon (CleanRL / the PPO implementation details use 1e-5, not torch's 1e-8)."""
+    fd: FDConfig | None = None
+    """FD-PPO's frequency decomposition; absent (null) for PPO, which runs GAE on the raw reward."""
 
 
 @dataclass
@@ -209,7 +224,7 @@ def validate(cfg: Any) -> None:
     for name in ("lr_actor", "lr_critic"):
         value = getattr(algo, name)
         _check(math.isfinite(value) and value > 0, f"algo.{name}", value, "a finite number > 0")
-    for name in ("epochs", "frames_per_batch", "minibatch_size", "num_segments"):
+    for name in ("epochs", "frames_per_batch", "minibatch_size"):
         _check(getattr(algo, name) >= 1, f"algo.{name}", getattr(algo, name), "an integer >= 1")
     _check(algo.minibatch_size <= algo.frames_per_batch, "algo.minibatch_size", algo.minibatch_size,
            f"<= algo.frames_per_batch ({algo.frames_per_batch})")
@@ -217,22 +232,18 @@ def validate(cfg: Any) -> None:
            f"a divisor of algo.frames_per_batch ({algo.frames_per_batch}), so every epoch sees every frame once")
     _check(algo.frames_per_batch % cfg.env.num_envs == 0, "algo.frames_per_batch", algo.frames_per_batch,
            f"a multiple of env.num_envs ({cfg.env.num_envs})")
-    _check(algo.k > 1 and math.isfinite(algo.k), "algo.k", algo.k, "a finite number > 1")
-    _check(algo.critic in CRITICS, "algo.critic", algo.critic, f"one of {CRITICS}")
     _check(algo.policy in POLICIES, "algo.policy", algo.policy, f"one of {POLICIES}")
     _check(algo.activation in ("tanh", "relu"), "algo.activation", algo.activation, "tanh or relu")
     _check(len(algo.hidden_sizes) >= 1 and all(h >= 1 for h in algo.hidden_sizes), "algo.hidden_sizes",
            list(algo.hidden_sizes), "a non-empty list of integers >= 1")
     _check(algo.action_std_init > 0, "algo.action_std_init", algo.action_std_init, "> 0")
-    weights = algo.weights
-    if isinstance(weights, str):
-        _check(weights in WEIGHT_SCHEMES, "algo.weights", weights, f"one of {WEIGHT_SCHEMES} or a list")
-    else:
-        values = list(weights)
-        _check(len(values) == algo.num_segments, "algo.weights", values,
-               f"a list of algo.num_segments={algo.num_segments} numbers")
-        _check(all(isinstance(w, (int, float)) and math.isfinite(w) and w >= 0 for w in values),
-               "algo.weights", values, "finite, non-negative numbers")
+    _check(algo.critic_loss in CRITIC_LOSSES, "algo.critic_loss", algo.critic_loss, f"one of {CRITIC_LOSSES}")
+    _check(math.isfinite(algo.adam_eps) and algo.adam_eps > 0, "algo.adam_eps", algo.adam_eps, "a finite number > 0")
+    expected = "fdppo" if algo.fd is not None else "ppo"
+    _check(algo.name == expected, "algo.name", algo.name,
+           f"{expected!r} when algo.fd is {'set' if algo.fd is not None else 'absent'} (algo=ppo or algo=fdppo)")
+    if algo.fd is not None:
+        _validate_fd(algo.fd)
     _check(cfg.total_frames >= 1, "total_frames", cfg.total_frames, "an integer >= 1")
     _check(cfg.num_threads >= 1, "num_threads", cfg.num_threads, "an integer >= 1")
     _check(cfg.device in ("auto", "cpu", "cuda") or cfg.device.startswith("cuda:"), "device", cfg.device,
@@ -243,6 +254,35 @@ def validate(cfg: Any) -> None:
     _check(cfg.eval.interval_frames >= 1, "eval.interval_frames", cfg.eval.interval_frames, "an integer >= 1")
     _check(cfg.checkpoint.interval_frames >= 1, "checkpoint.interval_frames", cfg.checkpoint.interval_frames,
            "an integer >= 1")
+
+
+def _validate_fd(fd: FDConfig) -> None:
+    _check(math.isfinite(fd.k) and fd.k > 1, "algo.fd.k", fd.k, "a finite number > 1")
+    _check(fd.num_segments >= 1, "algo.fd.num_segments", fd.num_segments, "an integer >= 1")
+    _check(fd.critic_heads in CRITIC_MODES, "algo.fd.critic_heads", fd.critic_heads, f"one of {CRITIC_MODES}")
+    weights = fd.weights
+    if isinstance(weights, str):
+        _check(weights.lower() in WEIGHT_SCHEMES, "algo.fd.weights", weights, f"one of {WEIGHT_SCHEMES} or a list")
+    else:
+        values = list(weights)
+        _check(len(values) == fd.num_segments, "algo.fd.weights", values,
+               f"a list of algo.fd.num_segments={fd.num_segments} numbers")
+        _check(all(isinstance(w, (int, float)) and math.isfinite(w) and w >= 0 for w in values),
+               "algo.fd.weights", values, "finite, non-negative numbers")
+
+
+# The FD fields that sat at the top of ``algo`` before ``algo.fd`` (checkpoints written before it).
+_LEGACY_FD_FIELDS = {"k": "k", "num_segments": "num_segments", "weights": "weights", "critic": "critic_heads"}
+
+
+def upgrade_stored_config(stored: dict[str, Any]) -> dict[str, Any]:
+    """A checkpoint's stored config in today's schema: FD fields at the top of ``algo`` move to ``algo.fd``."""
+    algo = dict(stored.get("algo", {}))
+    if not any(key in algo for key in _LEGACY_FD_FIELDS):
+        return stored
+    fd = {new: algo.pop(old) for old, new in _LEGACY_FD_FIELDS.items() if old in algo}
+    algo["fd"] = fd if algo.get("name") == "fdppo" else None
+    return {**stored, "algo": algo}
 
 
 def _check(ok: bool, name: str, value: Any, allowed: str) -> None:

@@ -35,10 +35,6 @@ class StateIndependentScale(nn.Module):
         with torch.no_grad():
             self.log_std.fill_(float(torch.tensor(std).log()))
 
-    @property
-    def std(self) -> float:
-        return float(self.log_std.exp().mean())
-
 
 def _mlp(in_features: int, out_features: int, cfg: AlgoConfig, *, out_gain: float) -> nn.Module:
     net = MLP(
@@ -84,7 +80,7 @@ def build_actor(env: EnvBase, cfg: AlgoConfig) -> ProbabilisticActor:
 
 def critic_width(cfg: AlgoConfig) -> int:
     """1, or M heads for the FD-PPO per-segment critic."""
-    return cfg.num_segments if cfg.name == "fdppo" and cfg.critic == "per_segment" else 1
+    return cfg.fd.num_segments if cfg.fd is not None and cfg.fd.critic_heads == "per_segment" else 1
 
 
 def build_critic(env: EnvBase, cfg: AlgoConfig) -> ValueOperator:

@@ -21,6 +21,7 @@ from uav_rl.config import CONF_DIR, ConfigError, PlanConfig, register_configs
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.maps import load_map
 from uav_rl.planners import plan, visibility_lower_bound
+from uav_rl.plotting import plot_map
 
 register_configs()
 
@@ -55,8 +56,6 @@ def run(cfg: PlanConfig, run_dir: Path) -> dict[str, Any]:
         "yaw_rates": result.yaw_rates,
     }
     ckpt.write_json(run_dir / "plan.json", report)
-    from uav_rl.plotting import plot_map
-
     length = f"{result.path_length:.1f} m" if result.success else "no path"
     plot_map(spec, trajectories=[result.path] if result.success else None, path=run_dir / "plan.png",
              title=f"hybrid A* on {cfg.env.map}: {length}")

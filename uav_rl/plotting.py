@@ -2,17 +2,19 @@
 
 Figures are built on ``matplotlib.figure.Figure`` with the Agg canvas directly, never through ``pyplot``:
 no global figure registry to leak from and no backend switch imposed on the caller. The env code never
-imports this module (the gymnasium adapter imports it lazily in ``render``).
+imports this module; the gymnasium adapter (``uav_rl.gym``) sits above it.
 """
 
 from __future__ import annotations
 
 import os
 import uuid
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import matplotlib
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -114,6 +116,24 @@ def render_rgb(
     figure.tight_layout()
     canvas.draw()
     return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+
+def plot_episodes(
+    layout: MapSpec,
+    trajectories: Sequence[Any],
+    successes: Sequence[bool],
+    *,
+    path: str | Path | None = None,
+    title: str | None = None,
+) -> Figure:
+    """Flown paths (``[T + 1, 2]`` each) over the layout they flew, red when successful (trajectories.png).
+
+    Every path must belong to ``layout``: on a random map, where each env flies its own layout, pass one
+    env's path with that env's layout.
+    """
+    if len(trajectories) != len(successes):
+        raise ValueError(f"plot_episodes: {len(trajectories)} trajectories but {len(successes)} success flags")
+    return plot_map(layout, trajectories=list(trajectories), successes=list(successes), path=path, title=title)
 
 
 def plot_learning_curve(
@@ -252,3 +272,122 @@ def _extent(spec: MapSpec, paths: list[np.ndarray]) -> tuple[tuple[float, float]
     low, high = np.min(lows, axis=0), np.max(highs, axis=0)
     margin = max(ZOOM_MARGIN_FRACTION * float(np.max(high - low)), ZOOM_MARGIN_MIN_M)
     return (float(low[0] - margin), float(high[0] + margin)), (float(low[1] - margin), float(high[1] + margin))
+
+
+PROFILE_SIZE_PX = (900, 600)
+"""Width and height of a :func:`plot_performance_profile` PNG, pixels."""
+PROFILE_MIN_SIZE_PX = (480, 320)
+"""The smallest :func:`plot_performance_profile` PNG, pixels: its title and axis labels fit from there up."""
+
+
+@dataclass(frozen=True)
+class BandedCurve:
+    """A curve over runs with a confidence band, as :func:`plot_curves` and :func:`plot_performance_profile` draw it.
+
+    Attributes:
+        x: ``[points]`` abscissae of the curve (frames, thresholds τ).
+        y: ``[points]`` the curve (a mean over runs, a fraction of runs).
+        band_x: the abscissae where the band is known (a subset of ``x``, possibly empty).
+        band: ``[2, len(band_x)]`` the low and high bound there.
+        runs: how many runs the curve is over (shown in the legend).
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    band_x: np.ndarray
+    band: np.ndarray
+    runs: int
+
+
+def plot_curves(
+    success: Mapping[str, BandedCurve],
+    reward: Mapping[str, BandedCurve],
+    path: str | Path,
+    *,
+    title: str | None = None,
+) -> Figure:
+    """Evaluation success (%, left) and average reward (right) against frames: one line and band per group.
+
+    Args:
+        success: group -> its success-rate curve, %.
+        reward: group -> its average-reward curve.
+        path: the PNG to write.
+        title: the figure's title (say what the band is).
+
+    Returns:
+        The figure.
+    """
+    figure = Figure(figsize=(11, 4))
+    FigureCanvasAgg(figure)
+    left, right = figure.subplots(1, 2)
+    for ax, curves in ((left, success), (right, reward)):
+        for name, curve in curves.items():
+            _draw_banded(ax, name, curve)
+        ax.set_xlabel("environment frames")
+        ax.grid(alpha=0.3)
+    left.set_ylabel("evaluation success (%)")
+    right.set_ylabel("average episode reward")
+    if success:
+        left.legend(fontsize=7, loc="lower right")
+    if title:
+        figure.suptitle(title)
+    figure.tight_layout()
+    save_png(figure, path)
+    return figure
+
+
+def plot_performance_profile(
+    profiles: Mapping[str, BandedCurve],
+    path: str | Path,
+    *,
+    size_px: tuple[int, int] = PROFILE_SIZE_PX,
+    title: str | None = None,
+) -> Figure:
+    """Performance profiles (fraction of runs whose success rate exceeds τ, against τ in %) with their bands.
+
+    Drawn on our own axes rather than by ``rliable.plot_utils``, which imports pyplot and seaborn.
+
+    Args:
+        profiles: group -> its profile over τ (%).
+        path: the PNG to write, exactly ``size_px``.
+        size_px: width and height of the PNG, pixels; at least :data:`PROFILE_MIN_SIZE_PX`.
+        title: the figure's title (say what the band is).
+
+    Returns:
+        The figure.
+
+    Raises:
+        ValueError: ``size_px`` below :data:`PROFILE_MIN_SIZE_PX`.
+    """
+    # save_png crops to the drawn content and pads it by savefig.pad_inches: a frame at the figure's edge
+    # makes the crop the whole figure, so the figure is the asked size less the pad (+ 1/4 pixel so that
+    # truncating to whole pixels cannot lose one). The texts fit from PROFILE_MIN_SIZE_PX up; the legend is
+    # kept out of the crop, so a legend too wide for a small figure is cut rather than growing the PNG.
+    if size_px[0] < PROFILE_MIN_SIZE_PX[0] or size_px[1] < PROFILE_MIN_SIZE_PX[1]:
+        raise ValueError(f"size_px={size_px}: at least {PROFILE_MIN_SIZE_PX} pixels")
+    pad = 2 * float(matplotlib.rcParams["savefig.pad_inches"])
+    figure = Figure(figsize=tuple((pixels + 0.25) / SAVE_DPI - pad for pixels in size_px), layout="constrained")
+    FigureCanvasAgg(figure)
+    figure.add_artist(Rectangle((0, 0), 1, 1, transform=figure.transFigure, fill=False, edgecolor="0.85",
+                                linewidth=1))
+    ax = figure.add_subplot()
+    for name, curve in profiles.items():
+        _draw_banded(ax, name, curve)
+    ax.set_xlabel("success rate τ (%)", fontsize="small")
+    ax.set_ylabel("fraction of runs > τ", fontsize="small")
+    ax.tick_params(labelsize="small")
+    ax.set_xlim(0, 100)
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    if profiles:
+        ax.legend(fontsize="x-small", loc="lower left").set_in_layout(False)
+    if title:
+        figure.suptitle(title, fontsize="small")
+    save_png(figure, path)
+    return figure
+
+
+def _draw_banded(ax: Axes, name: str, curve: BandedCurve) -> None:
+    (line,) = ax.plot(curve.x, curve.y, label=f"{name} (n={curve.runs})")
+    if len(curve.band_x):
+        ax.fill_between(curve.band_x, curve.band[0], curve.band[1], color=line.get_color(), alpha=0.2)

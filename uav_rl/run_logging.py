@@ -1,11 +1,14 @@
-"""Training metrics from a collected batch, the torchrl logger behind ``logger.*``, and the run's figures."""
+"""Training metrics from a collected batch and the torchrl logger behind ``logger.*`` (no figures: the trainer
+draws those)."""
 
 from __future__ import annotations
 
+import importlib.util
 import sys
 from pathlib import Path
 from typing import Any
 
+from omegaconf import OmegaConf
 from tensordict import TensorDictBase
 from torchrl.record.loggers import Logger
 from torchrl.record.loggers.csv import CSVLogger
@@ -35,17 +38,18 @@ def batch_metrics(batch: TensorDictBase, cfg: Any, losses: dict[str, float]) -> 
             metrics[f"reward/{key}"] = float(nxt["reward_terms", key].mean())
     reward = nxt["reward"]
     metrics["reward/total"] = float(reward.mean())
-    if cfg.algo.name == "fdppo":
-        algo = cfg.algo
-        components = fd.frequency_decompose(reward, k=algo.k, num_segments=algo.num_segments)
-        for j, value in enumerate(components.reshape(-1, algo.num_segments).mean(0).tolist()):
+    decomposition = cfg.algo.fd
+    if decomposition is not None:
+        k, segments = decomposition.k, decomposition.num_segments
+        components = fd.frequency_decompose(reward, k=k, num_segments=segments)
+        for j, value in enumerate(components.reshape(-1, segments).mean(0).tolist()):
             metrics[f"fd/segment_{j}"] = value
-        metrics["fd/saturation"] = fd.saturation_fraction(reward, k=algo.k, num_segments=algo.num_segments)
+        metrics["fd/saturation"] = fd.saturation_fraction(reward, k=k, num_segments=segments)
     return metrics
 
 
 class RunLogger:
-    """One torchrl logger (wandb offline by default, csv, tensorboard) or none, plus the run's figures."""
+    """One torchrl logger (wandb offline by default, csv, tensorboard) or none, falling back to csv on failure."""
 
     def __init__(self, cfg: Any, run_dir: Path) -> None:
         self.cfg, self.run_dir = cfg, run_dir
@@ -62,6 +66,7 @@ class RunLogger:
         if backend == "csv":
             return CSVLogger(exp_name=name, log_dir=str(self.run_dir / "logs"))
         if backend == "tensorboard":
+            # Imported here: torchrl imports the optional tensorboard package on import of this module.
             from torchrl.record.loggers.tensorboard import TensorboardLogger
 
             return TensorboardLogger(exp_name=name, log_dir=str(self.run_dir / "tensorboard"))
@@ -113,16 +118,8 @@ class RunLogger:
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.next_log = state.get("next_log", 0)
 
-    def finish(self, history: list[dict[str, Any]], episodes: Any, eval_env: Any) -> None:
-        """Draw learning_curve.png and trajectories.png into the run dir, then close the logger."""
-        from uav_rl.evaluate import plot_episodes
-        from uav_rl.plotting import plot_learning_curve
-
-        plot_learning_curve(history, path=self.run_dir / "learning_curve.png",
-                            title=f"{self.cfg.algo.name} on {self.cfg.env.map}, seed {self.cfg.seed}")
-        if episodes is not None:
-            plot_episodes(eval_env, episodes, count=self.cfg.eval.trajectories,
-                          path=self.run_dir / "trajectories.png", title=f"{self.cfg.algo.name}: evaluation paths")
+    def close(self) -> None:
+        """Close the logger (wandb's run finishes and writes its summary); a failure here is a warning."""
         if self.logger is not None and hasattr(self.logger, "experiment"):
             finish = getattr(self.logger.experiment, "finish", None)
             if callable(finish):
@@ -133,9 +130,13 @@ class RunLogger:
                           file=sys.stderr, flush=True)
 
 
+def tensorboard_missing() -> str | None:
+    """Why ``logger=tensorboard`` cannot work here (one line naming the pip command), or None if it can."""
+    if importlib.util.find_spec("tensorboard") is None:
+        return ("logger=tensorboard: the tensorboard package is not installed; pip install 'uav-rl[tensorboard]' "
+                "(or pip install tensorboard), or use logger=wandb or logger=csv")
+    return None
+
+
 def _plain_config(cfg: Any) -> dict[str, Any]:
-    from omegaconf import OmegaConf
-
     return OmegaConf.to_container(OmegaConf.structured(cfg))  # type: ignore[return-value]
-
-

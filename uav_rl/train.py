@@ -1,13 +1,16 @@
 """``python -m uav_rl.train``: PPO / FD-PPO on the UAV world, one visible loop.
 
-collect -> advantage on the whole [N, T] batch -> minibatch epochs of ClipPPOLoss -> log, with
-deterministic evaluation every ``eval.interval_frames`` and atomic checkpoints.
+collect -> advantage on the whole [N, T] batch -> minibatch epochs of ClipPPOLoss -> (evaluate) -> log,
+with deterministic evaluation every ``eval.interval_frames`` and atomic checkpoints. The parts come from
+:mod:`uav_rl.build`; FD-PPO differs from PPO only in the value estimator it builds.
 """
 
 from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -15,65 +18,35 @@ import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
-from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
-from torchrl.envs import RewardSum, TransformedEnv
-from torchrl.objectives import ClipPPOLoss
-from torchrl.objectives.value import GAE
 from tqdm import tqdm
 
-import torchrl_fd as fd
+from uav_rl import build
 from uav_rl import checkpoint as ckpt
-from uav_rl.cli import run_app
-from uav_rl.config import CONF_DIR, TrainConfig, register_configs
-from uav_rl.env import UAVEnv
-from uav_rl.evaluate import run_episodes
+from uav_rl.cli import first_difference, run_app
+from uav_rl.config import (
+    BOOKKEEPING_FIELDS,
+    CONF_DIR,
+    ConfigError,
+    TrainConfig,
+    register_configs,
+    upgrade_stored_config,
+    validate,
+)
+from uav_rl.env.maps import load_map
+from uav_rl.evaluation import run_episodes
 from uav_rl.interrupt import GracefulStop
-from uav_rl.models import build_actor, build_critic, policy_scale
-from uav_rl.run_logging import RunLogger, batch_metrics
+from uav_rl.models import policy_scale
+from uav_rl.plotting import plot_episodes, plot_learning_curve
+from uav_rl.run_logging import RunLogger, batch_metrics, tensorboard_missing
 
 register_configs()
 
-
-def resolve_device(name: str) -> torch.device:
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if name.startswith("cuda") and not torch.cuda.is_available():
-        raise ValueError(f"device={name!r}: CUDA is not available on this machine; use device=cpu or auto")
-    return torch.device(name)
-
-
-def make_env(cfg: TrainConfig, *, num_envs: int, seed: int, device: torch.device, reward_terms: bool = False) -> UAVEnv:
-    """The UAV env described by ``cfg.env`` (every EnvConfig field passes through)."""
-    return UAVEnv(cfg.env.map, num_envs, seed=seed, device=device, reward_terms=reward_terms, **cfg.env.env_fields())
-
-
-def segment_weight_list(cfg: TrainConfig) -> Any:
-    """``algo.weights`` as torchrl_fd understands it; ``sqrt`` (k^(j/2)) is our third scheme."""
-    algo = cfg.algo
-    if algo.weights == "sqrt":
-        return [algo.k ** (j / 2) for j in range(algo.num_segments)]
-    return algo.weights if isinstance(algo.weights, str) else [float(w) for w in algo.weights]
-
-
-def build_advantage(cfg: TrainConfig, critic: torch.nn.Module):
-    """GAE for ppo, FrequencyDecompositionReturn for fdppo."""
-    algo = cfg.algo
-    if algo.name == "ppo":
-        return GAE(gamma=algo.gamma, lmbda=algo.lmbda, value_network=critic, average_gae=False)
-    return fd.FrequencyDecompositionReturn(
-        gamma=algo.gamma,
-        lmbda=algo.lmbda,
-        value_network=critic,
-        k=algo.k,
-        num_segments=algo.num_segments,
-        weights=segment_weight_list(cfg),
-        critic=algo.critic,
-    )
-
-
 # Phases of the loop timed into summary.json's phase_time_s (wall seconds; the final save is not included).
 PHASES = ("collect", "advantage", "update", "eval", "log", "checkpoint")
+# ClipPPOLoss outputs averaged over a batch's minibatches into the train/* metrics.
+LOSS_KEYS = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx", "clip_fraction",
+             "explained_variance")
 
 
 class Interrupted(Exception):
@@ -87,6 +60,23 @@ class Interrupted(Exception):
         self.signum = signum
 
 
+class PhaseTimer:
+    """Wall seconds per named phase: ``with timer.phase("update"): ...``; ``last`` holds the latest."""
+
+    def __init__(self, names: tuple[str, ...]) -> None:
+        self.total = dict.fromkeys(names, 0.0)
+        self.last = dict.fromkeys(names, 0.0)
+
+    @contextmanager
+    def phase(self, name: str) -> Iterator[None]:
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.last[name] = time.perf_counter() - start
+            self.total[name] += self.last[name]
+
+
 class Trainer:
     """Holds the parts of one run; :meth:`run` is the loop."""
 
@@ -94,54 +84,31 @@ class Trainer:
         self.cfg, self.run_dir = cfg, run_dir
         torch.set_num_threads(cfg.num_threads)
         torch.manual_seed(cfg.seed)
-        self.device = resolve_device(cfg.device)
+        self.device = device = build.resolve_device(cfg.device)
         algo = cfg.algo
-        self.env = TransformedEnv(
-            make_env(cfg, num_envs=cfg.env.num_envs, seed=cfg.seed, device=self.device, reward_terms=True),
-            RewardSum(in_keys=["reward"], out_keys=["episode_reward"]),
-        )
-        self.eval_env = make_env(cfg, num_envs=cfg.eval.episodes, seed=cfg.seed + cfg.eval.seed_offset,
-                                 device=self.device)
-        self.actor = build_actor(self.env, algo).to(self.device)
-        self.critic = build_critic(self.env, algo).to(self.device)
-        self.advantage = build_advantage(cfg, self.critic)
-        self.loss = ClipPPOLoss(
-            self.actor,
-            self.critic,
-            clip_epsilon=algo.clip_epsilon,
-            entropy_coeff=algo.entropy_coeff,
-            critic_coeff=algo.critic_coeff,
-            loss_critic_type="l2",
-            normalize_advantage=algo.normalize_advantage,
-        )
-        # The loss would use this estimator if handed a batch without advantages; we call it ourselves
-        # on the whole [N, T] batch (never on flattened minibatches, which GAE would read as one trajectory).
-        self.loss.make_value_estimator(self.advantage)
-        self.optimizer = torch.optim.Adam(
-            [
-                {"params": list(self.actor.parameters()), "lr": algo.lr_actor},
-                {"params": list(self.critic.parameters()), "lr": algo.lr_critic},
-            ],
-            eps=1e-5,
-        )
+        self.env = build.make_training_env(cfg, device)
+        self.eval_env = build.make_env(cfg, num_envs=cfg.eval.episodes, seed=cfg.seed + cfg.eval.seed_offset,
+                                       device=device)
+        self.actor = build.build_actor(self.env, algo).to(device)
+        self.critic = build.build_critic(self.env, algo).to(device)
+        self.advantage = build.build_value_estimator(algo, self.critic)
+        self.loss = build.build_loss(algo, self.actor, self.critic, self.advantage)
+        self.optimizer = build.build_optimizer(algo, self.actor, self.critic)
         self.buffer = ReplayBuffer(
-            storage=LazyTensorStorage(algo.frames_per_batch, device=self.device),
+            storage=LazyTensorStorage(algo.frames_per_batch, device=device),
             sampler=SamplerWithoutReplacement(),
             batch_size=algo.minibatch_size,
         )
-        self.collector = Collector(
-            self.env, self.actor, frames_per_batch=algo.frames_per_batch, total_frames=-1, device=self.device,
-            auto_register_policy_transforms=False,
-        )
+        self.collector = build.build_collector(self.env, self.actor, algo, device)
         self.frames = 0
         self.next_eval = cfg.eval.interval_frames
         self.next_checkpoint = cfg.checkpoint.interval_frames
         self.history: list[dict[str, Any]] = []
         self.frames_to_target: int | None = None
-        self.wall_time = 0.0
-        self.phase_time = dict.fromkeys(PHASES, 0.0)  # wall seconds spent in each phase of the loop
+        self.timer = PhaseTimer(PHASES)
+        self.wall_time = 0.0  # seconds trained, over every resumed segment of the run
+        self._clock_start = time.perf_counter()
         self.final_episodes = None
-        self._started = time.perf_counter()
         self.logger = RunLogger(cfg, run_dir)
         if cfg.checkpoint.resume:
             self.restore(ckpt.load_checkpoint(cfg.checkpoint.resume))
@@ -149,107 +116,66 @@ class Trainer:
     # ------------------------------------------------------------------ loop
 
     def run(self) -> dict[str, Any]:
-        cfg, algo = self.cfg, self.cfg.algo
-        bar = tqdm(total=cfg.total_frames, initial=self.frames, unit="f", disable=not cfg.progress,
-                   dynamic_ncols=True, desc=f"{algo.name} {cfg.env.map}")
-        started = self._started = time.perf_counter() - self.wall_time
-        collect_start = time.perf_counter()
-        with GracefulStop() as stop:
-            summary = self._loop(bar, started, collect_start, stop)
-        return summary
-
-    def _loop(self, bar: tqdm, started: float, collect_start: float, stop: GracefulStop) -> dict[str, Any]:
         cfg = self.cfg
-        for batch in self.collector:
-            collect_time = time.perf_counter() - collect_start
-            self.frames += batch.numel()
-
-            phase = time.perf_counter()
-            with torch.no_grad():
-                self.advantage(batch)
-            advantage_time = time.perf_counter() - phase
-
-            phase = time.perf_counter()
-            losses = self.update(batch)
-            update_time = time.perf_counter() - phase
-            self.schedule()
-            self._add_phase_times(collect=collect_time, advantage=advantage_time, update=update_time)
-
-            phase = time.perf_counter()
-            metrics = batch_metrics(batch, cfg, losses)
-            metrics.update(collect_fps=batch.numel() / collect_time, update_fps=batch.numel() / update_time,
-                           advantage_time_s=advantage_time)
-            log_time = time.perf_counter() - phase
-            if self.frames >= self.next_eval or self.frames >= cfg.total_frames:
-                phase = time.perf_counter()
-                metrics.update(self.evaluate())
-                self._add_phase_times(eval=time.perf_counter() - phase)
-                while self.next_eval <= self.frames:  # a schedule of multiples, whatever the batch size
-                    self.next_eval += cfg.eval.interval_frames
-            phase = time.perf_counter()
-            self.logger.log(metrics, self.frames)
-            bar.update(batch.numel())
-            bar.set_postfix(success=f"{self.history[-1]['success_rate']:.2f}" if self.history else "-",
-                            train_success=f"{metrics.get('train/success_rate', float('nan')):.2f}",
-                            fps=f"{metrics['collect_fps']:.0f}")
-            self._add_phase_times(log=log_time + time.perf_counter() - phase)
-            self.wall_time = time.perf_counter() - started
-            if self.frames >= cfg.total_frames:
-                break
-            if stop.received is not None:
-                bar.close()
-                self.save()
-                self.collector.shutdown()
-                raise Interrupted(stop.received, self.run_dir / "checkpoints" / "last.pt", self.frames)
-            if self.frames >= self.next_checkpoint:
-                phase = time.perf_counter()
-                self.save()
-                self._add_phase_times(checkpoint=time.perf_counter() - phase)
-                while self.next_checkpoint <= self.frames:
-                    self.next_checkpoint += cfg.checkpoint.interval_frames
-            collect_start = time.perf_counter()
-        bar.close()
-        self.save()
-        self.collector.shutdown()
-        summary = self.summary()
-        ckpt.write_json(self.run_dir / "evaluations.json", {"evaluations": self.history})
-        ckpt.write_json(self.run_dir / "summary.json", summary)
-        self.logger.finish(self.history, self.final_episodes, self.eval_env)
-        return summary
-
-    def _add_phase_times(self, **seconds: float) -> None:
-        for name, value in seconds.items():
-            self.phase_time[name] += value
+        bar = tqdm(total=cfg.total_frames, initial=self.frames, unit="f", disable=not cfg.progress,
+                   dynamic_ncols=True, desc=f"{cfg.algo.name} {cfg.env.map}")
+        self._clock_start = time.perf_counter() - self.wall_time
+        batches = iter(self.collector)
+        with GracefulStop() as stop:
+            while self.frames < cfg.total_frames:
+                with self.timer.phase("collect"):
+                    batch = next(batches)
+                self.frames += batch.numel()
+                with self.timer.phase("advantage"), torch.no_grad():
+                    self.advantage(batch)
+                with self.timer.phase("update"):
+                    losses = self.update(batch)
+                self.schedule()
+                evaluation = {}
+                if self.frames >= self.next_eval or self.frames >= cfg.total_frames:
+                    with self.timer.phase("eval"):
+                        evaluation = self.evaluate()
+                    self.next_eval = _next_multiple(self.next_eval, self.frames, cfg.eval.interval_frames)
+                with self.timer.phase("log"):
+                    self.log(batch, losses, evaluation, bar)
+                self.wall_time = self.elapsed()
+                if stop.received is not None:
+                    self._finish(bar, complete=False)
+                    raise Interrupted(stop.received, self.run_dir / "checkpoints" / "last.pt", self.frames)
+                if cfg.total_frames > self.frames >= self.next_checkpoint:  # the last one is _finish's
+                    with self.timer.phase("checkpoint"):
+                        self.save()
+                    self.next_checkpoint = _next_multiple(self.next_checkpoint, self.frames,
+                                                          cfg.checkpoint.interval_frames)
+        return self._finish(bar, complete=True)
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
-        """``algo.epochs`` passes of minibatch ClipPPOLoss steps over the batch."""
+        """``algo.epochs`` passes of minibatch ClipPPOLoss steps over the batch; mean losses as floats."""
         algo = self.cfg.algo
         self.buffer.empty()
         self.buffer.extend(batch.reshape(-1))
-        sums: dict[str, float] = {}
-        steps = 0
         parameters = list(self.actor.parameters()) + list(self.critic.parameters())
-        for _ in range(algo.epochs):
-            for _ in range(algo.frames_per_batch // algo.minibatch_size):
-                minibatch = self.buffer.sample()
-                out = self.loss(minibatch)
-                loss = out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)
-                if not torch.isfinite(loss):
-                    raise FloatingPointError(
-                        f"non-finite loss at frame {self.frames} ({ {k: float(v.mean()) for k, v in out.items()} });"
-                        f" the last good checkpoint is {self.run_dir / 'checkpoints' / 'last.pt'}"
-                    )
-                self.optimizer.zero_grad(set_to_none=True)
-                loss.backward()
-                grad_norm = torch.nn.utils.clip_grad_norm_(parameters, algo.max_grad_norm)
-                self.optimizer.step()
-                steps += 1
-                for key in ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx",
-                            "clip_fraction", "explained_variance"):
-                    if key in out.keys():
-                        sums[key] = sums.get(key, 0.0) + float(out[key].detach().float().mean())
-                sums["grad_norm"] = sums.get("grad_norm", 0.0) + float(grad_norm)
-        return {f"train/{k}": v / max(steps, 1) for k, v in sums.items()}
+        steps: list[TensorDictBase] = []
+        finite = torch.ones((), dtype=torch.bool, device=self.device)
+        for _ in range(algo.epochs * (algo.frames_per_batch // algo.minibatch_size)):
+            out = self.loss(self.buffer.sample())
+            loss = out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)
+            finite &= torch.isfinite(loss)
+            self.optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            grad_norm = torch.nn.utils.clip_grad_norm_(parameters, algo.max_grad_norm)
+            self.optimizer.step()
+            kept = out.select(*(key for key in LOSS_KEYS if key in out.keys())).detach()
+            steps.append(kept.set("grad_norm", grad_norm.detach()))
+        means = torch.stack(steps).float().mean(dim=0)  # one host sync per batch, below
+        values = dict(zip(means.keys(), torch.stack([v.mean() for v in means.values()]).tolist(), strict=True))
+        if not bool(finite):
+            # The weights of this batch are not saved: the last checkpoint on disk is the last good one.
+            raise FloatingPointError(
+                f"non-finite loss at frame {self.frames} ({values}); the last good checkpoint is "
+                f"{self.run_dir / 'checkpoints' / 'last.pt'}"
+            )
+        return {f"train/{key}": value for key, value in values.items()}
 
     def schedule(self) -> None:
         """Learning-rate annealing and the template's std decay, both functions of frames."""
@@ -269,30 +195,67 @@ class Trainer:
         results = run_episodes(self.eval_env, self.actor)
         self.final_episodes = results
         metrics = results.metrics()
-        elapsed = time.perf_counter() - self._started
-        self.history.append({"frames": self.frames, "wall_time_s": round(elapsed, 2), **metrics})
+        self.history.append({"frames": self.frames, "wall_time_s": round(self.elapsed(), 2), **metrics})
         if self.frames_to_target is None and metrics["success_rate"] >= self.cfg.eval.target_success:
             self.frames_to_target = self.frames
         return {f"eval/{k}": v for k, v in metrics.items() if v is not None}
 
+    def log(self, batch: TensorDictBase, losses: dict[str, float], evaluation: dict[str, Any], bar: tqdm) -> None:
+        timer, frames = self.timer.last, batch.numel()
+        metrics = {**batch_metrics(batch, self.cfg, losses), **evaluation,
+                   "collect_fps": frames / timer["collect"], "update_fps": frames / timer["update"],
+                   "advantage_time_s": timer["advantage"]}
+        self.logger.log(metrics, self.frames)
+        bar.update(frames)
+        bar.set_postfix(success=f"{self.history[-1]['success_rate']:.2f}" if self.history else "-",
+                        train_success=f"{metrics.get('train/success_rate', float('nan')):.2f}",
+                        fps=f"{metrics['collect_fps']:.0f}")
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self._clock_start
+
+    def _finish(self, bar: tqdm, *, complete: bool) -> dict[str, Any]:
+        """The end of a run, finished or interrupted: checkpoint, evaluations, and (finished) the summary."""
+        bar.close()
+        self.save()
+        self.collector.shutdown()
+        ckpt.write_json(self.run_dir / "evaluations.json", {"evaluations": self.history})
+        summary = self.summary()
+        if complete:
+            ckpt.write_json(self.run_dir / "summary.json", summary)
+            self.draw()
+        self.logger.close()
+        return summary
+
+    def draw(self) -> None:
+        """learning_curve.png and trajectories.png (the last evaluation's paths) into the run dir."""
+        cfg = self.cfg
+        plot_learning_curve(self.history, path=self.run_dir / "learning_curve.png", target=cfg.eval.target_success,
+                            title=f"{cfg.algo.name} on {cfg.env.map}, seed {cfg.seed}")
+        if self.final_episodes is not None:
+            # On a random map every env flies its own layout: draw env 0's path on env 0's layout only.
+            count = 1 if self.eval_env.is_random else cfg.eval.trajectories
+            episodes = self.final_episodes
+            plot_episodes(self.eval_env.layout(0), episodes.trajectories[:count], episodes.success[:count].tolist(),
+                          path=self.run_dir / "trajectories.png", title=f"{cfg.algo.name}: evaluation paths")
+
     # ------------------------------------------------------------------ state
 
     def summary(self) -> dict[str, Any]:
-        last = self.history[-1]
+        last = self.history[-1] if self.history else {}
         return {
             "algo": self.cfg.algo.name,
             "env": self.cfg.env.map,
             "seed": self.cfg.seed,
             "frames": self.frames,
             "wall_time_s": round(self.wall_time, 2),
-            **{k: last[k] for k in ("success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate",
-                                    "average_reward", "path_length", "episodes")},
+            **{k: last.get(k) for k in ("success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate",
+                                        "average_reward", "path_length", "episodes")},
             "frames_to_target": self.frames_to_target,
-            "phase_time_s": {k: round(v, 3) for k, v in self.phase_time.items()},
+            "phase_time_s": {k: round(v, 3) for k, v in self.timer.total.items()},
         }
 
     def save(self) -> None:
-        base_env = self.env.base_env
         state = {
             "config": OmegaConf.to_container(OmegaConf.structured(self.cfg)),
             "actor": self.actor.state_dict(),
@@ -304,14 +267,10 @@ class Trainer:
             "history": self.history,
             "frames_to_target": self.frames_to_target,
             "wall_time_s": self.wall_time,
-            "phase_time_s": self.phase_time,
+            "phase_time_s": self.timer.total,
             "torch_rng": torch.get_rng_state(),
             "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
-            "env_rng": base_env._generator.get_state(),
-            "env_random_state": base_env.random_state() if base_env.is_random else None,
-            # The collector's carry-over tensordict is the state of every episode in flight (the env keeps
-            # its state in the tensordict), so a resumed run continues those episodes exactly.
-            "carrier": self.collector._carrier.clone(),
+            **_rollout_state(self.env.base_env, self.collector),
             "logger": self.logger.state_dict(),
         }
         ckpt.save_checkpoint(self.run_dir / "checkpoints" / "last.pt", state)
@@ -323,17 +282,38 @@ class Trainer:
         self.frames, self.next_eval = state["frames"], state["next_eval"]
         self.next_checkpoint, self.history = state["next_checkpoint"], state["history"]
         self.frames_to_target, self.wall_time = state["frames_to_target"], state["wall_time_s"]
-        self.phase_time.update(state.get("phase_time_s", {}))
-        base_env = self.env.base_env
-        self.collector._carrier.update(state["carrier"].to(self.device))
+        self.timer.total.update(state.get("phase_time_s", {}))
         torch.set_rng_state(state["torch_rng"])
         if state.get("cuda_rng") is not None and torch.cuda.is_available():
             torch.cuda.set_rng_state_all(state["cuda_rng"])
-        base_env._generator.set_state(state["env_rng"])
-        if state.get("env_random_state") is not None:
-            base_env.load_random_state(state["env_random_state"])
+        _load_rollout_state(self.env.base_env, self.collector, state, self.device)
         self.logger.load_state_dict(state.get("logger", {}))
         self.schedule()
+
+
+def _next_multiple(scheduled: int, frames: int, interval: int) -> int:
+    """The first point of the schedule scheduled, scheduled + interval, ... beyond ``frames``."""
+    while scheduled <= frames:
+        scheduled += interval
+    return scheduled
+
+
+# The two private attributes the trainer needs for an exact mid-episode resume (checked against torchrl
+# 0.15): the env's generator (headings, random layouts) and the collector's carry-over tensordict, which
+# is the state of every episode in flight (the env keeps its state in the tensordict).
+def _rollout_state(env: Any, collector: Any) -> dict[str, Any]:
+    return {
+        "env_rng": env._generator.get_state(),
+        "env_random_state": env.random_state() if env.is_random else None,
+        "carrier": collector._carrier.clone(),
+    }
+
+
+def _load_rollout_state(env: Any, collector: Any, state: dict[str, Any], device: torch.device) -> None:
+    collector._carrier.update(state["carrier"].to(device))
+    env._generator.set_state(state["env_rng"])
+    if state.get("env_random_state") is not None:
+        env.load_random_state(state["env_random_state"])
 
 
 def train(cfg: TrainConfig, run_dir: Path) -> dict[str, Any]:
@@ -345,10 +325,52 @@ def train(cfg: TrainConfig, run_dir: Path) -> dict[str, Any]:
     return Trainer(cfg, run_dir).run()
 
 
+# Fields a resumed run may change; any other difference from the checkpoint's config is an error.
+RESUMABLE_CHANGES = (*BOOKKEEPING_FIELDS, "total_frames")
+
+
+def check_train(config: TrainConfig) -> None:
+    """Everything that can be refused before training starts: ranges, the map, the logger, a resume."""
+    validate(config)
+    load_map(config.env.map)
+    if config.logger.backend == "tensorboard" and (missing := tensorboard_missing()):
+        raise ConfigError(missing)
+    if config.checkpoint.resume:
+        stored = upgrade_stored_config(ckpt.load_checkpoint(config.checkpoint.resume)["config"])
+        current = OmegaConf.to_container(OmegaConf.structured(config))
+        difference = first_difference(stored, current, RESUMABLE_CHANGES)
+        if difference is not None:
+            key, old, new = difference
+            raise ConfigError(
+                f"checkpoint.resume: {key}={new!r} differs from the checkpoint's {key}={old!r}; resume with the "
+                "run's original overrides (only checkpoint.*, logger.*, total_frames, device, progress and "
+                "num_threads may change)"
+            )
+
+
+def finished_line(summary: dict[str, Any], run_dir: Path) -> str:
+    """The one line a finished run prints: its Table-2 numbers and where its files are."""
+    def fmt(value: Any, spec: str) -> str:
+        return "–" if value is None else format(value, spec)
+
+    files = [*sorted(p.name for p in run_dir.iterdir() if p.suffix in (".json", ".png")), "checkpoints/last.pt"]
+    success = summary["success_rate"]
+    return (f"{summary['algo']} on {summary['env']} (seed {summary['seed']}, {summary['frames']} frames, "
+            f"{summary['wall_time_s']:.0f} s): success {fmt(None if success is None else 100 * success, '.1f')} %, "
+            f"path {fmt(summary['path_length'], '.1f')} m, reward {fmt(summary['average_reward'], '.2f')}, "
+            f"97.5 % at {fmt(summary['frames_to_target'], 'd')} frames -> {run_dir} ({', '.join(files)})")
+
+
+def _train_and_report(config: TrainConfig, run_dir: Path) -> dict[str, Any]:
+    summary = train(config, run_dir)
+    print(finished_line(summary, run_dir), flush=True)
+    return summary
+
+
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="config")
 def main(cfg: DictConfig) -> None:
     try:
-        code = run_app(cfg, TrainConfig, train)
+        code = run_app(cfg, TrainConfig, _train_and_report, check=check_train)
     except Interrupted as stop:
         print(stop, file=sys.stderr)
         code = 128 + stop.signum  # the shell's convention for "ended by this signal"

@@ -1,10 +1,11 @@
-# FD-PPO: the critic learns the frequency-decomposition value V_FD (eq. 8-10).
+# FD-PPO: PPO whose critic learns the frequency-decomposition value V_FD (eq. 8-10).
 defaults:
-  - base_algo
+  - ppo
   - _self_
 
 name: fdppo
-k: 2.0
-num_segments: 6
-weights: sqrt
-critic: shared
+fd:
+  k: 2.0
+  num_segments: 6
+  weights: sqrt
+  critic_heads: shared

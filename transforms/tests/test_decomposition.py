@@ -134,6 +134,10 @@ def test_saturation_fraction_counts_rewards_beyond_capacity():
 
 def test_segment_weights_schemes():
     assert segment_weights("geometric", k=2.0, num_segments=4).tolist() == [1.0, 2.0, 4.0, 8.0]
+    # sqrt: k^(i/2); for k = 4 the exponents give whole numbers 1, 2, 4, 8.
+    assert segment_weights("sqrt", k=4.0, num_segments=4).tolist() == [1.0, 2.0, 4.0, 8.0]
+    assert segment_weights("SQRT", k=2.0, num_segments=3, dtype=torch.float64).tolist() == [1.0, 2**0.5, 2.0]
+    assert segment_weights("Uniform", num_segments=2).tolist() == [1.0, 1.0]
     assert segment_weights("geometric", k=3.0, num_segments=3).tolist() == [1.0, 3.0, 9.0]
     assert segment_weights("uniform", num_segments=3).tolist() == [1.0, 1.0, 1.0]
     assert segment_weights([0.5, 0.0, 2.0], num_segments=3).tolist() == [0.5, 0.0, 2.0]
@@ -145,14 +149,14 @@ def test_segment_weights_schemes():
 @pytest.mark.parametrize(
     ("weights", "message"),
     [
-        ("exponential", r"one of \('geometric', 'uniform'\).*'exponential'"),
+        ("exponential", r"one of \('geometric', 'uniform', 'sqrt'\).*'exponential'"),
         ([1.0, 1.0], r"num_segments=3.*got 2"),
         (torch.ones(2, 3), r"num_segments=3"),
         ([1.0, -1.0, 1.0], r"finite and non-negative.*-1\.0"),
         ([1.0, math.nan, 1.0], r"finite and non-negative"),
         ([1.0, math.inf, 1.0], r"finite and non-negative"),
         ([1.0, "a", 1.0], r"real numbers.*'a'"),
-        (3.0, r"one of \('geometric', 'uniform'\).*3\.0"),
+        (3.0, r"one of \('geometric', 'uniform', 'sqrt'\).*3\.0"),
     ],
 )
 def test_bad_weights_are_rejected(weights, message):

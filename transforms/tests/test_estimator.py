@@ -324,3 +324,52 @@ def test_value_estimate_returns_the_target_and_leaves_the_data_alone():
     target = estimator.value_estimate(data)
     assert set(data.keys(True, True)) == keys_before
     torch.testing.assert_close(target, estimator(data.clone())["value_target"])
+
+
+@pytest.mark.parametrize("reward_scale", [1.0, 0.25])
+def test_defaults_match_gae_defaults_bit_for_bit(reward_scale):
+    # Integer-valued rewards (times a power of two) decompose and recompose exactly in float32, so with
+    # the same (default) kernel the two estimators do the same arithmetic.
+    data, critic = make_batch(), make_critic(1)
+    data["next", "reward"] = data["next", "reward"].round() * reward_scale
+    expected = GAE(gamma=GAMMA, lmbda=LMBDA, value_network=critic)(data.clone())
+    out = FrequencyDecompositionReturn(gamma=GAMMA, lmbda=LMBDA, value_network=critic, weights="geometric")(
+        data.clone()
+    )
+    assert torch.equal(out["advantage"], expected["advantage"])
+    assert torch.equal(out["value_target"], expected["value_target"])
+
+
+@pytest.mark.parametrize("critic_mode", ["shared", "per_segment"])
+def test_valid_mask_and_auto_reset_behave_as_in_gae(critic_mode):
+    """GAE's own options work: a padded tail masked by ``valid`` gives the unpadded result, zeros after."""
+    data = make_batch()
+    width = 1 if critic_mode == "shared" else M
+    critic = make_critic(width)
+    estimator = FrequencyDecompositionReturn(
+        gamma=GAMMA, lmbda=LMBDA, value_network=critic, weights="uniform", critic=critic_mode
+    )
+    estimator.set_keys(valid="valid")
+    valid = torch.ones(N, T, 1, dtype=torch.bool)
+    valid[2, 6:] = False  # row 2: the last two steps are padding
+    padded = data.clone()
+    padded["valid"] = valid
+    padded["next", "reward"][2, 6:] = 1.0e4  # garbage that must not leak into the valid steps
+    out = estimator(padded)
+    reference = estimator.__class__(gamma=GAMMA, lmbda=LMBDA, value_network=critic, weights="uniform",
+                                    critic=critic_mode)(data[2:, :6].clone())
+    torch.testing.assert_close(out["advantage"][2:, :6], reference["advantage"])
+    assert (out["advantage"][2, 6:] == 0).all() and (out["value_target"][2, 6:] == 0).all()
+    # auto_reset_env: GAE's option is accepted and changes only rows that hold a truncation.
+    auto = FrequencyDecompositionReturn(gamma=GAMMA, lmbda=LMBDA, value_network=critic, weights="uniform",
+                                        critic=critic_mode, auto_reset_env=True)(data.clone())
+    plain = FrequencyDecompositionReturn(gamma=GAMMA, lmbda=LMBDA, value_network=critic, weights="uniform",
+                                         critic=critic_mode)(data.clone())
+    assert torch.equal(auto["advantage"][2], plain["advantage"][2])  # row 2 has no truncation
+
+
+def test_repr_shows_the_decomposition():
+    estimator = FrequencyDecompositionReturn(gamma=GAMMA, lmbda=LMBDA, value_network=make_critic(1), k=3.0,
+                                             num_segments=2, weights="uniform")
+    text = repr(estimator)
+    assert text.startswith("FrequencyDecompositionReturn(k=3.0, num_segments=2, weights=[1.0, 1.0], critic='shared'")

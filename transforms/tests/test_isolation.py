@@ -70,6 +70,8 @@ def test_declared_dependencies_are_torch_tensordict_torchrl():
 @needs_tomllib
 def test_public_api():
     assert set(torchrl_fd.__all__) == {
+        "CRITIC_MODES",
+        "WEIGHT_SCHEMES",
         "frequency_decompose",
         "frequency_recompose",
         "segment_weights",

@@ -10,13 +10,14 @@ from __future__ import annotations
 from importlib.metadata import PackageNotFoundError, version
 
 from torchrl_fd.decomposition import (
+    WEIGHT_SCHEMES,
     decomposition_capacity,
     frequency_decompose,
     frequency_recompose,
     saturation_fraction,
     segment_weights,
 )
-from torchrl_fd.estimator import FrequencyDecompositionReturn
+from torchrl_fd.estimator import CRITIC_MODES, FrequencyDecompositionReturn
 from torchrl_fd.transform import FrequencyDecomposition
 
 try:
@@ -25,6 +26,8 @@ except PackageNotFoundError:  # imported from a source tree that was never insta
     __version__ = "0.0.0+unknown"
 
 __all__ = [
+    "CRITIC_MODES",
+    "WEIGHT_SCHEMES",
     "FrequencyDecomposition",
     "FrequencyDecompositionReturn",
     "__version__",

@@ -26,7 +26,8 @@ __all__ = [
     "segment_weights",
 ]
 
-WEIGHT_SCHEMES = ("geometric", "uniform")
+WEIGHT_SCHEMES = ("geometric", "uniform", "sqrt")
+"""Named segment-weight schemes of :func:`segment_weights` (case-insensitive)."""
 
 
 def _check_base(k: float) -> float:
@@ -115,8 +116,9 @@ def segment_weights(
         scheme: ``"geometric"`` (w_i = k^i: the components sum back to r exactly while
             |r| <= :func:`decomposition_capacity`, so FD returns equal ordinary returns),
             ``"uniform"`` (all ones: |r| is compressed roughly like log_k(1 + (k - 1)|r|), the
-            paper's "different weights to balance the return"), or M finite, non-negative weights
-            (a sequence or a 1-D tensor).
+            paper's "different weights to balance the return"), ``"sqrt"`` (w_i = k^(i/2): a
+            compression between the two, uav-rl's FD-PPO default), or M finite, non-negative
+            weights (a sequence or a 1-D tensor). Names are case-insensitive.
         k: decomposition base, > 1.
         num_segments: number of segments M, >= 1.
         dtype: dtype of the result; defaults to ``torch.get_default_dtype()`` (or the dtype of a
@@ -133,6 +135,7 @@ def segment_weights(
     k = _check_base(k)
     num_segments = _check_num_segments(num_segments)
     if isinstance(scheme, str):
+        scheme = scheme.lower()
         if scheme not in WEIGHT_SCHEMES:
             raise ValueError(
                 f"weights must be one of {WEIGHT_SCHEMES} or a sequence of {num_segments} finite, "
@@ -141,7 +144,10 @@ def segment_weights(
         dtype = dtype or torch.get_default_dtype()
         if scheme == "uniform":
             return torch.ones(num_segments, dtype=dtype, device=device)
-        return k ** torch.arange(num_segments, dtype=torch.float64, device=device).to(dtype)
+        exponents = torch.arange(num_segments, dtype=torch.float64, device=device)
+        if scheme == "sqrt":
+            exponents = exponents / 2
+        return (k**exponents).to(dtype)
 
     if isinstance(scheme, Tensor):
         values = scheme.detach()

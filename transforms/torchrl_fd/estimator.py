@@ -2,20 +2,14 @@
 
 from __future__ import annotations
 
-import numbers
 from collections.abc import Sequence
-from contextlib import nullcontext
+from typing import Any
 
 import torch
 from tensordict import TensorDictBase
-from tensordict.nn import TensorDictModuleBase, dispatch, set_skip_existing
+from tensordict.nn import TensorDictModuleBase
 from torch import Tensor
-from torchrl.objectives.utils import hold_out_net
-from torchrl.objectives.value import ValueEstimatorBase
-from torchrl.objectives.value.functional import (
-    generalized_advantage_estimate,
-    vec_generalized_advantage_estimate,
-)
+from torchrl.objectives.value import GAE
 
 from torchrl_fd.decomposition import (
     _check_base,
@@ -25,47 +19,23 @@ from torchrl_fd.decomposition import (
     segment_weights,
 )
 
-try:
-    from torch.compiler import is_dynamo_compiling
-except ImportError:  # torch < 2.3
-    from torch._dynamo import is_compiling as is_dynamo_compiling
-
-__all__ = ["FrequencyDecompositionReturn"]
+__all__ = ["CRITIC_MODES", "FrequencyDecompositionReturn"]
 
 CRITIC_MODES = ("shared", "per_segment")
+"""Critic layouts of :class:`FrequencyDecompositionReturn`: one V_FD head, or one head per segment."""
 
 
-def _discount_buffer(value: float | Tensor, name: str, device: torch.device) -> Tensor:
-    tensor = value.detach().clone() if isinstance(value, Tensor) else None
-    if tensor is None:
-        if isinstance(value, bool) or not isinstance(value, numbers.Real):
-            raise ValueError(f"{name} must be a real number in [0, 1], got {value!r}.")
-        tensor = torch.tensor(float(value))
-    if not bool(((tensor >= 0) & (tensor <= 1)).all()):
-        raise ValueError(f"{name} must lie in [0, 1], got {value!r}.")
-    return tensor.to(device)
-
-
-def _standardize(advantage: Tensor, valid: Tensor | None) -> Tensor:
-    # Same statistics as torchrl's GAE(average_gae=True): unbiased std, floored at 1e-4.
-    if valid is None:
-        return (advantage - advantage.mean()) / advantage.std().clamp_min(1e-4)
-    mask = valid.reshape(*valid.shape, *([1] * (advantage.ndim - valid.ndim))).expand_as(advantage)
-    count = mask.sum().clamp_min(1)
-    mean = advantage.masked_fill(~mask, 0).sum() / count
-    var = (advantage - mean).masked_fill(~mask, 0).pow(2).sum() / (count - 1).clamp_min(1)
-    return (advantage - mean) / var.sqrt().clamp_min(1e-4)
-
-
-class FrequencyDecompositionReturn(ValueEstimatorBase):
+class FrequencyDecompositionReturn(GAE):
     """Generalized advantage estimation on frequency-decomposed rewards (FD-PPO, eq. 8-10).
 
     The reward at ``("next", reward_key)`` is split into M components r^j (eq. 7), unless it
     already has M entries in its last dimension (the output of
     :class:`~torchrl_fd.FrequencyDecomposition`, e.g. after ``set_keys(reward="fd_reward")``).
-    Then torchrl's functional GAE runs with the usual boundaries: the value of the next state is
-    bootstrapped through truncation (``done & ~terminated``) and dropped at termination, exactly as
-    in :class:`~torchrl.objectives.value.GAE`.
+    Then :class:`~torchrl.objectives.value.GAE` itself runs (this class subclasses it), so every
+    boundary and option of GAE applies unchanged: the next state's value is bootstrapped through
+    truncation (``done & ~terminated``) and dropped at termination, the ``valid`` padding mask
+    (``set_keys(valid=...)``), ``auto_reset_env``, ``group_key`` and ``shifted`` behave as in GAE,
+    and ``vectorized`` has GAE's default.
 
     * ``critic="shared"``: the critic outputs ``state_value [..., 1]``, read as V_FD (eq. 9);
       GAE runs on ``r_FD = sum_j w_j r^j``. ``advantage`` and ``value_target`` are ``[..., 1]``;
@@ -96,16 +66,9 @@ class FrequencyDecompositionReturn(ValueEstimatorBase):
         weights: segment weights w_j: ``"uniform"``, ``"geometric"`` or M non-negative floats
             (see :func:`~torchrl_fd.segment_weights`).
         critic: ``"shared"`` (one V_FD head) or ``"per_segment"`` (M heads).
-        average_gae: standardize the advantage over the batch, as ``GAE(average_gae=True)``.
-        differentiable: let gradients flow through the value estimates.
-        vectorized: use torchrl's vectorized GAE (the loop version when compiling).
-        skip_existing: passed to :func:`tensordict.nn.set_skip_existing` around the critic.
-        shifted: call the critic once on a time-shifted sequence (see ``GAE``); keep ``False``
-            unless ``("next", obs)[t] == obs[t + 1]`` holds away from resets.
-        device: device of the buffers (gamma, lmbda, weights).
-        time_dim: the time dimension of the batch; defaults to the dimension named ``"time"``,
-            else the last one.
-        deactivate_vmap: call the critic without ``vmap`` (needed for recurrent critics).
+        **gae_kwargs: every other keyword of :class:`~torchrl.objectives.value.GAE`
+            (``average_gae``, ``differentiable``, ``vectorized``, ``skip_existing``, ``shifted``,
+            ``device``, ``time_dim``, ``auto_reset_env``, ``group_key``, ...), with GAE's defaults.
 
     Raises:
         ValueError: for out-of-range arguments; at call time for a reward whose last dimension is
@@ -122,50 +85,84 @@ class FrequencyDecompositionReturn(ValueEstimatorBase):
         num_segments: int = 6,
         weights: str | Sequence[float] | Tensor = "uniform",
         critic: str = "shared",
-        average_gae: bool = False,
-        differentiable: bool = False,
-        vectorized: bool = True,
-        skip_existing: bool | None = None,
-        shifted: bool = False,
-        device: torch.device | None = None,
-        time_dim: int | None = None,
-        deactivate_vmap: bool = False,
+        **gae_kwargs: Any,
     ) -> None:
         if critic not in CRITIC_MODES:
             raise ValueError(f"critic must be one of {CRITIC_MODES}, got {critic!r}.")
-        super().__init__(
-            value_network=value_network,
-            shifted=shifted,
-            differentiable=differentiable,
-            skip_existing=skip_existing,
-            device=device,
-            deactivate_vmap=deactivate_vmap,
-        )
+        gamma, lmbda = _discount(gamma, "gamma"), _discount(lmbda, "lmbda")
+        super().__init__(gamma=gamma, lmbda=lmbda, value_network=value_network, **gae_kwargs)
         self.k = _check_base(k)
         self.num_segments = _check_num_segments(num_segments)
         self.critic = critic
-        self.average_gae = average_gae
-        self.vectorized = vectorized
-        self.time_dim = time_dim
-        self.register_buffer("gamma", _discount_buffer(gamma, "gamma", self._device))
-        self.register_buffer("lmbda", _discount_buffer(lmbda, "lmbda", self._device))
         self.register_buffer(
             "weights", segment_weights(weights, k=self.k, num_segments=self.num_segments, device=self._device)
         )
 
     @property
-    def vectorized(self) -> bool:
-        # The vectorized kernel has data-dependent shapes that dynamo cannot trace.
-        return self._vectorized and not is_dynamo_compiling()
-
-    @vectorized.setter
-    def vectorized(self, value: bool) -> None:
-        self._vectorized = bool(value)
-
-    @property
     def value_width(self) -> int:
         """Width of ``state_value`` expected from the critic: 1 (shared) or M (per segment)."""
         return 1 if self.critic == "shared" else self.num_segments
+
+    def __repr__(self) -> str:
+        weights = [round(w, 4) for w in self.weights.tolist()]
+        return (f"{type(self).__name__}(k={self.k}, num_segments={self.num_segments}, weights={weights}, "
+                f"critic={self.critic!r}, gamma={float(self.gamma):.4g}, lmbda={float(self.lmbda):.4g}, "
+                f"in_keys={self.in_keys}, out_keys={self.out_keys})")
+
+    def forward(self, tensordict: TensorDictBase, **kwargs: Any) -> TensorDictBase:
+        """Write ``advantage [..., 1]`` and ``value_target`` (``[..., 1]`` shared, ``[..., M]`` per
+        segment) for a ``[*B, T]`` batch, as :meth:`GAE.forward <torchrl.objectives.value.GAE.forward>`
+        (same keyword arguments: ``params``, ``target_params``, ``time_dim``)."""
+        if tensordict.batch_dims >= 1 and tensordict.get(("next", self.tensor_keys.reward), None) is None:
+            raise KeyError(f"the reward {('next', self.tensor_keys.reward)!r} is missing from the data.")
+        out: TensorDictBase = super().forward(tensordict, **kwargs)
+        if self.critic == "per_segment":
+            # One advantage per decision, so PPO clips one surrogate (eq. 10), not M. GAE skipped the
+            # standardisation for the M segment advantages (see _normalize_advantage); do it on the sum.
+            key = self.tensor_keys.advantage
+            advantage = frequency_recompose(out.get(key), self.weights)
+            if self.average_gae:
+                valid = _optional_mask(out, self.tensor_keys.valid)
+                advantage = super()._normalize_advantage(advantage, valid, groups=self._group_ids(out))
+            out.set(key, advantage)
+        return out
+
+    def value_estimate(
+        self,
+        tensordict: TensorDictBase,
+        params: TensorDictBase | None = None,
+        target_params: TensorDictBase | None = None,
+        time_dim: int | None = None,
+        **kwargs: Any,
+    ) -> Tensor:
+        """Return the value target (G_FD with ``lmbda=1``, eq. 8) without touching ``tensordict``."""
+        out = self.forward(tensordict.copy(), params=params, target_params=target_params, time_dim=time_dim)
+        target: Tensor = out.get(self.tensor_keys.value_target)
+        return target
+
+    # GAE's subclass hooks (the ones MultiAgentGAE overrides; torchrl 0.15).
+
+    def _prepare_signals(
+        self, reward: Tensor, done: Tensor, terminated: Tensor, value: Tensor
+    ) -> tuple[Tensor, Tensor, Tensor]:
+        self._check_value_width(value)
+        components = self._components(reward)
+        if self.critic == "shared":
+            # eq. (8): r_FD = sum_j w_j r^j, then one GAE (linear in the reward).
+            return frequency_recompose(components, self.weights).to(value.dtype), done, terminated
+        # One GAE per segment: the per-step boundaries broadcast to the M heads.
+        return components.to(value.dtype), done.expand_as(components), terminated.expand_as(components)
+
+    def _broadcast_optional(self, tensor: Tensor, value: Tensor) -> Tensor:
+        return tensor.expand_as(value) if self.critic == "per_segment" else tensor
+
+    def _normalize_advantage(
+        self, adv: Tensor, valid: Tensor | None = None, groups: Tensor | None = None
+    ) -> Tensor:
+        if self.critic == "per_segment":
+            return adv  # standardised after the segments are recombined, in forward
+        normalized: Tensor = super()._normalize_advantage(adv, valid, groups=groups)
+        return normalized
 
     def _components(self, reward: Tensor) -> Tensor:
         if reward.ndim == 0 or reward.shape[-1] not in (1, self.num_segments):
@@ -178,42 +175,6 @@ class FrequencyDecompositionReturn(ValueEstimatorBase):
         # For M == 1 a decomposed reward c in [-1, 1] decomposes to itself: no ambiguity.
         return frequency_decompose(reward, k=self.k, num_segments=self.num_segments)
 
-    def _values(
-        self,
-        tensordict: TensorDictBase,
-        params: TensorDictBase | None,
-        target_params: TensorDictBase | None,
-    ) -> tuple[Tensor, Tensor, Tensor | None]:
-        value_key = self.tensor_keys.value
-        if self.value_network is None:
-            value = tensordict.get(value_key, None)
-            next_value = tensordict.get(("next", value_key), None)
-            if value is None or next_value is None:
-                raise KeyError(
-                    f"no value_network was given, so {value_key!r} and {('next', value_key)!r} must be "
-                    "in the data."
-                )
-            return value, next_value, tensordict.get("shifted_valid", None)
-        # As GAE: the critic's parameters never receive gradients from the estimate.
-        if params is not None:
-            params = params.detach()
-            if target_params is None:
-                target_params = params.clone(False)
-        held_out = params is None and target_params is None
-        with hold_out_net(self.value_network) if held_out else nullcontext():
-            value, next_value, shifted_valid = self._call_value_nets(
-                data=tensordict,
-                params=params,
-                next_params=target_params,
-                single_call=self.shifted,
-                value_key=value_key,
-                detach_next=True,
-                vmap_randomness=self.vmap_randomness,
-            )
-        if shifted_valid is not None:
-            tensordict.set("shifted_valid", shifted_valid)
-        return value, next_value, shifted_valid
-
     def _check_value_width(self, value: Tensor) -> None:
         if value.ndim == 0 or value.shape[-1] != self.value_width:
             width = value.shape[-1] if value.ndim else "a scalar"
@@ -224,92 +185,15 @@ class FrequencyDecompositionReturn(ValueEstimatorBase):
                 f"{'per_segment' if self.critic == 'shared' else 'shared'!r} or resize the critic's head."
             )
 
-    @dispatch
-    def forward(
-        self,
-        tensordict: TensorDictBase,
-        *,
-        params: TensorDictBase | None = None,
-        target_params: TensorDictBase | None = None,
-        time_dim: int | None = None,
-    ) -> TensorDictBase:
-        """Write ``advantage`` and ``value_target`` for a ``[*B, T]`` batch of transitions.
 
-        Args:
-            tensordict: the batch, with the critic's inputs at the root and under ``"next"``,
-                and ``("next", reward | done | terminated)``.
-            params: critic parameters (functional use, as passed by torchrl losses).
-            target_params: critic parameters for the next state; default ``params``.
-            time_dim: overrides the constructor's ``time_dim``.
+def _discount(value: float | Tensor, name: str) -> float | Tensor:
+    """``value`` checked to lie in [0, 1]; a Python number becomes a float (GAE keeps an int as int64)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, Tensor)):
+        raise ValueError(f"{name} must be a real number in [0, 1], got {value!r}.")
+    if not bool(((torch.as_tensor(value) >= 0) & (torch.as_tensor(value) <= 1)).all()):
+        raise ValueError(f"{name} must lie in [0, 1], got {value!r}.")
+    return value.detach().clone() if isinstance(value, Tensor) else float(value)
 
-        Returns:
-            ``tensordict``, updated in place with the advantage ``[..., 1]`` and the value target
-            (``[..., 1]`` shared, ``[..., M]`` per segment), and the critic's ``state_value``.
-        """
-        if tensordict.batch_dims < 1:
-            raise ValueError(
-                f"expected a batch with a time dimension, got batch_size={tuple(tensordict.batch_size)}."
-            )
-        reward = tensordict.get(("next", self.tensor_keys.reward), None)
-        if reward is None:
-            raise KeyError(f"the reward {('next', self.tensor_keys.reward)!r} is missing from the data.")
-        components = self._components(reward)
-        skip = set_skip_existing(self.skip_existing) if self.skip_existing is not None else nullcontext()
-        with skip, torch.set_grad_enabled(self.differentiable):
-            value, next_value, shifted_valid = self._values(tensordict, params, target_params)
-            self._check_value_width(value)
-            time_dim = self._get_time_dim(time_dim, tensordict)
-            # With shifted=True, the last retained step of each row becomes a truncation boundary.
-            data = self._prepare_shifted_tensordict(tensordict, shifted_valid, time_dim)
-            done = data.get(("next", self.tensor_keys.done))
-            terminated = data.get(("next", self.tensor_keys.terminated), default=done)
 
-            gamma = self.gamma.to(reward.device)
-            lmbda = self.lmbda.to(reward.device)
-            steps_to_next_obs = tensordict.get(self.tensor_keys.steps_to_next_obs, None)
-            if steps_to_next_obs is not None:
-                gamma = gamma ** steps_to_next_obs.view(*reward.shape[:-1], 1)
-
-            if self.critic == "shared":
-                # eq. (8): r_FD = sum_j w_j r^j, then one GAE, linear in the reward.
-                signal = frequency_recompose(components, self.weights)
-            else:
-                # One GAE per segment: broadcast the per-step boundaries (and discounts) to M heads.
-                signal = components
-                done = done.expand_as(signal)
-                terminated = terminated.expand_as(signal)
-                if gamma.ndim:
-                    gamma = gamma.expand_as(signal)
-            gae = vec_generalized_advantage_estimate if self.vectorized else generalized_advantage_estimate
-            advantage, value_target = gae(
-                gamma,
-                lmbda,
-                value,
-                next_value,
-                signal.to(value.dtype),
-                done=done,
-                terminated=terminated,
-                time_dim=time_dim,
-            )
-            if self.critic == "per_segment":
-                # One advantage per decision, so PPO clips one surrogate (eq. 10), not M.
-                advantage = frequency_recompose(advantage, self.weights)
-            if self.average_gae:
-                advantage = _standardize(advantage, shifted_valid)
-
-        tensordict.set(self.tensor_keys.advantage, advantage)
-        tensordict.set(self.tensor_keys.value_target, value_target)
-        self._mask_shifted_output(tensordict, shifted_valid)
-        return tensordict
-
-    def value_estimate(
-        self,
-        tensordict: TensorDictBase,
-        params: TensorDictBase | None = None,
-        target_params: TensorDictBase | None = None,
-        time_dim: int | None = None,
-        **kwargs,
-    ) -> Tensor:
-        """Return the value target (G_FD with ``lmbda=1``, eq. 8) without touching ``tensordict``."""
-        out = self.forward(tensordict.copy(), params=params, target_params=target_params, time_dim=time_dim)
-        return out.get(self.tensor_keys.value_target)
+def _optional_mask(tensordict: TensorDictBase, key: Any) -> Tensor | None:
+    return None if key is None else tensordict.get(key, None)

@@ -25,7 +25,7 @@ def _as_key_list(keys: NestedKey | Sequence[NestedKey], name: str) -> list[Neste
     return keys
 
 
-def _with_next(key: NestedKey) -> tuple[str, ...]:
+def _with_next(key: NestedKey) -> NestedKey:
     return ("next", key) if isinstance(key, str) else ("next", *key)
 
 

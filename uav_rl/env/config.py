@@ -8,7 +8,10 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypeVar
+
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
 
 INTEGRATORS = ("rk4", "exact")
 OBSERVATIONS = ("paper", "sensor")
@@ -155,7 +158,10 @@ class EnvConfig:
         return _build(cls, params, "env")
 
 
-def _build(cls: type, params: dict[str, Any], where: str) -> Any:
+_Config = TypeVar("_Config", bound="DataclassInstance")
+
+
+def _build(cls: type[_Config], params: dict[str, Any], where: str) -> _Config:
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(params) - names)
     if unknown:

@@ -40,7 +40,9 @@ def obstacle_distance(points: torch.Tensor, circles: torch.Tensor, rectangles: t
     )
 
 
-def _segment_parameters(start: torch.Tensor, end: torch.Tensor, px: torch.Tensor, py: torch.Tensor):
+def _segment_parameters(
+    start: torch.Tensor, end: torch.Tensor, px: torch.Tensor, py: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Offsets from the closest point of each segment to points (px, py ``[..., K]``): (ex, ey)."""
     sx, sy = start[..., 0:1], start[..., 1:2]
     dx, dy = end[..., 0:1] - sx, end[..., 1:2] - sy
@@ -63,7 +65,9 @@ def segment_hits_circles(start: torch.Tensor, end: torch.Tensor, circles: torch.
     return ex * ex + ey * ey <= radius * radius
 
 
-def _axis_interval(start: torch.Tensor, delta: torch.Tensor, low: torch.Tensor, high: torch.Tensor):
+def _axis_interval(
+    start: torch.Tensor, delta: torch.Tensor, low: torch.Tensor, high: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Parameters (t_in, t_out) where ``start + t * delta`` lies within [low, high] along one axis.
 
     A direction parallel to the slab (|delta| < eps) gives (-inf, inf) when the start lies within the
@@ -80,7 +84,9 @@ def _axis_interval(start: torch.Tensor, delta: torch.Tensor, low: torch.Tensor, 
     return t_in, t_out
 
 
-def _slab_interval(start: torch.Tensor, delta: torch.Tensor, rectangles: torch.Tensor):
+def _slab_interval(
+    start: torch.Tensor, delta: torch.Tensor, rectangles: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
     """(t_enter, t_exit) of the line ``start + t * delta`` (``[..., 2]``) through boxes ``[..., R, 4]``."""
     x_in, x_out = _axis_interval(start[..., 0:1], delta[..., 0:1], rectangles[..., 0], rectangles[..., 2])
     y_in, y_out = _axis_interval(start[..., 1:2], delta[..., 1:2], rectangles[..., 1], rectangles[..., 3])
@@ -134,10 +140,10 @@ def ray_distances(
     t_rect = torch.where(hit, t_enter.clamp(min=0), inf).amin(-1)
 
     # Bounds, from inside: the wall each axis moves towards; an axis the ray is parallel to never ends it.
-    t_bounds = None
+    t_axes = []
     for axis, (o, u) in enumerate(((ox[..., 0], ux[..., 0]), (oy[..., 0], uy[..., 0]))):
         wall = torch.where(u > 0, bounds[..., axis + 2 : axis + 3], bounds[..., axis : axis + 1])
-        t_axis = torch.where(u.abs() < _PARALLEL_EPS, inf, ((wall - o) / u).clamp(min=0))
-        t_bounds = t_axis if t_bounds is None else torch.minimum(t_bounds, t_axis)
+        t_axes.append(torch.where(u.abs() < _PARALLEL_EPS, inf, ((wall - o) / u).clamp(min=0)))
+    t_bounds = torch.minimum(t_axes[0], t_axes[1])
 
     return torch.minimum(torch.minimum(t_circle, t_rect), t_bounds).clamp(max=max_range)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, Literal, NamedTuple, overload
 
 import torch
 import yaml
@@ -160,6 +160,8 @@ def obstacle_distance_at(spec: MapSpec, point: tuple[float, float]) -> float:
 # Padding for per-env obstacle tensors: a zero-size obstacle far outside any map, so padded slots need no
 # mask in the hot path (they never collide, never intersect a ray, never count as nearest).
 PAD_COORDINATE = 1.0e6
+# A rectangle whose x_min is at or beyond this is a padding slot (real maps stay far below it).
+PAD_THRESHOLD = PAD_COORDINATE / 2
 
 
 def obstacle_tensors(
@@ -180,6 +182,12 @@ def obstacle_tensors(
     return circles, rectangles
 
 
+@overload
+def _vector(value: Any, field: str, length: Literal[2]) -> tuple[float, float]: ...
+@overload
+def _vector(value: Any, field: str, length: Literal[3]) -> tuple[float, float, float]: ...
+@overload
+def _vector(value: Any, field: str, length: Literal[4]) -> tuple[float, float, float, float]: ...
 def _vector(value: Any, field: str, length: int) -> tuple[float, ...]:
     if not isinstance(value, (list, tuple)) or len(value) != length:
         raise MapError(f"map.{field}={value!r}: must be a list of {length} numbers")
@@ -196,7 +204,7 @@ def _bounds(value: Any) -> tuple[tuple[float, float], tuple[float, float]]:
     if not isinstance(value, (list, tuple)) or len(value) != 2:
         raise MapError(f"map.bounds={value!r}: must be [[x_lo, x_hi], [y_lo, y_hi]]")
     x_range, y_range = (_vector(v, "bounds", 2) for v in value)
-    return (x_range, y_range)  # type: ignore[return-value]
+    return (x_range, y_range)
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -246,17 +254,27 @@ def random_layouts(
     )
 
 
-def _uniform(shape: tuple[int, ...], low: float, high: float, generator: torch.Generator, device) -> torch.Tensor:
+def _uniform(
+    shape: tuple[int, ...], low: float, high: float, generator: torch.Generator, device: torch.device | str
+) -> torch.Tensor:
     return low + (high - low) * torch.rand(shape, generator=generator, device=device)
 
 
-def _count_mask(num: int, count_range: tuple[int, int], generator, device) -> torch.Tensor:
+def _count_mask(
+    num: int, count_range: tuple[int, int], generator: torch.Generator, device: torch.device | str
+) -> torch.Tensor:
     low, high = count_range
     counts = torch.randint(low, high + 1, (num, 1), generator=generator, device=device)
     return torch.arange(max(high, 1), device=device) < counts
 
 
-def _sample_layouts(num, config: RandomMapConfig, generator, start, device) -> RandomLayouts:
+def _sample_layouts(
+    num: int,
+    config: RandomMapConfig,
+    generator: torch.Generator,
+    start: tuple[float, float],
+    device: torch.device | str,
+) -> RandomLayouts:
     start_t = torch.tensor(start, dtype=torch.float32, device=device)
     distance = _uniform((num, 1), *config.goal_distance, generator, device)
     angle = _uniform((num, 1), *config.goal_angle, generator, device)
@@ -285,7 +303,12 @@ def _sample_layouts(num, config: RandomMapConfig, generator, start, device) -> R
     return RandomLayouts(goal, circles, rectangles)
 
 
-def _goal_reachable(layout: RandomLayouts, config: RandomMapConfig, start, bounds) -> torch.Tensor:
+def _goal_reachable(
+    layout: RandomLayouts,
+    config: RandomMapConfig,
+    start: tuple[float, float],
+    bounds: tuple[tuple[float, float], tuple[float, float]],
+) -> torch.Tensor:
     """Flood fill from the start cell over free grid cells until the goal cell is reached; [B] bool.
 
     The grid of each map covers its start, goal and obstacles grown by two free cells (clipped to the
@@ -299,7 +322,7 @@ def _goal_reachable(layout: RandomLayouts, config: RandomMapConfig, start, bound
     start_t = torch.tensor(start, dtype=torch.float32, device=device).expand(num, 2)
     real_circle = (layout.circles[..., 2:] > 0).expand(-1, -1, 2)
     centre, radius = layout.circles[..., :2], layout.circles[..., 2:]
-    real_rectangle = (layout.rectangles[..., :1] < 0.5 * PAD_COORDINATE).expand(-1, -1, 2)
+    real_rectangle = (layout.rectangles[..., :1] < PAD_THRESHOLD).expand(-1, -1, 2)
     anchor = start_t.unsqueeze(1)  # padding slots fall back to the start: no effect on the extent
     lows = torch.cat([torch.where(real_circle, centre - radius, anchor),
                       torch.where(real_rectangle, layout.rectangles[..., :2], anchor),

@@ -18,7 +18,7 @@ from torchrl.envs import EnvBase
 
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.dynamics import TWO_PI, wrap_heading
-from uav_rl.env.maps import MapSpec, RandomLayouts, load_map, obstacle_tensors, random_layouts
+from uav_rl.env.maps import PAD_THRESHOLD, MapSpec, RandomLayouts, load_map, obstacle_tensors, random_layouts
 from uav_rl.env.reward import RewardTerms
 from uav_rl.env.step import Layout, observe, transition
 
@@ -79,10 +79,9 @@ class UAVEnv(EnvBase):
         self.config = config
         self.num_envs = num_envs
         self.write_reward_terms = reward_terms
-        self._transition = transition
         layout = load_map(map)
         self.is_random = layout == "random"
-        self.map_spec: MapSpec = MapSpec(name="random") if self.is_random else layout  # type: ignore[assignment]
+        self.map_spec = layout if isinstance(layout, MapSpec) else MapSpec(name="random")
         self._layout_pool: RandomLayouts | None = None
         self._pool_next = 0
         self._init_layout()
@@ -102,7 +101,8 @@ class UAVEnv(EnvBase):
                 "compile: not supported with map='random' (inductor fails to compile the layout generator's "
                 "data-dependent resets); use the eager env"
             )
-        return super().compile(**kwargs)
+        compiled: UAVEnv = super().compile(**kwargs)  # EnvBase.compile returns self
+        return compiled
 
     # ------------------------------------------------------------------ layout
 
@@ -129,7 +129,7 @@ class UAVEnv(EnvBase):
         """The static s_o part of the paper observation: obstacle parameters / position_scale, pads as 0."""
         scale = self.config.position_scale
         real_c = self._circles[..., 2:] > 0
-        real_r = self._rectangles[..., :1] < 0.5 * 1.0e6
+        real_r = self._rectangles[..., :1] < PAD_THRESHOLD
         circles = torch.where(real_c, self._circles / scale, 0.0).flatten(-2)
         rectangles = torch.where(real_r, self._rectangles / scale, 0.0).flatten(-2)
         self._obstacle_observation = torch.cat([circles, rectangles], dim=-1)
@@ -139,14 +139,14 @@ class UAVEnv(EnvBase):
         if not self.is_random:
             return self.map_spec
         circles = [tuple(c) for c in self._circles[index].tolist() if c[2] > 0]
-        rectangles = [tuple(r) for r in self._rectangles[index].tolist() if r[0] < 0.5e6]
+        rectangles = [tuple(r) for r in self._rectangles[index].tolist() if r[0] < PAD_THRESHOLD]
         return MapSpec(
             start=self.map_spec.start,
-            goal=tuple(self._goal[index].tolist()),  # type: ignore[arg-type]
+            goal=tuple(self._goal[index].tolist()),
             goal_radius=self.map_spec.goal_radius,
             bounds=self.map_spec.bounds,
-            circles=tuple(circles),  # type: ignore[arg-type]
-            rectangles=tuple(rectangles),  # type: ignore[arg-type]
+            circles=tuple(circles),
+            rectangles=tuple(rectangles),
             name=f"random[{index}]",
         )
 
@@ -208,7 +208,7 @@ class UAVEnv(EnvBase):
             heading = wrap_heading(torch.full((n, 1), wrapped, device=dev))
         position = self._start.expand(n, 2).clone()
         false = torch.zeros(n, 1, dtype=torch.bool, device=dev)
-        out = {
+        out: dict[str, torch.Tensor | dict[str, torch.Tensor]] = {
             "position": position,
             "heading": heading,
             "step_count": torch.zeros(n, 1, dtype=torch.int64, device=dev),
@@ -280,7 +280,7 @@ class UAVEnv(EnvBase):
         if not bool(torch.isfinite(action).all()):
             raise ValueError(f"UAVEnv.step: the action holds NaN or Inf ({action.flatten()[:8].tolist()} ...)")
         decisions = tensordict.get("step_count") + 1
-        result = self._transition(
+        result = transition(
             tensordict.get("position"),
             tensordict.get("heading"),
             action.clamp(-cfg.omega_max, cfg.omega_max),
@@ -292,7 +292,7 @@ class UAVEnv(EnvBase):
         )
         terminated = result.success | result.collision | result.out_of_bounds
         truncated = (decisions >= cfg.max_steps) & ~terminated
-        out = {
+        out: dict[str, torch.Tensor | dict[str, torch.Tensor]] = {
             "position": result.position,
             "heading": result.heading,
             "step_count": decisions,

@@ -1,6 +1,7 @@
 """Gymnasium adapter: one UAV backed by ``UAVEnv(num_envs=1)``, no second physics implementation.
 
-``import uav_rl`` registers ``UAVPathPlanning-v0``::
+``import uav_rl`` registers ``UAVPathPlanning-v0`` (the registration names this module; it is imported when
+gymnasium makes the env)::
 
     env = gymnasium.make("UAVPathPlanning-v0", map="mixed", observation="sensor")
 """
@@ -15,9 +16,11 @@ import torch
 from gymnasium import spaces
 from tensordict import TensorDictBase
 
+from uav_rl import ENV_ID
 from uav_rl.env.uav_env import INFO_KEYS, UAVEnv
+from uav_rl.plotting import render_rgb
 
-ENV_ID = "UAVPathPlanning-v0"
+__all__ = ["ENV_ID", "UAVGymEnv"]
 
 
 class UAVGymEnv(gymnasium.Env):
@@ -61,8 +64,6 @@ class UAVGymEnv(gymnasium.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
-        from uav_rl.plotting import render_rgb
-
         return render_rgb(self.env.layout(0), [self._trajectory])
 
     @staticmethod
@@ -76,7 +77,3 @@ class UAVGymEnv(gymnasium.Env):
         info["position"] = td["position"][0].numpy().copy()
         info["is_success"] = info["success"]
         return info
-
-
-if ENV_ID not in gymnasium.registry:
-    gymnasium.register(ENV_ID, entry_point="uav_rl.env.gym:UAVGymEnv", max_episode_steps=None)

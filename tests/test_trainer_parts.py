@@ -1,0 +1,129 @@
+"""The trainer's parts: builders, the phase timer, loss averaging, stored-config upgrades, the tensorboard logger."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+from omegaconf import OmegaConf
+from tensordict import TensorDictBase
+from torchrl.objectives.value import GAE
+
+import torchrl_fd as fd
+from tests.test_train import TINY, make_config
+from uav_rl import build
+from uav_rl.checkpoint import load_checkpoint, save_checkpoint
+from uav_rl.config import ConfigError, upgrade_stored_config
+from uav_rl.run_logging import tensorboard_missing
+from uav_rl.train import LOSS_KEYS, PhaseTimer, Trainer, check_train, train
+
+
+def test_ppo_builds_gae_and_fdppo_the_fd_estimator_with_its_config() -> None:
+    ppo, fdppo = make_config(*TINY, "algo=ppo"), make_config(*TINY, "algo=fdppo", "algo.fd.k=3",
+                                                             "algo.fd.num_segments=4", "algo.fd.weights=uniform")
+    assert ppo.algo.fd is None and fdppo.algo.fd is not None
+    env = build.make_env(ppo, num_envs=2, seed=0, device=torch.device("cpu"))
+    critic = build.build_critic(env, ppo.algo)
+    gae = build.build_value_estimator(ppo.algo, critic)
+    assert type(gae) is GAE
+    estimator = build.build_value_estimator(fdppo.algo, critic)
+    assert isinstance(estimator, fd.FrequencyDecompositionReturn)
+    assert (estimator.k, estimator.num_segments, estimator.critic) == (3.0, 4, "shared")
+    assert estimator.weights.tolist() == [1.0, 1.0, 1.0, 1.0]
+
+
+def test_loss_and_optimizer_take_their_config_fields() -> None:
+    cfg = make_config(*TINY, "algo=ppo", "algo.critic_loss=smooth_l1", "algo.adam_eps=1e-7")
+    env = build.make_env(cfg, num_envs=2, seed=0, device=torch.device("cpu"))
+    actor, critic = build.build_actor(env, cfg.algo), build.build_critic(env, cfg.algo)
+    loss = build.build_loss(cfg.algo, actor, critic, build.build_value_estimator(cfg.algo, critic))
+    assert loss.loss_critic_type == "smooth_l1"
+    optimizer = build.build_optimizer(cfg.algo, actor, critic)
+    assert [group["eps"] for group in optimizer.param_groups] == [1e-7, 1e-7]
+    assert [group["lr"] for group in optimizer.param_groups] == [cfg.algo.lr_actor, cfg.algo.lr_critic]
+
+
+def test_phase_timer_adds_each_phase_and_keeps_the_last(monkeypatch: pytest.MonkeyPatch) -> None:
+    clock = iter([10.0, 10.5, 20.0, 20.25])
+    timer = PhaseTimer(("collect", "update"))
+    monkeypatch.setattr("uav_rl.train.time.perf_counter", lambda: next(clock))
+    with timer.phase("collect"):
+        pass
+    with timer.phase("collect"):
+        pass
+    monkeypatch.undo()
+    assert timer.total == {"collect": 0.75, "update": 0.0}
+    assert timer.last["collect"] == 0.25
+
+
+def ppo_with_a_batch(run_dir: Path) -> tuple[Trainer, TensorDictBase]:
+    """A tiny PPO trainer and one collected batch with its advantages."""
+    trainer = Trainer(make_config(*TINY, "algo=ppo"), run_dir)
+    batch = next(iter(trainer.collector))
+    trainer.collector.shutdown()
+    with torch.no_grad():
+        trainer.advantage(batch)
+    return trainer, batch
+
+
+def test_update_returns_the_mean_of_each_minibatch_loss(tmp_path: Path) -> None:
+    trainer, batch = ppo_with_a_batch(tmp_path)
+    seen: list[dict[str, float]] = []
+    loss = trainer.loss
+
+    def recording(minibatch):  # the real loss, each output recorded
+        out = loss(minibatch)
+        seen.append({k: float(out[k].detach().float().mean()) for k in LOSS_KEYS if k in out.keys()})
+        return out
+
+    trainer.loss = recording  # type: ignore[assignment]
+    metrics = trainer.update(batch)
+    algo = trainer.cfg.algo
+    steps = algo.epochs * algo.frames_per_batch // algo.minibatch_size
+    assert len(seen) == steps
+    for key in seen[0]:
+        assert metrics[f"train/{key}"] == pytest.approx(sum(s[key] for s in seen) / steps, rel=1e-5, abs=1e-7)
+    assert metrics["train/grad_norm"] > 0
+
+
+def test_a_non_finite_loss_stops_with_the_last_good_checkpoint_named(tmp_path: Path) -> None:
+    trainer, batch = ppo_with_a_batch(tmp_path)
+    batch["advantage"][3] = float("nan")
+    with pytest.raises(FloatingPointError, match=r"^non-finite loss at frame 0 .*the last good checkpoint is .*last\.pt"):
+        trainer.update(batch)
+
+
+def test_stored_configs_from_before_algo_fd_are_upgraded(tmp_path: Path) -> None:
+    """A checkpoint written when k, num_segments, weights and critic sat at the top of ``algo``."""
+    train(make_config(*TINY, "total_frames=256"), tmp_path / "run")
+    path = tmp_path / "run/checkpoints/last.pt"
+    state = load_checkpoint(path)
+    algo = state["config"]["algo"]
+    fd_config = algo.pop("fd")
+    algo.update(k=fd_config["k"], num_segments=fd_config["num_segments"], weights=fd_config["weights"],
+                critic=fd_config["critic_heads"])
+    save_checkpoint(path, {k: v for k, v in state.items() if k != "format"})
+    upgraded = upgrade_stored_config(load_checkpoint(path)["config"])
+    assert upgraded["algo"]["fd"] == fd_config and "k" not in upgraded["algo"]
+    check_train(make_config(*TINY, "total_frames=512", f"checkpoint.resume={path}"))  # resumable as before
+    ppo = {"algo": {"name": "ppo", "k": 2.0, "num_segments": 6, "weights": "sqrt", "critic": "shared"}}
+    assert upgrade_stored_config(ppo)["algo"] == {"name": "ppo", "fd": None}
+    current = OmegaConf.to_container(OmegaConf.structured(make_config()))
+    assert upgrade_stored_config(current) is current  # today's configs pass through untouched
+
+
+@pytest.mark.skipif(tensorboard_missing() is not None, reason="tensorboard is not installed")
+def test_tensorboard_logger_writes_event_files(tmp_path: Path) -> None:
+    train(make_config(*[o for o in TINY if not o.startswith("logger")], "logger=tensorboard"), tmp_path)
+    assert list((tmp_path / "tensorboard").rglob("events.out.tfevents.*"))
+
+
+def test_tensorboard_missing_is_one_line_naming_the_install(monkeypatch: pytest.MonkeyPatch) -> None:
+    import importlib.util
+
+    find_spec = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "tensorboard" else find_spec(name, *a))
+    with pytest.raises(ConfigError, match=r"^logger=tensorboard: .*pip install 'uav-rl\[tensorboard\]'") as error:
+        check_train(make_config(*TINY, "logger=tensorboard"))
+    assert "\n" not in str(error.value)

@@ -1,0 +1,110 @@
+"""Builders: config -> the parts of a run (device, envs, networks, value estimator, loss, optimiser, collector).
+
+Every part is made here and nowhere else, so the trainer, the CLIs and the benches wire the same objects.
+Shapes are read from the env's specs. FD-PPO is PPO with ``algo.fd`` set: the only part that differs is
+the value estimator (and the critic's width for ``critic_heads=per_segment``).
+"""
+
+from __future__ import annotations
+
+import torch
+from torchrl.collectors import Collector
+from torchrl.envs import EnvBase, RewardSum, TransformedEnv
+from torchrl.modules import ProbabilisticActor, ValueOperator
+from torchrl.objectives import ClipPPOLoss
+from torchrl.objectives.value import GAE
+
+import torchrl_fd as fd
+from uav_rl.config import AlgoConfig, TrainConfig
+from uav_rl.env import UAVEnv
+from uav_rl.models import build_actor, build_critic
+
+__all__ = [
+    "build_actor",
+    "build_collector",
+    "build_critic",
+    "build_loss",
+    "build_optimizer",
+    "build_value_estimator",
+    "make_env",
+    "make_training_env",
+    "resolve_device",
+]
+
+
+def resolve_device(name: str) -> torch.device:
+    """``auto`` -> cuda when available, else cpu; ``cuda`` on a machine without one is a ValueError."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name.startswith("cuda") and not torch.cuda.is_available():
+        raise ValueError(f"device={name!r}: CUDA is not available on this machine; use device=cpu or auto")
+    return torch.device(name)
+
+
+def make_env(
+    cfg: TrainConfig, *, num_envs: int, seed: int, device: torch.device, reward_terms: bool = False
+) -> UAVEnv:
+    """The UAV env described by ``cfg.env`` (every EnvConfig field passes through)."""
+    return UAVEnv(cfg.env.map, num_envs, seed=seed, device=device, reward_terms=reward_terms, **cfg.env.env_fields())
+
+
+def make_training_env(cfg: TrainConfig, device: torch.device) -> TransformedEnv:
+    """``env.num_envs`` UAVs seeded with ``seed``, writing each reward term and the running episode reward."""
+    env = make_env(cfg, num_envs=cfg.env.num_envs, seed=cfg.seed, device=device, reward_terms=True)
+    return TransformedEnv(env, RewardSum(in_keys=["reward"], out_keys=["episode_reward"]))
+
+
+def build_value_estimator(algo: AlgoConfig, critic: ValueOperator) -> GAE:
+    """GAE on the raw reward (PPO), or GAE on the frequency-decomposed reward (``algo.fd``: FD-PPO)."""
+    if algo.fd is None:
+        return GAE(gamma=algo.gamma, lmbda=algo.lmbda, value_network=critic, average_gae=False)
+    weights = algo.fd.weights if isinstance(algo.fd.weights, str) else [float(w) for w in algo.fd.weights]
+    return fd.FrequencyDecompositionReturn(
+        gamma=algo.gamma,
+        lmbda=algo.lmbda,
+        value_network=critic,
+        k=algo.fd.k,
+        num_segments=algo.fd.num_segments,
+        weights=weights,
+        critic=algo.fd.critic_heads,
+        average_gae=False,
+        # torchrl's vectorised GAE kernel, as FD-PPO used before the estimator became a GAE subclass (GAE's
+        # default is the loop kernel; the two differ in float rounding, ~1e-4): the study's runs reproduce.
+        vectorized=True,
+    )
+
+
+def build_loss(algo: AlgoConfig, actor: ProbabilisticActor, critic: ValueOperator, estimator: GAE) -> ClipPPOLoss:
+    """ClipPPOLoss (eq. 5 / eq. 10) that owns ``estimator`` (the trainer calls it on whole [N, T] batches)."""
+    loss = ClipPPOLoss(
+        actor,
+        critic,
+        clip_epsilon=algo.clip_epsilon,
+        entropy_coeff=algo.entropy_coeff,
+        critic_coeff=algo.critic_coeff,
+        loss_critic_type=algo.critic_loss,
+        normalize_advantage=algo.normalize_advantage,
+    )
+    # The loss would call this estimator itself on a batch without advantages; the trainer calls it first,
+    # on the whole [N, T] batch (never on flattened minibatches, which GAE would read as one trajectory).
+    loss.make_value_estimator(estimator)
+    return loss
+
+
+def build_optimizer(algo: AlgoConfig, actor: torch.nn.Module, critic: torch.nn.Module) -> torch.optim.Adam:
+    """Adam with the actor's and the critic's learning rates as two parameter groups (in that order)."""
+    return torch.optim.Adam(
+        [
+            {"params": list(actor.parameters()), "lr": algo.lr_actor},
+            {"params": list(critic.parameters()), "lr": algo.lr_critic},
+        ],
+        eps=algo.adam_eps,
+    )
+
+
+def build_collector(env: EnvBase, actor: ProbabilisticActor, algo: AlgoConfig, device: torch.device) -> Collector:
+    """An in-process collector yielding ``[num_envs, frames_per_batch / num_envs]`` batches, without end."""
+    return Collector(
+        env, actor, frames_per_batch=algo.frames_per_batch, total_frames=-1, device=device,
+        auto_register_policy_transforms=False,
+    )

@@ -1,0 +1,149 @@
+"""Deterministic evaluation episodes -> the metrics of the paper's Table 2, and path optimality.
+
+Used by the trainer and the evaluation CLIs; imports the env and the planners only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import torch
+from tensordict.nn import TensorDictModuleBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
+from tqdm import tqdm
+
+from uav_rl.env import UAVEnv
+from uav_rl.planners import plan, visibility_lower_bound
+
+
+@dataclass
+class EpisodeResults:
+    """One finished episode per env of the evaluation batch."""
+
+    success: torch.Tensor  # [E] bool
+    collision: torch.Tensor
+    out_of_bounds: torch.Tensor
+    timeout: torch.Tensor
+    episode_reward: torch.Tensor  # [E]
+    path_length: torch.Tensor  # [E], m
+    steps: torch.Tensor  # [E]
+    mean_abs_omega: torch.Tensor  # [E], rad/s
+    initial_heading: torch.Tensor  # [E], rad
+    trajectories: list[torch.Tensor] = field(default_factory=list)  # [T_e + 1, 2] each
+
+    def metrics(self) -> dict[str, float | int | None]:
+        """Table-2 metrics; path length and steps are means over successful episodes (None if none)."""
+        ok = self.success
+        n = len(ok)
+
+        def over_success(x: torch.Tensor) -> float | None:
+            return float(x[ok].float().mean()) if ok.any() else None
+
+        return {
+            "episodes": n,
+            "success_rate": float(ok.float().mean()),
+            "collision_rate": float(self.collision.float().mean()),
+            "out_of_bounds_rate": float(self.out_of_bounds.float().mean()),
+            "timeout_rate": float(self.timeout.float().mean()),
+            "average_reward": float(self.episode_reward.mean()),
+            "path_length": over_success(self.path_length),
+            "path_length_std": float(self.path_length[ok].std(correction=0)) if ok.any() else None,
+            "steps_to_goal": over_success(self.steps),
+            "mean_abs_omega": float(self.mean_abs_omega.mean()),
+        }
+
+
+@torch.no_grad()
+def run_episodes(env: UAVEnv, policy: TensorDictModuleBase, *, deterministic: bool = True) -> EpisodeResults:
+    """Fly one episode in each of ``env.num_envs`` envs (from a fresh reset) and gather the outcomes.
+
+    Envs that finish early keep stepping until the slowest is done; only their first episode counts.
+    """
+    n, max_steps = env.num_envs, env.config.max_steps
+    exploration = ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
+    td = env.reset()
+    finished = torch.zeros(n, dtype=torch.bool, device=env.device)
+    keys = ("success", "collision", "out_of_bounds", "truncated", "path_length", "step_count")
+    final = {key: torch.zeros_like(td[key].squeeze(-1)) for key in keys}
+    episode_reward = torch.zeros(n, device=env.device)
+    abs_omega = torch.zeros(n, device=env.device)
+    initial_heading = td["heading"].squeeze(-1).clone()
+    positions = [td["position"].clone()]
+    with set_exploration_type(exploration):
+        for _ in range(max_steps):
+            td = env.step(policy(td))
+            nxt = td["next"]
+            live = ~finished
+            episode_reward += torch.where(live, nxt["reward"].squeeze(-1), 0.0)
+            omega = td["action"].clamp(-env.config.omega_max, env.config.omega_max).abs().squeeze(-1)
+            abs_omega += torch.where(live, omega, 0.0)
+            positions.append(torch.where(live[:, None], nxt["position"], positions[-1]))
+            done_now = nxt["done"].squeeze(-1) & live
+            for key in keys:
+                final[key] = torch.where(done_now, nxt[key].squeeze(-1), final[key])
+            finished |= done_now
+            if bool(finished.all()):
+                break
+            td = step_mdp(td)
+    steps = final["step_count"].clamp(min=1)
+    path = torch.stack(positions, dim=1)  # [n, T + 1, 2]
+    trajectories = [path[i, : int(final["step_count"][i]) + 1].cpu() for i in range(n)]
+    return EpisodeResults(
+        success=final["success"].cpu(),
+        collision=final["collision"].cpu(),
+        out_of_bounds=final["out_of_bounds"].cpu(),
+        timeout=final["truncated"].cpu(),
+        episode_reward=episode_reward.cpu(),
+        path_length=final["path_length"].cpu(),
+        steps=final["step_count"].cpu(),
+        mean_abs_omega=(abs_omega / steps).cpu(),
+        initial_heading=initial_heading.cpu(),
+        trajectories=trajectories,
+    )
+
+
+def optimality(env: UAVEnv, results: EpisodeResults, *, planner: bool) -> dict[str, Any]:
+    """Path lengths against references: the visibility-graph lower bound and, with ``planner``, hybrid A*.
+
+    ``path_ratio_lower_bound`` is the mean over successful episodes of path / lower bound (>= 1);
+    ``path_ratio_planner`` the mean of path / hybrid-A* path from the episode's own start heading (can be
+    below 1: the planner's bins and yaw-rate set make it near-optimal, not optimal).
+    """
+    bound = visibility_lower_bound(env.map_spec).length
+    ok = results.success.nonzero().flatten().tolist()
+    paths = results.path_length
+    finite = math.isfinite(bound)  # inf: the goal is enclosed (JSON has no inf: written as null)
+    out: dict[str, Any] = {"path_length_lower_bound": round(bound, 2) if finite else None,
+                           "path_ratio_lower_bound": float((paths[ok] / bound).mean()) if ok and finite else None}
+    if planner:
+        ratios, failures = [], 0
+        for i in tqdm(ok, desc="planner", unit="episode", disable=not ok):
+            reference = plan(env.map_spec, initial_heading=float(results.initial_heading[i]), env_config=env.config)
+            if reference.success:
+                ratios.append(float(paths[i]) / reference.path_length)
+            else:
+                failures += 1
+        out.update(path_ratio_planner=sum(ratios) / len(ratios) if ratios else None, planner_failures=failures)
+    return out
+
+
+def markdown_metrics(metrics: dict[str, Any]) -> str:
+    """A Table-2-style markdown table of one evaluation."""
+    def fmt(value: Any, digits: int = 2) -> str:
+        return "–" if value is None else f"{value:.{digits}f}"
+
+    return "\n".join([
+        "| algorithm | map | episodes | average reward | path length (m) | success (%) | collision (%) | "
+        "out of bounds (%) | timeout (%) | mean abs ω (rad/s) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+        f"| {metrics['algo']} | {metrics['env']} | {metrics['episodes']} | {fmt(metrics['average_reward'])} | "
+        f"{fmt(metrics['path_length'])} ± {fmt(metrics['path_length_std'])} | {100 * metrics['success_rate']:.1f} | "
+        f"{100 * metrics['collision_rate']:.1f} | {100 * metrics['out_of_bounds_rate']:.1f} | "
+        f"{100 * metrics['timeout_rate']:.1f} | {fmt(metrics['mean_abs_omega'], 3)} |",
+        *([f"\npath / lower bound ({fmt(metrics['path_length_lower_bound'], 1)} m): "
+           f"{fmt(metrics['path_ratio_lower_bound'], 3)}"] if "path_length_lower_bound" in metrics else []),
+        *([f"path / hybrid A* from the same heading: {fmt(metrics['path_ratio_planner'], 3)} "
+           f"({metrics['planner_failures']} plans failed)"] if "path_ratio_planner" in metrics else []),
+    ])
