@@ -11,6 +11,9 @@ seed: 0
 device: auto
 total_frames: 100000
 num_threads: 1
+env:
+  reward:
+    shaping_gamma: ${algo.gamma}  # potential-based shaping must discount as the learner does
 
 hydra:
   run:

@@ -30,7 +30,7 @@ def test_nested_dicts_become_dataclasses():
         ({"dt": float("inf")}, r"dt=inf"),
         ({"omega_max": float("nan")}, r"omega_max=nan"),
         ({"integrator": "euler"}, r"integrator='euler': must be one of \('rk4', 'exact'\)"),
-        ({"observation": "pixels"}, r"observation='pixels': must be one of \('paper', 'sensor'\)"),
+        ({"observation": "pixels"}, r"observation='pixels': must be one of \('paper', 'sensor', 'sensor_geodesic'\)"),
         ({"max_steps": 0}, r"max_steps=0: must be an integer >= 1"),
         ({"max_steps": 20.5}, r"max_steps=20\.5"),
         ({"max_steps": True}, r"max_steps=True"),

@@ -85,8 +85,8 @@ RANGE: dict[str, tuple[type[Exception], dict[str, str]]] = {
         "": "integrator='': must be one of ('rk4', 'exact')",
     }),
     "env.observation": (ValueError, {
-        "pixels": "observation='pixels': must be one of ('paper', 'sensor')",
-        "": "observation='': must be one of ('paper', 'sensor')",
+        "pixels": "observation='pixels': must be one of ('paper', 'sensor', 'sensor_geodesic')",
+        "": "observation='': must be one of ('paper', 'sensor', 'sensor_geodesic')",
     }),
     "env.max_steps": (ValueError, {
         "0": "max_steps=0: must be an integer >= 1",

@@ -112,7 +112,7 @@ def test_sigterm_checkpoints_and_resume_matches_uninterrupted(tmp_path: Path) ->
     uninterrupted = train(make_config(*LONG, f"total_frames={end}"), tmp_path / "straight")
     for key in ("frames", "success_rate", "average_reward", "collision_rate", "path_length", "frames_to_target"):
         assert resumed[key] == uninterrupted[key], key
-    weights = [torch.load(tmp_path / name / "checkpoints" / "last.pt", weights_only=False)["actor"]
+    weights = [torch.load(tmp_path / name / "checkpoints" / "last.pt", weights_only=True)["actor"]
                for name in ("resumed", "straight")]
     for name, tensor in weights[0].items():
         assert torch.equal(tensor, weights[1][name]), name

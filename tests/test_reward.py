@@ -40,7 +40,10 @@ def reward(
 
 
 def values(terms) -> dict[str, float]:
-    return {name: float(value) for name, value in terms._asdict().items()} | {"total": float(terms.total)}
+    """The paper's terms and the total; the shaping term of the paper's reward is always exactly 0."""
+    named = {name: float(value) for name, value in terms._asdict().items()}
+    assert named.pop("shaping") == 0.0
+    return named | {"total": float(terms.total)}
 
 
 # ------------------------------------------------------------------ the pure function

@@ -104,7 +104,7 @@ def test_phase_times_count_the_phases_that_ran_and_survive_a_resume(tmp_path: Pa
     phases = first["phase_time_s"]
     assert tuple(phases) == PHASES and all(phases[k] > 0 for k in PHASES)
     assert sum(phases.values()) <= first["wall_time_s"] + 0.01
-    stored = torch.load(tmp_path / "first/checkpoints/last.pt", weights_only=False)
+    stored = torch.load(tmp_path / "first/checkpoints/last.pt", weights_only=True)
     assert {k: round(v, 3) for k, v in stored["phase_time_s"].items()} == phases  # the final save holds them
 
     # One more batch from that checkpoint: the times go on from the stored ones. It is the last batch, so
@@ -150,13 +150,13 @@ def test_resume_ends_like_the_uninterrupted_run(tmp_path: Path) -> None:
     full = ["eval.interval_frames=256", "checkpoint.interval_frames=256"]
     cfg = make_config(*TINY, *full, "total_frames=768")
     uninterrupted = train(cfg, tmp_path / "full")
-    weights_full = torch.load(tmp_path / "full/checkpoints/last.pt", weights_only=False)["actor"]
+    weights_full = torch.load(tmp_path / "full/checkpoints/last.pt", weights_only=True)["actor"]
 
     train(make_config(*TINY, *full, "total_frames=512"), tmp_path / "part")  # the "interrupted" run
     resumed_cfg = make_config(*TINY, *full, "total_frames=768",
                               f"checkpoint.resume={tmp_path / 'part/checkpoints/last.pt'}")
     resumed = train(resumed_cfg, tmp_path / "resumed")
-    weights_resumed = torch.load(tmp_path / "resumed/checkpoints/last.pt", weights_only=False)["actor"]
+    weights_resumed = torch.load(tmp_path / "resumed/checkpoints/last.pt", weights_only=True)["actor"]
 
     for key in ("frames", "success_rate", "average_reward", "collision_rate", "path_length", "frames_to_target"):
         assert resumed[key] == uninterrupted[key], key
@@ -191,6 +191,6 @@ def test_same_seed_same_summary_other_seed_differs(tmp_path: Path) -> None:
     for run in runs:
         run.pop("wall_time_s"), run.pop("phase_time_s")
     assert runs[0] == runs[1]
-    weights = [torch.load(tmp_path / f"run{i}/checkpoints/last.pt", weights_only=False)["actor"] for i in range(3)]
+    weights = [torch.load(tmp_path / f"run{i}/checkpoints/last.pt", weights_only=True)["actor"] for i in range(3)]
     assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
     assert not all(torch.equal(weights[0][k], weights[2][k]) for k in weights[0])

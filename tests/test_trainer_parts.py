@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -127,3 +128,29 @@ def test_tensorboard_missing_is_one_line_naming_the_install(monkeypatch: pytest.
     with pytest.raises(ConfigError, match=r"^logger=tensorboard: .*pip install 'uav-rl\[tensorboard\]'") as error:
         check_train(make_config(*TINY, "logger=tensorboard"))
     assert "\n" not in str(error.value)
+
+
+def test_best_is_higher_success_then_shorter_path() -> None:
+    from uav_rl.train import _better
+
+    best = {"success_rate": 0.9, "path_length": 400.0}
+    assert _better({"success_rate": 0.95, "path_length": 500.0}, best)
+    assert _better({"success_rate": 0.9, "path_length": 390.0}, best)
+    assert not _better({"success_rate": 0.9, "path_length": 410.0}, best)
+    assert not _better({"success_rate": 0.85, "path_length": 300.0}, best)
+    assert not _better({"success_rate": 0.0, "path_length": None}, {"success_rate": 0.0, "path_length": None})
+    assert _better({"success_rate": 0.0, "path_length": None}, None)
+
+
+def test_best_checkpoint_holds_the_best_evaluation_and_run_dirs_resolve_to_it(tmp_path: Path) -> None:
+    from uav_rl.checkpoint import resolve_checkpoint
+
+    summary = train(make_config(*TINY, "total_frames=768", "eval.interval_frames=256"), tmp_path)
+    history = json.loads((tmp_path / "evaluations.json").read_text())["evaluations"]
+    best = load_checkpoint(tmp_path / "checkpoints/best.pt")
+    chosen = max(history, key=lambda e: (e["success_rate"], -(e["path_length"] or float("inf")), -e["frames"]))
+    assert best["frames"] == chosen["frames"] and best["evaluation"]["success_rate"] == chosen["success_rate"]
+    assert "optimizer" not in best and summary["frames"] == 768
+    assert resolve_checkpoint(tmp_path) == tmp_path / "checkpoints/best.pt"
+    with pytest.raises(ConfigError, match=r"holds a policy only \(best.pt\); resume from the run's checkpoints/last.pt"):
+        check_train(make_config(*TINY, f"checkpoint.resume={tmp_path / 'checkpoints/best.pt'}"))

@@ -7,6 +7,8 @@ the value estimator (and the critic's width for ``critic_heads=per_segment``).
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch
 from torchrl.collectors import Collector
 from torchrl.envs import EnvBase, RewardSum, TransformedEnv
@@ -15,7 +17,7 @@ from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
 import torchrl_fd as fd
-from uav_rl.config import AlgoConfig, TrainConfig
+from uav_rl.config import AlgoConfig, ConfigError, TrainConfig
 from uav_rl.env import UAVEnv
 from uav_rl.models import build_actor, build_critic
 
@@ -28,6 +30,7 @@ __all__ = [
     "build_value_estimator",
     "make_env",
     "make_training_env",
+    "policy_for",
     "resolve_device",
 ]
 
@@ -46,6 +49,28 @@ def make_env(
 ) -> UAVEnv:
     """The UAV env described by ``cfg.env`` (every EnvConfig field passes through)."""
     return UAVEnv(cfg.env.map, num_envs, seed=seed, device=device, reward_terms=reward_terms, **cfg.env.env_fields())
+
+
+def policy_for(state: dict[str, Any], config: TrainConfig, *, num_envs: int, seed: int,
+               device: torch.device) -> tuple[UAVEnv, ProbabilisticActor]:
+    """The env of ``config`` (``num_envs`` UAVs) and the checkpoint's actor, loaded into the network it fits.
+
+    Raises:
+        ConfigError: the map's observation does not fit the actor (the message names both sizes).
+    """
+    env = make_env(config, num_envs=num_envs, seed=seed, device=device)
+    actor = build_actor(env, config.algo).to(device)
+    try:
+        actor.load_state_dict(state["actor"])
+    except RuntimeError:
+        first_layer = state["actor"].get("module.0.module.0.0.weight")
+        width = first_layer.shape[-1] if first_layer is not None else "?"
+        raise ConfigError(
+            f"env={config.env.map!r} with observation={config.env.observation!r} gives {env.observation_size} "
+            f"observation entries but the checkpoint's actor takes {width}: the 'paper' observation depends on "
+            "the map's obstacle count; fly it on a map with the same counts or train with env.observation=sensor"
+        ) from None
+    return env, actor
 
 
 def make_training_env(cfg: TrainConfig, device: torch.device) -> TransformedEnv:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import pickle
 import re
 import tempfile
 from pathlib import Path
@@ -13,6 +14,8 @@ from typing import Any
 import torch
 
 FORMAT = "uav-rl-checkpoint-v1"
+PRETRAINED = Path(__file__).resolve().parent / "pretrained" / "generalist.pt"
+"""The shipped generalist policy: evaluate, benchmark and fly use it when no checkpoint is given."""
 
 
 class CheckpointError(RuntimeError):
@@ -48,21 +51,55 @@ def write_json(path: str | Path, data: dict[str, Any]) -> None:
 
 
 def save_checkpoint(path: str | Path, state: dict[str, Any]) -> None:
-    """Atomically save ``state`` (tensors, state dicts, plain values) tagged with our format name."""
+    """Atomically save ``state`` tagged with our format name.
+
+    ``state`` must hold only tensors and plain containers (dict, list, tuple, str, numbers, None): what
+    :func:`load_checkpoint` reads back with ``weights_only=True`` (convert a TensorDict with ``to_dict()``).
+    """
     atomic_write_bytes(path, lambda f: torch.save({"format": FORMAT, **state}, f))
 
 
-def load_checkpoint(path: str | Path) -> dict[str, Any]:
-    """Load a checkpoint written by :func:`save_checkpoint`.
+def resolve_checkpoint(path: str | Path | None) -> Path:
+    """A checkpoint file; for a run dir its ``checkpoints/best.pt`` (else ``last.pt``); None: the shipped one."""
+    if path is None or str(path) in ("", "None", "null"):
+        if not PRETRAINED.is_file():
+            raise CheckpointError(f"checkpoint=null: no checkpoint given and the shipped generalist {PRETRAINED} "
+                                  "is missing; pass checkpoint=PATH")
+        return PRETRAINED
+    path = Path(path)
+    if path.is_dir():
+        for name in ("best.pt", "last.pt"):
+            if (path / "checkpoints" / name).is_file():
+                return path / "checkpoints" / name
+        raise CheckpointError(f"checkpoint={str(path)!r}: a directory without checkpoints/best.pt or last.pt")
+    return path
+
+
+def load_checkpoint(path: str | Path | None) -> dict[str, Any]:
+    """Load a checkpoint written by :func:`save_checkpoint` (a run dir: its best, else its last).
+
+    Loaded with ``weights_only=True``: a file whose pickle names anything but tensors and plain containers is
+    refused before any of it runs.
 
     Raises:
-        CheckpointError: the file is missing, truncated, or was not written by uav-rl.
+        CheckpointError: the file is missing, truncated, not written by uav-rl, or needs more than tensors.
     """
-    path = Path(path)
+    path = resolve_checkpoint(path)
     if not path.is_file():
         raise CheckpointError(f"checkpoint={str(path)!r}: file not found")
     try:
-        state = torch.load(path, map_location="cpu", weights_only=False)
+        # weights_only: tensors and plain containers only, so loading a shared checkpoint never runs code
+        # (a pickle can name any callable; torch's restricted unpickler refuses them).
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as error:
+        # torch's restricted unpickler names the callable it refused ("... unsupported GLOBAL ..."); any other
+        # failure of the unpickler is a broken or foreign file.
+        if "global" not in str(error).lower():
+            raise CheckpointError(f"checkpoint={str(path)!r}: not a readable checkpoint (UnpicklingError)") from None
+        raise CheckpointError(
+            f"checkpoint={str(path)!r}: refused: it holds objects other than tensors and plain containers, and "
+            "loading those could run code (uav-rl checkpoints never do)"
+        ) from None
     except Exception as error:  # torch raises several types for truncated or foreign files
         raise CheckpointError(f"checkpoint={str(path)!r}: not a readable checkpoint ({type(error).__name__})") from None
     if not isinstance(state, dict) or state.get("format") != FORMAT:

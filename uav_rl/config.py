@@ -190,6 +190,27 @@ class EvaluateConfig:
 
 
 @dataclass
+class BenchmarkConfig:
+    """Top level of ``python -m uav_rl.benchmark``: checkpoints flown on every map of a suite."""
+
+    checkpoint: Any = None
+    """A checkpoint or run dir, a list of them (a side-by-side table), or null for the shipped generalist."""
+    suite: str = "heldout"
+    """A suite under uav_rl/benchmarks/ (paper, heldout) or a directory of map YAML files."""
+    episodes: int = 100
+    """Deterministic episodes per map, from random initial headings."""
+    planner_episodes: int = 4
+    """Successful episodes per map whose path is also compared with hybrid A* from the same heading
+    (~0.3-1 s a plan; 0 skips the planner)."""
+    paths_per_map: int = 4
+    """Paths drawn per panel of the grid figure (the first checkpoint's)."""
+    seed: int = 0
+    """Seeds the initial headings (episode i of every map and checkpoint starts from the same heading)."""
+    device: str = "cpu"
+    num_threads: int = 1
+
+
+@dataclass
 class PlanConfig:
     """Top level of ``python -m uav_rl.plan``: the env (map, kinematics, initial_heading) and the search."""
 
@@ -204,6 +225,7 @@ def register_configs() -> None:
     store.store(name="base_train", node=TrainConfig)
     store.store(name="base_evaluate", node=EvaluateConfig)
     store.store(name="base_plan", node=PlanConfig)
+    store.store(name="base_benchmark", node=BenchmarkConfig)
     store.store(group="env", name="base_env", node=TrainEnvConfig)
     store.store(group="algo", name="base_algo", node=AlgoConfig)
     store.store(group="logger", name="base_logger", node=LoggerConfig)

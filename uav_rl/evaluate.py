@@ -59,20 +59,8 @@ def evaluate_checkpoint(cfg: EvaluateConfig, run_dir: Path) -> dict[str, Any]:
     config = merged_config(state["config"], cfg, list(HydraConfig.get().overrides.task))
     torch.set_num_threads(config.num_threads)
     device = build.resolve_device(config.device)
-    env = build.make_env(config, num_envs=config.eval.episodes, seed=config.seed + config.eval.seed_offset,
-                         device=device)
-    actor = build.build_actor(env, config.algo).to(device)
-    try:
-        actor.load_state_dict(state["actor"])
-    except RuntimeError:
-        first_layer = state["actor"].get("module.0.module.0.0.weight")
-        width = first_layer.shape[-1] if first_layer is not None else "?"
-        raise ConfigError(
-            f"env={config.env.map!r} with observation={config.env.observation!r} gives "
-            f"{env.observation_size} observation entries but the checkpoint's actor takes {width}: the 'paper' "
-            "observation depends on the map's obstacle count; evaluate on a map with the same counts or train "
-            "with env.observation=sensor"
-        ) from None
+    env, actor = build.policy_for(state, config, num_envs=config.eval.episodes,
+                                  seed=config.seed + config.eval.seed_offset, device=device)
     results = run_episodes(env, actor)
     metrics = {"checkpoint": str(cfg.checkpoint), "algo": config.algo.name, "env": config.env.map,
                "seed": config.seed, "frames": state["frames"], **results.metrics()}

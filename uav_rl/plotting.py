@@ -7,6 +7,7 @@ imports this module; the gymnasium adapter (``uav_rl.gym``) sits above it.
 
 from __future__ import annotations
 
+import math
 import os
 import uuid
 from collections.abc import Mapping, Sequence
@@ -391,3 +392,24 @@ def _draw_banded(ax: Axes, name: str, curve: BandedCurve) -> None:
     (line,) = ax.plot(curve.x, curve.y, label=f"{name} (n={curve.runs})")
     if len(curve.band_x):
         ax.fill_between(curve.band_x, curve.band[0], curve.band[1], color=line.get_color(), alpha=0.2)
+
+
+def plot_suite(panels: Sequence[tuple[MapSpec, Sequence[Any], Sequence[bool], str]], *, path: str | Path,
+               columns: int = 6) -> Figure:
+    """One panel per map (layout, paths, success flags, title), in a grid of ``columns`` (benchmark.png)."""
+    rows = max(1, math.ceil(len(panels) / columns))
+    figure = Figure(figsize=(3.0 * min(columns, len(panels)), 3.0 * rows))
+    FigureCanvasAgg(figure)
+    for index, (spec, trajectories, successes, title) in enumerate(panels):
+        ax = figure.add_subplot(rows, columns, index + 1)
+        plot_map(spec, trajectories=list(trajectories), successes=list(successes), ax=ax, title=title)
+        ax.set_xlabel("")
+        ax.set_ylabel("")
+        ax.tick_params(labelsize=6)
+        ax.title.set_fontsize(8)
+        legend = ax.get_legend()
+        if legend is not None:
+            legend.remove()
+    figure.tight_layout()
+    save_png(figure, path)
+    return figure

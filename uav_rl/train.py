@@ -17,7 +17,7 @@ from typing import Any
 import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
 from tqdm import tqdm
 
@@ -105,6 +105,7 @@ class Trainer:
         self.next_checkpoint = cfg.checkpoint.interval_frames
         self.history: list[dict[str, Any]] = []
         self.frames_to_target: int | None = None
+        self.best: dict[str, Any] | None = None  # the evaluation best.pt holds (success, then shorter path)
         self.timer = PhaseTimer(PHASES)
         self.wall_time = 0.0  # seconds trained, over every resumed segment of the run
         self._clock_start = time.perf_counter()
@@ -198,6 +199,9 @@ class Trainer:
         self.history.append({"frames": self.frames, "wall_time_s": round(self.elapsed(), 2), **metrics})
         if self.frames_to_target is None and metrics["success_rate"] >= self.cfg.eval.target_success:
             self.frames_to_target = self.frames
+        if _better(metrics, self.best):
+            self.best = {"frames": self.frames, **metrics}
+            self.save_best()
         return {f"eval/{k}": v for k, v in metrics.items() if v is not None}
 
     def log(self, batch: TensorDictBase, losses: dict[str, float], evaluation: dict[str, Any], bar: tqdm) -> None:
@@ -266,6 +270,7 @@ class Trainer:
             "next_checkpoint": self.next_checkpoint,
             "history": self.history,
             "frames_to_target": self.frames_to_target,
+            "best": self.best,
             "wall_time_s": self.wall_time,
             "phase_time_s": self.timer.total,
             "torch_rng": torch.get_rng_state(),
@@ -275,6 +280,16 @@ class Trainer:
         }
         ckpt.save_checkpoint(self.run_dir / "checkpoints" / "last.pt", state)
 
+    def save_best(self) -> None:
+        """``checkpoints/best.pt``: the policy of the best evaluation so far (what evaluate/benchmark/fly use)."""
+        ckpt.save_checkpoint(self.run_dir / "checkpoints" / "best.pt", {
+            "config": OmegaConf.to_container(OmegaConf.structured(self.cfg)),
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+            "frames": self.frames,
+            "evaluation": self.best,
+        })
+
     def restore(self, state: dict[str, Any]) -> None:
         self.actor.load_state_dict(state["actor"])
         self.critic.load_state_dict(state["critic"])
@@ -282,6 +297,7 @@ class Trainer:
         self.frames, self.next_eval = state["frames"], state["next_eval"]
         self.next_checkpoint, self.history = state["next_checkpoint"], state["history"]
         self.frames_to_target, self.wall_time = state["frames_to_target"], state["wall_time_s"]
+        self.best = state.get("best")
         self.timer.total.update(state.get("phase_time_s", {}))
         torch.set_rng_state(state["torch_rng"])
         if state.get("cuda_rng") is not None and torch.cuda.is_available():
@@ -289,6 +305,15 @@ class Trainer:
         _load_rollout_state(self.env.base_env, self.collector, state, self.device)
         self.logger.load_state_dict(state.get("logger", {}))
         self.schedule()
+
+
+def _better(metrics: dict[str, Any], best: dict[str, Any] | None) -> bool:
+    """Higher success wins; equal success, the shorter mean path (RL Zoo's EvalCallback keeps the best too)."""
+    if best is None or metrics["success_rate"] > best["success_rate"]:
+        return True
+    if metrics["success_rate"] < best["success_rate"] or metrics["path_length"] is None:
+        return False
+    return best["path_length"] is None or metrics["path_length"] < best["path_length"]
 
 
 def _next_multiple(scheduled: int, frames: int, interval: int) -> int:
@@ -305,12 +330,13 @@ def _rollout_state(env: Any, collector: Any) -> dict[str, Any]:
     return {
         "env_rng": env._generator.get_state(),
         "env_random_state": env.random_state() if env.is_random else None,
-        "carrier": collector._carrier.clone(),
+        "carrier": collector._carrier.to_dict(),  # plain nested dict: checkpoints hold no TensorDict
     }
 
 
 def _load_rollout_state(env: Any, collector: Any, state: dict[str, Any], device: torch.device) -> None:
-    collector._carrier.update(state["carrier"].to(device))
+    carrier = collector._carrier
+    carrier.update(TensorDict(state["carrier"], batch_size=carrier.batch_size).to(device))
     env._generator.set_state(state["env_rng"])
     if state.get("env_random_state") is not None:
         env.load_random_state(state["env_random_state"])
@@ -336,7 +362,11 @@ def check_train(config: TrainConfig) -> None:
     if config.logger.backend == "tensorboard" and (missing := tensorboard_missing()):
         raise ConfigError(missing)
     if config.checkpoint.resume:
-        stored = upgrade_stored_config(ckpt.load_checkpoint(config.checkpoint.resume)["config"])
+        state = ckpt.load_checkpoint(config.checkpoint.resume)
+        if "optimizer" not in state:
+            raise ConfigError(f"checkpoint.resume={config.checkpoint.resume!r}: holds a policy only (best.pt); "
+                              "resume from the run's checkpoints/last.pt")
+        stored = upgrade_stored_config(state["config"])
         current = OmegaConf.to_container(OmegaConf.structured(config))
         difference = first_difference(stored, current, RESUMABLE_CHANGES)
         if difference is not None:
@@ -353,7 +383,8 @@ def finished_line(summary: dict[str, Any], run_dir: Path) -> str:
     def fmt(value: Any, spec: str) -> str:
         return "–" if value is None else format(value, spec)
 
-    files = [*sorted(p.name for p in run_dir.iterdir() if p.suffix in (".json", ".png")), "checkpoints/last.pt"]
+    files = [*sorted(p.name for p in run_dir.iterdir() if p.suffix in (".json", ".png")), "checkpoints/last.pt",
+             "checkpoints/best.pt"]
     success = summary["success_rate"]
     return (f"{summary['algo']} on {summary['env']} (seed {summary['seed']}, {summary['frames']} frames, "
             f"{summary['wall_time_s']:.0f} s): success {fmt(None if success is None else 100 * success, '.1f')} %, "

@@ -14,7 +14,8 @@ if TYPE_CHECKING:
     from _typeshed import DataclassInstance
 
 INTEGRATORS = ("rk4", "exact")
-OBSERVATIONS = ("paper", "sensor")
+OBSERVATIONS = ("paper", "sensor", "sensor_geodesic")
+SHAPINGS = ("none", "geodesic")
 
 
 @dataclass
@@ -37,6 +38,14 @@ class RewardConfig:
     """Constant a of the distance shaping a / d1 (eq. 14; value ours); d1 is floored at goal_radius."""
     collision_penalty: float = -30.0
     """Reward on touching an obstacle (the paper is silent on collisions; our choice)."""
+    shaping: str = "none"
+    """``none`` (the paper's reward) or ``geodesic``: adds potential-based shaping F = γΦ(s') − Φ(s) with
+    Φ = −geodesic distance / shaping_scale (Ng, Harada & Russell 1999) as its own term, the paper's terms
+    untouched; an episode's shaping telescopes to γ^T Φ_end − Φ(s_0) (see reward.potential_shaping)."""
+    shaping_scale: float = 10.0
+    """Metres of geodesic progress worth 1 reward unit in the shaping (ours)."""
+    shaping_gamma: float = 0.99
+    """γ of the shaping; it should be the learner's discount (the training config sets it to algo.gamma)."""
 
 
 @dataclass
@@ -55,7 +64,19 @@ class RandomMapConfig:
     goal_distance: tuple[float, float] = (250.0, 400.0)
     """Range of the straight start-goal distance, m (the built-in maps use 353.6 m)."""
     goal_angle: tuple[float, float] = (0.0, 1.5707963267948966)
-    """Range of the start-to-goal direction, rad (the first quadrant, where the paper's bounds leave room)."""
+    """Range of the start-to-goal direction, rad (the first quadrant, where the paper's bounds leave room);
+    a goal outside the bounds (less ``clearance``) is drawn again, so (0, 2π) means "any direction the bounds
+    allow"."""
+    num_structures: tuple[int, int] = (0, 0)
+    """Inclusive range of concave structures per map (U-shapes, dead-end corridors, walls with one gap), each
+    made of axis-aligned wall rectangles across the start-goal line, opening towards the start (ours)."""
+    structure_size: tuple[float, float] = (50.0, 110.0)
+    """Range of a structure's width and depth, m (ours)."""
+    wall_thickness: float = 8.0
+    """Thickness of a structure's walls, m (ours)."""
+    gap: tuple[float, float] = (30.0, 45.0)
+    """Range of the opening of a wall with one gap, m (ours: wider than two turn radii is not needed, 2 x
+    the 15 m step is)."""
     margin: float = 60.0
     """Obstacles are placed in the start-goal bounding box grown by this margin, m."""
     clearance: float = 30.0
@@ -67,18 +88,24 @@ class RandomMapConfig:
     batch: int = 64
     """Layouts generated at a time (a pool the resets draw from: one batched check is cheaper than many small ones)."""
 
+    @property
+    def rectangle_slots(self) -> int:
+        """Rectangle slots per layout: the free rectangles and three walls per structure (at least 1)."""
+        return max(self.num_rectangles[1] + 3 * self.num_structures[1], 1)
+
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first range or size outside what the generator can use."""
-        for name in ("num_circles", "num_rectangles", "circle_radius", "rectangle_size", "goal_distance",
-                     "goal_angle"):
+        for name in ("num_circles", "num_rectangles", "num_structures", "circle_radius", "rectangle_size",
+                     "goal_distance", "goal_angle", "structure_size", "gap"):
             value = list(getattr(self, name))
             if len(value) != 2 or not all(_finite(v) for v in value) or value[0] > value[1]:
                 raise ValueError(f"random.{name}={value!r}: must be [low, high] with low <= high")
-        for name in ("num_circles", "num_rectangles"):
+        for name in ("num_circles", "num_rectangles", "num_structures"):
             low, _ = getattr(self, name)
             if not _integer(low) or low < 0 or not _integer(getattr(self, name)[1]):
                 raise ValueError(f"random.{name}={list(getattr(self, name))!r}: must be integers >= 0")
-        for name in ("circle_radius", "rectangle_size", "goal_distance"):
+        _positive("random.wall_thickness", self.wall_thickness)
+        for name in ("circle_radius", "rectangle_size", "goal_distance", "structure_size", "gap"):
             if getattr(self, name)[0] <= 0:
                 raise ValueError(f"random.{name}={list(getattr(self, name))!r}: must be > 0")
         _positive("random.grid_cell", self.grid_cell)
@@ -89,6 +116,28 @@ class RandomMapConfig:
             raise ValueError(f"random.batch={self.batch!r}: must be an integer >= 1")
         if not _integer(self.max_tries) or self.max_tries < 1:
             raise ValueError(f"random.max_tries={self.max_tries!r}: must be an integer >= 1")
+
+
+@dataclass
+class GeodesicConfig:
+    """The geodesic distance-to-goal field (``observation=sensor_geodesic``, ``reward.shaping=geodesic``)."""
+
+    resolution: float = 10.0
+    """Grid cell size of the field, m (ours: 10 m costs ~3 ms a layout on one core, 5 m ~12 ms)."""
+    inflation: float = 5.0
+    """Within this distance of an obstacle surface the front travels at ``inflation_speed``, m (ours)."""
+    inflation_speed: float = 0.25
+    """Relative speed of the front near obstacles, in (0, 1]: paths hugging obstacles cost more (ours)."""
+    cap: float = 3000.0
+    """Largest geodesic distance observed, m; unreachable cells read this (ours)."""
+
+    def validate(self) -> None:
+        _positive("geodesic.resolution", self.resolution)
+        _positive("geodesic.cap", self.cap)
+        if not _finite(self.inflation) or self.inflation < 0:
+            raise ValueError(f"geodesic.inflation={self.inflation!r}: must be a finite number >= 0")
+        if not _finite(self.inflation_speed) or not 0 < self.inflation_speed <= 1:
+            raise ValueError(f"geodesic.inflation_speed={self.inflation_speed!r}: must be in (0, 1]")
 
 
 @dataclass
@@ -108,7 +157,8 @@ class EnvConfig:
     initial_heading: float | None = None
     """Initial yaw, rad; ``None`` draws it uniformly in [0, 2π) per episode (Table 1)."""
     observation: str = "paper"
-    """``paper`` (s = [s_p, s_o, s_g], section IV.B) or ``sensor`` (goal bearing + range finder)."""
+    """``paper`` (s = [s_p, s_o, s_g], section IV.B), ``sensor`` (goal bearing + range finder) or
+    ``sensor_geodesic`` (sensor + the geodesic distance to the goal and its descent direction, body frame)."""
     position_scale: float = 300.0
     """Positions and distances are divided by this in observations, m (ours: /300 learned, /1100 not)."""
     n_rays: int = 16
@@ -119,12 +169,15 @@ class EnvConfig:
     """Chords per step in the swept collision/goal test; arc-vs-chord error 15 m*(1-cos(1/(2*4))) ≈ 0.12 m."""
     reward: RewardConfig = field(default_factory=RewardConfig)
     random: RandomMapConfig = field(default_factory=RandomMapConfig)
+    geodesic: GeodesicConfig = field(default_factory=GeodesicConfig)
 
     def __post_init__(self) -> None:
         if isinstance(self.reward, dict):
             self.reward = _build(RewardConfig, self.reward, "reward")
         if isinstance(self.random, dict):
             self.random = _build(RandomMapConfig, self.random, "random")
+        if isinstance(self.geodesic, dict):
+            self.geodesic = _build(GeodesicConfig, self.geodesic, "geodesic")
         self.validate()
 
     def validate(self) -> None:
@@ -147,10 +200,22 @@ class EnvConfig:
         if self.initial_heading is not None and not _finite(self.initial_heading):
             raise ValueError(f"initial_heading={self.initial_heading!r}: must be a finite float or null")
         self.random.validate()
+        self.geodesic.validate()
         _positive("reward.d_obs", self.reward.d_obs)
+        if self.reward.shaping not in SHAPINGS:
+            raise ValueError(f"reward.shaping={self.reward.shaping!r}: must be one of {SHAPINGS}")
+        _positive("reward.shaping_scale", self.reward.shaping_scale)
+        shaping_on = self.reward.shaping != "none"  # (checked only when used: it follows algo.gamma in training)
+        if shaping_on and (not _finite(self.reward.shaping_gamma) or not 0 <= self.reward.shaping_gamma <= 1):
+            raise ValueError(f"reward.shaping_gamma={self.reward.shaping_gamma!r}: must be in [0, 1]")
         for name in ("goal_bonus", "near_obstacle", "not_closer", "out_of_bounds", "c", "a", "collision_penalty"):
             if not _finite(getattr(self.reward, name)):
                 raise ValueError(f"reward.{name}={getattr(self.reward, name)!r}: must be a finite float")
+
+    @property
+    def needs_field(self) -> bool:
+        """Whether the geodesic field is computed for each layout."""
+        return self.observation == "sensor_geodesic" or self.reward.shaping == "geodesic"
 
     @classmethod
     def from_kwargs(cls, params: dict[str, Any]) -> EnvConfig:

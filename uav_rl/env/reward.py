@@ -10,17 +10,18 @@ from uav_rl.env.config import RewardConfig
 
 
 class RewardTerms(NamedTuple):
-    """Each term of R = r1 + r2 + r3 + a / d1 + r_collision, ``[..., 1]`` float."""
+    """Each term of R = r1 + r2 + r3 + a / d1 + r_collision (+ shaping F), ``[..., 1]`` float."""
 
     r1: torch.Tensor
     r2: torch.Tensor
     r3: torch.Tensor
     distance: torch.Tensor
     collision: torch.Tensor
+    shaping: torch.Tensor  # 0 unless reward.shaping is on
 
     @property
     def total(self) -> torch.Tensor:
-        return self.r1 + self.r2 + self.r3 + self.distance + self.collision
+        return self.r1 + self.r2 + self.r3 + self.distance + self.collision + self.shaping
 
 
 def heuristic_reward(
@@ -57,4 +58,25 @@ def heuristic_reward(
     r3 = torch.where(reached_goal, params.c - decisions.to(goal_distance.dtype) / 2, zero)  # eq. (13)
     distance = params.a / torch.clamp(goal_distance, min=goal_radius)  # eq. (14)
     collision = torch.where(collided, zero + params.collision_penalty, zero)
-    return RewardTerms(r1=r1, r2=r2, r3=r3, distance=distance, collision=collision)
+    return RewardTerms(r1=r1, r2=r2, r3=r3, distance=distance, collision=collision, shaping=zero)
+
+
+def potential_shaping(
+    *,
+    geodesic: torch.Tensor,
+    previous_geodesic: torch.Tensor,
+    reached_goal: torch.Tensor,
+    failed: torch.Tensor,
+    params: RewardConfig,
+) -> torch.Tensor:
+    """F = γΦ(s') − Φ(s) with Φ = −geodesic distance / shaping_scale (Ng, Harada & Russell 1999).
+
+    Φ is 0 on the goal circle, and Φ(s') = 0 when the goal is reached (the goal step scores the distance
+    that was left). A collision or an exit (``failed``) keeps the potential it had, Φ(s') = Φ(s): its end point
+    lies inside an obstacle or off the grid, and a zero there would cash in the whole remaining distance at
+    once. Over an episode the shaping sums to γ^T Φ_end − Φ(s_0), with Φ_end = 0 at the goal, the last
+    potential before a failure, and Φ(s_T) at truncation. All inputs ``[..., 1]``.
+    """
+    previous = -previous_geodesic / params.shaping_scale
+    potential = torch.where(failed, previous, -geodesic / params.shaping_scale)
+    return params.shaping_gamma * torch.where(reached_goal, torch.zeros_like(potential), potential) - previous

@@ -11,10 +11,11 @@ from typing import NamedTuple
 
 import torch
 
-from uav_rl.env import geometry
+from uav_rl.env import fields, geometry
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.dynamics import arc_points, integrate
-from uav_rl.env.reward import RewardTerms, heuristic_reward
+from uav_rl.env.fields import GeodesicField
+from uav_rl.env.reward import RewardTerms, heuristic_reward, potential_shaping
 
 
 class Layout(NamedTuple):
@@ -26,6 +27,7 @@ class Layout(NamedTuple):
     goal: torch.Tensor  # [1|N, 2]
     goal_radius: torch.Tensor  # [1|N, 1]
     obstacle_observation: torch.Tensor  # [1|N, K]: s_o of the paper observation
+    field: GeodesicField | None = None  # distance-to-goal grid [1|N, X, Y], when the config needs it
 
 
 class Transition(NamedTuple):
@@ -81,7 +83,7 @@ def observe(
     """The ``observation`` entry for ``config.observation`` (``paper`` or ``sensor``): ``[N, D]``."""
     cos_h, sin_h = torch.cos(heading), torch.sin(heading)
     n, scale = position.shape[0], config.position_scale
-    if config.observation == "sensor":
+    if config.observation in ("sensor", "sensor_geodesic"):
         to_goal = layout.goal - position
         distance = torch.linalg.vector_norm(to_goal, dim=-1, keepdim=True).clamp(min=1e-6)
         # Goal bearing in the body frame: the goal direction rotated by -heading.
@@ -92,11 +94,33 @@ def observe(
         rays = geometry.ray_distances(
             position, directions, layout.circles, layout.rectangles, layout.bounds, config.ray_range
         )
-        return torch.cat([distance / scale, forward, left, cos_h, sin_h, rays / config.ray_range], dim=-1)
+        sensor = [distance / scale, forward, left, cos_h, sin_h, rays / config.ray_range]
+        if config.observation == "sensor_geodesic":
+            sensor.append(_geodesic_cue(position, cos_h, sin_h, layout, config))
+        return torch.cat(sensor, dim=-1)
     goal = torch.cat([layout.goal.expand(n, 2), layout.goal_radius.expand(n, 1)], dim=-1) / scale
     speed = torch.ones_like(cos_h)  # v_p / speed: constant, kept because s_p holds it (section IV.B)
     # s = [s_p, s_o, s_g]; heading as (cos, sin) rather than an angle is our deviation (no 2π jump).
     return torch.cat([position / scale, speed, cos_h, sin_h, layout.obstacle_observation.expand(n, -1), goal], dim=-1)
+
+
+def _geodesic_cue(
+    position: torch.Tensor, cos_h: torch.Tensor, sin_h: torch.Tensor, layout: Layout, config: EnvConfig
+) -> torch.Tensor:
+    """Geodesic distance / position_scale and the descent direction in the body frame (forward, left)."""
+    if layout.field is None:
+        raise ValueError("observation='sensor_geodesic' needs the layout's geodesic field (layout.field is None)")
+    distance, direction = fields.descent(layout.field, position, cap=config.geodesic.cap)
+    forward = direction[:, :1] * cos_h + direction[:, 1:] * sin_h
+    left = direction[:, 1:] * cos_h - direction[:, :1] * sin_h
+    return torch.cat([distance / config.position_scale, forward, left], dim=-1)
+
+
+def geodesic_distance(position: torch.Tensor, layout: Layout, config: EnvConfig) -> torch.Tensor:
+    """The geodesic distance to the goal at ``position [N, 2]``: ``[N, 1]``, m (capped)."""
+    if layout.field is None:
+        raise ValueError("reward.shaping='geodesic' needs the layout's geodesic field (layout.field is None)")
+    return fields.sample(layout.field, position.unsqueeze(1), cap=config.geodesic.cap)
 
 
 def transition(
@@ -137,5 +161,14 @@ def transition(
         goal_radius=layout.goal_radius,
         params=config.reward,
     )
+    if config.reward.shaping == "geodesic":
+        shaping = potential_shaping(
+            geodesic=geodesic_distance(new_position, layout, config),
+            previous_geodesic=geodesic_distance(position, layout, config),
+            reached_goal=success,
+            failed=collision | out_of_bounds,
+            params=config.reward,
+        )
+        terms = terms._replace(shaping=shaping)
     observation = observe(new_position, new_heading, layout, config, ray_angles)
     return Transition(new_position, new_heading, success, collision, out_of_bounds, terms, observation)

@@ -18,6 +18,7 @@ from torchrl.envs import EnvBase
 
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.dynamics import TWO_PI, wrap_heading
+from uav_rl.env.fields import GeodesicField, geodesic_field, grid_shape
 from uav_rl.env.maps import PAD_THRESHOLD, MapSpec, RandomLayouts, load_map, obstacle_tensors, random_layouts
 from uav_rl.env.reward import RewardTerms
 from uav_rl.env.step import Layout, observe, transition
@@ -117,13 +118,26 @@ class UAVEnv(EnvBase):
             n = self.num_envs
             self._goal = torch.zeros(n, 2, device=dev)
             self._circles = torch.zeros(n, max(cfg.random.num_circles[1], 1), 3, device=dev)
-            self._rectangles = torch.zeros(n, max(cfg.random.num_rectangles[1], 1), 4, device=dev)
+            self._rectangles = torch.zeros(n, cfg.random.rectangle_slots, 4, device=dev)
         else:
             # One shared layout, broadcast over the batch: [1, C, 3] / [1, R, 4].
             self._goal = torch.tensor([spec.goal], device=dev)
             circles, rectangles = obstacle_tensors([spec])
             self._circles, self._rectangles = circles.to(dev), rectangles.to(dev)
+        self._field: GeodesicField | None = None
+        self._pool_fields: torch.Tensor | None = None  # [pool, X, Y], the fields of the random-layout pool
+        if cfg.needs_field:
+            # A fixed map: one field, now; a random map: a field per env, filled from the pool at each reset.
+            if self.is_random:
+                shape = grid_shape(self._bounds, cfg.geodesic.resolution)
+                self._field = GeodesicField(torch.full((self.num_envs, *shape), math.inf, device=dev),
+                                            self._bounds[:, :2].clone(), cfg.geodesic.resolution)
+            else:
+                self._field = self._fields_of(self._goal, self._circles, self._rectangles)
         self._refresh_obstacle_observation()
+
+    def _fields_of(self, goal: torch.Tensor, circles: torch.Tensor, rectangles: torch.Tensor) -> GeodesicField:
+        return geodesic_field(circles, rectangles, goal, self._goal_radius, self._bounds, self.config.geodesic)
 
     def _refresh_obstacle_observation(self) -> None:
         """The static s_o part of the paper observation: obstacle parameters / position_scale, pads as 0."""
@@ -156,6 +170,8 @@ class UAVEnv(EnvBase):
     def observation_size(self) -> int:
         if self.config.observation == "sensor":
             return 5 + self.config.n_rays
+        if self.config.observation == "sensor_geodesic":
+            return 5 + self.config.n_rays + 3
         return 5 + self._obstacle_observation.shape[-1] + 3
 
     def _make_specs(self) -> None:
@@ -244,16 +260,27 @@ class UAVEnv(EnvBase):
                 bounds=spec.bounds,
                 device=self.device,
             )
+            fresh_fields = self._pool_fields_of(fresh)
             if pool is not None:  # keep the unused rest, in order
                 rest = slice(self._pool_next, None)
                 fresh = RandomLayouts(*(torch.cat([old[rest], new]) for old, new in zip(pool, fresh, strict=True)))
+                if fresh_fields is not None and self._pool_fields is not None:
+                    fresh_fields = torch.cat([self._pool_fields[rest], fresh_fields])
             self._layout_pool, self._pool_next, pool = fresh, 0, fresh
+            self._pool_fields = fresh_fields
         taken = slice(self._pool_next, self._pool_next + count)
         self._pool_next += count
         self._goal[index] = pool.goal[taken]
         self._circles[index] = pool.circles[taken]
         self._rectangles[index] = pool.rectangles[taken]
+        if self._field is not None and self._pool_fields is not None:
+            self._field.distance[index] = self._pool_fields[taken]
         self._refresh_obstacle_observation()
+
+    def _pool_fields_of(self, layouts: RandomLayouts) -> torch.Tensor | None:
+        if not self.config.needs_field:
+            return None
+        return self._fields_of(layouts.goal, layouts.circles, layouts.rectangles).distance
 
     def random_state(self) -> dict[str, Any]:
         """The layouts in flight and the unused pool (``random`` maps), for exact checkpoint/resume.
@@ -272,6 +299,9 @@ class UAVEnv(EnvBase):
         self._goal[:], self._circles[:], self._rectangles[:] = goal, circles, rectangles
         self._layout_pool = None if state["pool"] is None else RandomLayouts(*state["pool"])
         self._pool_next = state["pool_next"]
+        if self._field is not None:  # fields are a function of the layouts: recomputed, not stored
+            self._field = self._fields_of(self._goal, self._circles, self._rectangles)
+            self._pool_fields = None if self._layout_pool is None else self._pool_fields_of(self._layout_pool)
         self._refresh_obstacle_observation()
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
@@ -312,7 +342,7 @@ class UAVEnv(EnvBase):
 
     def _layout(self) -> Layout:
         return Layout(self._circles, self._rectangles, self._bounds, self._goal, self._goal_radius,
-                      self._obstacle_observation)
+                      self._obstacle_observation, self._field)
 
     # ------------------------------------------------------------------ observations
 

@@ -1,0 +1,8 @@
+# python -m uav_rl.benchmark [checkpoint=PATH | checkpoint=[A,B]] [suite=heldout|paper|DIR] [episodes=100]
+defaults:
+  - base_benchmark
+  - _self_
+
+hydra:
+  run:
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_benchmark

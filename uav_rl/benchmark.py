@@ -1,0 +1,187 @@
+"""``python -m uav_rl.benchmark [checkpoint=PATH | checkpoint=[A,B]] [suite=heldout] [episodes=100]``.
+
+Flies every map of a suite (``uav_rl/benchmarks/<suite>/*.yaml``, or a directory of map files) with each
+checkpoint, ``episodes`` deterministic episodes per map from random initial headings, and reports per map:
+success / collision / out-of-bounds / timeout rates, the mean path of the successful episodes, path / lower
+bound (the visibility-graph bound), path / hybrid A* from the same heading (``planner_episodes`` per map) and
+SPL (success weighted by lower bound / max(path, bound), Anderson et al. 2018 as in Habitat). Writes
+``benchmark.json`` and ``benchmark.png`` (one panel per map, the first checkpoint's paths); several
+checkpoints give a side-by-side table, as RL Zoo's benchmark tables do.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import hydra
+import torch
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+from uav_rl import build
+from uav_rl import checkpoint as ckpt
+from uav_rl.cli import run_app, to_dataclass
+from uav_rl.config import (
+    CONF_DIR,
+    BenchmarkConfig,
+    ConfigError,
+    TrainConfig,
+    register_configs,
+    upgrade_stored_config,
+)
+from uav_rl.env.maps import MapSpec, load_map
+from uav_rl.evaluation import EpisodeResults, run_episodes
+from uav_rl.planners import plan, visibility_lower_bound
+from uav_rl.plotting import plot_suite
+
+register_configs()
+
+SUITES_DIR = Path(__file__).resolve().parent / "benchmarks"
+SEED_OFFSET = 20_000  # headings apart from training (seed) and training's evaluation (seed + 10 000)
+
+
+def suite_maps(suite: str) -> list[Path]:
+    """The map files of a named suite or of a directory, sorted."""
+    folder = SUITES_DIR / suite if (SUITES_DIR / suite).is_dir() else Path(suite).expanduser()
+    maps = sorted(folder.glob("*.yaml")) if folder.is_dir() else []
+    if not maps:
+        named = sorted(p.name for p in SUITES_DIR.iterdir() if p.is_dir())
+        raise ConfigError(f"suite={suite!r}: not a suite {named} nor a directory of map .yaml files")
+    return maps
+
+
+def checkpoints_of(value: Any) -> list[str | None]:
+    """``checkpoint`` as a list: one path, several, or [None] for the shipped generalist."""
+    if value is None:
+        return [None]
+    if isinstance(value, str):
+        return [value]
+    return [str(v) for v in value]
+
+
+def spl(results: EpisodeResults, bound: float) -> float | None:
+    """Success weighted by path length: mean of S_i · l / max(p_i, l) with l the lower bound."""
+    if not math.isfinite(bound):
+        return None
+    weights = bound / torch.clamp(results.path_length, min=bound)
+    return float((results.success.float() * weights).mean())
+
+
+def fly_map(state: dict[str, Any], config: TrainConfig, spec: MapSpec, cfg: BenchmarkConfig,
+            device: torch.device) -> tuple[dict[str, Any], EpisodeResults]:
+    """One checkpoint on one map: the per-map row of benchmark.json and the episodes."""
+    env, actor = build.policy_for(state, config, num_envs=cfg.episodes, seed=cfg.seed + SEED_OFFSET, device=device)
+    results = run_episodes(env, actor)
+    metrics = results.metrics()
+    bound = visibility_lower_bound(spec).length
+    ok = results.success.nonzero().flatten().tolist()
+    ratios = []
+    for i in ok[: cfg.planner_episodes]:
+        reference = plan(spec, initial_heading=float(results.initial_heading[i]), env_config=env.config)
+        if reference.success:
+            ratios.append(float(results.path_length[i]) / reference.path_length)
+    row = {
+        "map": spec.name,
+        **{k: metrics[k] for k in ("episodes", "success_rate", "collision_rate", "out_of_bounds_rate",
+                                   "timeout_rate", "path_length")},
+        "lower_bound": round(bound, 2) if math.isfinite(bound) else None,
+        "path_ratio_lower_bound": float((results.path_length[ok] / bound).mean()) if ok and math.isfinite(bound)
+        else None,
+        "path_ratio_planner": sum(ratios) / len(ratios) if ratios else None,
+        "planner_episodes": len(ratios),
+        "spl": spl(results, bound),
+    }
+    return row, results
+
+
+def benchmark(cfg: BenchmarkConfig, run_dir: Path) -> dict[str, Any]:
+    """Every checkpoint on every map of the suite; writes benchmark.json and benchmark.png."""
+    torch.set_num_threads(cfg.num_threads)
+    device = build.resolve_device(cfg.device)
+    maps = suite_maps(cfg.suite)
+    specs = [load_map(path) for path in maps]
+    report: dict[str, Any] = {"suite": cfg.suite, "episodes": cfg.episodes, "seed": cfg.seed, "checkpoints": []}
+    panels = []
+    for index, path in enumerate(checkpoints_of(cfg.checkpoint)):
+        source = ckpt.resolve_checkpoint(path)
+        state = ckpt.load_checkpoint(source)
+        stored = OmegaConf.merge(OmegaConf.structured(TrainConfig), upgrade_stored_config(state["config"]))
+        rows = []
+        for map_path, spec in tqdm(list(zip(maps, specs, strict=True)), desc=source.name, unit="map"):
+            config = to_dataclass(stored, TrainConfig)
+            config.env.map = str(map_path)
+            row, results = fly_map(state, config, spec, cfg, device)
+            rows.append(row)
+            if index == 0:
+                shown = slice(0, cfg.paths_per_map)
+                panels.append((spec, results.trajectories[shown], results.success[shown].tolist(),
+                               f"{spec.name}: {100 * row['success_rate']:.0f} %"))
+        report["checkpoints"].append({"checkpoint": str(source), "frames": state.get("frames"),
+                                      "maps": rows, "mean": _mean_row(rows)})
+    ckpt.write_json(run_dir / "benchmark.json", report)
+    plot_suite(panels, path=run_dir / "benchmark.png")
+    print(markdown_report(report))
+    print(f"-> {run_dir} (benchmark.json, benchmark.png)")
+    return report
+
+
+def _mean_row(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Means over maps (None where no map has a value), and how many maps reach 97.5 % success."""
+    def mean(key: str) -> float | None:
+        values = [row[key] for row in rows if row[key] is not None]
+        return sum(values) / len(values) if values else None
+
+    keys = ("success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate", "path_length",
+            "path_ratio_lower_bound", "path_ratio_planner", "spl")
+    return {**{key: mean(key) for key in keys}, "maps_at_97_5": sum(row["success_rate"] >= 0.975 for row in rows),
+            "maps": len(rows)}
+
+
+def markdown_report(report: dict[str, Any]) -> str:
+    """Per map, one column group per checkpoint: success %, path / lower bound, path / hybrid A*, SPL."""
+    def fmt(value: Any, spec: str) -> str:
+        return "–" if value is None else format(value, spec)
+
+    runs = report["checkpoints"]
+    header = "| map | " + " | ".join(f"{Path(r['checkpoint']).parent.parent.name or r['checkpoint']}: success % · "
+                                      "path/bound · path/A* · SPL" for r in runs) + " |"
+    lines = [header, "|---" * (1 + len(runs)) + "|"]
+    for i, row in enumerate(runs[0]["maps"]):
+        cells = []
+        for run in runs:
+            m = run["maps"][i]
+            cells.append(f"{100 * m['success_rate']:.1f} · {fmt(m['path_ratio_lower_bound'], '.3f')} · "
+                         f"{fmt(m['path_ratio_planner'], '.3f')} · {fmt(m['spl'], '.3f')}")
+        lines.append(f"| {row['map']} | " + " | ".join(cells) + " |")
+    means = [r["mean"] for r in runs]
+    lines.append("| **mean** | " + " | ".join(
+        f"{100 * m['success_rate']:.1f} ({m['maps_at_97_5']}/{m['maps']} maps ≥ 97.5 %) · "
+        f"{fmt(m['path_ratio_lower_bound'], '.3f')} · {fmt(m['path_ratio_planner'], '.3f')} · {fmt(m['spl'], '.3f')}"
+        for m in means) + " |")
+    return "\n".join(lines)
+
+
+def check_benchmark(cfg: BenchmarkConfig) -> None:
+    for name in ("episodes", "paths_per_map"):
+        if getattr(cfg, name) < 1:
+            raise ConfigError(f"{name}={getattr(cfg, name)!r}: must be an integer >= 1")
+    if cfg.planner_episodes < 0:
+        raise ConfigError(f"planner_episodes={cfg.planner_episodes!r}: must be an integer >= 0")
+    for path in suite_maps(cfg.suite):
+        load_map(path)
+    for path in checkpoints_of(cfg.checkpoint):
+        ckpt.load_checkpoint(path)
+
+
+@hydra.main(version_base=None, config_path=CONF_DIR, config_name="benchmark")
+def main(cfg: DictConfig) -> None:
+    code = run_app(cfg, BenchmarkConfig, benchmark, check=check_benchmark)
+    if code:
+        sys.exit(code)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,150 @@
+"""Geodesic distance-to-goal fields: how far the goal is *around* the obstacles, per layout.
+
+A reactive policy sees 150 m of rays; the geodesic field tells it which way round a concave pocket leads to
+the goal, the global cue a search has. The paper's UAV state holds every obstacle, so a cue derived from the
+map stays within its assumptions.
+
+The field is the first-arrival time of a front started on the goal circle (the eikonal equation |∇T| = 1/F,
+solved by fast marching with scikit-fmm) on a grid of ``resolution`` metres over the map's bounds: speed
+F = 1 in free space, so T is the shortest obstacle-avoiding distance; F = ``inflation_speed`` within
+``inflation`` metres of an obstacle surface, so paths hugging obstacles cost more and the field stays defined
+where the UAV may still fly; cells inside obstacles and cells the front cannot reach are ``inf``.
+Computed once per layout (a fixed map once; a random map once per layout of the pool).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+import skfmm
+import torch
+
+from uav_rl.env import geometry
+from uav_rl.env.config import GeodesicConfig
+
+
+class GeodesicField(NamedTuple):
+    """Geodesic distance to the goal surface on a grid: ``distance[b, i, j]`` at ``origin + (i + ½, j + ½)·res``."""
+
+    distance: torch.Tensor  # [B, NX, NY] m, inf inside obstacles and where unreachable
+    origin: torch.Tensor  # [1, 2]: (x_lo, y_lo) of the grid, m
+    resolution: float  # m per cell
+
+
+def grid_shape(bounds: torch.Tensor, resolution: float) -> tuple[int, int]:
+    """Cells along x and y covering ``bounds`` ``[1, 4]`` = (x_lo, y_lo, x_hi, y_hi)."""
+    x_lo, y_lo, x_hi, y_hi = bounds[0].tolist()
+    return max(1, math.ceil((x_hi - x_lo) / resolution)), max(1, math.ceil((y_hi - y_lo) / resolution))
+
+
+def geodesic_field(
+    circles: torch.Tensor,
+    rectangles: torch.Tensor,
+    goal: torch.Tensor,
+    goal_radius: torch.Tensor,
+    bounds: torch.Tensor,
+    config: GeodesicConfig,
+) -> GeodesicField:
+    """The field of each layout of a batch.
+
+    Args:
+        circles: ``[B, C, 3]`` (padding slots have radius 0 far away, as everywhere in the env).
+        rectangles: ``[B, R, 4]``.
+        goal: ``[B, 2]``; goal_radius: ``[1|B, 1]``.
+        bounds: ``[1, 4]`` shared by the batch.
+        config: grid resolution and obstacle inflation.
+    """
+    device, resolution = goal.device, config.resolution
+    nx, ny = grid_shape(bounds, resolution)
+    origin = bounds[:, :2]
+    xs = origin[0, 0] + resolution * (torch.arange(nx, device=device) + 0.5)
+    ys = origin[0, 1] + resolution * (torch.arange(ny, device=device) + 0.5)
+    centres = torch.stack(torch.meshgrid(xs, ys, indexing="ij"), dim=-1).reshape(1, nx * ny, 2)
+    batch = goal.shape[0]
+    surface = geometry.obstacle_distance(centres.expand(batch, -1, -1), circles.unsqueeze(1),
+                                         rectangles.unsqueeze(1)).reshape(batch, nx, ny)
+    to_goal = torch.linalg.vector_norm(centres.reshape(1, nx, ny, 2) - goal[:, None, None], dim=-1)
+    level = (to_goal - goal_radius.reshape(-1, 1, 1)).double().cpu().numpy()  # zero on the goal circle
+    speed = torch.where(surface < config.inflation, config.inflation_speed, 1.0).double().cpu().numpy()
+    blocked = (surface <= 0).cpu().numpy()
+    out = np.full((batch, nx, ny), np.inf)
+    for b in range(batch):
+        out[b] = _travel_time(level[b], speed[b], blocked[b], resolution)
+    return GeodesicField(torch.as_tensor(out, dtype=torch.float32, device=device), origin.clone(), resolution)
+
+
+def _travel_time(level: np.ndarray, speed: np.ndarray, blocked: np.ndarray, resolution: float) -> np.ndarray:
+    """One layout's fast-marching arrival times from the zero level of ``level``; inf where blocked/unreached."""
+    inside_goal = level <= 0
+    if not (inside_goal & ~blocked).any():
+        # The goal circle is smaller than a cell or covered by obstacles: start the front at the free cell
+        # nearest to the goal centre.
+        candidates = np.where(blocked, np.inf, level)
+        if not np.isfinite(candidates).any():
+            return np.full(level.shape, np.inf)
+        index = np.unravel_index(np.argmin(candidates), level.shape)
+        level = level - level[index] - 1e-3 * resolution
+    try:
+        times = skfmm.travel_time(np.ma.MaskedArray(level, blocked), speed, dx=resolution, order=1)
+    except ValueError:  # every free cell at the goal is cut off by the mask: nothing to march from
+        return np.full(level.shape, np.inf)
+    result = np.ma.filled(times.astype(np.float64), np.inf)
+    result[level <= 0] = 0.0  # on or inside the goal circle
+    result[blocked] = np.inf
+    return result
+
+
+def sample(field: GeodesicField, points: torch.Tensor, *, cap: float) -> torch.Tensor:
+    """Bilinear field value at ``points [B|1, P, 2]`` (one field per leading index): ``[B, P]``, m.
+
+    Corners that are ``inf`` (obstacle cells next to the UAV) are left out of the interpolation and the
+    others re-weighted; a point whose four corners are all ``inf`` reads the best free cell of the 4 x 4
+    around it plus the way there, and ``cap`` if there is none. Points off the grid add their straight
+    distance to it. Everything stays finite.
+    """
+    distance, resolution = field.distance, field.resolution
+    nx, ny = distance.shape[-2:]
+    local = (points - field.origin.unsqueeze(1)) / resolution - 0.5  # grid coordinates of cell centres
+    clamped = torch.stack([local[..., 0].clamp(0, nx - 1), local[..., 1].clamp(0, ny - 1)], dim=-1)
+    outside = torch.linalg.vector_norm(local - clamped, dim=-1) * resolution  # m beyond the grid
+    i0 = clamped[..., 0].floor().clamp(max=max(nx - 2, 0)).long()
+    j0 = clamped[..., 1].floor().clamp(max=max(ny - 2, 0)).long()
+    fx, fy = clamped[..., 0] - i0, clamped[..., 1] - j0
+    flat = distance.reshape(distance.shape[0], -1).expand(points.shape[0], -1)
+    total = torch.zeros_like(fx)
+    weight = torch.zeros_like(fx)
+    for di, dj, w in ((0, 0, (1 - fx) * (1 - fy)), (1, 0, fx * (1 - fy)), (0, 1, (1 - fx) * fy), (1, 1, fx * fy)):
+        i, j = (i0 + di).clamp(max=nx - 1), (j0 + dj).clamp(max=ny - 1)
+        value = flat.gather(1, i * ny + j)
+        finite = torch.isfinite(value)
+        total = total + torch.where(finite, w * value, 0.0)
+        weight = weight + torch.where(finite, w, 0.0)
+    inside = total / weight.clamp(min=1e-9)
+    # Four obstacle corners (a gap narrower than a cell): the best free cell of the 4 x 4 around the point,
+    # plus the straight distance to it.
+    nearby = torch.full_like(fx, math.inf)
+    for di in (-1, 0, 1, 2):
+        for dj in (-1, 0, 1, 2):
+            i, j = (i0 + di).clamp(0, nx - 1), (j0 + dj).clamp(0, ny - 1)
+            offset = torch.stack([clamped[..., 0] - i, clamped[..., 1] - j], dim=-1)
+            value = flat.gather(1, i * ny + j) + torch.linalg.vector_norm(offset, dim=-1) * resolution
+            nearby = torch.minimum(nearby, value)
+    inside = torch.where(weight > 1e-6, inside, nearby)
+    return torch.where(torch.isfinite(inside), inside.clamp(max=cap), cap) + outside
+
+
+def descent(field: GeodesicField, points: torch.Tensor, *, cap: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Field value ``[B, 1]`` and the unit direction of steepest descent ``[B, 2]`` at ``points [B, 2]``.
+
+    The gradient is a central difference of :func:`sample` one cell either side; where it vanishes (a
+    ridge, or a flat capped region) the direction is zero.
+    """
+    h = field.resolution
+    offsets = torch.tensor([[0.0, 0.0], [h, 0.0], [-h, 0.0], [0.0, h], [0.0, -h]], device=points.device)
+    values = sample(field, points.unsqueeze(1) + offsets, cap=cap)  # [B, 5]
+    gradient = torch.stack([values[:, 1] - values[:, 2], values[:, 3] - values[:, 4]], dim=-1) / (2 * h)
+    norm = torch.linalg.vector_norm(gradient, dim=-1, keepdim=True)
+    direction = torch.where(norm > 1e-6, -gradient / norm.clamp(min=1e-6), 0.0)
+    return values[:, :1], direction
