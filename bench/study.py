@@ -41,6 +41,10 @@ STAGES: dict[str, tuple[list[str], str]] = {
     "ablation": (["env=mixed", "algo=fdppo", "algo.fd.k=2,3,4", "algo.fd.weights=geometric,uniform,sqrt",
                   "algo.fd.critic_heads=shared,per_segment", "seed=0,1,2", "total_frames=65536"],
                  "FD-PPO on mixed: k x segment weights x critic, 3 seeds, 65k frames"),
+    "generalist": (["env=random", "env.observation=sensor,sensor_geodesic", "env.reward.shaping=none,geodesic",
+                    "seed=0,1,2", "total_frames=300000", "eval.episodes=100", "eval.interval_frames=32768"],
+                   "the generalist: FD-PPO on random maps (sensor vs + geodesic cue x geodesic shaping), 3 seeds, "
+                   "300k frames, flown on the held-out suite"),
 }
 # Table 2 of the paper (one unpublished map; 200 test episodes).
 PAPER_TABLE2 = {"fdppo": (29.59, 377.75, 97.5), "ppo": (18.36, 431.82, 91.9)}
