@@ -283,3 +283,36 @@ def test_partial_reset_resamples_only_the_reset_envs():
 def test_start_inside_goal_circle_is_rejected() -> None:
     with pytest.raises(MapError, match=r"map.start=\[0.0, 0.0\]: lies inside the goal circle"):
         map_from_dict({"start": [0, 0], "goal": [5, 5], "goal_radius": 12})
+
+
+def test_a_goal_that_cannot_be_reached_is_refused_at_load(tmp_path) -> None:
+    from uav_rl.env.maps import goal_reachable, load_map
+
+    walls = [[250, -50, 260, 50], [340, -50, 350, 50], [250, -50, 350, -40], [250, 40, 350, 50]]
+    path = tmp_path / "boxed.yaml"
+    path.write_text(f"goal: [300, 0]\nrectangles: {walls}\n")
+    with pytest.raises(MapError, match=r"^map 'boxed': the goal \[300.0, 0.0\] cannot be reached from the start"):
+        load_map(path)
+    opened = [*walls[:3], [250, 40, 300, 50]]  # a 40 m opening in the top wall
+    assert goal_reachable(map_from_dict({"goal": [300, 0], "rectangles": opened}))
+
+
+def test_the_generalist_generator_puts_goals_anywhere_inside_and_builds_structures() -> None:
+    from uav_rl.env.config import RandomMapConfig
+    from uav_rl.env.maps import PAD_THRESHOLD, random_layouts
+
+    config = RandomMapConfig(num_circles=(0, 2), num_rectangles=(0, 0), num_structures=(2, 2),
+                             goal_distance=(250.0, 450.0), goal_angle=(0.0, 2 * math.pi))
+    layouts = random_layouts(64, config, generator=torch.Generator().manual_seed(3))
+    distance = torch.linalg.vector_norm(layouts.goal, dim=-1)
+    assert ((distance >= 250 - 1e-3) & (distance <= 450 + 1e-3)).all()
+    assert (layouts.goal >= -300 + config.clearance).all() and (layouts.goal <= 800 - config.clearance).all()
+    angles = torch.atan2(layouts.goal[:, 1], layouts.goal[:, 0])
+    assert (angles < 0).any() and (angles > math.pi / 2).any()  # not only the first quadrant
+    assert layouts.rectangles.shape[1] == config.rectangle_slots == 7
+    walls = (layouts.rectangles[..., 0] < PAD_THRESHOLD).sum(-1)
+    assert walls.max() >= 5  # two structures of 2-3 walls each (walls near start or goal are dropped)
+    thickness = torch.minimum(layouts.rectangles[..., 2] - layouts.rectangles[..., 0],
+                              layouts.rectangles[..., 3] - layouts.rectangles[..., 1])
+    real = layouts.rectangles[..., 0] < PAD_THRESHOLD
+    assert torch.allclose(thickness[real], torch.tensor(config.wall_thickness), atol=1e-3)

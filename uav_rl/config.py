@@ -211,6 +211,21 @@ class BenchmarkConfig:
 
 
 @dataclass
+class FlyConfig:
+    """Top level of ``python -m uav_rl.fly``: one episode of a policy on one map."""
+
+    map: str = "???"
+    """A YAML map file or a built-in name (simple, mixed, dense)."""
+    heading: float | None = None
+    """Initial heading, rad; null draws one from ``seed``."""
+    checkpoint: Any = None
+    """A checkpoint or run dir (its best.pt); null flies the shipped generalist."""
+    seed: int = 0
+    device: str = "cpu"
+    num_threads: int = 1
+
+
+@dataclass
 class PlanConfig:
     """Top level of ``python -m uav_rl.plan``: the env (map, kinematics, initial_heading) and the search."""
 
@@ -226,6 +241,7 @@ def register_configs() -> None:
     store.store(name="base_evaluate", node=EvaluateConfig)
     store.store(name="base_plan", node=PlanConfig)
     store.store(name="base_benchmark", node=BenchmarkConfig)
+    store.store(name="base_fly", node=FlyConfig)
     store.store(group="env", name="base_env", node=TrainEnvConfig)
     store.store(group="algo", name="base_algo", node=AlgoConfig)
     store.store(group="logger", name="base_logger", node=LoggerConfig)

@@ -32,6 +32,7 @@ class EpisodeResults:
     mean_abs_omega: torch.Tensor  # [E], rad/s
     initial_heading: torch.Tensor  # [E], rad
     trajectories: list[torch.Tensor] = field(default_factory=list)  # [T_e + 1, 2] each
+    yaw_rates: list[torch.Tensor] = field(default_factory=list)  # [T_e] each, rad/s (clamped as flown)
 
     def metrics(self) -> dict[str, float | int | None]:
         """Table-2 metrics; path length and steps are means over successful episodes (None if none)."""
@@ -71,14 +72,16 @@ def run_episodes(env: UAVEnv, policy: TensorDictModuleBase, *, deterministic: bo
     abs_omega = torch.zeros(n, device=env.device)
     initial_heading = td["heading"].squeeze(-1).clone()
     positions = [td["position"].clone()]
+    omegas = []
     with set_exploration_type(exploration):
         for _ in range(max_steps):
             td = env.step(policy(td))
             nxt = td["next"]
             live = ~finished
             episode_reward += torch.where(live, nxt["reward"].squeeze(-1), 0.0)
-            omega = td["action"].clamp(-env.config.omega_max, env.config.omega_max).abs().squeeze(-1)
-            abs_omega += torch.where(live, omega, 0.0)
+            omega = td["action"].clamp(-env.config.omega_max, env.config.omega_max).squeeze(-1)
+            omegas.append(omega)
+            abs_omega += torch.where(live, omega.abs(), 0.0)
             positions.append(torch.where(live[:, None], nxt["position"], positions[-1]))
             done_now = nxt["done"].squeeze(-1) & live
             for key in keys:
@@ -90,6 +93,8 @@ def run_episodes(env: UAVEnv, policy: TensorDictModuleBase, *, deterministic: bo
     steps = final["step_count"].clamp(min=1)
     path = torch.stack(positions, dim=1)  # [n, T + 1, 2]
     trajectories = [path[i, : int(final["step_count"][i]) + 1].cpu() for i in range(n)]
+    flown = torch.stack(omegas, dim=1).cpu()  # [n, T]
+    yaw_rates = [flown[i, : int(final["step_count"][i])] for i in range(n)]
     return EpisodeResults(
         success=final["success"].cpu(),
         collision=final["collision"].cpu(),
@@ -101,6 +106,7 @@ def run_episodes(env: UAVEnv, policy: TensorDictModuleBase, *, deterministic: bo
         mean_abs_omega=(abs_omega / steps).cpu(),
         initial_heading=initial_heading.cpu(),
         trajectories=trajectories,
+        yaw_rates=yaw_rates,
     )
 
 

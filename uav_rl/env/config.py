@@ -90,8 +90,8 @@ class RandomMapConfig:
 
     @property
     def rectangle_slots(self) -> int:
-        """Rectangle slots per layout: the free rectangles and three walls per structure (at least 1)."""
-        return max(self.num_rectangles[1] + 3 * self.num_structures[1], 1)
+        """Rectangle slots per layout: the free rectangles (at least 1 slot) and three walls per structure."""
+        return max(self.num_rectangles[1], 1) + 3 * self.num_structures[1]
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first range or size outside what the generator can use."""

@@ -147,6 +147,23 @@ def validate_map(spec: MapSpec) -> None:
     if math.dist(spec.start, spec.goal) <= spec.goal_radius:
         raise MapError(f"map.start={list(spec.start)}: lies inside the goal circle (goal {list(spec.goal)}, "
                        f"goal_radius {spec.goal_radius}); the episode would end before it starts")
+    if not goal_reachable(spec):
+        raise MapError(f"map {spec.name!r}: the goal {list(spec.goal)} cannot be reached from the start "
+                       f"{list(spec.start)} (enclosed by obstacles, or the way is narrower than "
+                       f"{REACHABILITY_CELL:g} m)")
+
+
+REACHABILITY_CELL = 5.0
+"""Grid cell of the reachability check of loaded maps, m (a gap must hold a free cell centre ~3.5 m from
+both sides to count as passable)."""
+
+
+def goal_reachable(spec: MapSpec) -> bool:
+    """Whether a flood fill on a ``REACHABILITY_CELL`` grid connects start and goal (the generator's check)."""
+    circles, rectangles = obstacle_tensors([spec])
+    layout = RandomLayouts(torch.tensor([spec.goal], dtype=torch.float32), circles, rectangles)
+    check = RandomMapConfig(grid_cell=REACHABILITY_CELL)
+    return bool(_goal_reachable(layout, check, spec.start, spec.bounds)[0])
 
 
 def obstacle_distance_at(spec: MapSpec, point: tuple[float, float]) -> float:

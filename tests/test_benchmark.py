@@ -1,0 +1,100 @@
+"""The benchmark and fly CLIs: every field on a small suite, SPL by hand, several checkpoints, bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from tests.test_train import ROOT, TINY, make_config
+from uav_rl.benchmark import SUITES_DIR, spl, suite_maps
+from uav_rl.evaluation import EpisodeResults
+from uav_rl.train import train
+
+MAP_KEYS = {"map", "episodes", "success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate", "path_length",
+            "lower_bound", "path_ratio_lower_bound", "path_ratio_planner", "planner_episodes", "spl"}
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("tiny")
+    train(make_config(*TINY, "env=simple"), folder)
+    return folder
+
+
+def cli(module: str, *args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+def results(success: list[bool], paths: list[float]) -> EpisodeResults:
+    n = len(success)
+    flags = torch.tensor(success)
+    zeros = torch.zeros(n)
+    return EpisodeResults(success=flags, collision=~flags, out_of_bounds=torch.zeros(n, dtype=torch.bool),
+                          timeout=torch.zeros(n, dtype=torch.bool), episode_reward=zeros,
+                          path_length=torch.tensor(paths), steps=zeros, mean_abs_omega=zeros, initial_heading=zeros)
+
+
+def test_spl_by_hand() -> None:
+    # bound 100: 1 * 100/100, 1 * 100/200, a failure counts 0, and a "shorter than the bound" path counts 1.
+    assert spl(results([True, True, False, True], [100.0, 200.0, 50.0, 90.0]), 100.0) == pytest.approx(2.5 / 4)
+    assert spl(results([True], [120.0]), math.inf) is None
+
+
+def test_suites_are_there_and_frozen() -> None:
+    assert [p.stem for p in suite_maps("paper")] == ["dense", "mixed", "simple"]
+    heldout = suite_maps("heldout")
+    assert len(heldout) >= 24 and {p.stem.split("_")[1] for p in heldout} == {"sparse", "medium", "dense", "trap"}
+    assert suite_maps(str(SUITES_DIR / "paper")) == suite_maps("paper")
+
+
+def test_benchmark_writes_every_field_for_two_checkpoints(run_dir: Path, tmp_path: Path) -> None:
+    suite = tmp_path / "suite"
+    suite.mkdir()
+    shutil.copy(SUITES_DIR / "paper" / "simple.yaml", suite)
+    shutil.copy(SUITES_DIR / "heldout" / "00_sparse.yaml", suite)
+    out = tmp_path / "out"
+    result = cli("uav_rl.benchmark", f"checkpoint=[{run_dir},{run_dir / 'checkpoints' / 'last.pt'}]",
+                 f"suite={suite}", "episodes=4", "planner_episodes=1", f"hydra.run.dir={out}")
+    assert result.returncode == 0, result.stderr[-2000:]
+    report = json.loads((out / "benchmark.json").read_text())
+    assert [c["checkpoint"] for c in report["checkpoints"]] == [str(run_dir / "checkpoints" / "best.pt"),
+                                                               str(run_dir / "checkpoints" / "last.pt")]
+    for run in report["checkpoints"]:
+        assert [m["map"] for m in run["maps"]] == ["00_sparse", "simple"]
+        for row in run["maps"]:
+            assert set(row) == MAP_KEYS and row["episodes"] == 4
+            rates = [row[k] for k in ("success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate")]
+            assert sum(rates) == pytest.approx(1.0)
+            assert row["lower_bound"] > 0 and 0 <= row["spl"] <= row["success_rate"]
+        assert run["mean"]["maps"] == 2
+    assert (out / "benchmark.png").is_file()
+    assert "| **mean** |" in result.stdout and str(out) in result.stdout
+
+
+def test_fly_writes_its_path_and_refuses_bad_input(run_dir: Path, tmp_path: Path) -> None:
+    out = tmp_path / "fly"
+    result = cli("uav_rl.fly", "map=simple", "heading=0.5", f"checkpoint={run_dir}", f"hydra.run.dir={out}")
+    assert result.returncode == 0, result.stderr[-2000:]
+    report = json.loads((out / "path.json").read_text())
+    assert {"success", "outcome", "path_length", "steps", "path", "yaw_rates"} <= set(report)
+    assert report["initial_heading"] == pytest.approx(0.5)
+    assert len(report["path"]) == report["steps"] + 1 and len(report["yaw_rates"]) == report["steps"]
+    assert report["path_length"] == pytest.approx(15.0 * report["steps"])
+    assert (out / "path.png").is_file()
+    assert result.stdout.startswith(f"{report['outcome']}: {report['path_length']:.1f} m in {report['steps']} steps")
+    for bad, message in (("map=nowhere.yaml", "error: map='nowhere.yaml': file not found"),
+                         ("heading=inf", "error: heading=inf: must be a finite number of radians (or null)"),
+                         (f"checkpoint={tmp_path / 'missing.pt'}", "error: checkpoint=")):
+        args = ["map=simple", f"checkpoint={run_dir}", bad, f"hydra.run.dir={tmp_path / 'bad'}"]
+        refused = cli("uav_rl.fly", *args)
+        assert refused.returncode == 2, refused.stderr
+        lines = refused.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith(message), refused.stderr
+        assert not (tmp_path / "bad").exists()

@@ -1,0 +1,158 @@
+"""The geodesic distance-to-goal field against independent computations, the cue it gives, and the shaping."""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+
+import numpy as np
+import pytest
+import torch
+from torchrl.envs.utils import step_mdp
+
+from uav_rl.env import UAVEnv
+from uav_rl.env.config import EnvConfig, GeodesicConfig
+from uav_rl.env.fields import descent, geodesic_field, sample
+from uav_rl.env.maps import PAD_COORDINATE, MapSpec
+
+BOUNDS = torch.tensor([[0.0, 0.0, 200.0, 200.0]])
+NO_CIRCLE = torch.tensor([[[PAD_COORDINATE, PAD_COORDINATE, 0.0]]])
+NO_BOX = torch.full((1, 1, 4), PAD_COORDINATE)
+GOAL = torch.tensor([[150.0, 100.0]])
+RADIUS = torch.tensor([[5.0]])
+EXACT = GeodesicConfig(resolution=5.0, inflation=0.0, inflation_speed=1.0)
+
+
+def field_of(circles=NO_CIRCLE, rectangles=NO_BOX, config=EXACT):
+    return geodesic_field(circles, rectangles, GOAL, RADIUS, BOUNDS, config)
+
+
+def centres(n: int, resolution: float) -> np.ndarray:
+    return (np.arange(n) + 0.5) * resolution
+
+
+def dijkstra_8(free: np.ndarray, sources: np.ndarray, resolution: float) -> np.ndarray:
+    """Shortest 8-connected grid paths from the source cells over free cells (an independent solver)."""
+    distance = np.full(free.shape, np.inf)
+    heap = [(0.0, i, j) for i, j in zip(*np.nonzero(sources & free), strict=True)]
+    for _, i, j in heap:
+        distance[i, j] = 0.0
+    heapq.heapify(heap)
+    steps = [(di, dj, resolution * math.hypot(di, dj)) for di in (-1, 0, 1) for dj in (-1, 0, 1) if di or dj]
+    while heap:
+        d, i, j = heapq.heappop(heap)
+        if d > distance[i, j]:
+            continue
+        for di, dj, cost in steps:
+            a, b = i + di, j + dj
+            if 0 <= a < free.shape[0] and 0 <= b < free.shape[1] and free[a, b] and d + cost < distance[a, b]:
+                distance[a, b] = d + cost
+                heapq.heappush(heap, (d + cost, a, b))
+    return distance
+
+
+def test_open_field_is_the_straight_distance_to_the_goal_circle() -> None:
+    field = field_of().distance[0].numpy()
+    xs, ys = np.meshgrid(centres(40, 5.0), centres(40, 5.0), indexing="ij")
+    straight = np.maximum(np.hypot(xs - 150, ys - 100) - 5.0, 0.0)
+    # First-order fast marching: exact along the grid axes, a few per cent high on diagonals.
+    assert np.all(field >= straight - 5.0)
+    assert np.all(field <= straight * 1.06 + 5.0)
+    assert field[30, 20] == pytest.approx(straight[30, 20], abs=2.5)  # the goal row, along x
+
+
+def test_a_wall_makes_the_way_round_longer_and_matches_an_8_connected_search() -> None:
+    wall = torch.tensor([[[100.0, 20.0, 110.0, 180.0]]])  # between x = 100 and 110, gaps at both ends
+    field = field_of(rectangles=wall).distance[0].numpy()
+    xs, ys = np.meshgrid(centres(40, 5.0), centres(40, 5.0), indexing="ij")
+    inside_wall = (xs > 100) & (xs < 110) & (ys > 20) & (ys < 180)
+    assert np.all(np.isinf(field[inside_wall])) and np.isfinite(field[~inside_wall]).all()
+    graph = dijkstra_8(~inside_wall, np.hypot(xs - 150, ys - 100) <= 5.0, 5.0)
+    free = ~inside_wall
+    # The 8-connected graph overestimates Euclidean lengths by at most 8.2 %; fast marching lies between.
+    assert np.all(field[free] <= graph[free] + 5.0)
+    assert np.all(field[free] >= graph[free] / 1.083 - 5.0)
+    behind = (10, 20)  # x = 52.5, y = 102.5: the wall is in the way
+    assert field[behind] > 97.5 + 30  # far longer than the 97.5 m straight line
+
+
+def test_an_enclosed_pocket_is_unreachable_and_the_field_decreases_along_a_free_path() -> None:
+    box = torch.tensor([[[20.0, 20.0, 80.0, 25.0], [20.0, 75.0, 80.0, 80.0],
+                         [20.0, 20.0, 25.0, 80.0], [75.0, 20.0, 80.0, 80.0]]])  # a closed square room
+    field = field_of(rectangles=box).distance[0].numpy()
+    assert np.isinf(field[10, 10])  # (52.5, 52.5), inside the room
+    assert np.isfinite(field[2, 2])
+    # Monotone along a free path: walking down the 8-connected gradient never increases the field.
+    xs, ys = np.meshgrid(centres(40, 5.0), centres(40, 5.0), indexing="ij")
+    free = np.isfinite(field)
+    graph = dijkstra_8(free, np.hypot(xs - 150, ys - 100) <= 5.0, 5.0)
+    i, j, values = 1, 38, []
+    while graph[i, j] > 0:
+        values.append(field[i, j])
+        i, j = min(((i + a, j + b) for a in (-1, 0, 1) for b in (-1, 0, 1)
+                    if 0 <= i + a < 40 and 0 <= j + b < 40), key=lambda c: graph[c])
+    assert all(b <= a + 1e-6 for a, b in itertools.pairwise(values))
+
+
+def test_sample_interpolates_and_descent_points_to_the_goal_in_the_open() -> None:
+    field = field_of()
+    grid = field.distance[0]
+    at_centre = sample(field, torch.tensor([[[52.5, 102.5]]]), cap=1e4)
+    assert at_centre.item() == pytest.approx(grid[10, 20].item(), rel=1e-6)
+    value, direction = descent(field, torch.tensor([[40.0, 60.0]]), cap=1e4)
+    to_goal = torch.tensor([110.0, 40.0]) / math.hypot(110.0, 40.0)
+    assert float(direction[0] @ to_goal) > 0.99
+    assert value.item() == pytest.approx(math.hypot(110, 40) - 5, rel=0.05)
+
+
+def test_a_point_between_obstacle_cells_still_reads_a_finite_distance() -> None:
+    # A 3 m gap between two boxes: every cell centre around it lies inside an obstacle.
+    boxes = torch.tensor([[[40.0, 0.0, 69.0, 200.0], [72.0, 0.0, 100.0, 120.0]]])
+    field = field_of(rectangles=boxes, config=GeodesicConfig(resolution=10.0, inflation=0.0))
+    # At (70.5, 110) the four surrounding cell centres (x 65/75, y 105/115) all lie inside a box.
+    value = sample(field, torch.tensor([[[70.5, 110.0]]]), cap=5000.0)
+    assert torch.isfinite(value).all() and value.item() < 5000.0
+
+
+def test_the_env_observes_the_cue_and_the_shaping_telescopes() -> None:
+    spec = MapSpec(goal=(300.0, 0.0), circles=((150.0, 0.0, 30.0),), name="one circle")
+    gamma = 0.9
+    env = UAVEnv(spec, 4, seed=0, observation="sensor_geodesic", initial_heading=0.0, reward_terms=True,
+                 reward={"shaping": "geodesic", "shaping_gamma": gamma})
+    assert env.observation_size == 5 + env.config.n_rays + 3
+    td = env.reset()
+    assert td["observation"][:, -3] == pytest.approx(float(sample(env._field, td["position"][:1, None], cap=3000)[0]) / 300)
+    actions = torch.tensor([[0.3], [-0.3], [1.0], [0.0]])  # round the circle either way, circle, or crash
+    steps = []
+    for _ in range(60):  # each env's first episode is summed below; stepping past its end does not matter
+        td = env.step(td.set("action", actions))
+        steps.append(td.clone())
+        td = step_mdp(td)
+    rollout = torch.stack(steps, dim=1)
+    done = rollout["next", "done"].squeeze(-1)
+    for n in range(4):
+        end = int(done[n].nonzero()[0]) if done[n].any() else 59
+        terms = rollout["next", "reward_terms", "shaping"][n, : end + 1, 0]
+        discount = gamma ** torch.arange(end + 1, dtype=torch.float32)
+        start = sample(env._field, rollout["position"][n, :1][None], cap=3000).item()
+        nxt = rollout["next"][n, end]
+        if nxt["success"]:
+            final = 0.0
+        elif nxt["collision"] or nxt["out_of_bounds"]:
+            final = -sample(env._field, rollout["position"][n, end][None, None], cap=3000).item() / 10
+        else:
+            final = -sample(env._field, nxt["position"][None, None], cap=3000).item() / 10
+        expected = gamma ** (end + 1) * final + start / 10
+        assert float((discount * terms).sum()) == pytest.approx(expected, rel=1e-4, abs=1e-3)
+    # The paper's own terms do not see the shaping: the total is their sum plus it.
+    t = rollout["next", "reward_terms"]
+    paper = t["r1"] + t["r2"] + t["r3"] + t["distance"] + t["collision"]
+    torch.testing.assert_close(rollout["next", "reward"], paper + t["shaping"])
+
+
+def test_geodesic_config_is_validated() -> None:
+    with pytest.raises(ValueError, match=r"^geodesic.inflation_speed=0.0: must be in \(0, 1\]"):
+        EnvConfig(geodesic={"inflation_speed": 0.0})
+    with pytest.raises(ValueError, match=r"^reward.shaping='potential': must be one of \('none', 'geodesic'\)"):
+        EnvConfig(reward={"shaping": "potential"})

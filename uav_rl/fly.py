@@ -1,0 +1,93 @@
+"""``python -m uav_rl.fly map=FILE [heading=RAD] [checkpoint=PATH]``: one flight of a policy on your map.
+
+With no checkpoint it flies the shipped generalist (uav_rl/pretrained/generalist.pt): no training needed.
+Writes ``path.json`` (success, outcome, path_length, steps, path [[x, y], ...], yaw_rates) and ``path.png``
+into its run dir and prints one line: the outcome and the length against the visibility-graph lower bound.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import hydra
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from uav_rl import build
+from uav_rl import checkpoint as ckpt
+from uav_rl.cli import run_app, to_dataclass
+from uav_rl.config import (
+    CONF_DIR,
+    ConfigError,
+    FlyConfig,
+    TrainConfig,
+    register_configs,
+    upgrade_stored_config,
+)
+from uav_rl.env.maps import MapSpec, load_map
+from uav_rl.evaluation import run_episodes
+from uav_rl.planners import visibility_lower_bound
+from uav_rl.plotting import plot_map
+
+register_configs()
+
+
+def outcome(success: bool, collision: bool, out_of_bounds: bool) -> str:
+    return "success" if success else "collision" if collision else "out_of_bounds" if out_of_bounds else "timeout"
+
+
+def fly(cfg: FlyConfig, run_dir: Path) -> dict[str, Any]:
+    torch.set_num_threads(cfg.num_threads)
+    source = ckpt.resolve_checkpoint(cfg.checkpoint)
+    state = ckpt.load_checkpoint(source)
+    stored = OmegaConf.merge(OmegaConf.structured(TrainConfig), upgrade_stored_config(state["config"]))
+    config = to_dataclass(stored, TrainConfig)
+    config.env.map = cfg.map
+    config.env.initial_heading = cfg.heading
+    env, actor = build.policy_for(state, config, num_envs=1, seed=cfg.seed, device=build.resolve_device(cfg.device))
+    results = run_episodes(env, actor)
+    spec = load_map(cfg.map)
+    assert isinstance(spec, MapSpec)
+    result = outcome(bool(results.success[0]), bool(results.collision[0]), bool(results.out_of_bounds[0]))
+    bound = visibility_lower_bound(spec).length
+    report = {
+        "map": cfg.map,
+        "checkpoint": str(source),
+        "initial_heading": float(results.initial_heading[0]),
+        "success": result == "success",
+        "outcome": result,
+        "path_length": float(results.path_length[0]),
+        "steps": int(results.steps[0]),
+        "lower_bound": round(bound, 2) if math.isfinite(bound) else None,
+        "path": results.trajectories[0].tolist(),
+        "yaw_rates": results.yaw_rates[0].tolist(),
+    }
+    ckpt.write_json(run_dir / "path.json", report)
+    plot_map(spec, trajectories=[results.trajectories[0]], successes=[report["success"]], path=run_dir / "path.png",
+             title=f"{spec.name}: {result}, {report['path_length']:.1f} m")
+    ratio = f" = {report['path_length'] / bound:.3f} x the lower bound {bound:.1f} m" if math.isfinite(bound) else ""
+    print(f"{result}: {report['path_length']:.1f} m in {report['steps']} steps{ratio} -> {run_dir} (path.json, path.png)")
+    return report
+
+
+def check_fly(cfg: FlyConfig) -> None:
+    if cfg.map == "random":
+        raise ConfigError("map='random': fly needs a fixed layout (a YAML file or simple, mixed, dense)")
+    load_map(cfg.map)
+    if cfg.heading is not None and not math.isfinite(cfg.heading):
+        raise ConfigError(f"heading={cfg.heading!r}: must be a finite number of radians (or null)")
+    ckpt.load_checkpoint(cfg.checkpoint)
+
+
+@hydra.main(version_base=None, config_path=CONF_DIR, config_name="fly")
+def main(cfg: DictConfig) -> None:
+    code = run_app(cfg, FlyConfig, fly, check=check_fly)
+    if code:
+        sys.exit(code)
+
+
+if __name__ == "__main__":
+    main()
