@@ -26,9 +26,13 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import DOCS, git_revision, write_section
 
+from uav_rl.benchmark import benchmark_checkpoint, markdown_report, suite_maps
+from uav_rl.checkpoint import resolve_checkpoint
 from uav_rl.compare import Improvement, find_runs, group_rows, improvements, markdown_table, write_curves
+from uav_rl.config import BenchmarkConfig
 from uav_rl.env import BUILTIN_MAPS
 from uav_rl.planners import plan, visibility_lower_bound
+from uav_rl.plotting import plot_suite
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = DOCS / "RESULTS.md"
@@ -120,6 +124,68 @@ def report_stage(stage: str, jobs: int) -> tuple[list[dict], list[Improvement]]:
     return rows, improvements(runs, "fdppo", "ppo")
 
 
+GENERALIST_EPISODES, GENERALIST_PLANNER_EPISODES = 100, 2
+
+
+def report_generalist(jobs: int) -> None:
+    """Fly every generalist run's best.pt on the held-out and the paper suites; per group means over seeds."""
+    overrides, title = STAGES["generalist"]
+    runs = find_runs([sweep_dir("generalist")])
+    settings = BenchmarkConfig(episodes=GENERALIST_EPISODES, planner_episodes=GENERALIST_PLANNER_EPISODES)
+    per_group: dict[str, list[tuple[dict, dict, Path]]] = {}
+    for run in sorted(runs, key=lambda r: (r.group, r.summary["seed"])):
+        source = resolve_checkpoint(run.path)
+        heldout, panels = benchmark_checkpoint(source, suite_maps("heldout"), settings, torch.device("cpu"))
+        paper, _ = benchmark_checkpoint(source, suite_maps("paper"), BenchmarkConfig(planner_episodes=0),
+                                        torch.device("cpu"))
+        per_group.setdefault(run.group, []).append((heldout, paper, source))
+        if run.summary["seed"] == 0:
+            name = "generalist_" + "_".join(o.split("=")[1] for o in run.overrides if o.startswith("env.")) + ".png"
+            plot_suite(panels, path=DOCS / "figures" / name)
+    lines = ["| group | seeds | held-out success % (mean over maps; min-max over seeds) | maps ≥ 97.5 % | "
+             "path / lower bound | path / hybrid A* | SPL | paper maps success % | training s |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    best = None
+    for group, items in sorted(per_group.items()):
+        def stat(key: str, which: str = "heldout", items: list = items) -> str:
+            values = [(h if which == "heldout" else p)["mean"][key] for h, p, _ in items]
+            values = [v for v in values if v is not None]
+            if not values:
+                return "–"
+            scale = 100 if key == "success_rate" else 1
+            digits = 1 if scale == 100 else 3
+            return (f"{scale * statistics.mean(values):.{digits}f} ({scale * min(values):.{digits}f}-"
+                    f"{scale * max(values):.{digits}f})")
+        seconds = [r.summary["wall_time_s"] for r in runs if r.group == group]
+        at_target = "/".join(str(h["mean"]["maps_at_97_5"]) for h, _, _ in items)
+        lines.append(f"| {group} | {len(items)} | {stat('success_rate')} | {at_target} of {items[0][0]['mean']['maps']} "
+                     f"| {stat('path_ratio_lower_bound')} | {stat('path_ratio_planner')} | {stat('spl')} | "
+                     f"{stat('success_rate', 'paper')} | {statistics.mean(seconds):.0f} |")
+        for heldout, paper, source in items:
+            key = (heldout["mean"]["success_rate"], heldout["mean"]["spl"] or 0.0)
+            if best is None or key > best[0]:
+                best = (key, source, group, heldout, paper)
+    command = (f"python -m uav_rl.train -m hydra/launcher=joblib hydra.launcher.n_jobs={jobs} logger=csv "
+               f"progress=false {' '.join(overrides)}")
+    made = sweep_dir("generalist") / "REVISION"
+    revision = made.read_text().strip() if made.is_file() else "unknown"
+    body = (f"### {title}\n\nSweep: `{command}` ({len(runs)} runs, `multirun/study/generalist`, made at revision "
+            f"{revision}); each run's `checkpoints/best.pt` flown with `python -m uav_rl.benchmark "
+            f"checkpoint=RUN suite=heldout episodes={GENERALIST_EPISODES} "
+            f"planner_episodes={GENERALIST_PLANNER_EPISODES}` and `suite=paper` (100 episodes per map, headings "
+            "from seed 0 + 20 000, never the training or training-evaluation ones).\n\n" + "\n".join(lines))
+    if best is not None:
+        _, source, group, heldout, paper = best
+        body += (f"\n\nBest single run: {group}, `{source}`: held-out {100 * heldout['mean']['success_rate']:.1f} % "
+                 f"({heldout['mean']['maps_at_97_5']}/{heldout['mean']['maps']} maps ≥ 97.5 %), paper maps "
+                 f"{100 * paper['mean']['success_rate']:.1f} %. Per map:\n\n"
+                 + markdown_report({"checkpoints": [heldout]}) + "\n\n" + markdown_report({"checkpoints": [paper]}))
+        figures = sorted((DOCS / "figures").glob("generalist_*.png"))
+        body += "\n\n" + "\n".join(f"![{f.stem}: seed-0 paths on the held-out suite](figures/{f.name})" for f in figures)
+    write_section("study-generalist", body, path=RESULTS)
+    print(body)
+
+
 def references(headings: int = 8) -> dict[str, tuple[float | None, int, float]]:
     """Per map: mean hybrid-A* path over evenly spaced start headings (None if none found), how many were
     found, and the visibility lower bound."""
@@ -179,7 +245,8 @@ def table2(rows_by_stage: dict[str, list[dict]], improvements_by_stage: dict[str
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--stages", nargs="+", default=list(STAGES), choices=list(STAGES))
+    parser.add_argument("--stages", nargs="+", default=[s for s in STAGES if s != "generalist"], choices=list(STAGES),
+                        help="default: the reproduction stages; `generalist` is its own (~40 min)")
     parser.add_argument("--jobs", type=int, default=2, help="parallel training jobs (joblib launcher)")
     parser.add_argument("--force", action="store_true", help="rerun stages whose runs are already there")
     parser.add_argument("--report-only", action="store_true", help="only rebuild the tables from existing runs")
@@ -189,9 +256,14 @@ def main() -> None:
     for stage in args.stages:
         if not args.report_only:
             run_stage(stage, args.jobs, args.force)
+        if stage == "generalist":
+            if sweep_dir(stage).exists():
+                report_generalist(args.jobs)
+            continue
         if sweep_dir(stage).exists():
             rows[stage], pairs[stage] = report_stage(stage, args.jobs)
-    table2(rows, pairs)
+    if rows:  # the Table-2 section needs at least one of the reproduction stages
+        table2(rows, pairs)
 
 
 if __name__ == "__main__":

@@ -97,32 +97,38 @@ def fly_map(state: dict[str, Any], config: TrainConfig, spec: MapSpec, cfg: Benc
     return row, results
 
 
+def benchmark_checkpoint(source: Path, maps: list[Path], cfg: BenchmarkConfig, device: torch.device,
+                         ) -> tuple[dict[str, Any], list[tuple[MapSpec, Any, Any, str]]]:
+    """One checkpoint on every map: its entry of benchmark.json and the figure's panels (paths per map)."""
+    state = ckpt.load_checkpoint(source)
+    stored = OmegaConf.merge(OmegaConf.structured(TrainConfig), upgrade_stored_config(state["config"]))
+    rows, panels = [], []
+    for map_path in tqdm(maps, desc=source.name, unit="map"):
+        spec = load_map(map_path)
+        assert isinstance(spec, MapSpec)
+        config = to_dataclass(stored, TrainConfig)
+        config.env.map = str(map_path)
+        row, results = fly_map(state, config, spec, cfg, device)
+        rows.append(row)
+        shown = slice(0, cfg.paths_per_map)
+        panels.append((spec, results.trajectories[shown], results.success[shown].tolist(),
+                       f"{spec.name}: {100 * row['success_rate']:.0f} %"))
+    entry = {"checkpoint": str(source), "frames": state.get("frames"), "maps": rows, "mean": _mean_row(rows)}
+    return entry, panels
+
+
 def benchmark(cfg: BenchmarkConfig, run_dir: Path) -> dict[str, Any]:
     """Every checkpoint on every map of the suite; writes benchmark.json and benchmark.png."""
     torch.set_num_threads(cfg.num_threads)
     device = build.resolve_device(cfg.device)
     maps = suite_maps(cfg.suite)
-    specs = [load_map(path) for path in maps]
     report: dict[str, Any] = {"suite": cfg.suite, "episodes": cfg.episodes, "seed": cfg.seed, "checkpoints": []}
-    panels = []
     for index, path in enumerate(checkpoints_of(cfg.checkpoint)):
-        source = ckpt.resolve_checkpoint(path)
-        state = ckpt.load_checkpoint(source)
-        stored = OmegaConf.merge(OmegaConf.structured(TrainConfig), upgrade_stored_config(state["config"]))
-        rows = []
-        for map_path, spec in tqdm(list(zip(maps, specs, strict=True)), desc=source.name, unit="map"):
-            config = to_dataclass(stored, TrainConfig)
-            config.env.map = str(map_path)
-            row, results = fly_map(state, config, spec, cfg, device)
-            rows.append(row)
-            if index == 0:
-                shown = slice(0, cfg.paths_per_map)
-                panels.append((spec, results.trajectories[shown], results.success[shown].tolist(),
-                               f"{spec.name}: {100 * row['success_rate']:.0f} %"))
-        report["checkpoints"].append({"checkpoint": str(source), "frames": state.get("frames"),
-                                      "maps": rows, "mean": _mean_row(rows)})
+        entry, panels = benchmark_checkpoint(ckpt.resolve_checkpoint(path), maps, cfg, device)
+        report["checkpoints"].append(entry)
+        if index == 0:
+            plot_suite(panels, path=run_dir / "benchmark.png")
     ckpt.write_json(run_dir / "benchmark.json", report)
-    plot_suite(panels, path=run_dir / "benchmark.png")
     print(markdown_report(report))
     print(f"-> {run_dir} (benchmark.json, benchmark.png)")
     return report
@@ -146,9 +152,9 @@ def markdown_report(report: dict[str, Any]) -> str:
         return "–" if value is None else format(value, spec)
 
     runs = report["checkpoints"]
-    header = "| map | " + " | ".join(f"{Path(r['checkpoint']).parent.parent.name or r['checkpoint']}: success % · "
-                                      "path/bound · path/A* · SPL" for r in runs) + " |"
-    lines = [header, "|---" * (1 + len(runs)) + "|"]
+    legend = [f"[{i + 1}] {r['checkpoint']} ({r['frames']} frames)" for i, r in enumerate(runs)]
+    header = "| map | " + " | ".join(f"[{i + 1}] success % · path/bound · path/A* · SPL" for i in range(len(runs)))
+    lines = [*legend, "", header + " |", "|---" * (1 + len(runs)) + "|"]
     for i, row in enumerate(runs[0]["maps"]):
         cells = []
         for run in runs:

@@ -132,7 +132,8 @@ def sample(field: GeodesicField, points: torch.Tensor, *, cap: float) -> torch.T
             value = flat.gather(1, i * ny + j) + torch.linalg.vector_norm(offset, dim=-1) * resolution
             nearby = torch.minimum(nearby, value)
     inside = torch.where(weight > 1e-6, inside, nearby)
-    return torch.where(torch.isfinite(inside), inside.clamp(max=cap), cap) + outside
+    result: torch.Tensor = torch.where(torch.isfinite(inside), inside.clamp(max=cap), cap) + outside
+    return result
 
 
 def descent(field: GeodesicField, points: torch.Tensor, *, cap: float) -> tuple[torch.Tensor, torch.Tensor]:
