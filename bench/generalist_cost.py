@@ -23,7 +23,7 @@ from common import bench_config, write_section
 from uav_rl.env import UAVEnv
 from uav_rl.env.config import GeodesicConfig, RandomMapConfig
 from uav_rl.env.fields import geodesic_field
-from uav_rl.env.maps import random_layouts
+from uav_rl.env.generator import random_layouts
 
 STEPS = 100  # env steps per timed rollout
 

@@ -19,7 +19,8 @@ import torch
 import yaml
 
 from uav_rl.env.config import RandomMapConfig
-from uav_rl.env.maps import BUILTIN_MAPS, PAD_THRESHOLD, MapSpec, random_layouts
+from uav_rl.env.generator import random_layouts
+from uav_rl.env.maps import BUILTIN_MAPS, PAD_THRESHOLD, MapSpec
 
 SUITES = Path(__file__).resolve().parents[1] / "uav_rl" / "benchmarks"
 SEED_BASE = 7_000_000  # held-out seeds: training seeds are small integers

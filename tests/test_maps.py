@@ -11,7 +11,8 @@ import torch
 import yaml
 
 from uav_rl.env import BUILTIN_MAPS, MAP_NAMES, MapError, MapSpec, RandomMapConfig, UAVEnv, load_map
-from uav_rl.env.maps import RandomLayouts, _goal_reachable, map_from_dict, obstacle_tensors, random_layouts
+from uav_rl.env.generator import random_layouts
+from uav_rl.env.maps import RandomLayouts, map_from_dict, obstacle_tensors, reachable_on_grid
 
 # ------------------------------------------------------------------ built-in maps and loading
 
@@ -251,7 +252,7 @@ def test_flood_fill_sees_walls_and_gaps(gap, reachable):
         circles=torch.tensor([[[1e6, 1e6, 0.0]]]),
         rectangles=walls[None],
     )
-    assert _goal_reachable(layout, CONFIG, (0.0, 0.0), ((-300.0, 800.0), (-300.0, 800.0))).tolist() == [reachable]
+    assert reachable_on_grid(layout, CONFIG, (0.0, 0.0), ((-300.0, 800.0), (-300.0, 800.0))).tolist() == [reachable]
     assert _reachable_by_bfs((0.0, 0.0), (200.0, 100.0), layout.circles[0].numpy(), walls.numpy()) is reachable
 
 
@@ -299,7 +300,8 @@ def test_a_goal_that_cannot_be_reached_is_refused_at_load(tmp_path) -> None:
 
 def test_the_generalist_generator_puts_goals_anywhere_inside_and_builds_structures() -> None:
     from uav_rl.env.config import RandomMapConfig
-    from uav_rl.env.maps import PAD_THRESHOLD, random_layouts
+    from uav_rl.env.generator import random_layouts
+    from uav_rl.env.maps import PAD_THRESHOLD
 
     config = RandomMapConfig(num_circles=(0, 2), num_rectangles=(0, 0), num_structures=(2, 2),
                              goal_distance=(250.0, 450.0), goal_angle=(0.0, 2 * math.pi))

@@ -1,4 +1,6 @@
-"""Maps: the built-in layouts, YAML/dict loading with validation, and the random map generator.
+"""Maps: the built-in layouts, YAML/dict loading with validation, and the reachability check.
+
+The random-map generator is :mod:`uav_rl.env.generator`.
 
 The paper does not publish its maps; ``simple``, ``mixed`` and ``dense`` reconstruct Fig. 6, 8 and 10 at
 the paper's scale (start (0, 0), goal (250, 250): a straight start-goal distance of 353.6 m).
@@ -163,7 +165,7 @@ def goal_reachable(spec: MapSpec) -> bool:
     circles, rectangles = obstacle_tensors([spec])
     layout = RandomLayouts(torch.tensor([spec.goal], dtype=torch.float32), circles, rectangles)
     check = RandomMapConfig(grid_cell=REACHABILITY_CELL)
-    return bool(_goal_reachable(layout, check, spec.start, spec.bounds)[0])
+    return bool(reachable_on_grid(layout, check, spec.start, spec.bounds)[0])
 
 
 def obstacle_distance_at(spec: MapSpec, point: tuple[float, float]) -> float:
@@ -237,200 +239,13 @@ class RandomLayouts(NamedTuple):
     rectangles: torch.Tensor  # [B, R, 4]
 
 
-def random_layouts(
-    num: int,
-    config: RandomMapConfig,
-    *,
-    generator: torch.Generator,
-    start: tuple[float, float] = (0.0, 0.0),
-    bounds: tuple[tuple[float, float], tuple[float, float]] = PAPER_BOUNDS,
-    device: torch.device | str = "cpu",
-) -> RandomLayouts:
-    """Sample ``num`` layouts with a reachable goal, batched (resampling only the failures).
-
-    Obstacles that come within ``config.clearance`` of the start or goal are dropped (become padding);
-    reachability is a flood fill on an occupancy grid of ``config.grid_cell`` metres.
-    """
-    goal = torch.empty(num, 2, device=device)
-    circles = torch.empty(num, config.num_circles[1] or 1, 3, device=device)
-    rectangles = torch.empty(num, config.rectangle_slots, 4, device=device)
-    pending = torch.arange(num, device=device)
-    for _ in range(config.max_tries):
-        layout = _sample_layouts(len(pending), config, generator, start, bounds, device)
-        ok = _goal_reachable(layout, config, start, bounds)
-        accepted = pending[ok]
-        goal[accepted], circles[accepted], rectangles[accepted] = (
-            layout.goal[ok], layout.circles[ok], layout.rectangles[ok]
-        )
-        pending = pending[~ok]
-        if len(pending) == 0:
-            return RandomLayouts(goal, circles, rectangles)
-    raise MapError(
-        f"map=random: {len(pending)} layout(s) stayed unreachable after random.max_tries={config.max_tries}; "
-        "lower random.num_circles / random.num_rectangles or their sizes"
-    )
-
-
-def _uniform(
-    shape: tuple[int, ...], low: float, high: float, generator: torch.Generator, device: torch.device | str
-) -> torch.Tensor:
-    return low + (high - low) * torch.rand(shape, generator=generator, device=device)
-
-
-def _count_mask(
-    num: int, count_range: tuple[int, int], generator: torch.Generator, device: torch.device | str
-) -> torch.Tensor:
-    low, high = count_range
-    counts = torch.randint(low, high + 1, (num, 1), generator=generator, device=device)
-    return torch.arange(max(high, 1), device=device) < counts
-
-
-def _sample_layouts(
-    num: int,
-    config: RandomMapConfig,
-    generator: torch.Generator,
-    start: tuple[float, float],
-    bounds: tuple[tuple[float, float], tuple[float, float]],
-    device: torch.device | str,
-) -> RandomLayouts:
-    start_t = torch.tensor(start, dtype=torch.float32, device=device)
-    goal = _sample_goals(num, config, generator, start_t, bounds, device)
-    low = torch.minimum(goal, start_t) - config.margin  # [num, 2]
-    high = torch.maximum(goal, start_t) + config.margin
-
-    num_c, num_r = max(config.num_circles[1], 1), max(config.num_rectangles[1], 1)
-    centres = low[:, None] + (high - low)[:, None] * torch.rand(num, num_c, 2, generator=generator, device=device)
-    radii = _uniform((num, num_c, 1), *config.circle_radius, generator, device)
-    circles = torch.cat([centres, radii], dim=-1)
-    corner = low[:, None] + (high - low)[:, None] * torch.rand(num, num_r, 2, generator=generator, device=device)
-    size = _uniform((num, num_r, 2), *config.rectangle_size, generator, device)
-    rectangles = torch.cat([corner, corner + size], dim=-1)
-
-    pad_c = torch.tensor([PAD_COORDINATE, PAD_COORDINATE, 0.0], device=device)
-    pad_r = torch.full((4,), PAD_COORDINATE, device=device)
-    keep_c = _count_mask(num, config.num_circles, generator, device)
-    keep_r = _count_mask(num, config.num_rectangles, generator, device)
-    if config.num_structures[1] > 0:
-        walls, keep_walls = _sample_structures(num, config, generator, start_t, goal, device)
-        rectangles, keep_r = torch.cat([rectangles, walls], dim=1), torch.cat([keep_r, keep_walls], dim=1)
-    # Keep start and goal clear: drop obstacles whose surface comes within `clearance` of either.
-    for point in (start_t.expand(num, 2), goal):
-        keep_c &= geometry.circle_signed_distance(point, circles) > config.clearance
-        keep_r &= geometry.rectangle_signed_distance(point, rectangles) > config.clearance
-    circles = torch.where(keep_c[..., None], circles, pad_c)
-    rectangles = torch.where(keep_r[..., None], rectangles, pad_r)
-    return RandomLayouts(goal, circles, rectangles)
-
-
-def _sample_goals(
-    num: int,
-    config: RandomMapConfig,
-    generator: torch.Generator,
-    start: torch.Tensor,
-    bounds: tuple[tuple[float, float], tuple[float, float]],
-    device: torch.device | str,
-) -> torch.Tensor:
-    """Goals at ``goal_distance`` from the start in a direction of ``goal_angle``, inside the bounds less
-    ``clearance``: the ones outside are drawn again (no extra draws when none is outside)."""
-    (x_lo, x_hi), (y_lo, y_hi) = bounds
-    low = torch.tensor([x_lo, y_lo], device=device) + config.clearance
-    high = torch.tensor([x_hi, y_hi], device=device) - config.clearance
-    goal = torch.empty(num, 2, device=device)
-    pending = torch.arange(num, device=device)
-    for _ in range(100):
-        count = len(pending)
-        distance = _uniform((count, 1), *config.goal_distance, generator, device)
-        angle = _uniform((count, 1), *config.goal_angle, generator, device)
-        drawn = start + distance * torch.cat([torch.cos(angle), torch.sin(angle)], dim=-1)
-        inside = ((drawn >= low) & (drawn <= high)).all(-1)
-        goal[pending[inside]] = drawn[inside]
-        pending = pending[~inside]
-        if len(pending) == 0:
-            return goal
-    raise MapError(f"map=random: no goal at random.goal_distance={list(config.goal_distance)} in "
-                   f"random.goal_angle={list(config.goal_angle)} lies inside the bounds {list(bounds)}")
-
-
-# Concave structures, as boxes in a local frame: a along the start-goal axis (towards the goal), b across it;
-# each box is (a_lo, b_lo, a_hi, b_hi) in units of (depth, width, thickness) combined below.
-STRUCTURE_KINDS = ("u_shape", "corridor", "gap_wall")
-
-
-def _sample_structures(
-    num: int,
-    config: RandomMapConfig,
-    generator: torch.Generator,
-    start: torch.Tensor,
-    goal: torch.Tensor,
-    device: torch.device | str,
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """Up to ``num_structures[1]`` concave structures per map, three wall rectangles each: ``[num, 3S, 4]``
-    and which walls exist ``[num, 3S]``.
-
-    A U-shape (and its narrow, deeper cousin, the dead-end corridor) opens towards the start with its back
-    wall on the goal side, astride the start-goal line: the pocket a reactive policy flies into. A wall with
-    one gap crosses the line. Walls are axis-aligned: the structure faces the dominant axis of the line.
-    """
-    count = max(config.num_structures[1], 1)
-    shape = (num, count)
-    kind = torch.randint(0, len(STRUCTURE_KINDS), shape, generator=generator, device=device)
-    along = _uniform(shape, 0.35, 0.7, generator, device)  # where on the start-goal line
-    lateral = _uniform(shape, -0.25, 0.25, generator, device)  # offset across it, in widths
-    width = _uniform(shape, *config.structure_size, generator, device)
-    depth = _uniform(shape, *config.structure_size, generator, device)
-    gap = _uniform(shape, *config.gap, generator, device)
-    gap_centre = _uniform(shape, -0.25, 0.25, generator, device)  # in widths
-    corridor = kind == 1
-    width = torch.where(corridor, (width / 2.5).clamp(min=config.gap[0]), width)
-    depth = torch.where(corridor, depth * 1.5, depth)
-    t = config.wall_thickness
-    half_w, half_d = width / 2, depth / 2
-    zero = torch.zeros_like(width)
-    # U / corridor: back wall, two side walls. Gap wall: two pieces of one wall, across the line.
-    u_boxes = torch.stack([
-        torch.stack([half_d - t, -half_w, half_d, half_w], -1),
-        torch.stack([-half_d, half_w - t, half_d, half_w], -1),
-        torch.stack([-half_d, -half_w, half_d, -half_w + t], -1),
-    ], dim=2)  # [num, S, 3, 4]
-    g = gap_centre * width
-    gap_boxes = torch.stack([
-        torch.stack([-zero - t / 2, -width, zero + t / 2, g - gap / 2], -1),
-        torch.stack([-zero - t / 2, g + gap / 2, zero + t / 2, width], -1),
-        torch.stack([zero, zero, zero, zero], -1),
-    ], dim=2)
-    is_gap = (kind == 2)[..., None, None]
-    boxes = torch.where(is_gap, gap_boxes, u_boxes)
-    exists = torch.ones(num, count, 3, dtype=torch.bool, device=device)
-    exists[..., 2] = kind != 2
-
-    line = goal - start  # [num, 2]
-    centre = start[None] + along[..., None] * line[:, None]  # [num, S, 2]
-    x_major_1d = line[:, 0].abs() >= line[:, 1].abs()  # [num]: the structure faces along x
-    towards = torch.where(x_major_1d, line[:, 0].sign(), line[:, 1].sign())
-    sign = torch.where(towards == 0, 1.0, towards)[:, None, None]  # [num, 1, 1]: +1 if the goal is on +a
-    x_major = x_major_1d[:, None, None]
-    a_lo, b_lo, a_hi, b_hi = (boxes[..., i] for i in range(4))  # [num, S, 3]
-    shift = (lateral * width)[..., None]
-    a1, a2 = sign * a_lo, sign * a_hi
-    b1, b2 = b_lo + shift, b_hi + shift
-    a_min, a_max = torch.minimum(a1, a2), torch.maximum(a1, a2)
-    cx, cy = centre[..., :1], centre[..., 1:]
-    xm = x_major.expand_as(a_min)
-    x_lo = torch.where(xm, cx + a_min, cx + b1)
-    x_hi = torch.where(xm, cx + a_max, cx + b2)
-    y_lo = torch.where(xm, cy + b1, cy + a_min)
-    y_hi = torch.where(xm, cy + b2, cy + a_max)
-    walls = torch.stack([x_lo, y_lo, x_hi, y_hi], dim=-1).reshape(num, 3 * count, 4)
-    keep = exists & _count_mask(num, config.num_structures, generator, device)[..., None]
-    return walls, keep.reshape(num, 3 * count)
-
-
-def _goal_reachable(
+def reachable_on_grid(
     layout: RandomLayouts,
     config: RandomMapConfig,
     start: tuple[float, float],
     bounds: tuple[tuple[float, float], tuple[float, float]],
 ) -> torch.Tensor:
+    # (config.grid_cell is the cell size; the generator passes its own config, map loading a 5 m one.)
     """Flood fill from the start cell over free grid cells until the goal cell is reached; [B] bool.
 
     The grid of each map covers its start, goal and obstacles grown by two free cells (clipped to the

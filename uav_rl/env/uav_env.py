@@ -19,7 +19,8 @@ from torchrl.envs import EnvBase
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.dynamics import TWO_PI, wrap_heading
 from uav_rl.env.fields import GeodesicField, geodesic_field, grid_shape
-from uav_rl.env.maps import PAD_THRESHOLD, MapSpec, RandomLayouts, load_map, obstacle_tensors, random_layouts
+from uav_rl.env.generator import random_layouts
+from uav_rl.env.maps import PAD_THRESHOLD, MapSpec, RandomLayouts, load_map, obstacle_tensors
 from uav_rl.env.reward import RewardTerms
 from uav_rl.env.step import Layout, observe, transition
 
