@@ -180,8 +180,9 @@ class EvaluateConfig:
     """Top level of ``python -m uav_rl.evaluate``: the checkpoint's stored config is the default; the
     overrides given on the command line (``env=...``, ``env.*``, ``eval.*``, ``seed``) replace its values."""
 
-    checkpoint: str = "???"
-    """Path to a checkpoint written by ``uav_rl.train`` (``.../checkpoints/last.pt``)."""
+    checkpoint: Any = None
+    """A checkpoint written by ``uav_rl.train``, or a run dir (its ``checkpoints/best.pt``); null: the shipped
+    generalist."""
     env: TrainEnvConfig = field(default_factory=TrainEnvConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     seed: int = 0

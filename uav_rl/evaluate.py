@@ -62,7 +62,7 @@ def evaluate_checkpoint(cfg: EvaluateConfig, run_dir: Path) -> dict[str, Any]:
     env, actor = build.policy_for(state, config, num_envs=config.eval.episodes,
                                   seed=config.seed + config.eval.seed_offset, device=device)
     results = run_episodes(env, actor)
-    metrics = {"checkpoint": str(cfg.checkpoint), "algo": config.algo.name, "env": config.env.map,
+    metrics = {"checkpoint": str(ckpt.resolve_checkpoint(cfg.checkpoint)), "algo": config.algo.name, "env": config.env.map,
                "seed": config.seed, "frames": state["frames"], **results.metrics()}
     if not env.is_random:
         metrics.update(optimality(env, results, planner=config.eval.planner))
