@@ -84,3 +84,11 @@ def test_plan_cli_rejects_random_map(tmp_path: Path) -> None:
                          capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert run.returncode == 2
     assert run.stderr.strip().startswith("error: env.map='random'")
+
+
+def test_the_planner_ignores_observation_and_shaping_settings() -> None:
+    spec = WALL
+    plain = plan(spec, initial_heading=0.5)
+    geodesic = plan(spec, initial_heading=0.5,
+                    env_config=EnvConfig(observation="sensor_geodesic", reward={"shaping": "geodesic"}))
+    assert geodesic.success and geodesic.path_length == plain.path_length

@@ -10,6 +10,7 @@ them in one tensor call: much faster, near-optimal.
 
 from __future__ import annotations
 
+import dataclasses
 import heapq
 import math
 import time
@@ -79,7 +80,9 @@ def plan(
         obstacle_observation=torch.zeros(1, 0),
     )
     # The planner needs no observation: the paper's is the cheapest to compute.
-    step_config = EnvConfig(**{**vars(env_config), "observation": "paper"})
+    # The search needs events, not observations or shaping (neither needs a geodesic field here).
+    reward = dataclasses.replace(env_config.reward, shaping="none")
+    step_config = EnvConfig(**{**vars(env_config), "observation": "paper", "reward": reward})
     substeps = torch.arange(1, env_config.collision_substeps + 1) * (env_config.dt / env_config.collision_substeps)
     no_rays = torch.zeros(0)
     rates = torch.tensor(config.yaw_rates, dtype=torch.float32) * env_config.omega_max
