@@ -14,6 +14,7 @@ on 2 CPU cores.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import shutil
 import statistics
@@ -133,16 +134,25 @@ def report_generalist(jobs: int) -> None:
     runs = find_runs([sweep_dir("generalist")])
     settings = BenchmarkConfig(episodes=GENERALIST_EPISODES, planner_episodes=GENERALIST_PLANNER_EPISODES)
     per_group: dict[str, list[tuple[dict, dict, Path]]] = {}
+    seconds_by_group: dict[str, list[float]] = {}
     for run in sorted(runs, key=lambda r: (r.group, r.summary["seed"])):
         source = resolve_checkpoint(run.path)
-        heldout, panels = benchmark_checkpoint(source, suite_maps("heldout"), settings, torch.device("cpu"))
-        paper, _ = benchmark_checkpoint(source, suite_maps("paper"), BenchmarkConfig(planner_episodes=0),
-                                        torch.device("cpu"))
-        per_group.setdefault(run.group, []).append((heldout, paper, source))
-        if run.summary["seed"] == 0:
-            name = "generalist_" + "_".join(o.split("=")[1] for o in run.overrides if o.startswith("env.")) + ".png"
-            plot_suite(panels, path=DOCS / "figures" / name)
-    lines = ["| group | seeds | held-out success % (mean over maps; min-max over seeds) | maps ≥ 97.5 % | "
+        varied = dict(o.split("=", 1) for o in run.overrides if o.startswith(("env.observation", "env.reward")))
+        label = f"observation={varied.get('env.observation')}, shaping={varied.get('env.reward.shaping')}"
+        cached = run.path / "benchmark_generalist.json"  # one benchmark per run: the report reruns in seconds
+        if cached.is_file():
+            heldout, paper = json.loads(cached.read_text())
+        else:
+            heldout, panels = benchmark_checkpoint(source, suite_maps("heldout"), settings, torch.device("cpu"))
+            paper, _ = benchmark_checkpoint(source, suite_maps("paper"), BenchmarkConfig(planner_episodes=0),
+                                            torch.device("cpu"))
+            cached.write_text(json.dumps([heldout, paper]))
+            if run.summary["seed"] == 0:
+                name = f"generalist_{varied.get('env.observation')}_shaping-{varied.get('env.reward.shaping')}.png"
+                plot_suite(panels, path=DOCS / "figures" / name)
+        per_group.setdefault(label, []).append((heldout, paper, source))
+        seconds_by_group.setdefault(label, []).append(run.summary["wall_time_s"])
+    lines = ["| FD-PPO on random maps | seeds | held-out success % (mean over maps; min-max over seeds) | maps ≥ 97.5 % | "
              "path / lower bound | path / hybrid A* | SPL | paper maps success % | training s |",
              "|---|---|---|---|---|---|---|---|---|"]
     best = None
@@ -156,7 +166,7 @@ def report_generalist(jobs: int) -> None:
             digits = 1 if scale == 100 else 3
             return (f"{scale * statistics.mean(values):.{digits}f} ({scale * min(values):.{digits}f}-"
                     f"{scale * max(values):.{digits}f})")
-        seconds = [r.summary["wall_time_s"] for r in runs if r.group == group]
+        seconds = seconds_by_group[group]
         at_target = "/".join(str(h["mean"]["maps_at_97_5"]) for h, _, _ in items)
         lines.append(f"| {group} | {len(items)} | {stat('success_rate')} | {at_target} of {items[0][0]['mean']['maps']} "
                      f"| {stat('path_ratio_lower_bound')} | {stat('path_ratio_planner')} | {stat('spl')} | "

@@ -398,7 +398,7 @@ def plot_suite(panels: Sequence[tuple[MapSpec, Sequence[Any], Sequence[bool], st
                columns: int = 6) -> Figure:
     """One panel per map (layout, paths, success flags, title), in a grid of ``columns`` (benchmark.png)."""
     rows = max(1, math.ceil(len(panels) / columns))
-    figure = Figure(figsize=(3.0 * min(columns, len(panels)), 3.0 * rows))
+    figure = Figure(figsize=(2.2 * min(columns, len(panels)), 2.2 * rows))
     FigureCanvasAgg(figure)
     for index, (spec, trajectories, successes, title) in enumerate(panels):
         ax = figure.add_subplot(rows, columns, index + 1)

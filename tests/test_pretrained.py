@@ -1,0 +1,29 @@
+"""The shipped generalist: small, safe to load, and it flies a paper map it never trained on."""
+
+from __future__ import annotations
+
+import torch
+from omegaconf import OmegaConf
+
+from uav_rl import build
+from uav_rl.checkpoint import PRETRAINED, load_checkpoint, resolve_checkpoint
+from uav_rl.cli import to_dataclass
+from uav_rl.config import TrainConfig, upgrade_stored_config
+from uav_rl.evaluation import run_episodes
+
+
+def test_the_shipped_generalist_is_small_and_is_the_default() -> None:
+    assert PRETRAINED.is_file() and PRETRAINED.stat().st_size < 2_000_000
+    assert resolve_checkpoint(None) == PRETRAINED
+    state = load_checkpoint(None)  # weights_only: it holds tensors and plain containers only
+    assert state["config"]["env"]["map"] == "random"
+
+
+def test_it_flies_a_paper_map_it_never_trained_on() -> None:
+    state = load_checkpoint(PRETRAINED)
+    config = to_dataclass(OmegaConf.merge(OmegaConf.structured(TrainConfig), upgrade_stored_config(state["config"])),
+                          TrainConfig)
+    config.env.map = "mixed"
+    env, actor = build.policy_for(state, config, num_envs=8, seed=1, device=torch.device("cpu"))
+    results = run_episodes(env, actor)
+    assert results.success.all()  # 8 seeded headings (the benchmark measures the rate: 99 % on mixed)
