@@ -128,6 +128,14 @@ def report_stage(stage: str, jobs: int) -> tuple[list[dict], list[Improvement]]:
 GENERALIST_EPISODES, GENERALIST_PLANNER_EPISODES = 100, 2
 
 
+def compact_png(path: Path, colors: int = 64) -> None:
+    """Re-save a figure with an adaptive palette (a 24-panel grid: ~400 kB -> ~100 kB in docs/)."""
+    from PIL import Image
+
+    with Image.open(path) as image:
+        image.convert("RGB").quantize(colors=colors).save(path, optimize=True)
+
+
 def report_generalist(jobs: int) -> None:
     """Fly every generalist run's best.pt on the held-out and the paper suites; per group means over seeds."""
     overrides, title = STAGES["generalist"]
@@ -150,6 +158,7 @@ def report_generalist(jobs: int) -> None:
             if run.summary["seed"] == 0:
                 name = f"generalist_{varied.get('env.observation')}_shaping-{varied.get('env.reward.shaping')}.png"
                 plot_suite(panels, path=DOCS / "figures" / name)
+                compact_png(DOCS / "figures" / name)
         per_group.setdefault(label, []).append((heldout, paper, source))
         seconds_by_group.setdefault(label, []).append(run.summary["wall_time_s"])
     lines = ["| FD-PPO on random maps | seeds | held-out success % (mean over maps; min-max over seeds) | maps ≥ 97.5 % | "
