@@ -65,8 +65,9 @@ def bench_config(*overrides: str):
     from hydra import compose, initialize_config_dir
 
     from uav_rl.cli import to_dataclass
-    from uav_rl.config import CONF_DIR, TrainConfig
+    from uav_rl.config import CONF_DIR, TrainConfig, register_configs
 
+    register_configs()  # the YAML files start from the schemas in Hydra's ConfigStore
     with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
         cfg = compose("config", overrides=["logger=none", "progress=false", "device=cpu", *overrides])
     return to_dataclass(cfg, TrainConfig)

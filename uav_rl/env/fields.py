@@ -21,7 +21,6 @@ import numpy as np
 import skfmm
 import torch
 
-from uav_rl.env import geometry
 from uav_rl.env.config import GeodesicConfig
 
 
@@ -59,20 +58,37 @@ def geodesic_field(
     device, resolution = goal.device, config.resolution
     nx, ny = grid_shape(bounds, resolution)
     origin = bounds[:, :2]
-    xs = origin[0, 0] + resolution * (torch.arange(nx, device=device) + 0.5)
+    xs = origin[0, 0] + resolution * (torch.arange(nx, device=device) + 0.5)  # cell centres
     ys = origin[0, 1] + resolution * (torch.arange(ny, device=device) + 0.5)
-    centres = torch.stack(torch.meshgrid(xs, ys, indexing="ij"), dim=-1).reshape(1, nx * ny, 2)
     batch = goal.shape[0]
-    surface = geometry.obstacle_distance(centres.expand(batch, -1, -1), circles.unsqueeze(1),
-                                         rectangles.unsqueeze(1)).reshape(batch, nx, ny)
-    to_goal = torch.linalg.vector_norm(centres.reshape(1, nx, ny, 2) - goal[:, None, None], dim=-1)
+    blocked = _covered(xs, ys, circles, rectangles, 0.0)  # [B, NX, NY]
+    slow = _covered(xs, ys, circles, rectangles, config.inflation)
+    to_goal = torch.sqrt((xs[None, :, None] - goal[:, None, None, 0]) ** 2 + (ys[None, None, :] - goal[:, None, None, 1]) ** 2)
     level = (to_goal - goal_radius.reshape(-1, 1, 1)).double().cpu().numpy()  # zero on the goal circle
-    speed = torch.where(surface < config.inflation, config.inflation_speed, 1.0).double().cpu().numpy()
-    blocked = (surface <= 0).cpu().numpy()
+    speed = torch.where(slow, config.inflation_speed, 1.0).double().cpu().numpy()
+    blocked_np = blocked.cpu().numpy()
     out = np.full((batch, nx, ny), np.inf)
     for b in range(batch):
-        out[b] = _travel_time(level[b], speed[b], blocked[b], resolution)
+        out[b] = _travel_time(level[b], speed[b], blocked_np[b], resolution)
     return GeodesicField(torch.as_tensor(out, dtype=torch.float32, device=device), origin.clone(), resolution)
+
+
+def _covered(xs: torch.Tensor, ys: torch.Tensor, circles: torch.Tensor, rectangles: torch.Tensor,
+             margin: float) -> torch.Tensor:
+    """Cells whose centre lies within ``margin`` of an obstacle (inside it for 0): ``[B, NX, NY]`` bool.
+
+    Separable in x and y (outer products of per-axis terms), so it costs B x obstacles x cells additions and
+    no per-point gathers. Rectangles grow by ``margin`` as boxes (square corners, slightly more than the
+    rounded true offset); padding slots (far away, size 0) cover nothing.
+    """
+    cx, cy, radius = circles[..., 0, None], circles[..., 1, None], circles[..., 2, None]  # [B, C, 1]
+    reach = torch.where(radius > 0, radius + margin, torch.zeros_like(radius)) ** 2
+    near_circle = ((xs - cx) ** 2)[..., :, None] + ((ys - cy) ** 2)[..., None, :] < reach[..., None]  # [B, C, X, Y]
+    x_lo, y_lo, x_hi, y_hi = (rectangles[..., i, None] for i in range(4))  # [B, R, 1]
+    within_x = (xs > x_lo - margin) & (xs < x_hi + margin)
+    within_y = (ys > y_lo - margin) & (ys < y_hi + margin)
+    near_box = within_x[..., :, None] & within_y[..., None, :]  # [B, R, X, Y]
+    return near_circle.any(1) | near_box.any(1)
 
 
 def _travel_time(level: np.ndarray, speed: np.ndarray, blocked: np.ndarray, resolution: float) -> np.ndarray:
@@ -122,18 +138,25 @@ def sample(field: GeodesicField, points: torch.Tensor, *, cap: float) -> torch.T
         total = total + torch.where(finite, w * value, 0.0)
         weight = weight + torch.where(finite, w, 0.0)
     inside = total / weight.clamp(min=1e-9)
-    # Four obstacle corners (a gap narrower than a cell): the best free cell of the 4 x 4 around the point,
-    # plus the straight distance to it.
-    nearby = torch.full_like(fx, math.inf)
+    cornered = weight <= 1e-6
+    if bool(cornered.any()):  # rare (one sync): only those points search their 4 x 4 neighbourhood
+        inside = torch.where(cornered, _nearest_free(flat, clamped, i0, j0, nx, ny, resolution), inside)
+    result: torch.Tensor = torch.where(torch.isfinite(inside), inside.clamp(max=cap), cap) + outside
+    return result
+
+
+def _nearest_free(flat: torch.Tensor, clamped: torch.Tensor, i0: torch.Tensor, j0: torch.Tensor, nx: int, ny: int,
+                  resolution: float) -> torch.Tensor:
+    """Four obstacle corners (a gap narrower than a cell): the best free cell of the 4 x 4 around the point,
+    plus the straight distance to it (inf if none)."""
+    nearby = torch.full(i0.shape, math.inf, device=flat.device)
     for di in (-1, 0, 1, 2):
         for dj in (-1, 0, 1, 2):
             i, j = (i0 + di).clamp(0, nx - 1), (j0 + dj).clamp(0, ny - 1)
             offset = torch.stack([clamped[..., 0] - i, clamped[..., 1] - j], dim=-1)
             value = flat.gather(1, i * ny + j) + torch.linalg.vector_norm(offset, dim=-1) * resolution
             nearby = torch.minimum(nearby, value)
-    inside = torch.where(weight > 1e-6, inside, nearby)
-    result: torch.Tensor = torch.where(torch.isfinite(inside), inside.clamp(max=cap), cap) + outside
-    return result
+    return nearby
 
 
 def descent(field: GeodesicField, points: torch.Tensor, *, cap: float) -> tuple[torch.Tensor, torch.Tensor]:
