@@ -3,12 +3,9 @@
 from __future__ import annotations
 
 import torch
-from omegaconf import OmegaConf
 
 from uav_rl import build
 from uav_rl.checkpoint import PRETRAINED, load_checkpoint, resolve_checkpoint
-from uav_rl.cli import to_dataclass
-from uav_rl.config import TrainConfig, upgrade_stored_config
 from uav_rl.evaluation import run_episodes
 
 
@@ -21,8 +18,7 @@ def test_the_shipped_generalist_is_small_and_is_the_default() -> None:
 
 def test_it_flies_a_paper_map_it_never_trained_on() -> None:
     state = load_checkpoint(PRETRAINED)
-    config = to_dataclass(OmegaConf.merge(OmegaConf.structured(TrainConfig), upgrade_stored_config(state["config"])),
-                          TrainConfig)
+    config = build.stored_config(state)
     config.env.map = "mixed"
     env, actor = build.policy_for(state, config, num_envs=8, seed=1, device=torch.device("cpu"))
     results = run_episodes(env, actor)

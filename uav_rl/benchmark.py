@@ -18,19 +18,18 @@ from typing import Any
 
 import hydra
 import torch
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 from tqdm import tqdm
 
 from uav_rl import build
 from uav_rl import checkpoint as ckpt
-from uav_rl.cli import run_app, to_dataclass
+from uav_rl.cli import run_app
 from uav_rl.config import (
     CONF_DIR,
     BenchmarkConfig,
     ConfigError,
     TrainConfig,
     register_configs,
-    upgrade_stored_config,
 )
 from uav_rl.env.maps import MapSpec, load_map
 from uav_rl.evaluation import EpisodeResults, run_episodes
@@ -101,12 +100,11 @@ def benchmark_checkpoint(source: Path, maps: list[Path], cfg: BenchmarkConfig, d
                          ) -> tuple[dict[str, Any], list[tuple[MapSpec, Any, Any, str]]]:
     """One checkpoint on every map: its entry of benchmark.json and the figure's panels (paths per map)."""
     state = ckpt.load_checkpoint(source)
-    stored = OmegaConf.merge(OmegaConf.structured(TrainConfig), upgrade_stored_config(state["config"]))
     rows, panels = [], []
     for map_path in tqdm(maps, desc=source.name, unit="map"):
         spec = load_map(map_path)
         assert isinstance(spec, MapSpec)
-        config = to_dataclass(stored, TrainConfig)
+        config = build.stored_config(state)
         config.env.map = str(map_path)
         row, results = fly_map(state, config, spec, cfg, device)
         rows.append(row)

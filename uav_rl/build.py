@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import Any
 
 import torch
+from omegaconf import OmegaConf
 from torchrl.collectors import Collector
 from torchrl.envs import EnvBase, RewardSum, TransformedEnv
 from torchrl.modules import ProbabilisticActor, ValueOperator
@@ -17,7 +18,8 @@ from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
 import torchrl_fd as fd
-from uav_rl.config import AlgoConfig, ConfigError, TrainConfig
+from uav_rl.cli import to_dataclass
+from uav_rl.config import AlgoConfig, ConfigError, TrainConfig, upgrade_stored_config
 from uav_rl.env import UAVEnv
 from uav_rl.models import build_actor, build_critic
 
@@ -32,6 +34,7 @@ __all__ = [
     "make_training_env",
     "policy_for",
     "resolve_device",
+    "stored_config",
 ]
 
 
@@ -49,6 +52,12 @@ def make_env(
 ) -> UAVEnv:
     """The UAV env described by ``cfg.env`` (every EnvConfig field passes through)."""
     return UAVEnv(cfg.env.map, num_envs, seed=seed, device=device, reward_terms=reward_terms, **cfg.env.env_fields())
+
+
+def stored_config(state: dict[str, Any]) -> TrainConfig:
+    """A checkpoint's training config as today's :class:`TrainConfig` (older layouts upgraded), validated."""
+    merged = OmegaConf.merge(OmegaConf.structured(TrainConfig), upgrade_stored_config(state["config"]))
+    return to_dataclass(merged, TrainConfig)
 
 
 def policy_for(state: dict[str, Any], config: TrainConfig, *, num_envs: int, seed: int,

@@ -14,18 +14,16 @@ from typing import Any
 
 import hydra
 import torch
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from uav_rl import build
 from uav_rl import checkpoint as ckpt
-from uav_rl.cli import run_app, to_dataclass
+from uav_rl.cli import run_app
 from uav_rl.config import (
     CONF_DIR,
     ConfigError,
     FlyConfig,
-    TrainConfig,
     register_configs,
-    upgrade_stored_config,
 )
 from uav_rl.env.maps import MapSpec, load_map
 from uav_rl.evaluation import run_episodes
@@ -43,8 +41,7 @@ def fly(cfg: FlyConfig, run_dir: Path) -> dict[str, Any]:
     torch.set_num_threads(cfg.num_threads)
     source = ckpt.resolve_checkpoint(cfg.checkpoint)
     state = ckpt.load_checkpoint(source)
-    stored = OmegaConf.merge(OmegaConf.structured(TrainConfig), upgrade_stored_config(state["config"]))
-    config = to_dataclass(stored, TrainConfig)
+    config = build.stored_config(state)
     config.env.map = cfg.map
     config.env.initial_heading = cfg.heading
     env, actor = build.policy_for(state, config, num_envs=1, seed=cfg.seed, device=build.resolve_device(cfg.device))
