@@ -7,6 +7,7 @@ seeded generator. Physics, geometry and reward are the pure functions of the sib
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 from typing import Any
@@ -71,8 +72,6 @@ class UAVEnv(EnvBase):
         if config is None:
             config = EnvConfig.from_kwargs(params)
         elif params:
-            import dataclasses
-
             # Through from_kwargs rather than dataclasses.replace, so an unknown name is a ValueError that
             # lists the allowed ones (replace raises a bare TypeError).
             fields = {f.name: getattr(config, f.name) for f in dataclasses.fields(config)}
