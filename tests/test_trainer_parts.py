@@ -154,3 +154,16 @@ def test_best_checkpoint_holds_the_best_evaluation_and_run_dirs_resolve_to_it(tm
     assert resolve_checkpoint(tmp_path) == tmp_path / "checkpoints/best.pt"
     with pytest.raises(ConfigError, match=r"holds a policy only \(best.pt\); resume from the run's checkpoints/last.pt"):
         check_train(make_config(*TINY, f"checkpoint.resume={tmp_path / 'checkpoints/best.pt'}"))
+
+
+def test_a_resumed_run_writes_the_best_checkpoint_it_resumed_with(tmp_path: Path) -> None:
+    train(make_config(*TINY, "total_frames=512", "eval.interval_frames=256"), tmp_path / "part")
+    before = load_checkpoint(tmp_path / "part/checkpoints/best.pt")
+    resumed = make_config(*TINY, "total_frames=512", "eval.interval_frames=256",
+                          f"checkpoint.resume={tmp_path / 'part/checkpoints/last.pt'}")
+    trainer = Trainer(resumed, tmp_path / "resumed")  # nothing left to train: the restore alone writes best.pt
+    after = load_checkpoint(tmp_path / "resumed/checkpoints/best.pt")
+    trainer.collector.shutdown()
+    assert after["frames"] == before["frames"] and after["evaluation"] == before["evaluation"]
+    for name, tensor in before["actor"].items():
+        assert torch.equal(tensor, after["actor"][name]), name

@@ -106,6 +106,7 @@ class Trainer:
         self.history: list[dict[str, Any]] = []
         self.frames_to_target: int | None = None
         self.best: dict[str, Any] | None = None  # the evaluation best.pt holds (success, then shorter path)
+        self.best_policy: dict[str, Any] | None = None  # best.pt's contents
         self.timer = PhaseTimer(PHASES)
         self.wall_time = 0.0  # seconds trained, over every resumed segment of the run
         self._clock_start = time.perf_counter()
@@ -201,7 +202,8 @@ class Trainer:
             self.frames_to_target = self.frames
         if _better(metrics, self.best):
             self.best = {"frames": self.frames, **metrics}
-            self.save_best()
+            self.best_policy = self.policy_state()
+            ckpt.save_checkpoint(self.run_dir / "checkpoints" / "best.pt", self.best_policy)
         return {f"eval/{k}": v for k, v in metrics.items() if v is not None}
 
     def log(self, batch: TensorDictBase, losses: dict[str, float], evaluation: dict[str, Any], bar: tqdm) -> None:
@@ -271,6 +273,7 @@ class Trainer:
             "history": self.history,
             "frames_to_target": self.frames_to_target,
             "best": self.best,
+            "best_policy": self.best_policy,  # so a resumed run (a new run dir) has its best.pt too
             "wall_time_s": self.wall_time,
             "phase_time_s": self.timer.total,
             "torch_rng": torch.get_rng_state(),
@@ -280,15 +283,15 @@ class Trainer:
         }
         ckpt.save_checkpoint(self.run_dir / "checkpoints" / "last.pt", state)
 
-    def save_best(self) -> None:
-        """``checkpoints/best.pt``: the policy of the best evaluation so far (what evaluate/benchmark/fly use)."""
-        ckpt.save_checkpoint(self.run_dir / "checkpoints" / "best.pt", {
+    def policy_state(self) -> dict[str, Any]:
+        """What ``checkpoints/best.pt`` holds: config, actor, critic, frames and the evaluation (no optimiser)."""
+        return {
             "config": OmegaConf.to_container(OmegaConf.structured(self.cfg)),
-            "actor": self.actor.state_dict(),
-            "critic": self.critic.state_dict(),
+            "actor": {k: v.clone() for k, v in self.actor.state_dict().items()},
+            "critic": {k: v.clone() for k, v in self.critic.state_dict().items()},
             "frames": self.frames,
             "evaluation": self.best,
-        })
+        }
 
     def restore(self, state: dict[str, Any]) -> None:
         self.actor.load_state_dict(state["actor"])
@@ -297,7 +300,9 @@ class Trainer:
         self.frames, self.next_eval = state["frames"], state["next_eval"]
         self.next_checkpoint, self.history = state["next_checkpoint"], state["history"]
         self.frames_to_target, self.wall_time = state["frames_to_target"], state["wall_time_s"]
-        self.best = state.get("best")
+        self.best, self.best_policy = state.get("best"), state.get("best_policy")
+        if self.best_policy is not None:
+            ckpt.save_checkpoint(self.run_dir / "checkpoints" / "best.pt", self.best_policy)
         self.timer.total.update(state.get("phase_time_s", {}))
         torch.set_rng_state(state["torch_rng"])
         if state.get("cuda_rng") is not None and torch.cuda.is_available():
