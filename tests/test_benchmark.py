@@ -47,6 +47,15 @@ def test_spl_by_hand() -> None:
     assert spl(results([True], [120.0]), math.inf) is None
 
 
+def test_checkpoint_lists_are_read_and_an_empty_one_is_refused() -> None:
+    from uav_rl.benchmark import checkpoints_of
+    from uav_rl.config import ConfigError
+
+    assert checkpoints_of(None) == [None] and checkpoints_of("a") == ["a"] and checkpoints_of(["a", None]) == ["a", None]
+    with pytest.raises(ConfigError, match=r"^checkpoint=\[\]: give a checkpoint"):
+        checkpoints_of([])
+
+
 def test_suites_are_there_and_frozen() -> None:
     assert [p.stem for p in suite_maps("paper")] == ["dense", "mixed", "simple"]
     heldout = suite_maps("heldout")

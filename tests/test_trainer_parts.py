@@ -161,6 +161,7 @@ def test_a_resumed_run_writes_the_best_checkpoint_it_resumed_with(tmp_path: Path
     before = load_checkpoint(tmp_path / "part/checkpoints/best.pt")
     resumed = make_config(*TINY, "total_frames=512", "eval.interval_frames=256",
                           f"checkpoint.resume={tmp_path / 'part/checkpoints/last.pt'}")
+    check_train(make_config(*TINY, f"checkpoint.resume={tmp_path / 'part'}"))  # a run dir resumes from last.pt
     trainer = Trainer(resumed, tmp_path / "resumed")  # nothing left to train: the restore alone writes best.pt
     after = load_checkpoint(tmp_path / "resumed/checkpoints/best.pt")
     trainer.collector.shutdown()

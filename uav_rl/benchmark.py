@@ -56,9 +56,12 @@ def checkpoints_of(value: Any) -> list[str | None]:
     """``checkpoint`` as a list: one path, several, or [None] for the shipped generalist."""
     if value is None:
         return [None]
-    if isinstance(value, str):
-        return [value]
-    return [str(v) for v in value]
+    if isinstance(value, (list, tuple)) or (hasattr(value, "__iter__") and not isinstance(value, str)):
+        paths = [None if v is None else str(v) for v in value]
+        if not paths:
+            raise ConfigError("checkpoint=[]: give a checkpoint, a run dir, a list of them, or null (the shipped one)")
+        return paths
+    return [str(value)]
 
 
 def spl(results: EpisodeResults, bound: float) -> float | None:

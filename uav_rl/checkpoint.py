@@ -59,8 +59,9 @@ def save_checkpoint(path: str | Path, state: dict[str, Any]) -> None:
     atomic_write_bytes(path, lambda f: torch.save({"format": FORMAT, **state}, f))
 
 
-def resolve_checkpoint(path: str | Path | None) -> Path:
-    """A checkpoint file; for a run dir its ``checkpoints/best.pt`` (else ``last.pt``); None: the shipped one."""
+def resolve_checkpoint(path: str | Path | None, *, prefer: tuple[str, ...] = ("best.pt", "last.pt")) -> Path:
+    """A checkpoint file; for a run dir the first of ``prefer`` in its ``checkpoints/`` (a policy: best.pt,
+    else last.pt; a resume passes ``("last.pt",)``); None: the shipped generalist."""
     if path is None or str(path) in ("", "None", "null"):
         if not PRETRAINED.is_file():
             raise CheckpointError(f"checkpoint=null: no checkpoint given and the shipped generalist {PRETRAINED} "
@@ -68,10 +69,10 @@ def resolve_checkpoint(path: str | Path | None) -> Path:
         return PRETRAINED
     path = Path(path)
     if path.is_dir():
-        for name in ("best.pt", "last.pt"):
+        for name in prefer:
             if (path / "checkpoints" / name).is_file():
                 return path / "checkpoints" / name
-        raise CheckpointError(f"checkpoint={str(path)!r}: a directory without checkpoints/best.pt or last.pt")
+        raise CheckpointError(f"checkpoint={str(path)!r}: a directory without checkpoints/{' or '.join(prefer)}")
     return path
 
 

@@ -397,8 +397,9 @@ def _draw_banded(ax: Axes, name: str, curve: BandedCurve) -> None:
 def plot_suite(panels: Sequence[tuple[MapSpec, Sequence[Any], Sequence[bool], str]], *, path: str | Path,
                columns: int = 6) -> Figure:
     """One panel per map (layout, paths, success flags, title), in a grid of ``columns`` (benchmark.png)."""
+    columns = max(1, min(columns, len(panels)))
     rows = max(1, math.ceil(len(panels) / columns))
-    figure = Figure(figsize=(2.2 * min(columns, len(panels)), 2.2 * rows))
+    figure = Figure(figsize=(2.2 * columns, 2.2 * rows))
     FigureCanvasAgg(figure)
     for index, (spec, trajectories, successes, title) in enumerate(panels):
         ax = figure.add_subplot(rows, columns, index + 1)

@@ -113,7 +113,7 @@ class Trainer:
         self.final_episodes = None
         self.logger = RunLogger(cfg, run_dir)
         if cfg.checkpoint.resume:
-            self.restore(ckpt.load_checkpoint(cfg.checkpoint.resume))
+            self.restore(ckpt.load_checkpoint(ckpt.resolve_checkpoint(cfg.checkpoint.resume, prefer=("last.pt",))))
 
     # ------------------------------------------------------------------ loop
 
@@ -169,7 +169,7 @@ class Trainer:
             self.optimizer.step()
             kept = out.select(*(key for key in LOSS_KEYS if key in out.keys())).detach()
             steps.append(kept.set("grad_norm", grad_norm.detach()))
-        means = torch.stack(steps).float().mean(dim=0)  # one host sync per batch, below
+        means = torch.stack(steps).float().mean(dim=0)  # two host syncs per batch, below
         values = dict(zip(means.keys(), torch.stack([v.mean() for v in means.values()]).tolist(), strict=True))
         if not bool(finite):
             # The weights of this batch are not saved: the last checkpoint on disk is the last good one.
@@ -287,8 +287,8 @@ class Trainer:
         """What ``checkpoints/best.pt`` holds: config, actor, critic, frames and the evaluation (no optimiser)."""
         return {
             "config": OmegaConf.to_container(OmegaConf.structured(self.cfg)),
-            "actor": {k: v.clone() for k, v in self.actor.state_dict().items()},
-            "critic": {k: v.clone() for k, v in self.critic.state_dict().items()},
+            "actor": {k: v.detach().cpu().clone() for k, v in self.actor.state_dict().items()},
+            "critic": {k: v.detach().cpu().clone() for k, v in self.critic.state_dict().items()},
             "frames": self.frames,
             "evaluation": self.best,
         }
@@ -367,7 +367,7 @@ def check_train(config: TrainConfig) -> None:
     if config.logger.backend == "tensorboard" and (missing := tensorboard_missing()):
         raise ConfigError(missing)
     if config.checkpoint.resume:
-        state = ckpt.load_checkpoint(config.checkpoint.resume)
+        state = ckpt.load_checkpoint(ckpt.resolve_checkpoint(config.checkpoint.resume, prefer=("last.pt",)))
         if "optimizer" not in state:
             raise ConfigError(f"checkpoint.resume={config.checkpoint.resume!r}: holds a policy only (best.pt); "
                               "resume from the run's checkpoints/last.pt")
@@ -388,8 +388,8 @@ def finished_line(summary: dict[str, Any], run_dir: Path) -> str:
     def fmt(value: Any, spec: str) -> str:
         return "–" if value is None else format(value, spec)
 
-    files = [*sorted(p.name for p in run_dir.iterdir() if p.suffix in (".json", ".png")), "checkpoints/last.pt",
-             "checkpoints/best.pt"]
+    files = [*sorted(p.name for p in run_dir.iterdir() if p.suffix in (".json", ".png")),
+             *(f"checkpoints/{n}" for n in ("last.pt", "best.pt") if (run_dir / "checkpoints" / n).is_file())]
     success = summary["success_rate"]
     return (f"{summary['algo']} on {summary['env']} (seed {summary['seed']}, {summary['frames']} frames, "
             f"{summary['wall_time_s']:.0f} s): success {fmt(None if success is None else 100 * success, '.1f')} %, "

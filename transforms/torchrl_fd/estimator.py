@@ -63,7 +63,7 @@ class FrequencyDecompositionReturn(GAE):
             the data.
         k: decomposition base, > 1.
         num_segments: number of segments M, >= 1.
-        weights: segment weights w_j: ``"uniform"``, ``"geometric"`` or M non-negative floats
+        weights: segment weights w_j: ``"uniform"``, ``"geometric"``, ``"sqrt"`` or M non-negative floats
             (see :func:`~torchrl_fd.segment_weights`).
         critic: ``"shared"`` (one V_FD head) or ``"per_segment"`` (M heads).
         **gae_kwargs: every other keyword of :class:`~torchrl.objectives.value.GAE`

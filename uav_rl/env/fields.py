@@ -9,7 +9,8 @@ solved by fast marching with scikit-fmm) on a grid of ``resolution`` metres over
 F = 1 in free space, so T is the shortest obstacle-avoiding distance; F = ``inflation_speed`` within
 ``inflation`` metres of an obstacle surface, so paths hugging obstacles cost more and the field stays defined
 where the UAV may still fly; cells inside obstacles and cells the front cannot reach are ``inf``.
-Computed once per layout (a fixed map once; a random map once per layout of the pool).
+Computed per layout: a fixed map once; a random map once per layout of its pool (again on resume, and for
+each evaluation's freshly seeded pool).
 """
 
 from __future__ import annotations
@@ -113,7 +114,7 @@ def _travel_time(level: np.ndarray, speed: np.ndarray, blocked: np.ndarray, reso
 
 
 def sample(field: GeodesicField, points: torch.Tensor, *, cap: float) -> torch.Tensor:
-    """Bilinear field value at ``points [B|1, P, 2]`` (one field per leading index): ``[B, P]``, m.
+    """Bilinear field value at ``points [B, P, 2]`` for a field of batch B or 1 (shared): ``[B, P]``, m.
 
     Corners that are ``inf`` (obstacle cells next to the UAV) are left out of the interpolation and the
     others re-weighted; a point whose four corners are all ``inf`` reads the best free cell of the 4 x 4

@@ -1,8 +1,9 @@
 """``UAVEnv``: the paper's UAV world as a batched TorchRL ``EnvBase``.
 
 The per-step state (position, heading, step_count, path_length) travels in the tensordict, so ``_step``
-reads everything it integrates from its input; the env holds only the layout (static per episode) and the
-seeded generator. Physics, geometry and reward are the pure functions of the sibling modules.
+reads everything it integrates from its input; the env holds the layouts (static per episode), on random
+maps the pool of generated layouts, the geodesic fields when the config needs them, and the seeded
+generator. Physics, geometry and reward are the pure functions of the sibling modules.
 """
 
 from __future__ import annotations
@@ -295,9 +296,10 @@ class UAVEnv(EnvBase):
 
     def load_random_state(self, state: dict[str, Any]) -> None:
         """Restore what :meth:`random_state` returned."""
-        goal, circles, rectangles = state["layouts"]
+        goal, circles, rectangles = (t.to(self.device) for t in state["layouts"])  # checkpoints load on the CPU
         self._goal[:], self._circles[:], self._rectangles[:] = goal, circles, rectangles
-        self._layout_pool = None if state["pool"] is None else RandomLayouts(*state["pool"])
+        pool = state["pool"]
+        self._layout_pool = None if pool is None else RandomLayouts(*(t.to(self.device) for t in pool))
         self._pool_next = state["pool_next"]
         if self._field is not None:  # fields are a function of the layouts: recomputed, not stored
             self._field = self._fields_of(self._goal, self._circles, self._rectangles)
