@@ -89,6 +89,11 @@ class RandomMapConfig:
     """Layouts generated at a time (a pool the resets draw from: one batched check is cheaper than many small ones)."""
 
     @property
+    def circle_slots(self) -> int:
+        """Circle slots per layout (at least 1)."""
+        return max(self.num_circles[1], 1)
+
+    @property
     def rectangle_slots(self) -> int:
         """Rectangle slots per layout: the free rectangles (at least 1 slot) and three walls per structure."""
         return max(self.num_rectangles[1], 1) + 3 * self.num_structures[1]

@@ -31,7 +31,7 @@ def random_layouts(
     reachability is a flood fill on an occupancy grid of ``config.grid_cell`` metres.
     """
     goal = torch.empty(num, 2, device=device)
-    circles = torch.empty(num, config.num_circles[1] or 1, 3, device=device)
+    circles = torch.empty(num, config.circle_slots, 3, device=device)
     rectangles = torch.empty(num, config.rectangle_slots, 4, device=device)
     pending = torch.arange(num, device=device)
     for _ in range(config.max_tries):
@@ -77,7 +77,7 @@ def _sample_layouts(
     low = torch.minimum(goal, start_t) - config.margin  # [num, 2]
     high = torch.maximum(goal, start_t) + config.margin
 
-    num_c, num_r = max(config.num_circles[1], 1), max(config.num_rectangles[1], 1)
+    num_c, num_r = config.circle_slots, max(config.num_rectangles[1], 1)
     centres = low[:, None] + (high - low)[:, None] * torch.rand(num, num_c, 2, generator=generator, device=device)
     radii = _uniform((num, num_c, 1), *config.circle_radius, generator, device)
     circles = torch.cat([centres, radii], dim=-1)

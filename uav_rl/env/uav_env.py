@@ -118,7 +118,7 @@ class UAVEnv(EnvBase):
             # Per-env layouts, filled at each reset; goal varies per env too.
             n = self.num_envs
             self._goal = torch.zeros(n, 2, device=dev)
-            self._circles = torch.zeros(n, max(cfg.random.num_circles[1], 1), 3, device=dev)
+            self._circles = torch.zeros(n, cfg.random.circle_slots, 3, device=dev)
             self._rectangles = torch.zeros(n, cfg.random.rectangle_slots, 4, device=dev)
         else:
             # One shared layout, broadcast over the batch: [1, C, 3] / [1, R, 4].
