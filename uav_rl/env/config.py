@@ -128,7 +128,7 @@ class GeodesicConfig:
     """The geodesic distance-to-goal field (``observation=sensor_geodesic``, ``reward.shaping=geodesic``)."""
 
     resolution: float = 10.0
-    """Grid cell size of the field, m (ours: 10 m costs ~3 ms a layout on one core, 5 m ~12 ms)."""
+    """Grid cell size of the field, m (ours: 10 m costs ~3.5 ms a layout on one core, 5 m ~15 ms: bench/generalist_cost.py)."""
     inflation: float = 5.0
     """Within this distance of an obstacle surface the front travels at ``inflation_speed``, m (ours)."""
     inflation_speed: float = 0.25

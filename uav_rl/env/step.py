@@ -80,7 +80,7 @@ def swept_events(
 def observe(
     position: torch.Tensor, heading: torch.Tensor, layout: Layout, config: EnvConfig, ray_angles: torch.Tensor
 ) -> torch.Tensor:
-    """The ``observation`` entry for ``config.observation`` (``paper`` or ``sensor``): ``[N, D]``."""
+    """The ``observation`` entry for ``config.observation`` (``paper``, ``sensor``, ``sensor_geodesic``): ``[N, D]``."""
     cos_h, sin_h = torch.cos(heading), torch.sin(heading)
     n, scale = position.shape[0], config.position_scale
     if config.observation in ("sensor", "sensor_geodesic"):
@@ -116,11 +116,11 @@ def _geodesic_cue(
     return torch.cat([distance / config.position_scale, forward, left], dim=-1)
 
 
-def geodesic_distance(position: torch.Tensor, layout: Layout, config: EnvConfig) -> torch.Tensor:
-    """The geodesic distance to the goal at ``position [N, 2]``: ``[N, 1]``, m (capped)."""
+def geodesic_distance(points: torch.Tensor, layout: Layout, config: EnvConfig) -> torch.Tensor:
+    """The geodesic distance to the goal at ``points [N, P, 2]``: ``[N, P]``, m (capped)."""
     if layout.field is None:
         raise ValueError("reward.shaping='geodesic' needs the layout's geodesic field (layout.field is None)")
-    return fields.sample(layout.field, position.unsqueeze(1), cap=config.geodesic.cap)
+    return fields.sample(layout.field, points, cap=config.geodesic.cap)
 
 
 def transition(
@@ -162,9 +162,11 @@ def transition(
         params=config.reward,
     )
     if config.reward.shaping == "geodesic":
+        # Both ends of the step in one lookup.
+        ends = geodesic_distance(torch.stack([position, new_position], dim=1), layout, config)
         shaping = potential_shaping(
-            geodesic=geodesic_distance(new_position, layout, config),
-            previous_geodesic=geodesic_distance(position, layout, config),
+            geodesic=ends[:, 1:],
+            previous_geodesic=ends[:, :1],
             reached_goal=success,
             failed=collision | out_of_bounds,
             params=config.reward,
