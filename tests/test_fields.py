@@ -122,7 +122,7 @@ def test_the_env_observes_the_cue_and_the_shaping_telescopes() -> None:
                  reward={"shaping": "geodesic", "shaping_gamma": gamma})
     assert env.observation_size == 5 + env.config.n_rays + 3
     td = env.reset()
-    assert td["observation"][:, -3] == pytest.approx(float(sample(env._field, td["position"][:1, None], cap=3000)[0]) / 300)
+    assert td["observation"][:, -3] == pytest.approx(float(sample(env.layout_source.field, td["position"][:1, None], cap=3000)[0]) / 300)
     actions = torch.tensor([[0.3], [-0.3], [1.0], [0.0]])  # round the circle either way, circle, or crash
     steps = []
     for _ in range(60):  # each env's first episode is summed below; stepping past its end does not matter
@@ -135,14 +135,14 @@ def test_the_env_observes_the_cue_and_the_shaping_telescopes() -> None:
         end = int(done[n].nonzero()[0]) if done[n].any() else 59
         terms = rollout["next", "reward_terms", "shaping"][n, : end + 1, 0]
         discount = gamma ** torch.arange(end + 1, dtype=torch.float32)
-        start = sample(env._field, rollout["position"][n, :1][None], cap=3000).item()
+        start = sample(env.layout_source.field, rollout["position"][n, :1][None], cap=3000).item()
         nxt = rollout["next"][n, end]
         if nxt["success"]:
             final = 0.0
         elif nxt["collision"] or nxt["out_of_bounds"]:
-            final = -sample(env._field, rollout["position"][n, end][None, None], cap=3000).item() / 10
+            final = -sample(env.layout_source.field, rollout["position"][n, end][None, None], cap=3000).item() / 10
         else:
-            final = -sample(env._field, nxt["position"][None, None], cap=3000).item() / 10
+            final = -sample(env.layout_source.field, nxt["position"][None, None], cap=3000).item() / 10
         expected = gamma ** (end + 1) * final + start / 10
         assert float((discount * terms).sum()) == pytest.approx(expected, rel=1e-4, abs=1e-3)
     # The paper's own terms do not see the shaping: the total is their sum plus it.

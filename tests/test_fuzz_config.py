@@ -158,14 +158,14 @@ def test_several_invalid_overrides_are_refused_naming_one_of_them(keys: list[str
 MAP_ERRORS = {
     "start: [0, 0\n": "map='{path}': broken YAML (while parsing a flow sequence)",
     "- just\n- a list\n": "map='{path}': must hold a mapping with keys ['start', 'goal', 'goal_radius', 'bounds', "
-                          "'circles', 'rectangles'], got list",
+                          "'circles', 'rectangles', 'moving'], got list",
     "goal: [250, 250]\ncircles: [[0, 0, 5]]\n": "map.start=[0.0, 0.0]: lies inside an obstacle",
     "goal: [5000, 0]\n": "map.goal=[5000.0, 0.0]: must lie strictly inside bounds [[-300.0, 800.0], [-300.0, 800.0]]",
     "circles: [[10, 10, -3]]\n": "map.circles[0]=[10.0, 10.0, -3.0]: radius must be > 0",
     "rectangles: [[50, 50, 40, 60]]\n": "map.rectangles[0]=[50.0, 50.0, 40.0, 60.0]: need x_min < x_max and "
                                         "y_min < y_max",
     "goal: [250, 250]\nwalls: []\n": "map: unknown key(s) ['walls']; allowed: ['start', 'goal', 'goal_radius', "
-                                     "'bounds', 'circles', 'rectangles']",
+                                     "'bounds', 'circles', 'rectangles', 'moving']",
     "goal: [1, 1]\n": "map.start=[0.0, 0.0]: lies inside the goal circle (goal [1.0, 1.0], goal_radius 12.0); the "
                       "episode would end before it starts",
 }

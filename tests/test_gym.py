@@ -13,7 +13,7 @@ from gymnasium.utils.env_checker import check_env
 import uav_rl  # noqa: F401  registers UAVPathPlanning-v0
 from uav_rl.gym import ENV_ID, UAVGymEnv
 
-INFO_KEYS = {"success", "collision", "out_of_bounds", "path_length", "position", "is_success"}
+INFO_KEYS = {"success", "collision", "out_of_bounds", "moving_collision", "path_length", "position", "is_success"}
 
 
 @pytest.mark.parametrize("observation", ["paper", "sensor"])

@@ -265,19 +265,19 @@ def test_unsatisfiable_generator_config_fails_with_a_clear_error():
 def test_partial_reset_resamples_only_the_reset_envs():
     env = UAVEnv("random", num_envs=4, seed=0, observation="paper")
     state = env.reset()
-    goals, circles, rectangles = env._goal.clone(), env._circles.clone(), env._rectangles.clone()
+    world = state["world"].clone()
     observation = state["observation"].clone()
     reset = torch.tensor([True, False, False, True])
     state["_reset"] = reset[:, None]
     state = env.reset(state)
-    changed = (env._goal != goals).any(-1)
+    changed = (state["world", "goal"] != world["goal"]).any(-1)
     assert changed.tolist() == reset.tolist()
     keep = ~reset
-    assert torch.equal(env._circles[keep], circles[keep]) and torch.equal(env._rectangles[keep], rectangles[keep])
+    assert (state["world"][keep] == world[keep]).all()
     assert torch.equal(state["observation"][keep], observation[keep])
     # the reset envs observe their new layout: the last three entries are (goal x, goal y, radius) / 300
-    torch.testing.assert_close(state["observation"][reset, -3:-1], env._goal[reset] / 300.0)
-    assert env.layout(0).goal == pytest.approx(tuple(env._goal[0].tolist()))
+    torch.testing.assert_close(state["observation"][reset, -3:-1], state["world", "goal"][reset] / 300.0)
+    assert env.layout(0).goal == pytest.approx(tuple(state["world", "goal"][0].tolist()))
     assert env.layout(0).name == "random[0]"
 
 

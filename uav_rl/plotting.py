@@ -44,6 +44,10 @@ GOAL_COLOR = "tab:red"
 PATH_COLOR = "red"
 FAILED_PATH_COLOR = "0.45"
 BOUNDS_COLOR = "0.3"
+MOVING_COLOR = "tab:purple"
+GIF_MAX_FRAMES = 120
+"""Most frames of an animated GIF; longer episodes are drawn every k-th decision."""
+GIF_FPS = 10
 
 
 def plot_map(
@@ -54,12 +58,14 @@ def plot_map(
     path: str | Path | None = None,
     title: str | None = None,
     successes: Sequence[bool] | None = None,
+    time: float = 0.0,
 ) -> Figure:
     """Draw a layout and flown paths in the style of the paper's Fig. 6, 8 and 10.
 
     Black obstacles, a green start circle, the red goal area with a star at its centre, the bounds frame
-    and red dashed paths. The view is zoomed to the obstacles, start, goal and paths (with a margin),
-    not the whole bounds, at equal aspect.
+    and red dashed paths; moving obstacles are purple discs where they are at ``time`` s, on their dotted
+    patrol lines. The view is zoomed to the obstacles, start, goal and paths (with a margin), not the
+    whole bounds, at equal aspect.
 
     Args:
         map: a :class:`MapSpec` or anything :func:`uav_rl.env.load_map` accepts except ``"random"``
@@ -69,6 +75,7 @@ def plot_map(
         path: save the figure there as PNG (written to a temporary name, then renamed).
         title: axes title; defaults to the map's name.
         successes: one flag per trajectory; failed paths are drawn grey and end in a cross.
+        time: episode time at which moving obstacles are drawn, s.
 
     Returns:
         The figure holding the axes.
@@ -89,7 +96,7 @@ def plot_map(
     else:
         figure = ax.figure  # type: ignore[assignment]
 
-    _draw_layout(ax, spec)
+    _draw_layout(ax, spec, time)
     _draw_paths(ax, paths, successes)
     (x_lo, x_hi), (y_lo, y_hi) = _extent(spec, paths)
     ax.set_xlim(x_lo, x_hi)
@@ -99,7 +106,7 @@ def plot_map(
     ax.set_ylabel("y / m")
     ax.set_title(title if title is not None else spec.name)
     ax.grid(True, color="0.9", linewidth=0.6, zorder=0)
-    _legend(ax, paths, successes)
+    _legend(ax, paths, successes, moving=bool(spec.moving))
 
     if path is not None:
         save_png(figure, path)
@@ -215,7 +222,7 @@ def _trajectories(trajectories: Sequence[Any] | Any | None) -> list[np.ndarray]:
     return paths
 
 
-def _draw_layout(ax: Axes, spec: MapSpec) -> None:
+def _draw_layout(ax: Axes, spec: MapSpec, time: float = 0.0) -> None:
     (x_lo, x_hi), (y_lo, y_hi) = spec.bounds
     ax.add_patch(
         Rectangle((x_lo, y_lo), x_hi - x_lo, y_hi - y_lo, fill=False, edgecolor=BOUNDS_COLOR, linewidth=1.5, zorder=1)
@@ -224,6 +231,10 @@ def _draw_layout(ax: Axes, spec: MapSpec) -> None:
         ax.add_patch(Circle((x, y), radius, color=OBSTACLE_COLOR, zorder=2))
     for x0, y0, x1, y1 in spec.rectangles:
         ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, color=OBSTACLE_COLOR, zorder=2))
+    for obstacle in spec.moving:
+        cycle = np.asarray(obstacle.cycle())
+        ax.plot(cycle[:, 0], cycle[:, 1], linestyle=":", linewidth=1.0, color=MOVING_COLOR, zorder=2)
+        ax.add_patch(Circle(obstacle.position(time), obstacle.radius, color=MOVING_COLOR, alpha=0.8, zorder=3))
     ax.add_patch(Circle(spec.goal, spec.goal_radius, color=GOAL_COLOR, alpha=0.45, linewidth=0, zorder=3))
     ax.plot(*spec.goal, marker="*", markersize=11, color=GOAL_COLOR, markeredgecolor="darkred", zorder=5)
     ax.plot(*spec.start, marker="o", markersize=10, color=START_COLOR, markeredgecolor="darkgreen", zorder=5)
@@ -238,11 +249,13 @@ def _draw_paths(ax: Axes, paths: list[np.ndarray], successes: Sequence[bool] | N
             ax.plot(*points[-1], marker="x", markersize=8, color=color, zorder=4)
 
 
-def _legend(ax: Axes, paths: list[np.ndarray], successes: Sequence[bool] | None) -> None:
+def _legend(ax: Axes, paths: list[np.ndarray], successes: Sequence[bool] | None, moving: bool = False) -> None:
     handles = [
         Line2D([], [], marker="o", linestyle="", color=START_COLOR, markeredgecolor="darkgreen", label="start"),
         Line2D([], [], marker="*", linestyle="", color=GOAL_COLOR, markersize=12, label="goal area"),
     ]
+    if moving:
+        handles.append(Line2D([], [], marker="o", linestyle=":", color=MOVING_COLOR, label="moving obstacle"))
     if paths and successes is None:
         handles.append(Line2D([], [], linestyle="--", color=PATH_COLOR, label="path"))
     elif paths:
@@ -265,6 +278,10 @@ def _extent(spec: MapSpec, paths: list[np.ndarray]) -> tuple[tuple[float, float]
     for x0, y0, x1, y1 in spec.rectangles:
         lows.append(np.array([x0, y0]))
         highs.append(np.array([x1, y1]))
+    for obstacle in spec.moving:
+        points = np.asarray(obstacle.waypoints)
+        lows.append(points.min(axis=0) - obstacle.radius)
+        highs.append(points.max(axis=0) + obstacle.radius)
     for points in paths:
         finite = points[np.isfinite(points).all(axis=-1)]
         if len(finite):

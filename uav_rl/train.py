@@ -328,23 +328,23 @@ def _next_multiple(scheduled: int, frames: int, interval: int) -> int:
     return scheduled
 
 
-# The two private attributes the trainer needs for an exact mid-episode resume (checked against torchrl
-# 0.15): the env's generator (headings, random layouts) and the collector's carry-over tensordict, which
-# is the state of every episode in flight (the env keeps its state in the tensordict).
+# The env's state (generator, layout pool, fields) is its state_dict(); the episodes in flight are the
+# collector's carry-over tensordict (UAV and world state live there), the one private attribute read here
+# (checked against torchrl 0.15).
 def _rollout_state(env: Any, collector: Any) -> dict[str, Any]:
     return {
-        "env_rng": env._generator.get_state(),
-        "env_random_state": env.random_state() if env.is_random else None,
+        "env_state": dict(env.state_dict()),
         "carrier": collector._carrier.to_dict(),  # plain nested dict: checkpoints hold no TensorDict
     }
 
 
 def _load_rollout_state(env: Any, collector: Any, state: dict[str, Any], device: torch.device) -> None:
+    if "env_state" not in state:
+        raise ConfigError("checkpoint.resume: the checkpoint predates the world-in-the-tensordict env (no "
+                          "env_state); start a new run, or evaluate it (its policy still loads)")
     carrier = collector._carrier
     carrier.update(TensorDict(state["carrier"], batch_size=carrier.batch_size).to(device))
-    env._generator.set_state(state["env_rng"])
-    if state.get("env_random_state") is not None:
-        env.load_random_state(state["env_random_state"])
+    env.load_state_dict(state["env_state"])
 
 
 def train(cfg: TrainConfig, run_dir: Path) -> dict[str, Any]:

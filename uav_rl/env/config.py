@@ -16,6 +16,8 @@ if TYPE_CHECKING:
 INTEGRATORS = ("rk4", "exact")
 OBSERVATIONS = ("paper", "sensor", "sensor_geodesic")
 SHAPINGS = ("none", "geodesic")
+MIN_PATROL = 40.0
+"""Shortest line of a generated patrol, m (shorter ones are dropped)."""
 
 
 @dataclass
@@ -77,6 +79,16 @@ class RandomMapConfig:
     gap: tuple[float, float] = (30.0, 45.0)
     """Range of the opening of a wall with one gap, m (ours: wider than two turn radii is not needed, 2 x
     the 15 m step is)."""
+    num_moving: tuple[int, int] = (0, 0)
+    """Inclusive range of patrols (moving circles) per map, each going back and forth along a straight line
+    that crosses the start-goal line (ours; the default keeps maps static)."""
+    moving_speed: tuple[float, float] = (2.0, 8.0)
+    """Range of a patrol's speed, m/s (ours; the UAV flies 15)."""
+    moving_radius: tuple[float, float] = (8.0, 15.0)
+    """Range of a patrol's radius, m (ours)."""
+    moving_span: tuple[float, float] = (80.0, 240.0)
+    """Range of a patrol's line length, m (ours; clipped to the bounds, and patrols shorter than
+    ``MIN_PATROL`` m after clipping are dropped)."""
     margin: float = 60.0
     """Obstacles are placed in the start-goal bounding box grown by this margin, m."""
     clearance: float = 30.0
@@ -98,19 +110,28 @@ class RandomMapConfig:
         """Rectangle slots per layout: the free rectangles (at least 1 slot) and three walls per structure."""
         return max(self.num_rectangles[1], 1) + 3 * self.num_structures[1]
 
+    @property
+    def moving_slots(self) -> int:
+        """Patrol slots per layout (0: static maps)."""
+        return self.num_moving[1]
+
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first range or size outside what the generator can use."""
         for name in ("num_circles", "num_rectangles", "num_structures", "circle_radius", "rectangle_size",
-                     "goal_distance", "goal_angle", "structure_size", "gap"):
+                     "goal_distance", "goal_angle", "structure_size", "gap", "num_moving", "moving_speed",
+                     "moving_radius", "moving_span"):
             value = list(getattr(self, name))
             if len(value) != 2 or not all(_finite(v) for v in value) or value[0] > value[1]:
                 raise ValueError(f"random.{name}={value!r}: must be [low, high] with low <= high")
-        for name in ("num_circles", "num_rectangles", "num_structures"):
+        for name in ("num_circles", "num_rectangles", "num_structures", "num_moving"):
             low, _ = getattr(self, name)
             if not _integer(low) or low < 0 or not _integer(getattr(self, name)[1]):
                 raise ValueError(f"random.{name}={list(getattr(self, name))!r}: must be integers >= 0")
+        if self.moving_speed[0] < 0:
+            raise ValueError(f"random.moving_speed={list(self.moving_speed)!r}: must be >= 0")
         _positive("random.wall_thickness", self.wall_thickness)
-        for name in ("circle_radius", "rectangle_size", "goal_distance", "structure_size", "gap"):
+        for name in ("circle_radius", "rectangle_size", "goal_distance", "structure_size", "gap", "moving_radius",
+                     "moving_span"):
             if getattr(self, name)[0] <= 0:
                 raise ValueError(f"random.{name}={list(getattr(self, name))!r}: must be > 0")
         _positive("random.grid_cell", self.grid_cell)
@@ -171,7 +192,12 @@ class EnvConfig:
     ray_range: float = 150.0
     """Range-finder reach, m (ours)."""
     collision_substeps: int = 4
-    """Chords per step in the swept collision/goal test; arc-vs-chord error 15 m*(1-cos(1/(2*4))) ≈ 0.12 m."""
+    """Chords per step in the swept collision/goal test; arc-vs-chord error 15 m*(1-cos(1/(2*4))) ≈ 0.12 m.
+    Moving obstacles are tested exactly within each chord; each may turn at a waypoint at most once per chord."""
+    observed_moving: int = 0
+    """Nearest moving obstacles (within ``ray_range``) appended to the ``sensor`` observations, 5 entries each:
+    body-frame offset / position_scale, body-frame relative velocity / speed, radius / position_scale; empty
+    slots are 0 (ours, after NavRL). 0 keeps the observation of static maps."""
     reward: RewardConfig = field(default_factory=RewardConfig)
     random: RandomMapConfig = field(default_factory=RandomMapConfig)
     geodesic: GeodesicConfig = field(default_factory=GeodesicConfig)
@@ -196,6 +222,8 @@ class EnvConfig:
             raise ValueError(f"max_steps={self.max_steps!r}: must be an integer >= 1")
         if not _integer(self.collision_substeps) or self.collision_substeps < 1:
             raise ValueError(f"collision_substeps={self.collision_substeps!r}: must be an integer >= 1")
+        if not _integer(self.observed_moving) or self.observed_moving < 0:
+            raise ValueError(f"observed_moving={self.observed_moving!r}: must be an integer >= 0")
         if not _integer(self.n_rays) or self.n_rays < 1:
             raise ValueError(f"n_rays={self.n_rays!r}: must be an integer >= 1")
         if self.integrator not in INTEGRATORS:
@@ -205,6 +233,11 @@ class EnvConfig:
         if self.initial_heading is not None and not _finite(self.initial_heading):
             raise ValueError(f"initial_heading={self.initial_heading!r}: must be a finite float or null")
         self.random.validate()
+        chord = self.random.moving_speed[1] * self.dt / self.collision_substeps
+        if self.random.num_moving[1] > 0 and chord > MIN_PATROL:
+            raise ValueError(f"random.moving_speed={list(self.random.moving_speed)!r}: a patrol moves {chord:g} m per "
+                             f"collision chord (dt / collision_substeps), more than the {MIN_PATROL:g} m shortest "
+                             "patrol; raise collision_substeps")
         self.geodesic.validate()
         _positive("reward.d_obs", self.reward.d_obs)
         if self.reward.shaping not in SHAPINGS:

@@ -10,10 +10,11 @@ from __future__ import annotations
 import torch
 
 from uav_rl.env import geometry
-from uav_rl.env.config import RandomMapConfig
+from uav_rl.env.config import MIN_PATROL, RandomMapConfig
 from uav_rl.env.maps import PAD_COORDINATE, PAPER_BOUNDS, MapError, RandomLayouts, reachable_on_grid
+from uav_rl.env.moving import MovingTensors
 
-__all__ = ["STRUCTURE_KINDS", "random_layouts"]
+__all__ = ["STRUCTURE_KINDS", "random_layouts", "random_patrols"]
 
 
 def random_layouts(
@@ -202,3 +203,68 @@ def _sample_structures(
     walls = torch.stack([x_lo, y_lo, x_hi, y_hi], dim=-1).reshape(num, 3 * count, 4)
     keep = exists & _count_mask(num, config.num_structures, generator, device)[..., None]
     return walls, keep.reshape(num, 3 * count)
+
+
+def random_patrols(
+    goal: torch.Tensor,
+    goal_radius: float,
+    config: RandomMapConfig,
+    *,
+    generator: torch.Generator,
+    start: tuple[float, float] = (0.0, 0.0),
+    bounds: tuple[tuple[float, float], tuple[float, float]] = PAPER_BOUNDS,
+) -> MovingTensors:
+    """Up to ``num_moving[1]`` patrols per map of ``goal [B, 2]``: ``pingpong`` along straight lines across the
+    start-goal line, at a random point of their cycle at t = 0.
+
+    A line crosses the start-goal segment between 20 % and 80 % of its length, within 0.5 rad of the
+    perpendicular; it is clipped to the bounds less its radius. Patrols that end up shorter than
+    ``MIN_PATROL`` m, within ``clearance`` of the start at t = 0, or whose line passes within ``clearance`` of
+    the goal circle are dropped (padding). Patrols fly over static obstacles (aircraft, radar zones).
+    """
+    num, m, device = goal.shape[0], config.moving_slots, goal.device
+    start_t = torch.tensor(start, dtype=torch.float32, device=device)
+    line = goal - start_t
+    along = _uniform((num, m, 1), 0.2, 0.8, generator, device)
+    centre = start_t + along * line[:, None]  # [B, M, 2]
+    angle = torch.atan2(line[:, 1], line[:, 0])[:, None] + torch.pi / 2 + _uniform((num, m), -0.5, 0.5, generator, device)
+    direction = torch.stack([torch.cos(angle), torch.sin(angle)], dim=-1)
+    half = _uniform((num, m, 1), *config.moving_span, generator, device) / 2
+    radius = _uniform((num, m), *config.moving_radius, generator, device)
+    speed = _uniform((num, m), *config.moving_speed, generator, device)
+    phase = torch.rand(num, m, generator=generator, device=device)
+    keep = _count_mask(num, config.num_moving, generator, device)[:, :m]
+    (x_lo, x_hi), (y_lo, y_hi) = bounds
+    low = torch.tensor([x_lo, y_lo], device=device) + radius[..., None]
+    high = torch.tensor([x_hi, y_hi], device=device) - radius[..., None]
+    a = torch.maximum(torch.minimum(centre - half * direction, high), low)
+    b = torch.maximum(torch.minimum(centre + half * direction, high), low)
+    length = torch.linalg.vector_norm(b - a, dim=-1)  # [B, M]
+    period = 2 * length.clamp(min=1e-3)
+    offset = phase * period
+    # Where each patrol is at t = 0: on the way out (a -> b) or back.
+    out_way = offset <= length
+    u = torch.where(out_way, offset, period - offset) / length.clamp(min=1e-3)
+    at_zero = a + u[..., None] * (b - a)
+    keep &= length >= MIN_PATROL
+    keep &= torch.linalg.vector_norm(at_zero - start_t, dim=-1) > radius + config.clearance
+    to_goal = geometry.segment_point_distance(a, b, goal[:, None, None, :]).squeeze(-1)
+    keep &= to_goal > radius + goal_radius + config.clearance
+    unit = (b - a) / length.clamp(min=1e-3)[..., None]
+    pad = torch.full((2,), PAD_COORDINATE, device=device)
+    starts = torch.stack([torch.where(keep[..., None], a, pad), torch.where(keep[..., None], b, pad)], dim=2)
+    directions = torch.where(keep[..., None, None], torch.stack([unit, -unit], dim=2), 0.0)
+    length = torch.where(keep, length, 0.0)
+    period = torch.where(keep, period, 1.0)
+    arc = torch.stack([torch.zeros_like(length), torch.where(keep, length, 1.0)], dim=-1)
+    return MovingTensors(
+        radius=torch.where(keep, radius, 0.0),
+        speed=torch.where(keep, speed, 0.0),
+        offset=torch.where(keep, offset, 0.0),
+        period=period,
+        start=starts,
+        direction=directions,
+        arc=arc,
+        length=torch.stack([length, length], dim=-1),
+        pingpong=torch.ones(num, m, dtype=torch.bool, device=device),
+    )

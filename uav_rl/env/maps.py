@@ -8,6 +8,7 @@ the paper's scale (start (0, 0), goal (250, 250): a straight start-goal distance
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,7 +20,9 @@ import yaml
 from uav_rl.env import geometry
 from uav_rl.env.config import RandomMapConfig
 
-MAP_KEYS = ("start", "goal", "goal_radius", "bounds", "circles", "rectangles")
+MAP_KEYS = ("start", "goal", "goal_radius", "bounds", "circles", "rectangles", "moving")
+MOVING_KEYS = ("radius", "speed", "waypoints", "offset", "mode")
+MOVING_MODES = ("pingpong", "loop")
 PAPER_BOUNDS = ((-300.0, 800.0), (-300.0, 800.0))  # Table 1
 
 
@@ -28,8 +31,55 @@ class MapError(ValueError):
 
 
 @dataclass(frozen=True)
+class MovingObstacle:
+    """A circle patrolling a polyline at constant speed (metres, m/s).
+
+    ``pingpong`` goes to the last waypoint and back along the same polyline; ``loop`` closes the polyline
+    back to its first waypoint. ``offset`` is where on that cycle the obstacle is at t = 0, m.
+    """
+
+    radius: float
+    speed: float
+    waypoints: tuple[tuple[float, float], ...]
+    offset: float = 0.0
+    mode: str = "pingpong"
+
+    def cycle(self) -> tuple[tuple[float, float], ...]:
+        """The closed cycle's vertices, first point repeated at the end: one vertex more than segments."""
+        points = self.waypoints
+        if self.mode == "loop":
+            return (*points, points[0])
+        return (*points, *points[-2::-1])
+
+    def segments(self) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+        cycle = self.cycle()
+        return list(zip(cycle[:-1], cycle[1:], strict=True))
+
+    @property
+    def period(self) -> float:
+        """Length of one cycle, m."""
+        return sum(math.dist(a, b) for a, b in self.segments())
+
+    def position(self, t: float) -> tuple[float, float]:
+        """Centre at time ``t`` s (a float64 reference for tests and plots; the env uses tensors)."""
+        s = (self.offset + self.speed * t) % self.period
+        for a, b in self.segments():
+            length = math.dist(a, b)
+            if s <= length:
+                u = s / length
+                return (a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1]))
+            s -= length
+        return self.waypoints[0]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"radius": self.radius, "speed": self.speed, "waypoints": [list(w) for w in self.waypoints],
+                "offset": self.offset, "mode": self.mode}
+
+
+@dataclass(frozen=True)
 class MapSpec:
-    """One static layout. Circles are (x, y, r); rectangles are (x_min, y_min, x_max, y_max), in metres."""
+    """One layout. Circles are (x, y, r); rectangles are (x_min, y_min, x_max, y_max), in metres; ``moving``
+    holds the patrolling circles (empty: a static map)."""
 
     start: tuple[float, float] = (0.0, 0.0)
     goal: tuple[float, float] = (250.0, 250.0)
@@ -38,10 +88,11 @@ class MapSpec:
     circles: tuple[tuple[float, float, float], ...] = ()
     rectangles: tuple[tuple[float, float, float, float], ...] = ()
     name: str = "custom"
+    moving: tuple[MovingObstacle, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
-        """The DESIGN.md dict format (what :func:`load_map` reads back)."""
-        return {
+        """The DESIGN.md dict format (what :func:`load_map` reads back); ``moving`` only when there is one."""
+        out: dict[str, Any] = {
             "start": list(self.start),
             "goal": list(self.goal),
             "goal_radius": self.goal_radius,
@@ -49,6 +100,9 @@ class MapSpec:
             "circles": [list(c) for c in self.circles],
             "rectangles": [list(r) for r in self.rectangles],
         }
+        if self.moving:
+            out["moving"] = [m.to_dict() for m in self.moving]
+        return out
 
 
 BUILTIN_MAPS: dict[str, MapSpec] = {
@@ -71,6 +125,21 @@ BUILTIN_MAPS: dict[str, MapSpec] = {
         rectangles=((-10, 235, 40, 260), (245, 40, 270, 90)),
     ),
 }
+# The paper maps with patrols across the start-goal diagonal (ours; the paper's future work). Patrols may
+# fly over static obstacles: they stand for aircraft and moving radar zones.
+BUILTIN_MAPS["mixed_moving"] = dataclasses.replace(BUILTIN_MAPS["mixed"], name="mixed_moving", moving=(
+    MovingObstacle(radius=10.0, speed=5.0, waypoints=((-20.0, 120.0), (110.0, -10.0)), offset=40.0),
+    MovingObstacle(radius=9.0, speed=6.0, waypoints=((150.0, 90.0), (260.0, 120.0))),
+    MovingObstacle(radius=10.0, speed=4.0, waypoints=((60.0, 150.0), (75.0, 280.0)), offset=60.0),
+    MovingObstacle(radius=8.0, speed=7.0, mode="loop",
+                   waypoints=((170.0, 245.0), (200.0, 300.0), (290.0, 300.0), (300.0, 190.0))),
+))
+BUILTIN_MAPS["dense_moving"] = dataclasses.replace(BUILTIN_MAPS["dense"], name="dense_moving", moving=(
+    MovingObstacle(radius=8.0, speed=5.0, waypoints=((-30.0, 60.0), (60.0, -30.0)), offset=30.0),
+    MovingObstacle(radius=8.0, speed=6.0, waypoints=((60.0, 170.0), (170.0, 60.0))),
+    MovingObstacle(radius=9.0, speed=4.0, waypoints=((120.0, 250.0), (255.0, 170.0)), offset=50.0),
+    MovingObstacle(radius=7.0, speed=8.0, waypoints=((0.0, 120.0), (0.0, 230.0), (110.0, 260.0)), offset=20.0),
+))
 MAP_NAMES = (*BUILTIN_MAPS, "random")
 
 
@@ -121,9 +190,43 @@ def map_from_dict(data: dict[str, Any], *, name: str = "custom") -> MapSpec:
         circles=tuple(_vector(c, f"circles[{i}]", 3) for i, c in enumerate(data.get("circles") or ())),
         rectangles=tuple(_vector(r, f"rectangles[{i}]", 4) for i, r in enumerate(data.get("rectangles") or ())),
         name=name,
+        moving=tuple(_moving(m, f"moving[{i}]") for i, m in enumerate(_list(data.get("moving"), "moving"))),
     )
     validate_map(spec)
     return spec
+
+
+def _list(value: Any, field: str) -> list[Any]:
+    if value is None:
+        return []
+    if not isinstance(value, (list, tuple)):
+        raise MapError(f"map.{field}={value!r}: must be a list")
+    return list(value)
+
+
+def _moving(entry: Any, field: str) -> MovingObstacle:
+    """One ``moving`` entry, with types checked here and ranges in :func:`validate_map`."""
+    if not isinstance(entry, dict):
+        raise MapError(f"map.{field}={entry!r}: must be a mapping with keys {list(MOVING_KEYS)}")
+    unknown = sorted(set(entry) - set(MOVING_KEYS))
+    if unknown:
+        raise MapError(f"map.{field}: unknown key(s) {unknown}; allowed: {list(MOVING_KEYS)}")
+    for key in ("radius", "speed", "waypoints"):
+        if key not in entry:
+            raise MapError(f"map.{field}.{key}: missing (required: radius, speed, waypoints)")
+    waypoints = entry["waypoints"]
+    if not isinstance(waypoints, (list, tuple)):
+        raise MapError(f"map.{field}.waypoints={waypoints!r}: must be a list of [x, y] points")
+    mode = entry.get("mode", "pingpong")
+    if mode not in MOVING_MODES:
+        raise MapError(f"map.{field}.mode={mode!r}: must be one of {list(MOVING_MODES)}")
+    return MovingObstacle(
+        radius=_number(entry["radius"], f"{field}.radius"),
+        speed=_number(entry["speed"], f"{field}.speed"),
+        waypoints=tuple(_vector(w, f"{field}.waypoints[{j}]", 2) for j, w in enumerate(waypoints)),
+        offset=_number(entry.get("offset", 0.0), f"{field}.offset"),
+        mode=mode,
+    )
 
 
 def validate_map(spec: MapSpec) -> None:
@@ -149,10 +252,50 @@ def validate_map(spec: MapSpec) -> None:
     if math.dist(spec.start, spec.goal) <= spec.goal_radius:
         raise MapError(f"map.start={list(spec.start)}: lies inside the goal circle (goal {list(spec.goal)}, "
                        f"goal_radius {spec.goal_radius}); the episode would end before it starts")
+    for i, obstacle in enumerate(spec.moving):
+        _validate_moving(spec, obstacle, f"map.moving[{i}]")
     if not goal_reachable(spec):
         raise MapError(f"map {spec.name!r}: the goal {list(spec.goal)} cannot be reached from the start "
                        f"{list(spec.start)} (enclosed by obstacles, or the way is narrower than "
                        f"{REACHABILITY_CELL:g} m)")
+
+
+def _validate_moving(spec: MapSpec, obstacle: MovingObstacle, field: str) -> None:
+    (x_lo, x_hi), (y_lo, y_hi) = spec.bounds
+    if not math.isfinite(obstacle.radius) or obstacle.radius <= 0:
+        raise MapError(f"{field}.radius={obstacle.radius}: must be > 0")
+    if not math.isfinite(obstacle.speed) or obstacle.speed < 0:
+        raise MapError(f"{field}.speed={obstacle.speed}: must be a finite number >= 0")
+    if obstacle.mode not in MOVING_MODES:
+        raise MapError(f"{field}.mode={obstacle.mode!r}: must be one of {list(MOVING_MODES)}")
+    if not math.isfinite(obstacle.offset):
+        raise MapError(f"{field}.offset={obstacle.offset}: must be a finite number")
+    points = obstacle.waypoints
+    if len(points) < 2:
+        raise MapError(f"{field}.waypoints={[list(p) for p in points]}: needs at least 2 points")
+    for j, (x, y) in enumerate(points):
+        if not (x_lo <= x <= x_hi and y_lo <= y <= y_hi):
+            raise MapError(f"{field}.waypoints[{j}]={[x, y]}: lies outside bounds {[list(b) for b in spec.bounds]}")
+    for j, (a, b) in enumerate(obstacle.segments()):
+        if a == b:
+            raise MapError(f"{field}.waypoints: the segment {j} of the cycle has zero length (a point repeats "
+                           f"{list(a)}; a loop's last point must not repeat its first)")
+    at_start = math.dist(obstacle.position(0.0), spec.start)
+    if at_start <= obstacle.radius:
+        raise MapError(f"{field}: overlaps the start {list(spec.start)} at t = 0 (centre {at_start:.1f} m away, "
+                       f"radius {obstacle.radius}); move its waypoints or offset")
+    clearance = _polyline_distance(obstacle.segments(), spec.goal)
+    if clearance <= obstacle.radius + spec.goal_radius:
+        raise MapError(f"{field}: its path crosses the goal circle (passes {clearance:.1f} m from the goal centre, "
+                       f"radius {obstacle.radius} + goal_radius {spec.goal_radius})")
+
+
+def _polyline_distance(segments: list[tuple[tuple[float, float], tuple[float, float]]],
+                       point: tuple[float, float]) -> float:
+    starts = torch.tensor([a for a, _ in segments], dtype=torch.float64)
+    ends = torch.tensor([b for _, b in segments], dtype=torch.float64)
+    target = torch.tensor([[point]], dtype=torch.float64)
+    return float(geometry.segment_point_distance(starts, ends, target.expand(len(segments), 1, 2)).min())
 
 
 REACHABILITY_CELL = 5.0

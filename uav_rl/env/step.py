@@ -1,8 +1,8 @@
-"""One decision of the UAV world as pure functions: swept events, observations and the full transition.
+"""One decision of the UAV world as pure functions: the world, swept events, observations and the transition.
 
-``UAVEnv`` is glue around :func:`transition`; the planners reuse :func:`swept_events` so that a planned
-path is checked exactly as the env checks a flown one. Everything here is tensor-in, tensor-out (no
-Python loop over envs, no hidden state), so ``torch.compile`` can fuse it (``UAVEnv(compile=True)``).
+``UAVEnv`` is glue around :func:`transition`; the planners call it too, so that a planned path is checked
+exactly as the env checks a flown one. Everything here is tensor-in, tensor-out (no Python loop over envs,
+no hidden state), so ``torch.compile`` can fuse it (``UAVEnv(compile=True)``).
 """
 
 from __future__ import annotations
@@ -10,34 +10,104 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import torch
+from tensordict import TensorDictBase
 
 from uav_rl.env import fields, geometry
 from uav_rl.env.config import EnvConfig
-from uav_rl.env.dynamics import arc_points, integrate
+from uav_rl.env.dynamics import TWO_PI, arc_points, integrate
 from uav_rl.env.fields import GeodesicField
+from uav_rl.env.maps import PAD_THRESHOLD
+from uav_rl.env.moving import MovingTensors, centres_at, swept_clearance
 from uav_rl.env.reward import RewardTerms, heuristic_reward, potential_shaping
 
-
-class Layout(NamedTuple):
-    """The static world of a batch; leading dim 1 (shared map) or N (one map per env)."""
-
-    circles: torch.Tensor  # [1|N, C, 3]
-    rectangles: torch.Tensor  # [1|N, R, 4]
-    bounds: torch.Tensor  # [1|N, 4] as (x_lo, y_lo, x_hi, y_hi)
-    goal: torch.Tensor  # [1|N, 2]
-    goal_radius: torch.Tensor  # [1|N, 1]
-    obstacle_observation: torch.Tensor  # [1|N, K]: s_o of the paper observation
-    field: GeodesicField | None = None  # distance-to-goal grid [1|N, X, Y], when the config needs it
+NO_SEPARATION = float("inf")
+"""``moving_separation`` of a step with no moving obstacle in the world."""
 
 
-class Transition(NamedTuple):
-    position: torch.Tensor
-    heading: torch.Tensor
+class World(NamedTuple):
+    """The world of a batch of episodes: the env's ``world`` entry; leading dim N (or 1, shared by all)."""
+
+    circles: torch.Tensor  # [N, C, 3]
+    rectangles: torch.Tensor  # [N, R, 4]
+    bounds: torch.Tensor  # [N, 4] as (x_lo, y_lo, x_hi, y_hi)
+    goal: torch.Tensor  # [N, 2]
+    goal_radius: torch.Tensor  # [N, 1]
+    moving: MovingTensors  # M patrols per world (M = 0: static)
+
+    @classmethod
+    def from_tensordict(cls, td: TensorDictBase) -> World:
+        """Read the ``world`` sub-tensordict (the leaves :meth:`to_dict` writes)."""
+        moving = td.get("moving")
+        return cls(td.get("circles"), td.get("rectangles"), td.get("bounds"), td.get("goal"), td.get("goal_radius"),
+                   MovingTensors(*(moving.get(name) for name in MovingTensors._fields)))
+
+    def to_dict(self) -> dict[str, torch.Tensor | dict[str, torch.Tensor]]:
+        static = {name: getattr(self, name) for name in ("circles", "rectangles", "bounds", "goal", "goal_radius")}
+        return {**static, "moving": self.moving._asdict()}
+
+
+class Obstacles(NamedTuple):
+    """The obstacles of a :class:`World` frozen at one time (:func:`advance_world`)."""
+
+    circles: torch.Tensor  # [N, C + M, 3]: the static circles, then the moving ones where they are
+    rectangles: torch.Tensor  # [N, R, 4]
+    moving_centres: torch.Tensor  # [N, M, 2]
+    moving_velocities: torch.Tensor  # [N, M, 2], m/s
+
+
+def advance_world(world: World, t: torch.Tensor) -> Obstacles:
+    """Where every obstacle is at times ``t [N, 1]`` (s): the static world itself when nothing moves."""
+    if world.moving.count == 0:
+        empty = world.circles.new_zeros(world.circles.shape[0], 0, 2)
+        return Obstacles(world.circles, world.rectangles, empty, empty)
+    centres, velocities = centres_at(world.moving, t)
+    moving = torch.cat([centres, world.moving.radius.unsqueeze(-1)], dim=-1)
+    circles = torch.cat([world.circles.expand(moving.shape[0], -1, -1), moving], dim=1)
+    return Obstacles(circles, world.rectangles, centres, velocities)
+
+
+class UAVState(NamedTuple):
+    """The UAV's entries of the tensordict."""
+
+    position: torch.Tensor  # [N, 2]
+    heading: torch.Tensor  # [N, 1], rad in [0, 2π)
+    step_count: torch.Tensor  # [N, 1] int64: decisions taken this episode (time = step_count * dt)
+
+
+class StepParams(NamedTuple):
+    """What a step needs besides the state: the config, its derived constants and the geodesic field."""
+
+    config: EnvConfig
+    substep_times: torch.Tensor  # [S]: chord end times of the swept test within a step, s
+    ray_angles: torch.Tensor  # [K]: range-finder angles relative to the heading
+    field: GeodesicField | None = None  # distance-to-goal grid [N|1, X, Y], when the config needs it
+
+    @classmethod
+    def of(cls, config: EnvConfig, device: torch.device | str = "cpu", field: GeodesicField | None = None) -> StepParams:
+        substeps = torch.arange(1, config.collision_substeps + 1, device=device) * (
+            config.dt / config.collision_substeps
+        )
+        rays = torch.arange(config.n_rays, device=device) * (TWO_PI / config.n_rays)
+        return cls(config, substeps, rays, field)
+
+
+class Step(NamedTuple):
+    uav: UAVState
+    success: torch.Tensor  # [N, 1] bool
+    collision: torch.Tensor
+    out_of_bounds: torch.Tensor
+    moving_collision: torch.Tensor  # the collision was with a moving obstacle
+    moving_separation: torch.Tensor  # [N, 1]: least distance to a moving obstacle's surface during the step, m
+    terms: RewardTerms
+    observation: torch.Tensor
+
+
+class Events(NamedTuple):
     success: torch.Tensor
     collision: torch.Tensor
     out_of_bounds: torch.Tensor
-    terms: RewardTerms
-    observation: torch.Tensor
+    moving_collision: torch.Tensor
+    moving_separation: torch.Tensor
 
 
 def swept_events(
@@ -45,27 +115,35 @@ def swept_events(
     heading: torch.Tensor,
     omega: torch.Tensor,
     new_position: torch.Tensor,
-    layout: Layout,
+    step_start: torch.Tensor,
+    world: World,
     *,
     speed: float,
     substep_times: torch.Tensor,
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+) -> Events:
     """Success, collision and out-of-bounds flags ``[N, 1]`` from the path flown during the step.
 
     The arc is cut into ``len(substep_times)`` chords ending at the integrator's end position; the first
     event along the path decides the outcome, and an obstacle or bound touched in the same chord as the
-    goal wins (conservative). The step is not cut at the crossing.
+    goal wins (conservative). The step is not cut at the crossing. Moving obstacles are tested in relative
+    motion over each chord (:func:`uav_rl.env.moving.swept_clearance`), from ``step_start [N, 1]`` s.
     """
     s = substep_times.shape[0]
     points = arc_points(position, heading, omega, speed=speed, times=substep_times)  # [N, S, 2]
     ends = torch.cat([points[:, :-1], new_position.unsqueeze(1)], dim=1)
     starts = torch.cat([position.unsqueeze(1), ends[:, :-1]], dim=1)
-    hit = geometry.segment_hits_circles(starts, ends, layout.circles.unsqueeze(1)).any(-1)
-    hit |= geometry.segment_hits_rectangles(starts, ends, layout.rectangles.unsqueeze(1)).any(-1)
-    bounds = layout.bounds.unsqueeze(1)
+    hit = geometry.segment_hits_circles(starts, ends, world.circles.unsqueeze(1)).any(-1)
+    hit |= geometry.segment_hits_rectangles(starts, ends, world.rectangles.unsqueeze(1)).any(-1)
+    moving_hit = None
+    if world.moving.count:
+        chord_start = step_start + torch.cat([substep_times.new_zeros(1), substep_times[:-1]])  # [N, S]
+        clearance = swept_clearance(starts, ends, chord_start, float(substep_times[0]), world.moving)
+        moving_hit = (clearance <= 0).any(-1)  # [N, S]
+        hit = hit | moving_hit
+    bounds = world.bounds.unsqueeze(1)
     outside = ((ends <= bounds[..., :2]) | (ends >= bounds[..., 2:])).any(-1)
-    goal_distance = geometry.segment_point_distance(starts, ends, layout.goal.unsqueeze(1).unsqueeze(1))
-    goal = goal_distance.squeeze(-1) <= layout.goal_radius
+    goal_distance = geometry.segment_point_distance(starts, ends, world.goal.unsqueeze(1).unsqueeze(1))
+    goal = goal_distance.squeeze(-1) <= world.goal_radius
 
     order = torch.arange(s, device=position.device)
     first_hit = torch.where(hit, order, s).amin(-1, keepdim=True)
@@ -74,103 +152,167 @@ def swept_events(
     success = first_goal < torch.minimum(first_hit, first_out)
     collision = ~success & (first_hit < s) & (first_hit <= first_out)
     out_of_bounds = ~success & ~collision & (first_out < s)
-    return success, collision, out_of_bounds
+    if moving_hit is None:
+        moving_collision = torch.zeros_like(collision)
+        separation = torch.full_like(position[:, :1], NO_SEPARATION)
+    else:
+        # Up to the chord that ended the episode (the rest of the step is not flown).
+        last = torch.minimum(torch.minimum(first_hit, first_out), first_goal)
+        moving_collision = collision & moving_hit.gather(1, first_hit.clamp(max=s - 1))
+        flown = (order <= last).unsqueeze(-1)
+        separation = torch.where(flown, clearance, torch.inf).amin(-1).amin(-1, keepdim=True)
+    return Events(success, collision, out_of_bounds, moving_collision, separation)
 
 
-def observe(
-    position: torch.Tensor, heading: torch.Tensor, layout: Layout, config: EnvConfig, ray_angles: torch.Tensor
-) -> torch.Tensor:
-    """The ``observation`` entry for ``config.observation`` (``paper``, ``sensor``, ``sensor_geodesic``): ``[N, D]``."""
+def observe(uav: UAVState, world: World, obstacles: Obstacles, params: StepParams) -> torch.Tensor:
+    """The ``observation`` entry for ``config.observation`` (``paper``, ``sensor``, ``sensor_geodesic``): ``[N, D]``.
+
+    ``obstacles`` is the world at the UAV's time (:func:`advance_world`): rays see moving obstacles where
+    they are now.
+    """
+    config = params.config
+    position, heading = uav.position, uav.heading
     cos_h, sin_h = torch.cos(heading), torch.sin(heading)
     n, scale = position.shape[0], config.position_scale
     if config.observation in ("sensor", "sensor_geodesic"):
-        to_goal = layout.goal - position
+        to_goal = world.goal - position
         distance = torch.linalg.vector_norm(to_goal, dim=-1, keepdim=True).clamp(min=1e-6)
         # Goal bearing in the body frame: the goal direction rotated by -heading.
         forward = (to_goal[:, :1] * cos_h + to_goal[:, 1:] * sin_h) / distance
         left = (to_goal[:, 1:] * cos_h - to_goal[:, :1] * sin_h) / distance
-        angles = heading + ray_angles
+        angles = heading + params.ray_angles
         directions = torch.stack([torch.cos(angles), torch.sin(angles)], dim=-1)
         rays = geometry.ray_distances(
-            position, directions, layout.circles, layout.rectangles, layout.bounds, config.ray_range
+            position, directions, obstacles.circles, obstacles.rectangles, world.bounds, config.ray_range
         )
         sensor = [distance / scale, forward, left, cos_h, sin_h, rays / config.ray_range]
         if config.observation == "sensor_geodesic":
-            sensor.append(_geodesic_cue(position, cos_h, sin_h, layout, config))
+            sensor.append(_geodesic_cue(position, cos_h, sin_h, params))
+        if config.observed_moving:
+            sensor.append(_nearest_moving(position, cos_h, sin_h, world, obstacles, config))
         return torch.cat(sensor, dim=-1)
-    goal = torch.cat([layout.goal.expand(n, 2), layout.goal_radius.expand(n, 1)], dim=-1) / scale
+    goal = torch.cat([world.goal.expand(n, 2), world.goal_radius.expand(n, 1)], dim=-1) / scale
     speed = torch.ones_like(cos_h)  # v_p / speed: constant, kept because s_p holds it (section IV.B)
     # s = [s_p, s_o, s_g]; heading as (cos, sin) rather than an angle is our deviation (no 2π jump).
-    return torch.cat([position / scale, speed, cos_h, sin_h, layout.obstacle_observation.expand(n, -1), goal], dim=-1)
+    return torch.cat([position / scale, speed, cos_h, sin_h, obstacle_observation(world, obstacles, config).expand(n, -1),
+                      goal], dim=-1)
 
 
-def _geodesic_cue(
-    position: torch.Tensor, cos_h: torch.Tensor, sin_h: torch.Tensor, layout: Layout, config: EnvConfig
-) -> torch.Tensor:
+def obstacle_observation(world: World, obstacles: Obstacles, config: EnvConfig) -> torch.Tensor:
+    """s_o of the paper observation: obstacle parameters / position_scale (pads as 0), then per moving slot
+    its current (x, y, r) / position_scale and velocity / speed: ``[N|1, K]``."""
+    scale = config.position_scale
+    real_c = world.circles[..., 2:] > 0
+    real_r = world.rectangles[..., :1] < PAD_THRESHOLD
+    parts = [torch.where(real_c, world.circles / scale, 0.0).flatten(-2),
+             torch.where(real_r, world.rectangles / scale, 0.0).flatten(-2)]
+    if world.moving.count:
+        real_m = world.moving.radius.unsqueeze(-1) > 0
+        moving = torch.cat([obstacles.moving_centres / scale, world.moving.radius.unsqueeze(-1) / scale,
+                            obstacles.moving_velocities / config.speed], dim=-1)
+        parts = [p.expand(moving.shape[0], -1) for p in parts]
+        parts.append(torch.where(real_m, moving, 0.0).flatten(-2))
+    return torch.cat(parts, dim=-1)
+
+
+MOVING_FEATURES = 5
+"""Entries per observed moving obstacle: body-frame offset (forward, left) / position_scale, body-frame
+relative velocity (forward, left) / speed, radius / position_scale (0 in an empty slot)."""
+
+
+def _nearest_moving(position: torch.Tensor, cos_h: torch.Tensor, sin_h: torch.Tensor, world: World,
+                    obstacles: Obstacles, config: EnvConfig) -> torch.Tensor:
+    """The ``observed_moving`` nearest moving obstacles within ``ray_range`` of the UAV, nearest first, zero-padded."""
+    k, n = config.observed_moving, position.shape[0]
+    out = position.new_zeros(n, k, MOVING_FEATURES)
+    m = world.moving.count
+    if m == 0:
+        return out.flatten(1)
+    offset = obstacles.moving_centres - position.unsqueeze(1)  # [N, M, 2]
+    radius = world.moving.radius.expand(n, m)
+    surface = torch.linalg.vector_norm(offset, dim=-1) - radius
+    seen = (radius > 0) & (surface <= config.ray_range)
+    surface = torch.where(seen, surface, torch.inf)
+    take = min(k, m)
+    order = surface.topk(take, dim=-1, largest=False).indices  # [N, take]
+    relative_velocity = obstacles.moving_velocities.expand(n, m, 2) - (
+        config.speed * torch.cat([cos_h, sin_h], dim=-1)).unsqueeze(1)
+
+    def body(v: torch.Tensor) -> torch.Tensor:  # [N, M, 2] world -> body frame (forward, left)
+        c, s = cos_h.unsqueeze(1), sin_h.unsqueeze(1)
+        return torch.cat([v[..., :1] * c + v[..., 1:] * s, v[..., 1:] * c - v[..., :1] * s], dim=-1)
+
+    features = torch.cat([body(offset) / config.position_scale, body(relative_velocity) / config.speed,
+                          radius.unsqueeze(-1) / config.position_scale], dim=-1)  # [N, M, 5]
+    chosen = features.gather(1, order.unsqueeze(-1).expand(n, take, MOVING_FEATURES))
+    visible = seen.gather(1, order).unsqueeze(-1)
+    out[:, :take] = torch.where(visible, chosen, 0.0)
+    return out.flatten(1)
+
+
+def _geodesic_cue(position: torch.Tensor, cos_h: torch.Tensor, sin_h: torch.Tensor, params: StepParams) -> torch.Tensor:
     """Geodesic distance / position_scale and the descent direction in the body frame (forward, left)."""
-    if layout.field is None:
-        raise ValueError("observation='sensor_geodesic' needs the layout's geodesic field (layout.field is None)")
-    distance, direction = fields.descent(layout.field, position, cap=config.geodesic.cap)
+    if params.field is None:
+        raise ValueError("observation='sensor_geodesic' needs the geodesic field (params.field is None)")
+    distance, direction = fields.descent(params.field, position, cap=params.config.geodesic.cap)
     forward = direction[:, :1] * cos_h + direction[:, 1:] * sin_h
     left = direction[:, 1:] * cos_h - direction[:, :1] * sin_h
-    return torch.cat([distance / config.position_scale, forward, left], dim=-1)
+    return torch.cat([distance / params.config.position_scale, forward, left], dim=-1)
 
 
-def geodesic_distance(points: torch.Tensor, layout: Layout, config: EnvConfig) -> torch.Tensor:
+def geodesic_distance(points: torch.Tensor, params: StepParams) -> torch.Tensor:
     """The geodesic distance to the goal at ``points [N, P, 2]``: ``[N, P]``, m (capped)."""
-    if layout.field is None:
-        raise ValueError("reward.shaping='geodesic' needs the layout's geodesic field (layout.field is None)")
-    return fields.sample(layout.field, points, cap=config.geodesic.cap)
+    if params.field is None:
+        raise ValueError("reward.shaping='geodesic' needs the geodesic field (params.field is None)")
+    return fields.sample(params.field, points, cap=params.config.geodesic.cap)
 
 
-def transition(
-    position: torch.Tensor,
-    heading: torch.Tensor,
-    omega: torch.Tensor,
-    decisions: torch.Tensor,
-    layout: Layout,
-    config: EnvConfig,
-    substep_times: torch.Tensor,
-    ray_angles: torch.Tensor,
-) -> Transition:
+def transition(uav: UAVState, world: World, action: torch.Tensor, params: StepParams) -> Step:
     """Integrate eq. (15) over one decision, detect the step's events and score it with eq. (11)-(14).
 
     Args:
-        position, heading: state before the step, ``[N, 2]`` and ``[N, 1]``.
-        omega: yaw rate, already clamped to the bounds, ``[N, 1]``.
-        decisions: L_step, decisions taken this episode including this one, ``[N, 1]``.
-        layout: the static world.
-        config: the env parameters.
-        substep_times: chord end times of the swept test, ``[S]``.
-        ray_angles: range-finder angles relative to the heading, ``[K]``.
+        uav: the state before the step (``step_count`` decisions taken: the step starts at ``step_count * dt``).
+        world: the episode's world; moving obstacles move with the UAV's clock.
+        action: yaw rate ``[N, 1]``, clamped here to ``[-omega_max, omega_max]``.
+        params: the env parameters, their derived constants and the geodesic field.
+
+    The reward's obstacle terms (d2, proximity) and the observation use the obstacles where they are at the
+    end of the step.
     """
+    config = params.config
+    position, heading = uav.position, uav.heading
+    omega = action.clamp(-config.omega_max, config.omega_max)
+    decisions = uav.step_count + 1
     new_position, new_heading = integrate(
         position, heading, omega, speed=config.speed, dt=config.dt, integrator=config.integrator
     )
-    success, collision, out_of_bounds = swept_events(
-        position, heading, omega, new_position, layout, speed=config.speed, substep_times=substep_times
-    )
+    step_start = uav.step_count.to(position.dtype) * config.dt
+    events = swept_events(position, heading, omega, new_position, step_start, world,
+                          speed=config.speed, substep_times=params.substep_times)
+    after = advance_world(world, step_start + config.dt) if world.moving.count else advance_world(world, step_start)
     terms = heuristic_reward(
-        goal_distance=torch.linalg.vector_norm(new_position - layout.goal, dim=-1, keepdim=True),
-        previous_goal_distance=torch.linalg.vector_norm(position - layout.goal, dim=-1, keepdim=True),
-        obstacle_distance=geometry.obstacle_distance(new_position, layout.circles, layout.rectangles).unsqueeze(-1),
-        reached_goal=success,
-        out_of_bounds=out_of_bounds,
-        collided=collision,
+        goal_distance=torch.linalg.vector_norm(new_position - world.goal, dim=-1, keepdim=True),
+        previous_goal_distance=torch.linalg.vector_norm(position - world.goal, dim=-1, keepdim=True),
+        obstacle_distance=geometry.obstacle_distance(new_position, after.circles, after.rectangles).unsqueeze(-1),
+        reached_goal=events.success,
+        out_of_bounds=events.out_of_bounds,
+        collided=events.collision,
         decisions=decisions,
-        goal_radius=layout.goal_radius,
+        goal_radius=world.goal_radius,
         params=config.reward,
     )
     if config.reward.shaping == "geodesic":
         # Both ends of the step in one lookup.
-        ends = geodesic_distance(torch.stack([position, new_position], dim=1), layout, config)
+        ends = geodesic_distance(torch.stack([position, new_position], dim=1), params)
         shaping = potential_shaping(
             geodesic=ends[:, 1:],
             previous_geodesic=ends[:, :1],
-            reached_goal=success,
-            failed=collision | out_of_bounds,
+            reached_goal=events.success,
+            failed=events.collision | events.out_of_bounds,
             params=config.reward,
         )
         terms = terms._replace(shaping=shaping)
-    observation = observe(new_position, new_heading, layout, config, ray_angles)
-    return Transition(new_position, new_heading, success, collision, out_of_bounds, terms, observation)
+    new_uav = UAVState(new_position, new_heading, decisions)
+    observation = observe(new_uav, world, after, params)
+    return Step(new_uav, events.success, events.collision, events.out_of_bounds, events.moving_collision,
+                events.moving_separation, terms, observation)

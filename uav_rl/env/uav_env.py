@@ -1,9 +1,10 @@
 """``UAVEnv``: the paper's UAV world as a batched TorchRL ``EnvBase``.
 
-The per-step state (position, heading, step_count, path_length) travels in the tensordict, so ``_step``
-reads everything it integrates from its input; the env holds the layouts (static per episode), on random
-maps the pool of generated layouts, the geodesic fields when the config needs them, and the seeded
-generator. Physics, geometry and reward are the pure functions of the sibling modules.
+Everything ``_step`` integrates travels in the tensordict: the UAV state (position, heading, step_count,
+path_length) and the episode's ``world`` (obstacles, goal, bounds and the moving obstacles' patrols, which
+move with the episode clock ``step_count * dt``). The env holds the :class:`~uav_rl.env.layouts.LayoutSource`
+(where new worlds come from, and the geodesic fields of the worlds in flight) and the seeded generator; both
+are saved by ``state_dict()``. Physics, geometry and reward are the pure functions of the sibling modules.
 """
 
 from __future__ import annotations
@@ -17,16 +18,16 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
+from torchrl.envs.utils import make_composite_from_td
 
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.dynamics import TWO_PI, wrap_heading
-from uav_rl.env.fields import GeodesicField, geodesic_field, grid_shape
-from uav_rl.env.generator import random_layouts
-from uav_rl.env.maps import PAD_THRESHOLD, MapSpec, RandomLayouts, load_map, obstacle_tensors
+from uav_rl.env.layouts import LayoutSource, layout_source
+from uav_rl.env.maps import MapSpec, load_map
 from uav_rl.env.reward import RewardTerms
-from uav_rl.env.step import Layout, observe, transition
+from uav_rl.env.step import MOVING_FEATURES, StepParams, UAVState, World, advance_world, observe, transition
 
-INFO_KEYS = ("success", "collision", "out_of_bounds")
+INFO_KEYS = ("success", "collision", "out_of_bounds", "moving_collision")
 REWARD_TERM_KEYS = RewardTerms._fields
 
 
@@ -82,15 +83,10 @@ class UAVEnv(EnvBase):
         self.num_envs = num_envs
         self.write_reward_terms = reward_terms
         layout = load_map(map)
-        self.is_random = layout == "random"
-        self.map_spec = layout if isinstance(layout, MapSpec) else MapSpec(name="random")
-        self._layout_pool: RandomLayouts | None = None
-        self._pool_next = 0
-        self._init_layout()
-        self._substep_times = torch.arange(1, config.collision_substeps + 1, device=self.device) * (
-            config.dt / config.collision_substeps
-        )
-        self._ray_angles = torch.arange(config.n_rays, device=self.device) * (TWO_PI / config.n_rays)
+        self.layout_source: LayoutSource = layout_source(layout, config, num_envs, self.device)
+        self.is_random = self.layout_source.is_random
+        self.map_spec = self.layout_source.spec
+        self._params = StepParams.of(config, self.device, self.layout_source.field)
         self._make_specs()
         if seed is None:
             seed = int(torch.empty((), dtype=torch.int64).random_().item())
@@ -108,72 +104,21 @@ class UAVEnv(EnvBase):
 
     # ------------------------------------------------------------------ layout
 
-    def _init_layout(self) -> None:
-        spec, cfg, dev = self.map_spec, self.config, self.device
-        (x_lo, x_hi), (y_lo, y_hi) = spec.bounds
-        self._bounds = torch.tensor([[x_lo, y_lo, x_hi, y_hi]], device=dev)
-        self._start = torch.tensor([spec.start], device=dev)
-        self._goal_radius = torch.full((1, 1), spec.goal_radius, device=dev)
-        if self.is_random:
-            # Per-env layouts, filled at each reset; goal varies per env too.
-            n = self.num_envs
-            self._goal = torch.zeros(n, 2, device=dev)
-            self._circles = torch.zeros(n, cfg.random.circle_slots, 3, device=dev)
-            self._rectangles = torch.zeros(n, cfg.random.rectangle_slots, 4, device=dev)
-        else:
-            # One shared layout, broadcast over the batch: [1, C, 3] / [1, R, 4].
-            self._goal = torch.tensor([spec.goal], device=dev)
-            circles, rectangles = obstacle_tensors([spec])
-            self._circles, self._rectangles = circles.to(dev), rectangles.to(dev)
-        self._field: GeodesicField | None = None
-        self._pool_fields: torch.Tensor | None = None  # [pool, X, Y], the fields of the random-layout pool
-        if cfg.needs_field:
-            # A fixed map: one field, now; a random map: a field per env, filled from the pool at each reset.
-            if self.is_random:
-                shape = grid_shape(self._bounds, cfg.geodesic.resolution)
-                self._field = GeodesicField(torch.full((self.num_envs, *shape), math.inf, device=dev),
-                                            self._bounds[:, :2].clone(), cfg.geodesic.resolution)
-            else:
-                self._field = self._fields_of(self._goal, self._circles, self._rectangles)
-        self._refresh_obstacle_observation()
-
-    def _fields_of(self, goal: torch.Tensor, circles: torch.Tensor, rectangles: torch.Tensor) -> GeodesicField:
-        return geodesic_field(circles, rectangles, goal, self._goal_radius, self._bounds, self.config.geodesic)
-
-    def _refresh_obstacle_observation(self) -> None:
-        """The static s_o part of the paper observation: obstacle parameters / position_scale, pads as 0."""
-        scale = self.config.position_scale
-        real_c = self._circles[..., 2:] > 0
-        real_r = self._rectangles[..., :1] < PAD_THRESHOLD
-        circles = torch.where(real_c, self._circles / scale, 0.0).flatten(-2)
-        rectangles = torch.where(real_r, self._rectangles / scale, 0.0).flatten(-2)
-        self._obstacle_observation = torch.cat([circles, rectangles], dim=-1)
-
     def layout(self, index: int = 0) -> MapSpec:
-        """The layout env ``index`` is flying now (for plotting and planners)."""
-        if not self.is_random:
-            return self.map_spec
-        circles = [tuple(c) for c in self._circles[index].tolist() if c[2] > 0]
-        rectangles = [tuple(r) for r in self._rectangles[index].tolist() if r[0] < PAD_THRESHOLD]
-        return MapSpec(
-            start=self.map_spec.start,
-            goal=tuple(self._goal[index].tolist()),
-            goal_radius=self.map_spec.goal_radius,
-            bounds=self.map_spec.bounds,
-            circles=tuple(circles),
-            rectangles=tuple(rectangles),
-            name=f"random[{index}]",
-        )
+        """The map env ``index`` is flying now (for plotting and planners)."""
+        return self.layout_source.layout(index)
 
     # ------------------------------------------------------------------ specs
 
     @property
     def observation_size(self) -> int:
-        if self.config.observation == "sensor":
-            return 5 + self.config.n_rays
-        if self.config.observation == "sensor_geodesic":
-            return 5 + self.config.n_rays + 3
-        return 5 + self._obstacle_observation.shape[-1] + 3
+        cfg = self.config
+        if cfg.observation in ("sensor", "sensor_geodesic"):
+            geodesic = 3 if cfg.observation == "sensor_geodesic" else 0
+            return 5 + cfg.n_rays + geodesic + MOVING_FEATURES * cfg.observed_moving
+        world = self.layout_source.blank()
+        circles, rectangles = world["circles"].shape[1], world["rectangles"].shape[1]
+        return 5 + 3 * circles + 4 * rectangles + 5 * world["moving", "radius"].shape[1] + 3
 
     def _make_specs(self) -> None:
         n, dev = self.batch_size, self.device
@@ -184,6 +129,8 @@ class UAVEnv(EnvBase):
             "heading": Unbounded((*n, 1), device=dev),
             "step_count": Unbounded((*n, 1), dtype=torch.int64, device=dev),
             "path_length": Unbounded((*n, 1), device=dev),
+            "moving_separation": Unbounded((*n, 1), device=dev),
+            "world": make_composite_from_td(self.layout_source.blank()),
             **{key: Categorical(**flag) for key in INFO_KEYS},
         }
         if self.write_reward_terms:
@@ -206,31 +153,48 @@ class UAVEnv(EnvBase):
         self._generator = torch.Generator(device=self.device)
         self._generator.manual_seed(int(seed))
         # A new seed means a new sequence of random layouts: drop what the old one generated.
-        self._layout_pool, self._pool_next = None, 0
+        self.layout_source.reseed()
+
+    def get_extra_state(self) -> dict[str, Any]:
+        """What ``state_dict()`` holds beyond tensors: the generator and the layout source (pool, worlds in
+        flight). With the collector's tensordict (the episodes in flight) this is an exact resume."""
+        return {"generator": self._generator.get_state(), "layouts": self.layout_source.state_dict()}
+
+    def set_extra_state(self, state: dict[str, Any]) -> None:
+        self._generator.set_state(state["generator"])
+        self.layout_source.load_state_dict(state["layouts"])
+        self._params = self._params._replace(field=self.layout_source.field)
 
     # ------------------------------------------------------------------ reset / step
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDictBase:
         n, dev, cfg = self.num_envs, self.device, self.config
-        mask = None
+        index = torch.arange(n, device=dev)
         if tensordict is not None and "_reset" in tensordict.keys():
-            mask = tensordict.get("_reset").reshape(n)
-        if self.is_random:
-            self._resample_layouts(mask)
+            index = tensordict.get("_reset").reshape(n).nonzero().squeeze(-1)
+        if index.numel():
+            self.layout_source.reset(index, self._generator)
+        world_td = self.layout_source.blank()
         if cfg.initial_heading is None:
             heading = torch.rand(n, 1, generator=self._generator, device=dev) * TWO_PI
         else:
             # Wrapped in float64 first (precise for large angles), then again after the cast to float32.
             wrapped = math.remainder(cfg.initial_heading, TWO_PI) % TWO_PI
             heading = wrap_heading(torch.full((n, 1), wrapped, device=dev))
-        position = self._start.expand(n, 2).clone()
+        position = torch.tensor([self.map_spec.start], device=dev).expand(n, 2).clone()
+        step_count = torch.zeros(n, 1, dtype=torch.int64, device=dev)
+        world = World.from_tensordict(world_td)
+        uav = UAVState(position, heading, step_count)
+        observation = observe(uav, world, advance_world(world, torch.zeros(n, 1, device=dev)), self._params)
         false = torch.zeros(n, 1, dtype=torch.bool, device=dev)
-        out: dict[str, torch.Tensor | dict[str, torch.Tensor]] = {
+        out: dict[str, Any] = {
             "position": position,
             "heading": heading,
-            "step_count": torch.zeros(n, 1, dtype=torch.int64, device=dev),
+            "step_count": step_count,
             "path_length": torch.zeros(n, 1, device=dev),
-            "observation": self._observe(position, heading),
+            "moving_separation": torch.full((n, 1), math.inf, device=dev),
+            "observation": observation,
+            "world": world_td,
             "done": false,
             "terminated": false.clone(),
             "truncated": false.clone(),
@@ -240,96 +204,25 @@ class UAVEnv(EnvBase):
             out["reward_terms"] = {key: torch.zeros(n, 1, device=dev) for key in REWARD_TERM_KEYS}
         return TensorDict(out, batch_size=self.batch_size, device=dev)
 
-    def _resample_layouts(self, mask: torch.Tensor | None) -> None:
-        """Give each reset env a new layout from the pool, generating a whole batch when it runs dry.
-
-        The flood-fill reachability check costs about the same for one layout as for a thousand (its loop
-        is over grid steps, not maps), so layouts are made ``random.batch`` at a time; none is reused.
-        """
-        index = torch.arange(self.num_envs, device=self.device) if mask is None else mask.nonzero().squeeze(-1)
-        count = index.numel()
-        if count == 0:
-            return
-        pool = self._layout_pool
-        if pool is None or pool.goal.shape[0] - self._pool_next < count:
-            spec = self.map_spec
-            fresh = random_layouts(
-                max(count, self.config.random.batch),
-                self.config.random,
-                generator=self._generator,
-                start=spec.start,
-                bounds=spec.bounds,
-                device=self.device,
-            )
-            fresh_fields = self._pool_fields_of(fresh)
-            if pool is not None:  # keep the unused rest, in order
-                rest = slice(self._pool_next, None)
-                fresh = RandomLayouts(*(torch.cat([old[rest], new]) for old, new in zip(pool, fresh, strict=True)))
-                if fresh_fields is not None and self._pool_fields is not None:
-                    fresh_fields = torch.cat([self._pool_fields[rest], fresh_fields])
-            self._layout_pool, self._pool_next, pool = fresh, 0, fresh
-            self._pool_fields = fresh_fields
-        taken = slice(self._pool_next, self._pool_next + count)
-        self._pool_next += count
-        self._goal[index] = pool.goal[taken]
-        self._circles[index] = pool.circles[taken]
-        self._rectangles[index] = pool.rectangles[taken]
-        if self._field is not None and self._pool_fields is not None:
-            self._field.distance[index] = self._pool_fields[taken]
-        self._refresh_obstacle_observation()
-
-    def _pool_fields_of(self, layouts: RandomLayouts) -> torch.Tensor | None:
-        if not self.config.needs_field:
-            return None
-        return self._fields_of(layouts.goal, layouts.circles, layouts.rectangles).distance
-
-    def random_state(self) -> dict[str, Any]:
-        """The layouts in flight and the unused pool (``random`` maps), for exact checkpoint/resume.
-
-        The generator's state is not included: save and restore it with ``env._generator`` as for any map.
-        """
-        return {
-            "layouts": (self._goal.clone(), self._circles.clone(), self._rectangles.clone()),
-            "pool": None if self._layout_pool is None else tuple(t.clone() for t in self._layout_pool),
-            "pool_next": self._pool_next,
-        }
-
-    def load_random_state(self, state: dict[str, Any]) -> None:
-        """Restore what :meth:`random_state` returned."""
-        goal, circles, rectangles = (t.to(self.device) for t in state["layouts"])  # checkpoints load on the CPU
-        self._goal[:], self._circles[:], self._rectangles[:] = goal, circles, rectangles
-        pool = state["pool"]
-        self._layout_pool = None if pool is None else RandomLayouts(*(t.to(self.device) for t in pool))
-        self._pool_next = state["pool_next"]
-        if self._field is not None:  # fields are a function of the layouts: recomputed, not stored
-            self._field = self._fields_of(self._goal, self._circles, self._rectangles)
-            self._pool_fields = None if self._layout_pool is None else self._pool_fields_of(self._layout_pool)
-        self._refresh_obstacle_observation()
-
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         cfg = self.config
         action = tensordict.get("action")
         if not bool(torch.isfinite(action).all()):
             raise ValueError(f"UAVEnv.step: the action holds NaN or Inf ({action.flatten()[:8].tolist()} ...)")
-        decisions = tensordict.get("step_count") + 1
-        result = transition(
-            tensordict.get("position"),
-            tensordict.get("heading"),
-            action.clamp(-cfg.omega_max, cfg.omega_max),
-            decisions,
-            self._layout(),
-            cfg,
-            self._substep_times,
-            self._ray_angles,
-        )
+        world_td = tensordict.get("world")
+        uav = UAVState(tensordict.get("position"), tensordict.get("heading"), tensordict.get("step_count"))
+        result = transition(uav, World.from_tensordict(world_td), action, self._params)
+        decisions = result.uav.step_count
         terminated = result.success | result.collision | result.out_of_bounds
         truncated = (decisions >= cfg.max_steps) & ~terminated
-        out: dict[str, torch.Tensor | dict[str, torch.Tensor]] = {
-            "position": result.position,
-            "heading": result.heading,
+        out: dict[str, Any] = {
+            "position": result.uav.position,
+            "heading": result.uav.heading,
             "step_count": decisions,
             "path_length": tensordict.get("path_length") + cfg.speed * cfg.dt,
+            "moving_separation": result.moving_separation,
             "observation": result.observation,
+            "world": world_td,
             "reward": result.terms.total,
             "done": terminated | truncated,
             "terminated": terminated,
@@ -337,16 +230,8 @@ class UAVEnv(EnvBase):
             "success": result.success,
             "collision": result.collision,
             "out_of_bounds": result.out_of_bounds,
+            "moving_collision": result.moving_collision,
         }
         if self.write_reward_terms:
             out["reward_terms"] = result.terms._asdict()
         return TensorDict(out, batch_size=self.batch_size, device=self.device)
-
-    def _layout(self) -> Layout:
-        return Layout(self._circles, self._rectangles, self._bounds, self._goal, self._goal_radius,
-                      self._obstacle_observation, self._field)
-
-    # ------------------------------------------------------------------ observations
-
-    def _observe(self, position: torch.Tensor, heading: torch.Tensor) -> torch.Tensor:
-        return observe(position, heading, self._layout(), self.config, self._ray_angles)

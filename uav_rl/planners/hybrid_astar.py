@@ -21,8 +21,9 @@ import torch
 
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.dynamics import TWO_PI
-from uav_rl.env.maps import MapSpec, obstacle_tensors
-from uav_rl.env.step import Layout, transition
+from uav_rl.env.layouts import world_of
+from uav_rl.env.maps import MapSpec
+from uav_rl.env.step import StepParams, UAVState, transition
 
 
 @dataclass
@@ -69,22 +70,12 @@ def plan(
     env_config = env_config or EnvConfig()
     config = config or PlannerConfig()
     started = time.perf_counter()
-    circles, rectangles = obstacle_tensors([spec])
-    (x_lo, x_hi), (y_lo, y_hi) = spec.bounds
-    layout = Layout(
-        circles=circles,
-        rectangles=rectangles,
-        bounds=torch.tensor([[x_lo, y_lo, x_hi, y_hi]]),
-        goal=torch.tensor([spec.goal], dtype=torch.float32),
-        goal_radius=torch.tensor([[spec.goal_radius]]),
-        obstacle_observation=torch.zeros(1, 0),
-    )
+    world = world_of(spec)
     # The planner needs no observation: the paper's is the cheapest to compute.
     # The search needs events, not observations or shaping (neither needs a geodesic field here).
     reward = dataclasses.replace(env_config.reward, shaping="none")
     step_config = EnvConfig(**{**vars(env_config), "observation": "paper", "reward": reward})
-    substeps = torch.arange(1, env_config.collision_substeps + 1) * (env_config.dt / env_config.collision_substeps)
-    no_rays = torch.zeros(0)
+    params = StepParams.of(step_config)
     rates = torch.tensor(config.yaw_rates, dtype=torch.float32) * env_config.omega_max
     step_length = env_config.speed * env_config.dt
     goal = np.asarray(spec.goal, dtype=np.float64)
@@ -119,11 +110,11 @@ def plan(
         heading = torch.tensor([[p[2]] for p in parents], dtype=torch.float32).repeat_interleave(k, 0)
         depth = torch.tensor([[p[3]] for p in parents]).repeat_interleave(k, 0)
         omega = rates.repeat(len(parents)).unsqueeze(-1)
-        result = transition(position, heading, omega, depth + 1, layout, step_config, substeps, no_rays)
+        result = transition(UAVState(position, heading, depth), world, omega, params)
         failed = (result.collision | result.out_of_bounds).squeeze(-1).tolist()
         success = result.success.squeeze(-1).tolist()
-        new_position = result.position.tolist()
-        new_heading = result.heading.squeeze(-1).tolist()
+        new_position = result.uav.position.tolist()
+        new_heading = result.uav.heading.squeeze(-1).tolist()
         for child in range(len(failed)):
             parent_index = batch[child // k]
             child_depth = parents[child // k][3] + 1
