@@ -18,7 +18,7 @@ from uav_rl.env.maps import RandomLayouts, map_from_dict, obstacle_tensors, reac
 
 
 def test_builtin_names():
-    assert set(MAP_NAMES) == {"simple", "mixed", "dense", "random"}
+    assert set(MAP_NAMES) == {"simple", "mixed", "dense", "mixed_moving", "dense_moving", "random"}
     assert load_map("random") == "random"
 
 
@@ -120,7 +120,7 @@ def test_missing_file(tmp_path):
 
 
 def test_unknown_name_lists_the_builtins():
-    with pytest.raises(MapError, match=r"map='mixd': not a built-in map \['simple', 'mixed', 'dense', 'random'\]"):
+    with pytest.raises(MapError, match=r"map='mixd': not a built-in map \['simple', 'mixed', 'dense', 'mixed_moving', 'dense_moving', 'random'\]"):
         load_map("mixd")
 
 

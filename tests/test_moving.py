@@ -178,10 +178,11 @@ def test_yaml_round_trip_keeps_the_patrols() -> None:
 @pytest.mark.parametrize("map_name", ["mixed_moving", "dense_moving"])
 @pytest.mark.parametrize("observation", ["paper", "sensor"])
 def test_moving_maps_pass_check_env_specs(map_name: str, observation: str) -> None:
-    env = UAVEnv(map_name, 4, seed=0, observation=observation, observed_moving=3)
+    env = UAVEnv(map_name, 4, seed=0, observation=observation, observed_moving=3, max_steps=7)
     check_env_specs(env)
-    td = env.rollout(30, break_when_any_done=False)
+    td = env.rollout(30, break_when_any_done=False)  # through partial resets
     assert td["world", "moving", "radius"].shape == (4, 30, 4)
+    assert td["next", "done"].sum() >= 4
 
 
 def test_random_patrols_are_valid_maps_and_leave_the_static_layout_alone() -> None:

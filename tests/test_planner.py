@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from tests.test_train import ROOT
-from uav_rl.env import EnvConfig, MapSpec, UAVEnv
+from uav_rl.env import EnvConfig, MapSpec, UAVEnv, load_map
 from uav_rl.planners import PlannerConfig, plan
 
 OPEN = MapSpec(goal=(150.0, 0.0), circles=(), rectangles=(), name="open")
@@ -92,3 +92,30 @@ def test_the_planner_ignores_observation_and_shaping_settings() -> None:
     geodesic = plan(spec, initial_heading=0.5,
                     env_config=EnvConfig(observation="sensor_geodesic", reward={"shaping": "geodesic"}))
     assert geodesic.success and geodesic.path_length == plain.path_length
+
+
+def test_space_time_search_waits_out_a_patrol_the_static_search_flies_into() -> None:
+    from uav_rl.env.maps import MovingObstacle
+
+    # A 15 m patrol crossing x = 150 at 5 m/s, on the UAV's line y = 0 at t = 10 s: when a straight flight at
+    # 15 m/s gets there.
+    patrol = MovingObstacle(radius=15.0, speed=5.0, waypoints=((150.0, -100.0), (150.0, 100.0)), offset=50.0)
+    static = MapSpec(goal=(300.0, 0.0), name="line")
+    moving = MapSpec(goal=(300.0, 0.0), moving=(patrol,), name="patrol")
+    blind = plan(static, initial_heading=0.0)
+    assert blind.success and replay(moving, 0.0, blind.yaw_rates)["collision"]
+    aware = plan(moving, initial_heading=0.0)
+    assert aware.success
+    outcome = replay(moving, 0.0, aware.yaw_rates)
+    assert outcome["success"] and not outcome["collision"]
+    assert aware.path_length >= blind.path_length and aware.yaw_rates != blind.yaw_rates  # it swerves
+
+
+def test_space_time_plans_on_the_moving_paper_maps_are_accepted_by_the_env() -> None:
+    for name in ("mixed_moving", "dense_moving"):
+        spec = load_map(name)
+        assert isinstance(spec, MapSpec)
+        for heading in (0.0, 2.0):
+            result = plan(spec, initial_heading=heading)
+            assert result.success, (name, heading)
+            assert replay(spec, heading, result.yaw_rates)["success"], (name, heading)

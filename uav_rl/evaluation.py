@@ -31,6 +31,8 @@ class EpisodeResults:
     steps: torch.Tensor  # [E]
     mean_abs_omega: torch.Tensor  # [E], rad/s
     initial_heading: torch.Tensor  # [E], rad
+    moving_collision: torch.Tensor | None = None  # [E] bool: the collision was with a moving obstacle
+    min_separation: torch.Tensor | None = None  # [E]: least distance to a moving obstacle's surface, m (inf: none)
     trajectories: list[torch.Tensor] = field(default_factory=list)  # [T_e + 1, 2] each
     yaw_rates: list[torch.Tensor] = field(default_factory=list)  # [T_e] each, rad/s (clamped as flown)
 
@@ -42,10 +44,18 @@ class EpisodeResults:
         def over_success(x: torch.Tensor) -> float | None:
             return float(x[ok].float().mean()) if ok.any() else None
 
+        moving = self.moving_collision if self.moving_collision is not None else torch.zeros_like(self.collision)
+        separation = self.min_separation if self.min_separation is not None else torch.full((n,), torch.inf)
+        near = separation[torch.isfinite(separation)]  # episodes that met a moving obstacle at all
         return {
             "episodes": n,
             "success_rate": float(ok.float().mean()),
             "collision_rate": float(self.collision.float().mean()),
+            "moving_collision_rate": float(moving.float().mean()),
+            "static_collision_rate": float((self.collision & ~moving).float().mean()),
+            # per episode, the closest approach to a moving obstacle's surface (null on static maps)
+            "min_separation": float(near.min()) if len(near) else None,
+            "mean_min_separation": float(near.mean()) if len(near) else None,
             "out_of_bounds_rate": float(self.out_of_bounds.float().mean()),
             "timeout_rate": float(self.timeout.float().mean()),
             "average_reward": float(self.episode_reward.mean()),
@@ -66,8 +76,9 @@ def run_episodes(env: UAVEnv, policy: TensorDictModuleBase, *, deterministic: bo
     exploration = ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
     td = env.reset()
     finished = torch.zeros(n, dtype=torch.bool, device=env.device)
-    keys = ("success", "collision", "out_of_bounds", "truncated", "path_length", "step_count")
+    keys = ("success", "collision", "out_of_bounds", "moving_collision", "truncated", "path_length", "step_count")
     final = {key: torch.zeros_like(td[key].squeeze(-1)) for key in keys}
+    separation = torch.full((n,), torch.inf, device=env.device)
     episode_reward = torch.zeros(n, device=env.device)
     abs_omega = torch.zeros(n, device=env.device)
     initial_heading = td["heading"].squeeze(-1).clone()
@@ -82,6 +93,7 @@ def run_episodes(env: UAVEnv, policy: TensorDictModuleBase, *, deterministic: bo
             omega = td["action"].clamp(-env.config.omega_max, env.config.omega_max).squeeze(-1)
             omegas.append(omega)
             abs_omega += torch.where(live, omega.abs(), 0.0)
+            separation = torch.where(live, torch.minimum(separation, nxt["moving_separation"].squeeze(-1)), separation)
             positions.append(torch.where(live[:, None], nxt["position"], positions[-1]))
             done_now = nxt["done"].squeeze(-1) & live
             for key in keys:
@@ -100,6 +112,8 @@ def run_episodes(env: UAVEnv, policy: TensorDictModuleBase, *, deterministic: bo
         collision=final["collision"].cpu(),
         out_of_bounds=final["out_of_bounds"].cpu(),
         timeout=final["truncated"].cpu(),
+        moving_collision=final["moving_collision"].cpu(),
+        min_separation=separation.cpu(),
         episode_reward=episode_reward.cpu(),
         path_length=final["path_length"].cpu(),
         steps=final["step_count"].cpu(),
@@ -148,6 +162,9 @@ def markdown_metrics(metrics: dict[str, Any]) -> str:
         f"{fmt(metrics['path_length'])} ± {fmt(metrics['path_length_std'])} | {100 * metrics['success_rate']:.1f} | "
         f"{100 * metrics['collision_rate']:.1f} | {100 * metrics['out_of_bounds_rate']:.1f} | "
         f"{100 * metrics['timeout_rate']:.1f} | {fmt(metrics['mean_abs_omega'], 3)} |",
+        *([f"\nmoving obstacles: {100 * metrics['moving_collision_rate']:.1f} % of episodes hit one "
+           f"(static: {100 * metrics['static_collision_rate']:.1f} %); closest approach {fmt(metrics['min_separation'], 1)} m, "
+           f"mean per episode {fmt(metrics['mean_min_separation'], 1)} m"] if metrics.get("min_separation") is not None else []),
         *([f"\npath / lower bound ({fmt(metrics['path_length_lower_bound'], 1)} m): "
            f"{fmt(metrics['path_ratio_lower_bound'], 3)}"] if "path_length_lower_bound" in metrics else []),
         *([f"path / hybrid A* from the same heading: {fmt(metrics['path_ratio_planner'], 3)} "

@@ -155,7 +155,7 @@ class Trainer:
         """``algo.epochs`` passes of minibatch ClipPPOLoss steps over the batch; mean losses as floats."""
         algo = self.cfg.algo
         self.buffer.empty()
-        self.buffer.extend(batch.reshape(-1))
+        self.buffer.extend(batch.exclude("world", ("next", "world")).reshape(-1))  # the loss never reads the world
         parameters = list(self.actor.parameters()) + list(self.critic.parameters())
         steps: list[TensorDictBase] = []
         finite = torch.ones((), dtype=torch.bool, device=self.device)

@@ -257,14 +257,13 @@ def random_patrols(
     length = torch.where(keep, length, 0.0)
     period = torch.where(keep, period, 1.0)
     arc = torch.stack([torch.zeros_like(length), torch.where(keep, length, 1.0)], dim=-1)
+    lengths = torch.stack([length, length], dim=-1)
+    segments = torch.cat([starts, directions, arc.unsqueeze(-1), lengths.unsqueeze(-1)], dim=-1)
     return MovingTensors(
         radius=torch.where(keep, radius, 0.0),
         speed=torch.where(keep, speed, 0.0),
         offset=torch.where(keep, offset, 0.0),
         period=period,
-        start=starts,
-        direction=directions,
-        arc=arc,
-        length=torch.stack([length, length], dim=-1),
+        segments=segments,
         pingpong=torch.ones(num, m, dtype=torch.bool, device=device),
     )

@@ -55,6 +55,10 @@ class LayoutSource:
         """The worlds of envs ``index`` for their next episode: ``[len(index)]`` rows."""
         raise NotImplementedError
 
+    def worlds(self, index: torch.Tensor) -> World:
+        """The worlds envs ``index`` fly now (leading dim 1 when every env flies the same)."""
+        raise NotImplementedError
+
     def layout(self, index: int) -> MapSpec:
         """The map env ``index`` is flying (for plotting and planners)."""
         raise NotImplementedError
@@ -86,10 +90,13 @@ class FixedLayout(LayoutSource):
 
     def blank(self) -> TensorDict:
         # Materialised: TorchRL's partial reset writes into the world entry in place.
-        return self._world.expand(self.num_envs).clone()
+        return self._world.expand(self.num_envs)
 
     def reset(self, index: torch.Tensor, generator: torch.Generator) -> TensorDict:
         return self._world.expand(index.numel())
+
+    def worlds(self, index: torch.Tensor) -> World:
+        return World.from_tensordict(self._world)
 
     def layout(self, index: int) -> MapSpec:
         return self.spec
@@ -120,10 +127,10 @@ class RandomPool(LayoutSource):
         random, dev = self.config.random, self.device
         circles, rectangles = obstacle_tensors([self.spec] * count, max_circles=random.circle_slots,
                                                max_rectangles=random.rectangle_slots)
-        moving = moving_tensors([self.spec] * count, slots=random.moving_slots, segments=2)
+        moving = MovingTensors(*(t.to(dev) for t in moving_tensors([self.spec] * count, slots=random.moving_slots,
+                                                                  segments=2)))
         world = World(circles.to(dev), rectangles.to(dev), self.bounds.repeat(count, 1),
-                      torch.zeros(count, 2, device=dev), self.goal_radius.repeat(count, 1),
-                      MovingTensors(*(t.to(dev) for t in moving)))
+                      torch.zeros(count, 2, device=dev), self.goal_radius.repeat(count, 1), moving)
         return world_tensordict(world)
 
     def blank(self) -> TensorDict:
@@ -160,6 +167,9 @@ class RandomPool(LayoutSource):
         if self.config.needs_field:
             fields = self._field_of(layouts.goal, layouts.circles, layouts.rectangles).distance
         return worlds, fields
+
+    def worlds(self, index: torch.Tensor) -> World:
+        return World.from_tensordict(self._in_flight[index])
 
     def reseed(self) -> None:
         self._pool, self._pool_fields, self._pool_next = None, None, 0

@@ -20,6 +20,11 @@ import torch
 from uav_rl.env.maps import PAD_COORDINATE, MapSpec, MovingObstacle
 
 
+SEGMENT_FIELDS = ("x", "y", "dx", "dy", "arc", "length")
+"""The last dim of ``MovingTensors.segments``: first point, unit direction (0 for padding), cycle length
+before the segment (= period for padding) and length, m."""
+
+
 class MovingTensors(NamedTuple):
     """The patrols of a batch of worlds; every field is a leaf of the env's ``("world", "moving")`` entry."""
 
@@ -27,16 +32,28 @@ class MovingTensors(NamedTuple):
     speed: torch.Tensor  # [N, M], m/s
     offset: torch.Tensor  # [N, M], m along the cycle at t = 0
     period: torch.Tensor  # [N, M], cycle length, m
-    start: torch.Tensor  # [N, M, V, 2], each segment's first point
-    direction: torch.Tensor  # [N, M, V, 2], unit direction (0 for padding)
-    arc: torch.Tensor  # [N, M, V], cycle length before the segment, m (= period for padding)
-    length: torch.Tensor  # [N, M, V], m
+    segments: torch.Tensor  # [N, M, V, 6]: SEGMENT_FIELDS of each cycle segment (one table: one lookup)
     pingpong: torch.Tensor  # [N, M] bool: the cycle is the waypoints there and back (else a closed loop)
 
     @property
     def count(self) -> int:
         """Slots per world, M (0: a static world)."""
         return self.radius.shape[-1]
+
+    @property
+    def start(self) -> torch.Tensor:
+        """``[N, M, V, 2]``: each segment's first point."""
+        return self.segments[..., 0:2]
+
+    @property
+    def arc(self) -> torch.Tensor:
+        """``[N, M, V]``: cycle length before each segment, m."""
+        return self.segments[..., 4]
+
+    @property
+    def length(self) -> torch.Tensor:
+        """``[N, M, V]``: segment lengths, m."""
+        return self.segments[..., 5]
 
 
 def moving_tensors(specs: list[MapSpec], *, slots: int | None = None, segments: int | None = None) -> MovingTensors:
@@ -69,7 +86,8 @@ def moving_tensors(specs: list[MapSpec], *, slots: int | None = None, segments: 
             arc[i, m, :k] = torch.cat([torch.zeros(1, dtype=torch.float64), lengths.cumsum(0)[:-1]]).float()
             length[i, m, :k] = lengths.float()
             pingpong[i, m] = obstacle.mode == "pingpong"
-    return MovingTensors(radius, speed, offset, period, start, direction, arc, length, pingpong)
+    segments = torch.cat([start, direction, arc.unsqueeze(-1), length.unsqueeze(-1)], dim=-1)
+    return MovingTensors(radius, speed, offset, period, segments, pingpong)
 
 
 def moving_specs(moving: MovingTensors, index: int) -> tuple[MovingObstacle, ...]:
@@ -88,44 +106,58 @@ def moving_specs(moving: MovingTensors, index: int) -> tuple[MovingObstacle, ...
     return tuple(out)
 
 
-def _locate(moving: MovingTensors, s: torch.Tensor) -> tuple[torch.Tensor, ...]:
-    """For arc positions ``s [N, S, M]`` in [0, period): the segment there and the next one's start and direction.
+class _Segments(NamedTuple):
+    """Per (world, chord, patrol): a cycle segment's first point, unit direction, start arc and length."""
 
-    Returns (point at s, direction there, arc left on the segment, next segment's start, next direction),
-    each ``[N, S, M(, 2)]``.
+    x: torch.Tensor
+    y: torch.Tensor
+    dx: torch.Tensor
+    dy: torch.Tensor
+    arc: torch.Tensor
+    length: torch.Tensor
+
+
+def _locate(moving: MovingTensors, s: torch.Tensor) -> tuple[_Segments, _Segments]:
+    """The segment each patrol is on at arc positions ``s [N, S, M]`` (in [0, period]) and the one after it.
+
+    Fields are ``[N, S, M]``. Written in x/y components with one ``index_select`` per table: reductions over a
+    trailing dim of 2 and advanced indexing are slow on CPU.
     """
+    n, m, v = moving.arc.shape
     arc = moving.arc.unsqueeze(1)  # [N, 1, M, V]
-    v = arc.shape[-1]
-    index = ((arc <= s.unsqueeze(-1)).sum(-1) - 1).clamp(0, v - 1)  # [N, S, M]
-    after = (index + 1).clamp(max=v - 1)
-    period = moving.period.unsqueeze(1)
+    index = torch.zeros_like(s, dtype=torch.int64)
+    for j in range(1, v):  # V is small (a patrol's segment count): a count of passed segment starts
+        index += arc[..., j] <= s
+    base = (torch.arange(n, device=s.device).view(n, 1, 1) * m + torch.arange(m, device=s.device)) * v
+    table = moving.segments.reshape(n * m * v, 6)
     # The segment after the last real one is the cycle's first (a padding segment has arc = period).
-    has_next = (index + 1 < v) & (torch.gather(arc.expand(*s.shape, v), -1, after.unsqueeze(-1)).squeeze(-1) < period)
-    after = torch.where(has_next, after, 0)
-
-    def pick(values: torch.Tensor, at: torch.Tensor) -> torch.Tensor:  # values [N, M, V(, 2)]
-        if values.dim() == 3:
-            return torch.gather(values.unsqueeze(1).expand(*s.shape, v), -1, at.unsqueeze(-1)).squeeze(-1)
-        wide = values.unsqueeze(1).expand(*s.shape, v, 2)
-        return torch.gather(wide, -2, at[..., None, None].expand(*s.shape, 1, 2)).squeeze(-2)
-
-    start, direction = pick(moving.start, index), pick(moving.direction, index)
-    along = s - pick(moving.arc, index)
-    point = start + along.unsqueeze(-1) * direction
-    left = pick(moving.length, index) - along
-    return point, direction, left, pick(moving.start, after), pick(moving.direction, after)
+    after = (index + 1).clamp(max=v - 1)
+    after_arc = moving.arc.reshape(-1).index_select(0, (base + after).reshape(-1)).view_as(s)
+    has_next = (index + 1 < v) & (after_arc < moving.period.unsqueeze(1))
+    rows = (base + index, torch.where(has_next, base + after, base))
+    out = []
+    for row in rows:
+        picked = table.index_select(0, row.reshape(-1)).view(*s.shape, 6).unbind(-1)
+        out.append(_Segments(*picked))
+    return out[0], out[1]
 
 
 def _arc_position(moving: MovingTensors, t: torch.Tensor) -> torch.Tensor:
     """Arc position on the cycle at times ``t [N, S]``: ``[N, S, M]``."""
     travelled = moving.offset.unsqueeze(1) + moving.speed.unsqueeze(1) * t.unsqueeze(-1)
-    return torch.remainder(travelled, moving.period.unsqueeze(1))
+    period = moving.period.unsqueeze(1)
+    return travelled - torch.floor(travelled / period) * period  # torch.remainder is ~20x slower on CPU
 
 
 def centres_at(moving: MovingTensors, t: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Centres and velocities at times ``t [N, 1]``: ``[N, M, 2]`` each."""
-    point, direction, *_ = _locate(moving, _arc_position(moving, t))
-    return point.squeeze(1), (moving.speed.unsqueeze(-1) * direction.squeeze(1))
+    s = _arc_position(moving, t)
+    here, _ = _locate(moving, s)
+    along = s - here.arc
+    centre = torch.stack([here.x + along * here.dx, here.y + along * here.dy], dim=-1)
+    speed = moving.speed.unsqueeze(1)
+    velocity = torch.stack([speed * here.dx, speed * here.dy], dim=-1)
+    return centre.squeeze(1), velocity.squeeze(1)
 
 
 def swept_clearance(
@@ -139,31 +171,35 @@ def swept_clearance(
         duration: time per chord, s.
         moving: the patrols; each may turn at most once per chord (the env checks this at construction).
     """
-    point, direction, left, next_start, next_direction = _locate(moving, _arc_position(moving, chord_start))
+    s = _arc_position(moving, chord_start)
+    here, ahead = _locate(moving, s)
+    along = s - here.arc
     speed = moving.speed.unsqueeze(1)  # [N, 1, M]
-    # Time to the turn: inf when the obstacle stands still.
-    turn = torch.where(speed > 0, left / speed.clamp(min=1e-30), torch.inf).clamp(max=duration)  # [N, S, M]
-    a, b = starts.unsqueeze(2), ends.unsqueeze(2)  # [N, S, 1, 2]
-    uav_velocity = (b - a) / duration
-    # Relative position r = uav - obstacle, linear in time on each piece.
-    r0 = a - point
-    at_turn = a + turn.unsqueeze(-1) * uav_velocity  # the UAV when the obstacle turns
-    r1 = at_turn - (point + (speed * turn).unsqueeze(-1) * direction)
+    # Time to the turn, capped at the chord's end (and so inf -> duration for a patrol standing still).
+    turn = torch.where(speed > 0, (here.length - along) / speed.clamp(min=1e-30), duration).clamp(max=duration)
+    ax, ay = starts[..., 0:1], starts[..., 1:2]  # [N, S, 1]
+    ux, uy = (ends[..., 0:1] - ax) / duration, (ends[..., 1:2] - ay) / duration  # the UAV's velocity
+    # Relative position r = uav - obstacle, linear in time on each piece: r0 -> r1 before the turn, r2 -> r3 after.
+    px, py = here.x + along * here.dx, here.y + along * here.dy
+    r0x, r0y = ax - px, ay - py
+    travelled = speed * turn
+    tx, ty = ax + turn * ux, ay + turn * uy  # the UAV at the turn
+    r1x, r1y = tx - (px + travelled * here.dx), ty - (py + travelled * here.dy)
     second = turn < duration
-    r2 = torch.where(second.unsqueeze(-1), at_turn - next_start, r1)
-    r3 = torch.where(second.unsqueeze(-1),
-                     b - (next_start + (speed * (duration - turn)).unsqueeze(-1) * next_direction), r1)
-    distance = torch.minimum(_origin_distance(r0, r1), _origin_distance(r2, r3))
+    rest = speed * (duration - turn)
+    r2x, r2y = torch.where(second, tx - ahead.x, r1x), torch.where(second, ty - ahead.y, r1y)
+    r3x = torch.where(second, ends[..., 0:1] - (ahead.x + rest * ahead.dx), r1x)
+    r3y = torch.where(second, ends[..., 1:2] - (ahead.y + rest * ahead.dy), r1y)
+    distance = torch.minimum(_origin_distance(r0x, r0y, r1x, r1y), _origin_distance(r2x, r2y, r3x, r3y))
     return distance - moving.radius.unsqueeze(1)
 
 
-def _origin_distance(p: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
-    """Distance from the origin to segments ``p -> q [..., 2]``: ``[...]``."""
-    d = q - p
-    length_sq = (d * d).sum(-1).clamp(min=1e-12)
-    t = (-(p * d).sum(-1) / length_sq).clamp(0.0, 1.0)
-    closest = p + t.unsqueeze(-1) * d
-    return torch.linalg.vector_norm(closest, dim=-1)
+def _origin_distance(px: torch.Tensor, py: torch.Tensor, qx: torch.Tensor, qy: torch.Tensor) -> torch.Tensor:
+    """Distance from the origin to the segments ``p -> q`` (coordinates as separate tensors)."""
+    dx, dy = qx - px, qy - py
+    t = (-(px * dx + py * dy) / (dx * dx + dy * dy).clamp(min=1e-12)).clamp(0.0, 1.0)
+    cx, cy = px + t * dx, py + t * dy
+    return torch.sqrt(cx * cx + cy * cy)
 
 
 def shortest_segment(moving: MovingTensors) -> torch.Tensor:

@@ -37,13 +37,23 @@ class World(NamedTuple):
     @classmethod
     def from_tensordict(cls, td: TensorDictBase) -> World:
         """Read the ``world`` sub-tensordict (the leaves :meth:`to_dict` writes)."""
-        moving = td.get("moving")
-        return cls(td.get("circles"), td.get("rectangles"), td.get("bounds"), td.get("goal"), td.get("goal_radius"),
-                   MovingTensors(*(moving.get(name) for name in MovingTensors._fields)))
+        goal = td.get("goal")
+        moving = td.get("moving", None)
+        patrols = empty_moving(goal) if moving is None else MovingTensors(*(moving.get(k) for k in MovingTensors._fields))
+        return cls(td.get("circles"), td.get("rectangles"), td.get("bounds"), goal, td.get("goal_radius"), patrols)
 
     def to_dict(self) -> dict[str, torch.Tensor | dict[str, torch.Tensor]]:
+        """The leaves of the ``world`` entry; a static world has no ``moving`` entry (fewer leaves to carry)."""
         static = {name: getattr(self, name) for name in ("circles", "rectangles", "bounds", "goal", "goal_radius")}
-        return {**static, "moving": self.moving._asdict()}
+        return {**static, "moving": self.moving._asdict()} if self.moving.count else static
+
+
+def empty_moving(like: torch.Tensor) -> MovingTensors:
+    """No patrols, for worlds of ``like.shape[0]`` (leading dim of ``like``)."""
+    n = like.shape[0]
+    zeros = like.new_zeros(n, 0)
+    return MovingTensors(zeros, zeros, zeros, zeros, like.new_zeros(n, 0, 1, 6),
+                         torch.zeros(n, 0, dtype=torch.bool, device=like.device))
 
 
 class Obstacles(NamedTuple):
@@ -61,7 +71,7 @@ def advance_world(world: World, t: torch.Tensor) -> Obstacles:
         empty = world.circles.new_zeros(world.circles.shape[0], 0, 2)
         return Obstacles(world.circles, world.rectangles, empty, empty)
     centres, velocities = centres_at(world.moving, t)
-    moving = torch.cat([centres, world.moving.radius.unsqueeze(-1)], dim=-1)
+    moving = torch.cat([centres, world.moving.radius.unsqueeze(-1).expand(*centres.shape[:2], 1)], dim=-1)
     circles = torch.cat([world.circles.expand(moving.shape[0], -1, -1), moving], dim=1)
     return Obstacles(circles, world.rectangles, centres, velocities)
 
@@ -207,9 +217,10 @@ def obstacle_observation(world: World, obstacles: Obstacles, config: EnvConfig) 
     parts = [torch.where(real_c, world.circles / scale, 0.0).flatten(-2),
              torch.where(real_r, world.rectangles / scale, 0.0).flatten(-2)]
     if world.moving.count:
-        real_m = world.moving.radius.unsqueeze(-1) > 0
-        moving = torch.cat([obstacles.moving_centres / scale, world.moving.radius.unsqueeze(-1) / scale,
+        radius = world.moving.radius.unsqueeze(-1).expand(*obstacles.moving_centres.shape[:2], 1)
+        moving = torch.cat([obstacles.moving_centres / scale, radius / scale,
                             obstacles.moving_velocities / config.speed], dim=-1)
+        real_m = radius > 0
         parts = [p.expand(moving.shape[0], -1) for p in parts]
         parts.append(torch.where(real_m, moving, 0.0).flatten(-2))
     return torch.cat(parts, dim=-1)

@@ -116,9 +116,9 @@ class UAVEnv(EnvBase):
         if cfg.observation in ("sensor", "sensor_geodesic"):
             geodesic = 3 if cfg.observation == "sensor_geodesic" else 0
             return 5 + cfg.n_rays + geodesic + MOVING_FEATURES * cfg.observed_moving
-        world = self.layout_source.blank()
-        circles, rectangles = world["circles"].shape[1], world["rectangles"].shape[1]
-        return 5 + 3 * circles + 4 * rectangles + 5 * world["moving", "radius"].shape[1] + 3
+        world = World.from_tensordict(self.layout_source.blank())
+        circles, rectangles = world.circles.shape[1], world.rectangles.shape[1]
+        return 5 + 3 * circles + 4 * rectangles + 5 * world.moving.count + 3
 
     def _make_specs(self) -> None:
         n, dev = self.batch_size, self.device
@@ -183,9 +183,7 @@ class UAVEnv(EnvBase):
             heading = wrap_heading(torch.full((n, 1), wrapped, device=dev))
         position = torch.tensor([self.map_spec.start], device=dev).expand(n, 2).clone()
         step_count = torch.zeros(n, 1, dtype=torch.int64, device=dev)
-        world = World.from_tensordict(world_td)
-        uav = UAVState(position, heading, step_count)
-        observation = observe(uav, world, advance_world(world, torch.zeros(n, 1, device=dev)), self._params)
+        observation = self._observe_reset(index, position, heading, step_count, world_td)
         false = torch.zeros(n, 1, dtype=torch.bool, device=dev)
         out: dict[str, Any] = {
             "position": position,
@@ -203,6 +201,22 @@ class UAVEnv(EnvBase):
         if self.write_reward_terms:
             out["reward_terms"] = {key: torch.zeros(n, 1, device=dev) for key in REWARD_TERM_KEYS}
         return TensorDict(out, batch_size=self.batch_size, device=dev)
+
+    def _observe_reset(self, index: torch.Tensor, position: torch.Tensor, heading: torch.Tensor,
+                       step_count: torch.Tensor, world_td: TensorDictBase) -> torch.Tensor:
+        """The first observation of the envs being reset; the other rows are zeros (TorchRL keeps their own)."""
+        n = self.num_envs
+        if index.numel() == n:
+            world = World.from_tensordict(world_td)
+            uav = UAVState(position, heading, step_count)
+            return observe(uav, world, advance_world(world, step_count.to(position.dtype)), self._params)
+        params = self._params
+        if params.field is not None and params.field.distance.shape[0] == n:  # one field per env
+            params = params._replace(field=params.field._replace(distance=params.field.distance[index]))
+        world = self.layout_source.worlds(index)
+        uav = UAVState(position[index], heading[index], step_count[index])
+        rows = observe(uav, world, advance_world(world, uav.step_count.to(position.dtype)), params)
+        return rows.new_zeros(n, rows.shape[-1]).index_copy_(0, index, rows)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         cfg = self.config

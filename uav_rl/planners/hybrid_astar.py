@@ -1,4 +1,4 @@
-"""Hybrid A* with the UAV's own kinematics and the env's own swept checks.
+"""Hybrid A* with the UAV's own kinematics and the env's own swept checks; space-time on moving maps.
 
 States are continuous (x, y, heading) and binned for duplicate detection; each expansion flies one decision
 with a yaw rate from a small set through :func:`uav_rl.env.step.transition` (the env's RK4 and swept
@@ -6,6 +6,11 @@ collision / goal tests, shared code, not a copy). The cost is path length; the h
 max(0, |p - goal| - goal_radius) never overestimates it, so with ``batch_size=1`` the first path popped is the
 shortest over the binned search graph. Larger batches pop several of the best nodes per iteration and expand
 them in one tensor call: much faster, near-optimal.
+
+On a map with moving obstacles the search is over (x, y, heading, t): t is the decision count (the UAV
+flies at constant speed, so cost and time are one), the transition moves every patrol with the same
+clock, and duplicates are only states in the same bin at the same decision. It is an oracle: it knows
+every patrol's future, which the learned policy does not.
 """
 
 from __future__ import annotations
@@ -83,15 +88,18 @@ def plan(
     def heuristic(x: float, y: float) -> float:
         return max(0.0, math.hypot(x - goal[0], y - goal[1]) - spec.goal_radius)
 
-    def bin_of(x: float, y: float, heading: float) -> tuple[int, int, int]:
-        return (math.floor(x / config.xy_resolution), math.floor(y / config.xy_resolution),
-                int(heading / TWO_PI * config.heading_bins) % config.heading_bins)
+    timed = bool(spec.moving)  # space-time: the same place later is another state
+
+    def bin_of(x: float, y: float, heading: float, depth: int) -> tuple[int, ...]:
+        key = (math.floor(x / config.xy_resolution), math.floor(y / config.xy_resolution),
+               int(heading / TWO_PI * config.heading_bins) % config.heading_bins)
+        return (*key, depth) if timed else key
 
     # Node arrays: position, heading, depth (decisions), parent index, yaw rate that led here.
     nodes: list[tuple[float, float, float, int, int, float]] = [
         (spec.start[0], spec.start[1], initial_heading % TWO_PI, 0, -1, 0.0)
     ]
-    best_cost = {bin_of(*nodes[0][:3]): 0.0}
+    best_cost = {bin_of(*nodes[0][:3], 0): 0.0}
     frontier: list[tuple[float, int, bool]] = [(heuristic(*spec.start), 0, False)]
     expansions = 0
     while frontier and expansions < config.max_expansions:
@@ -126,7 +134,7 @@ def plan(
             if success[child]:
                 heapq.heappush(frontier, (cost, len(nodes) - 1, True))
                 continue
-            key = bin_of(x, y, new_heading[child])
+            key = bin_of(x, y, new_heading[child], child_depth)
             if cost >= best_cost.get(key, math.inf):
                 nodes.pop()
                 continue
