@@ -50,13 +50,32 @@ STAGES: dict[str, tuple[list[str], str]] = {
                     "seed=0,1,2", "total_frames=300000", "eval.episodes=100", "eval.interval_frames=32768"],
                    "the generalist: FD-PPO on random maps (sensor vs + geodesic cue x geodesic shaping), 3 seeds, "
                    "300k frames, flown on the held-out suite"),
+    "moving": (["env=mixed_moving,dense_moving", "algo=ppo,fdppo", "seed=0,1,2,3,4"],
+               "PPO and FD-PPO on the paper maps with four patrols each (sensor + the 4 nearest patrols), 5 seeds, "
+               "100k frames"),
+    "generalist_moving": (["env=random", "env.random.num_moving=[0,4]", "env.observed_moving=4",
+                           "env.reward.shaping=geodesic", "seed=0,1,2", "total_frames=300000", "eval.episodes=100",
+                           "eval.interval_frames=32768"],
+                          "the generalist with patrols in its curriculum: FD-PPO on random maps with 0-4 patrols "
+                          "(sensor + 4 nearest patrols, geodesic shaping), 3 seeds, 300k frames, flown on the "
+                          "held-out, moving and paper suites"),
 }
+# Stages reported per suite by report_suites (a trained generalist flown on frozen suites), not by report_stage.
+SUITE_STAGES = {"generalist_moving": ("heldout", "moving", "paper")}
 # Table 2 of the paper (one unpublished map; 200 test episodes).
 PAPER_TABLE2 = {"fdppo": (29.59, 377.75, 97.5), "ppo": (18.36, 431.82, 91.9)}
 
 
 def expected_runs(overrides: list[str]) -> int:
-    return math.prod(len(o.split("=", 1)[1].split(",")) for o in overrides)
+    """Runs of a sweep: the product of each override's values (commas inside [...] are one list value)."""
+    def values(value: str) -> int:
+        depth, count = 0, 1
+        for char in value:
+            depth += char == "["
+            depth -= char == "]"
+            count += char == "," and depth == 0
+        return count
+    return math.prod(values(o.split("=", 1)[1]) for o in overrides)
 
 
 def sweep_dir(stage: str) -> Path:
@@ -205,6 +224,58 @@ def report_generalist(jobs: int) -> None:
     print(body)
 
 
+def report_suites(stage: str, jobs: int) -> None:
+    """Fly every run's best.pt of ``stage`` on each of its suites; per suite the mean over maps, per run."""
+    overrides, title = STAGES[stage]
+    suites = SUITE_STAGES[stage]
+    runs = find_runs([sweep_dir(stage)])
+    settings = BenchmarkConfig(episodes=GENERALIST_EPISODES, planner_episodes=GENERALIST_PLANNER_EPISODES)
+    header = "| run | " + " | ".join(f"{suite}: success % · maps ≥ 97.5 % · path/A* · SPL · moving hit %"
+                                      for suite in suites) + " | training s |"
+    lines = [header, "|---" * (len(suites) + 2) + "|"]
+    entries = []
+    for run in sorted(runs, key=lambda r: r.summary["seed"]):
+        source = resolve_checkpoint(run.path)
+        cached = run.path / f"benchmark_{stage}.json"
+        if cached.is_file():
+            flown = json.loads(cached.read_text())
+        else:
+            flown = {}
+            for suite in suites:
+                entry, panels = benchmark_checkpoint(source, suite_maps(suite), settings, torch.device("cpu"))
+                flown[suite] = entry
+                if run.summary["seed"] == 0:
+                    figure = DOCS / "figures" / f"{stage}_{suite}.png"
+                    plot_suite(panels, path=figure)
+                    compact_png(figure)
+            cached.write_text(json.dumps(flown))
+        entries.append((run, flown))
+
+        def cell(mean: dict) -> str:
+            ratio = "–" if mean.get("path_ratio_planner") is None else f"{mean['path_ratio_planner']:.3f}"
+            spl_value = "–" if mean.get("spl") is None else f"{mean['spl']:.3f}"
+            return (f"{100 * mean['success_rate']:.1f} · {mean['maps_at_97_5']}/{mean['maps']} · {ratio} · {spl_value} · "
+                    f"{100 * (mean.get('moving_collision_rate') or 0.0):.1f}")
+        lines.append(f"| seed {run.summary['seed']} | " + " | ".join(cell(flown[suite]["mean"]) for suite in suites)
+                     + f" | {run.summary['wall_time_s']:.0f} |")
+    command = (f"python -m uav_rl.train -m hydra/launcher=joblib hydra.launcher.n_jobs={jobs} logger=csv "
+               f"progress=false {' '.join(overrides)}")
+    made = sweep_dir(stage) / "REVISION"
+    revision = made.read_text().strip() if made.is_file() else "unknown"
+    body = (f"### {title}\n\nSweep: `{command}` ({len(runs)} runs, `multirun/study/{stage}`, made at revision "
+            f"{revision}); each run's `checkpoints/best.pt` flown with `python -m uav_rl.benchmark checkpoint=RUN "
+            f"suite=SUITE episodes={GENERALIST_EPISODES} planner_episodes={GENERALIST_PLANNER_EPISODES}` (headings "
+            "from seed 0 + 20 000; on the moving suite hybrid A* is the space-time oracle).\n\n" + "\n".join(lines))
+    if entries:
+        best_run, best = max(entries, key=lambda item: item[1][suites[0]]["mean"]["success_rate"])
+        body += (f"\n\nPer map, seed {best_run.summary['seed']} (best on {suites[0]}):\n\n"
+                 + "\n\n".join(markdown_report({"checkpoints": [best[suite]]}) for suite in suites))
+        figures = sorted((DOCS / "figures").glob(f"{stage}_*.png"))
+        body += "\n\n" + "\n".join(f"![{f.stem}: seed-0 paths](figures/{f.name})" for f in figures)
+    write_section(f"study-{stage}", body, path=RESULTS)
+    print(body)
+
+
 def references(headings: int = 8) -> dict[str, tuple[float | None, int, float]]:
     """Per map: mean hybrid-A* path over evenly spaced start headings (None if none found), how many were
     found, and the visibility lower bound."""
@@ -264,8 +335,9 @@ def table2(rows_by_stage: dict[str, list[dict]], improvements_by_stage: dict[str
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--stages", nargs="+", default=[s for s in STAGES if s != "generalist"], choices=list(STAGES),
-                        help="default: the reproduction stages; `generalist` is its own (~40 min)")
+    parser.add_argument("--stages", nargs="+", default=["defaults", "paper", "ablation"], choices=list(STAGES),
+                        help="default: the reproduction stages; generalist (~40 min), moving (~20 min) and "
+                             "generalist_moving (~30 min, one job) are their own")
     parser.add_argument("--jobs", type=int, default=2, help="parallel training jobs (joblib launcher)")
     parser.add_argument("--force", action="store_true", help="rerun stages whose runs are already there")
     parser.add_argument("--report-only", action="store_true", help="only rebuild the tables from existing runs")
@@ -275,11 +347,15 @@ def main() -> None:
     for stage in args.stages:
         if not args.report_only:
             run_stage(stage, args.jobs, args.force)
-        if stage == "generalist":
-            if sweep_dir(stage).exists():
-                report_generalist(args.jobs)
+        if not sweep_dir(stage).exists():
             continue
-        if sweep_dir(stage).exists():
+        if stage == "generalist":
+            report_generalist(args.jobs)
+        elif stage in SUITE_STAGES:
+            report_suites(stage, args.jobs)
+        elif stage == "moving":
+            report_stage(stage, args.jobs)  # beside the static results, not in the paper's Table 2
+        else:
             rows[stage], pairs[stage] = report_stage(stage, args.jobs)
     if rows:  # the Table-2 section needs at least one of the reproduction stages
         table2(rows, pairs)

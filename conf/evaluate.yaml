@@ -1,4 +1,4 @@
-# python -m uav_rl.evaluate checkpoint=PATH [env=dense] [eval.episodes=200] [eval.render=true]
+# python -m uav_rl.evaluate checkpoint=PATH [env=dense] [eval.episodes=200] [eval.render=png|gif]
 # Values come from the checkpoint's stored config; only what you override here replaces them.
 defaults:
   - base_evaluate

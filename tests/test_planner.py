@@ -94,7 +94,7 @@ def test_the_planner_ignores_observation_and_shaping_settings() -> None:
     assert geodesic.success and geodesic.path_length == plain.path_length
 
 
-def test_space_time_search_waits_out_a_patrol_the_static_search_flies_into() -> None:
+def test_space_time_search_avoids_a_patrol_the_static_search_flies_into() -> None:
     from uav_rl.env.maps import MovingObstacle
 
     # A 15 m patrol crossing x = 150 at 5 m/s, on the UAV's line y = 0 at t = 10 s: when a straight flight at

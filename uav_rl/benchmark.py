@@ -88,7 +88,7 @@ def fly_map(state: dict[str, Any], config: TrainConfig, spec: MapSpec, cfg: Benc
     row = {
         "map": spec.name,
         **{k: metrics[k] for k in ("episodes", "success_rate", "collision_rate", "out_of_bounds_rate",
-                                   "timeout_rate", "path_length")},
+                                   "timeout_rate", "path_length", "moving_collision_rate", "min_separation")},
         "lower_bound": round(bound, 2) if math.isfinite(bound) else None,
         "path_ratio_lower_bound": float((results.path_length[ok] / bound).mean()) if ok and math.isfinite(bound)
         else None,
@@ -138,11 +138,11 @@ def benchmark(cfg: BenchmarkConfig, run_dir: Path) -> dict[str, Any]:
 def _mean_row(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """Means over maps (None where no map has a value), and how many maps reach 97.5 % success."""
     def mean(key: str) -> float | None:
-        values = [row[key] for row in rows if row[key] is not None]
+        values = [row[key] for row in rows if row.get(key) is not None]
         return sum(values) / len(values) if values else None
 
     keys = ("success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate", "path_length",
-            "path_ratio_lower_bound", "path_ratio_planner", "spl")
+            "path_ratio_lower_bound", "path_ratio_planner", "spl", "moving_collision_rate")
     return {**{key: mean(key) for key in keys}, "maps_at_97_5": sum(row["success_rate"] >= 0.975 for row in rows),
             "maps": len(rows)}
 
@@ -153,21 +153,29 @@ def markdown_report(report: dict[str, Any]) -> str:
         return "–" if value is None else format(value, spec)
 
     runs = report["checkpoints"]
+    # On a suite with moving obstacles, the share of episodes that hit one (of all episodes) too.
+    moving = any(m.get("min_separation") is not None for r in runs for m in r["maps"])
+    extra = " · moving hit %" if moving else ""
+
+    def hit(m: dict[str, Any]) -> str:
+        return f" · {100 * m.get('moving_collision_rate', 0.0):.1f}" if moving else ""
+
     legend = [f"[{i + 1}] {r['checkpoint']} ({r['frames']} frames)" for i, r in enumerate(runs)]
-    header = "| map | " + " | ".join(f"[{i + 1}] success % · path/bound · path/A* · SPL" for i in range(len(runs)))
+    header = "| map | " + " | ".join(f"[{i + 1}] success % · path/bound · path/A* · SPL{extra}"
+                                     for i in range(len(runs)))
     lines = [*legend, "", header + " |", "|---" * (1 + len(runs)) + "|"]
     for i, row in enumerate(runs[0]["maps"]):
         cells = []
         for run in runs:
             m = run["maps"][i]
             cells.append(f"{100 * m['success_rate']:.1f} · {fmt(m['path_ratio_lower_bound'], '.3f')} · "
-                         f"{fmt(m['path_ratio_planner'], '.3f')} · {fmt(m['spl'], '.3f')}")
+                         f"{fmt(m['path_ratio_planner'], '.3f')} · {fmt(m['spl'], '.3f')}{hit(m)}")
         lines.append(f"| {row['map']} | " + " | ".join(cells) + " |")
     means = [r["mean"] for r in runs]
     lines.append("| **mean** | " + " | ".join(
         f"{100 * m['success_rate']:.1f} ({m['maps_at_97_5']}/{m['maps']} maps ≥ 97.5 %) · "
         f"{fmt(m['path_ratio_lower_bound'], '.3f')} · {fmt(m['path_ratio_planner'], '.3f')} · {fmt(m['spl'], '.3f')}"
-        for m in means) + " |")
+        f"{hit(m)}" for m in means) + " |")
     return "\n".join(lines)
 
 

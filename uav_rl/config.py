@@ -139,8 +139,11 @@ class EvalConfig:
     """frames_to_target is the first evaluation at or above this success rate (Table 2's 97.5 %)."""
     trajectories: int = 12
     """Evaluation paths drawn in trajectories.png."""
-    render: bool = False
-    """evaluate only: write trajectories.png."""
+    render: str = "none"
+    """evaluate only: ``none``, ``png`` (trajectories.png) or ``gif`` (trajectories.png and trajectories.gif, an
+    animation of the first ``gif_episodes`` paths with the obstacles moving); ``true`` / ``false`` mean png / none."""
+    gif_episodes: int = 4
+    """evaluate only: paths animated in trajectories.gif (one on a random map: each env flies its own)."""
     planner: bool = False
     """evaluate only: the ratio of each successful path to the hybrid-A* path from the same start heading
     (one plan per successful episode, ~0.3-1 s each on one core; fixed maps only)."""
@@ -291,6 +294,8 @@ def validate(cfg: Any) -> None:
     _check(cfg.logger.mode in ("offline", "online"), "logger.mode", cfg.logger.mode, "offline or online")
     _check(cfg.eval.episodes >= 1, "eval.episodes", cfg.eval.episodes, "an integer >= 1")
     _check(cfg.eval.interval_frames >= 1, "eval.interval_frames", cfg.eval.interval_frames, "an integer >= 1")
+    _check(str(cfg.eval.render).lower() in RENDER_MODES, "eval.render", cfg.eval.render, f"one of {RENDER_MODES}")
+    _check(cfg.eval.gif_episodes >= 1, "eval.gif_episodes", cfg.eval.gif_episodes, "an integer >= 1")
     _check(cfg.checkpoint.interval_frames >= 1, "checkpoint.interval_frames", cfg.checkpoint.interval_frames,
            "an integer >= 1")
 
@@ -322,6 +327,15 @@ def upgrade_stored_config(stored: dict[str, Any]) -> dict[str, Any]:
     fd = {new: algo.pop(old) for old, new in _LEGACY_FD_FIELDS.items() if old in algo}
     algo["fd"] = fd if algo.get("name") == "fdppo" else None
     return {**stored, "algo": algo}
+
+
+RENDER_MODES = ("none", "png", "gif", "true", "false")
+
+
+def render_mode(render: str | bool) -> str:
+    """``eval.render`` as none, png or gif (``true`` / ``false`` from older command lines mean png / none)."""
+    mode = str(render).lower()
+    return {"true": "png", "false": "none"}.get(mode, mode)
 
 
 def _check(ok: bool, name: str, value: Any, allowed: str) -> None:

@@ -23,14 +23,16 @@ from uav_rl.cli import override_key, run_app, to_dataclass
 from uav_rl.config import (
     CONF_DIR,
     ConfigError,
+    RENDER_MODES,
     EvaluateConfig,
     TrainConfig,
     register_configs,
+    render_mode,
     upgrade_stored_config,
 )
 from uav_rl.env.maps import load_map
 from uav_rl.evaluation import markdown_metrics, optimality, run_episodes
-from uav_rl.plotting import plot_episodes
+from uav_rl.plotting import animate_episodes, plot_episodes
 
 register_configs()
 
@@ -68,17 +70,25 @@ def evaluate_checkpoint(cfg: EvaluateConfig, run_dir: Path) -> dict[str, Any]:
         metrics.update(optimality(env, results, planner=config.eval.planner))
     ckpt.write_json(run_dir / "evaluation.json", metrics)
     print(markdown_metrics(metrics))
-    if config.eval.render:
+    mode = render_mode(config.eval.render)
+    if mode != "none":
         # On a random map every env flies its own layout: draw env 0's path on env 0's layout only.
         count = 1 if env.is_random else config.eval.trajectories
         plot_episodes(env.layout(0), results.trajectories[:count], results.success[:count].tolist(),
                       path=run_dir / "trajectories.png", title=f"{config.algo.name} on {config.env.map}: evaluation paths")
+    if mode == "gif":
+        count = 1 if env.is_random else config.eval.gif_episodes
+        gif = animate_episodes(env.layout(0), results.trajectories[:count], results.success[:count].tolist(),
+                               path=run_dir / "trajectories.gif", dt=env.config.dt, title=config.env.map)
+        print(f"animation: {gif}")
     return metrics
 
 
 def check_evaluate(config: EvaluateConfig) -> None:
     if config.eval.episodes < 1:
         raise ConfigError(f"eval.episodes={config.eval.episodes!r}: must be an integer >= 1")
+    if str(config.eval.render).lower() not in RENDER_MODES:
+        raise ConfigError(f"eval.render={config.eval.render!r}: must be one of {RENDER_MODES}")
     load_map(config.env.map)
     ckpt.load_checkpoint(config.checkpoint)
 

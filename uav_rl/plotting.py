@@ -144,6 +144,61 @@ def plot_episodes(
     return plot_map(layout, trajectories=list(trajectories), successes=list(successes), path=path, title=title)
 
 
+def animate_episodes(
+    layout: MapSpec,
+    trajectories: Sequence[Any],
+    successes: Sequence[bool],
+    *,
+    path: str | Path,
+    dt: float = 1.0,
+    title: str | None = None,
+    fps: int = GIF_FPS,
+) -> Path:
+    """An animated GIF of flown paths over ``layout`` with its moving obstacles moving (matplotlib + Pillow).
+
+    One frame per decision (every k-th when an episode is longer than ``GIF_MAX_FRAMES``): each path grows to
+    where its UAV is at that time, a dot marks the UAV, and the patrols are drawn where they are then. As
+    :func:`plot_episodes`, every path must belong to ``layout``.
+    """
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    if len(trajectories) != len(successes):
+        raise ValueError(f"animate_episodes: {len(trajectories)} trajectories but {len(successes)} success flags")
+    paths = _trajectories(list(trajectories))
+    steps = max((len(p) for p in paths), default=1)
+    stride = max(1, math.ceil(steps / GIF_MAX_FRAMES))
+    frames = list(range(0, steps, stride))
+    if frames[-1] != steps - 1:
+        frames.append(steps - 1)
+    figure = Figure(figsize=RENDER_SIZE_IN, dpi=RENDER_DPI)
+    FigureCanvasAgg(figure)
+    ax = figure.add_subplot()
+    extent = _extent(layout, paths)
+    name = title if title is not None else layout.name
+
+    def draw(frame: int) -> list[Any]:
+        ax.clear()
+        flown = [p[: frame + 1] for p in paths]
+        plot_map(layout, flown, ax=ax, successes=[bool(f) for f in successes], time=frame * dt,
+                 title=f"{name}  t = {frame * dt:.0f} s")
+        for points in flown:
+            ax.plot(*points[-1], marker="o", markersize=4, color="black", zorder=6)
+        ax.set_xlim(*extent[0])
+        ax.set_ylim(*extent[1])
+        return []
+
+    animation = FuncAnimation(figure, draw, frames=frames, blit=False)
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    partial = target.with_name(f".{target.stem}.{uuid.uuid4().hex}.partial.gif")
+    try:
+        animation.save(str(partial), writer=PillowWriter(fps=fps))
+        os.replace(partial, target)
+    finally:
+        partial.unlink(missing_ok=True)
+    return target
+
+
 def plot_learning_curve(
     history: Sequence[dict[str, Any]],
     *,

@@ -194,6 +194,36 @@ def swept_clearance(
     return distance - moving.radius.unsqueeze(1)
 
 
+NEAR = 50.0
+"""Broad phase of :func:`swept_clearance_near`: pairs whose clearance cannot drop below this during the step
+skip the exact test, m."""
+
+
+def swept_clearance_near(
+    starts: torch.Tensor, ends: torch.Tensor, chord_start: torch.Tensor, duration: float, moving: MovingTensors,
+    reach: float,
+) -> torch.Tensor:
+    """:func:`swept_clearance`, exact where it is below ``NEAR`` and a lower bound (> ``NEAR``) elsewhere.
+
+    A broad phase bounds each (env, patrol) pair's clearance over the step from the distance at its start
+    less how far both can fly (``reach`` m for the UAV); only the pairs that can come within ``NEAR`` get the
+    exact test, on a compacted batch (a host sync: eager mode only; under ``torch.compile`` use the dense one).
+    """
+    n, s_count, m = chord_start.shape[0], chord_start.shape[1], moving.count
+    centre, _ = centres_at(moving, chord_start[:, :1])  # [N, M, 2] at the step's start
+    gap = torch.linalg.vector_norm(starts[:, :1] - centre, dim=-1) - moving.radius  # [N, M]
+    bound = gap - reach - moving.speed * (duration * s_count)
+    near = (bound <= NEAR).nonzero()
+    out = bound.clamp(min=NEAR + 1e-3).unsqueeze(1).expand(n, s_count, m).clone()
+    if len(near):
+        env, slot = near[:, 0], near[:, 1]
+        world = env if moving.radius.shape[0] == n else torch.zeros_like(env)  # one world shared by all
+        pairs = MovingTensors(*(t[world, slot].unsqueeze(1) for t in moving))
+        exact = swept_clearance(starts[env], ends[env], chord_start[env], duration, pairs)  # [K, S, 1]
+        out[env, :, slot] = exact.squeeze(-1)
+    return out
+
+
 def _origin_distance(px: torch.Tensor, py: torch.Tensor, qx: torch.Tensor, qy: torch.Tensor) -> torch.Tensor:
     """Distance from the origin to the segments ``p -> q`` (coordinates as separate tensors)."""
     dx, dy = qx - px, qy - py

@@ -17,7 +17,7 @@ from uav_rl.env.config import EnvConfig
 from uav_rl.env.dynamics import TWO_PI, arc_points, integrate
 from uav_rl.env.fields import GeodesicField
 from uav_rl.env.maps import PAD_THRESHOLD
-from uav_rl.env.moving import MovingTensors, centres_at, swept_clearance
+from uav_rl.env.moving import MovingTensors, centres_at, swept_clearance, swept_clearance_near
 from uav_rl.env.reward import RewardTerms, heuristic_reward, potential_shaping
 
 NO_SEPARATION = float("inf")
@@ -108,6 +108,7 @@ class Step(NamedTuple):
     out_of_bounds: torch.Tensor
     moving_collision: torch.Tensor  # the collision was with a moving obstacle
     moving_separation: torch.Tensor  # [N, 1]: least distance to a moving obstacle's surface during the step, m
+    # (exact up to moving.NEAR = 50 m; beyond, a lower bound above 50 m)
     terms: RewardTerms
     observation: torch.Tensor
 
@@ -147,7 +148,11 @@ def swept_events(
     moving_hit = None
     if world.moving.count:
         chord_start = step_start + torch.cat([substep_times.new_zeros(1), substep_times[:-1]])  # [N, S]
-        clearance = swept_clearance(starts, ends, chord_start, float(substep_times[0]), world.moving)
+        chord = float(substep_times[0])
+        if torch.compiler.is_compiling():  # one fused dense test: no data-dependent shapes
+            clearance = swept_clearance(starts, ends, chord_start, chord, world.moving)
+        else:
+            clearance = swept_clearance_near(starts, ends, chord_start, chord, world.moving, reach=speed * chord * s)
         moving_hit = (clearance <= 0).any(-1)  # [N, S]
         hit = hit | moving_hit
     bounds = world.bounds.unsqueeze(1)
