@@ -18,7 +18,8 @@ from uav_rl.evaluation import EpisodeResults
 from uav_rl.train import train
 
 MAP_KEYS = {"map", "episodes", "success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate", "path_length",
-            "lower_bound", "path_ratio_lower_bound", "path_ratio_planner", "planner_episodes", "spl"}
+            "lower_bound", "path_ratio_lower_bound", "path_ratio_planner", "planner_episodes", "spl",
+            "moving_collision_rate", "min_separation"}
 
 
 @pytest.fixture(scope="module")
@@ -58,6 +59,13 @@ def test_checkpoint_lists_are_read_and_an_empty_one_is_refused() -> None:
 
 def test_suites_are_there_and_frozen() -> None:
     assert [p.stem for p in suite_maps("paper")] == ["dense", "mixed", "simple"]
+    moving = suite_maps("moving")
+    assert len(moving) >= 12
+    from uav_rl.env import load_map
+
+    for path in moving:
+        spec = load_map(path)  # validated on load
+        assert len(spec.moving) >= 2, path.name  # type: ignore[union-attr]
     heldout = suite_maps("heldout")
     assert len(heldout) >= 24 and {p.stem.split("_")[1] for p in heldout} == {"sparse", "medium", "dense", "trap"}
     assert suite_maps(str(SUITES_DIR / "paper")) == suite_maps("paper")

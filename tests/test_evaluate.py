@@ -99,3 +99,24 @@ def test_evaluate_reports_optimality_keys(checkpoint: Path, tmp_path: Path) -> N
     assert {"path_ratio_lower_bound", "path_ratio_planner", "planner_failures"} <= set(metrics)
     assert metrics["path_ratio_lower_bound"] is None or metrics["path_ratio_lower_bound"] >= 1
     assert "path / lower bound" in result.stdout
+
+
+def test_gif_render_on_a_moving_map_animates_and_reports_moving_metrics(checkpoint: Path, tmp_path: Path) -> None:
+    from PIL import Image
+
+    result = evaluate(f"checkpoint={checkpoint}", "env=mixed_moving", "eval.episodes=3", "eval.render=gif",
+                      "eval.gif_episodes=2", run_dir=tmp_path)
+    assert result.returncode == 0, result.stderr[-2000:]
+    metrics = json.loads((tmp_path / "evaluation.json").read_text())
+    assert {"moving_collision_rate", "static_collision_rate", "min_separation", "mean_min_separation"} <= set(metrics)
+    assert metrics["min_separation"] is not None
+    assert metrics["moving_collision_rate"] + metrics["static_collision_rate"] == pytest.approx(metrics["collision_rate"])
+    with Image.open(tmp_path / "trajectories.gif") as gif:
+        assert gif.n_frames > 1
+    assert (tmp_path / "trajectories.png").is_file()
+
+
+def test_a_bad_render_mode_is_refused(checkpoint: Path, tmp_path: Path) -> None:
+    result = evaluate(f"checkpoint={checkpoint}", "eval.render=mp4", run_dir=tmp_path)
+    assert result.returncode == 2
+    assert result.stderr.startswith("error: eval.render='mp4': must be one of")

@@ -133,6 +133,26 @@ def test_swept_clearance_matches_dense_time_sampling(a, b, p0, turn, lengths, sp
     assert float(clearance) == pytest.approx(dense, abs=0.05)
 
 
+def test_the_broad_phase_keeps_every_clearance_below_its_range_exact() -> None:
+    from uav_rl.env.moving import NEAR, swept_clearance_near
+
+    generator = torch.Generator().manual_seed(0)
+    spec = load_map("dense_moving")
+    moving = moving_tensors([spec] * 256)
+    origin = torch.rand(256, 1, 2, generator=generator) * 400 - 100
+    heading = torch.rand(256, 1, 1, generator=generator) * 6.28
+    step = torch.cat([torch.cos(heading), torch.sin(heading)], -1) * 3.75  # 15 m in four chords
+    starts = origin + torch.arange(4).view(1, 4, 1) * step
+    ends = starts + step
+    chord_start = torch.rand(256, 1, generator=generator) * 100 + torch.arange(4) * 0.25
+    dense = swept_clearance(starts, ends, chord_start, 0.25, moving)
+    near = swept_clearance_near(starts, ends, chord_start, 0.25, moving, reach=15.0)
+    close = dense <= NEAR
+    assert close.any() and (~close).any()
+    torch.testing.assert_close(near[close], dense[close])
+    assert bool((near[~close] > NEAR).all()) and bool((near[~close] <= dense[~close] + 1e-3).all())
+
+
 # ------------------------------------------------------------------ validation
 
 

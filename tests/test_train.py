@@ -146,8 +146,10 @@ def test_fdppo_advantage_differs_from_ppo_unless_geometric(tmp_path: Path, weigh
     assert torch.allclose(got, expected, atol=1e-4) is same
 
 
-def test_resume_ends_like_the_uninterrupted_run(tmp_path: Path) -> None:
-    full = ["eval.interval_frames=256", "checkpoint.interval_frames=256"]
+@pytest.mark.parametrize("env", [[], ["env=dense_moving"], ["env=random", "env.random.num_moving=[1,3]",
+                                                              "env.observed_moving=2"]])
+def test_resume_ends_like_the_uninterrupted_run(tmp_path: Path, env: list[str]) -> None:
+    full = ["eval.interval_frames=256", "checkpoint.interval_frames=256", *env]
     cfg = make_config(*TINY, *full, "total_frames=768")
     uninterrupted = train(cfg, tmp_path / "full")
     weights_full = torch.load(tmp_path / "full/checkpoints/last.pt", weights_only=True)["actor"]

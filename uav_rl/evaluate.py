@@ -22,8 +22,8 @@ from uav_rl import checkpoint as ckpt
 from uav_rl.cli import override_key, run_app, to_dataclass
 from uav_rl.config import (
     CONF_DIR,
-    ConfigError,
     RENDER_MODES,
+    ConfigError,
     EvaluateConfig,
     TrainConfig,
     register_configs,

@@ -15,7 +15,7 @@ from tensordict import TensorDict
 
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.fields import GeodesicField, geodesic_field, grid_shape
-from uav_rl.env.generator import random_patrols, random_layouts
+from uav_rl.env.generator import random_layouts, random_patrols
 from uav_rl.env.maps import PAD_THRESHOLD, MapError, MapSpec, obstacle_tensors
 from uav_rl.env.moving import MovingTensors, moving_specs, moving_tensors, shortest_segment
 from uav_rl.env.step import World
@@ -142,7 +142,7 @@ class RandomPool(LayoutSource):
             fresh, fresh_fields = self._generate(max(count, self.config.random.batch), generator)
             if self._pool is not None:  # keep the unused rest, in order
                 rest = slice(self._pool_next, None)
-                fresh = torch.cat([self._pool[rest], fresh])
+                fresh = TensorDict.cat([self._pool[rest], fresh])
                 if fresh_fields is not None and self._pool_fields is not None:
                     fresh_fields = torch.cat([self._pool_fields[rest], fresh_fields])
             self._pool, self._pool_fields, self._pool_next = fresh, fresh_fields, 0
@@ -220,7 +220,7 @@ def layout_source(map: MapSpec | str, config: EnvConfig, num_envs: int, device: 
 
 def _check_turns(moving: MovingTensors, config: EnvConfig, name: str) -> None:
     """Each patrol may turn at most once per collision chord: its segments must outlast a chord."""
-    if moving.count == 0:
+    if moving.slots == 0:
         return
     chord = moving.speed * (config.dt / config.collision_substeps)  # [1, M] m per chord
     shortest = shortest_segment(moving)

@@ -9,6 +9,7 @@ the paper's scale (start (0, 0), goal (250, 250): a straight start-goal distance
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -53,7 +54,7 @@ class MovingObstacle:
 
     def segments(self) -> list[tuple[tuple[float, float], tuple[float, float]]]:
         cycle = self.cycle()
-        return list(zip(cycle[:-1], cycle[1:], strict=True))
+        return list(itertools.pairwise(cycle))
 
     @property
     def period(self) -> float:

@@ -19,7 +19,6 @@ import torch
 
 from uav_rl.env.maps import PAD_COORDINATE, MapSpec, MovingObstacle
 
-
 SEGMENT_FIELDS = ("x", "y", "dx", "dy", "arc", "length")
 """The last dim of ``MovingTensors.segments``: first point, unit direction (0 for padding), cycle length
 before the segment (= period for padding) and length, m."""
@@ -36,7 +35,7 @@ class MovingTensors(NamedTuple):
     pingpong: torch.Tensor  # [N, M] bool: the cycle is the waypoints there and back (else a closed loop)
 
     @property
-    def count(self) -> int:
+    def slots(self) -> int:
         """Slots per world, M (0: a static world)."""
         return self.radius.shape[-1]
 
@@ -86,14 +85,14 @@ def moving_tensors(specs: list[MapSpec], *, slots: int | None = None, segments: 
             arc[i, m, :k] = torch.cat([torch.zeros(1, dtype=torch.float64), lengths.cumsum(0)[:-1]]).float()
             length[i, m, :k] = lengths.float()
             pingpong[i, m] = obstacle.mode == "pingpong"
-    segments = torch.cat([start, direction, arc.unsqueeze(-1), length.unsqueeze(-1)], dim=-1)
-    return MovingTensors(radius, speed, offset, period, segments, pingpong)
+    table = torch.cat([start, direction, arc.unsqueeze(-1), length.unsqueeze(-1)], dim=-1)
+    return MovingTensors(radius, speed, offset, period, table, pingpong)
 
 
 def moving_specs(moving: MovingTensors, index: int) -> tuple[MovingObstacle, ...]:
     """The patrols of world ``index`` as map entries (the inverse of :func:`moving_tensors`)."""
     out = []
-    for m in range(moving.count):
+    for m in range(moving.slots):
         radius = float(moving.radius[index, m])
         if radius <= 0:
             continue
@@ -209,7 +208,7 @@ def swept_clearance_near(
     less how far both can fly (``reach`` m for the UAV); only the pairs that can come within ``NEAR`` get the
     exact test, on a compacted batch (a host sync: eager mode only; under ``torch.compile`` use the dense one).
     """
-    n, s_count, m = chord_start.shape[0], chord_start.shape[1], moving.count
+    n, s_count, m = chord_start.shape[0], chord_start.shape[1], moving.slots
     centre, _ = centres_at(moving, chord_start[:, :1])  # [N, M, 2] at the step's start
     gap = torch.linalg.vector_norm(starts[:, :1] - centre, dim=-1) - moving.radius  # [N, M]
     bound = gap - reach - moving.speed * (duration * s_count)
@@ -221,7 +220,8 @@ def swept_clearance_near(
         pairs = MovingTensors(*(t[world, slot].unsqueeze(1) for t in moving))
         exact = swept_clearance(starts[env], ends[env], chord_start[env], duration, pairs)  # [K, S, 1]
         out[env, :, slot] = exact.squeeze(-1)
-    return out
+    result: torch.Tensor = out
+    return result
 
 
 def _origin_distance(px: torch.Tensor, py: torch.Tensor, qx: torch.Tensor, qy: torch.Tensor) -> torch.Tensor:

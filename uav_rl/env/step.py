@@ -45,7 +45,7 @@ class World(NamedTuple):
     def to_dict(self) -> dict[str, torch.Tensor | dict[str, torch.Tensor]]:
         """The leaves of the ``world`` entry; a static world has no ``moving`` entry (fewer leaves to carry)."""
         static = {name: getattr(self, name) for name in ("circles", "rectangles", "bounds", "goal", "goal_radius")}
-        return {**static, "moving": self.moving._asdict()} if self.moving.count else static
+        return {**static, "moving": self.moving._asdict()} if self.moving.slots else static
 
 
 def empty_moving(like: torch.Tensor) -> MovingTensors:
@@ -67,7 +67,7 @@ class Obstacles(NamedTuple):
 
 def advance_world(world: World, t: torch.Tensor) -> Obstacles:
     """Where every obstacle is at times ``t [N, 1]`` (s): the static world itself when nothing moves."""
-    if world.moving.count == 0:
+    if world.moving.slots == 0:
         empty = world.circles.new_zeros(world.circles.shape[0], 0, 2)
         return Obstacles(world.circles, world.rectangles, empty, empty)
     centres, velocities = centres_at(world.moving, t)
@@ -146,7 +146,7 @@ def swept_events(
     hit = geometry.segment_hits_circles(starts, ends, world.circles.unsqueeze(1)).any(-1)
     hit |= geometry.segment_hits_rectangles(starts, ends, world.rectangles.unsqueeze(1)).any(-1)
     moving_hit = None
-    if world.moving.count:
+    if world.moving.slots:
         chord_start = step_start + torch.cat([substep_times.new_zeros(1), substep_times[:-1]])  # [N, S]
         chord = float(substep_times[0])
         if torch.compiler.is_compiling():  # one fused dense test: no data-dependent shapes
@@ -221,7 +221,7 @@ def obstacle_observation(world: World, obstacles: Obstacles, config: EnvConfig) 
     real_r = world.rectangles[..., :1] < PAD_THRESHOLD
     parts = [torch.where(real_c, world.circles / scale, 0.0).flatten(-2),
              torch.where(real_r, world.rectangles / scale, 0.0).flatten(-2)]
-    if world.moving.count:
+    if world.moving.slots:
         radius = world.moving.radius.unsqueeze(-1).expand(*obstacles.moving_centres.shape[:2], 1)
         moving = torch.cat([obstacles.moving_centres / scale, radius / scale,
                             obstacles.moving_velocities / config.speed], dim=-1)
@@ -241,7 +241,7 @@ def _nearest_moving(position: torch.Tensor, cos_h: torch.Tensor, sin_h: torch.Te
     """The ``observed_moving`` nearest moving obstacles within ``ray_range`` of the UAV, nearest first, zero-padded."""
     k, n = config.observed_moving, position.shape[0]
     out = position.new_zeros(n, k, MOVING_FEATURES)
-    m = world.moving.count
+    m = world.moving.slots
     if m == 0:
         return out.flatten(1)
     offset = obstacles.moving_centres - position.unsqueeze(1)  # [N, M, 2]
@@ -305,7 +305,7 @@ def transition(uav: UAVState, world: World, action: torch.Tensor, params: StepPa
     step_start = uav.step_count.to(position.dtype) * config.dt
     events = swept_events(position, heading, omega, new_position, step_start, world,
                           speed=config.speed, substep_times=params.substep_times)
-    after = advance_world(world, step_start + config.dt) if world.moving.count else advance_world(world, step_start)
+    after = advance_world(world, step_start + config.dt) if world.moving.slots else advance_world(world, step_start)
     terms = heuristic_reward(
         goal_distance=torch.linalg.vector_norm(new_position - world.goal, dim=-1, keepdim=True),
         previous_goal_distance=torch.linalg.vector_norm(position - world.goal, dim=-1, keepdim=True),

@@ -118,7 +118,7 @@ class UAVEnv(EnvBase):
             return 5 + cfg.n_rays + geodesic + MOVING_FEATURES * cfg.observed_moving
         world = World.from_tensordict(self.layout_source.blank())
         circles, rectangles = world.circles.shape[1], world.rectangles.shape[1]
-        return 5 + 3 * circles + 4 * rectangles + 5 * world.moving.count + 3
+        return 5 + 3 * circles + 4 * rectangles + 5 * world.moving.slots + 3
 
     def _make_specs(self) -> None:
         n, dev = self.batch_size, self.device
