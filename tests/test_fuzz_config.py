@@ -93,7 +93,7 @@ RANGE: dict[str, tuple[type[Exception], dict[str, str]]] = {
         "-1": "max_steps=-1: must be an integer >= 1",
     }),
     "env.map": (MapError, {
-        "nowhere": "map='nowhere': not a built-in map ['simple', 'mixed', 'dense', 'random'] nor a YAML file",
+        "nowhere": "map='nowhere': not a built-in map ['simple', 'mixed', 'dense', 'mixed_moving', 'dense_moving', 'random'] nor a YAML file",
         "nowhere.yaml": "map='nowhere.yaml': file not found",
         "/dev/null/x.yaml": "map='/dev/null/x.yaml': file not found",
     }),
