@@ -1,6 +1,6 @@
 """Env steps/s with four patrols against the same map static, eager and compiled, in one invocation.
 
-    python bench/moving_throughput.py [--sizes 64 1024] [--steps 200] [--no-compile] [--no-write]
+    python bench/moving_throughput.py [--sizes 64 1024] [--compiled-sizes 1024] [--steps 200] [--no-compile] [--no-write]
 
 Pairs: ``mixed`` / ``mixed_moving`` and ``dense`` / ``dense_moving`` (the same static obstacles plus four
 patrols), sensor observation. Each moving map is measured twice: with ``observed_moving=4`` (what
@@ -39,7 +39,9 @@ def main() -> None:
     parser.add_argument("--sizes", type=int, nargs="+", default=[64, 1024])
     parser.add_argument("--steps", type=int, default=200)
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--no-compile", action="store_true", help="eager only (compiling takes ~25 s per env)")
+    parser.add_argument("--compiled-sizes", type=int, nargs="+", default=[1024],
+                        help="batch sizes measured compiled too (compiling takes ~25 s per env)")
+    parser.add_argument("--no-compile", action="store_true", help="eager only")
     parser.add_argument("--no-write", action="store_true", help="print only; leave docs/ untouched")
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -47,7 +49,7 @@ def main() -> None:
     lines = ["| mode | N | map | " + " | ".join(label for label, _, _ in VARIANTS) + " | moving / static |",
              "|---|---|---|" + "---|" * (len(VARIANTS) + 1)]
     for compiled in modes:
-        for n in args.sizes:
+        for n in args.compiled_sizes if compiled else args.sizes:
             for static, moving in PAIRS:
                 extra = {"compile": {"warmup": 4}} if compiled else {}
                 envs = [UAVEnv(static if kind is None else moving, n, seed=0, observation="sensor",

@@ -97,6 +97,14 @@ def run_stage(stage: str, jobs: int, force: bool) -> None:
     subprocess.run(command, cwd=ROOT, check=True)
 
 
+def provenance(stage: str, jobs: int) -> tuple[str, str]:
+    """The stage's sweep command and the revision its runs were made at (``unknown`` without REVISION)."""
+    command = (f"python -m uav_rl.train -m hydra/launcher=joblib hydra.launcher.n_jobs={jobs} logger=csv "
+               f"progress=false {' '.join(STAGES[stage][0])}")
+    made = sweep_dir(stage) / "REVISION"
+    return command, made.read_text().strip() if made.is_file() else "unknown"
+
+
 def per_seed_table(runs: list) -> str:
     """One row per run from its summary.json (frames_to_target: first evaluation at >= 97.5 %)."""
     lines = ["| group | seed | final success % | frames_to_target | path length m | average reward | wall s |",
@@ -122,15 +130,12 @@ def trajectory_figures(runs: list) -> str:
 
 def report_stage(stage: str, jobs: int) -> tuple[list[dict], list[Improvement]]:
     """Write the stage's section; return its group rows and its P(FD-PPO > PPO) per map (for Table 2)."""
-    overrides, title = STAGES[stage]
+    _, title = STAGES[stage]
     runs = find_runs([sweep_dir(stage)])
     rows = group_rows(runs)
     figure = DOCS / "figures" / f"study_{stage}.png"
     write_curves(runs, figure)
-    command = (f"python -m uav_rl.train -m hydra/launcher=joblib hydra.launcher.n_jobs={jobs} logger=csv "
-               f"progress=false {' '.join(overrides)}")
-    made = sweep_dir(stage) / "REVISION"
-    revision = made.read_text().strip() if made.is_file() else "unknown"
+    command, revision = provenance(stage, jobs)
     body = (f"### {title}\n\nSweep: `{command}` ({len(runs)} runs, `multirun/study/{stage}`, made at revision "
             f"{revision})\n\n"
             + markdown_table(rows) + f"\n\n![{stage}: evaluation success and reward against frames]"
@@ -157,7 +162,7 @@ def compact_png(path: Path, colors: int = 64) -> None:
 
 def report_generalist(jobs: int) -> None:
     """Fly every generalist run's best.pt on the held-out and the paper suites; per group means over seeds."""
-    overrides, title = STAGES["generalist"]
+    _, title = STAGES["generalist"]
     runs = find_runs([sweep_dir("generalist")])
     settings = BenchmarkConfig(episodes=GENERALIST_EPISODES, planner_episodes=GENERALIST_PLANNER_EPISODES)
     per_group: dict[str, list[tuple[dict, dict, Path]]] = {}
@@ -203,10 +208,7 @@ def report_generalist(jobs: int) -> None:
             key = (heldout["mean"]["success_rate"], heldout["mean"]["spl"] or 0.0)
             if best is None or key > best[0]:
                 best = (key, source, group, heldout, paper)
-    command = (f"python -m uav_rl.train -m hydra/launcher=joblib hydra.launcher.n_jobs={jobs} logger=csv "
-               f"progress=false {' '.join(overrides)}")
-    made = sweep_dir("generalist") / "REVISION"
-    revision = made.read_text().strip() if made.is_file() else "unknown"
+    command, revision = provenance("generalist", jobs)
     body = (f"### {title}\n\nSweep: `{command}` ({len(runs)} runs, `multirun/study/generalist`, made at revision "
             f"{revision}); each run's `checkpoints/best.pt` flown with `python -m uav_rl.benchmark "
             f"checkpoint=RUN suite=heldout episodes={GENERALIST_EPISODES} "
@@ -226,7 +228,7 @@ def report_generalist(jobs: int) -> None:
 
 def report_suites(stage: str, jobs: int) -> None:
     """Fly every run's best.pt of ``stage`` on each of its suites; per suite the mean over maps, per run."""
-    overrides, title = STAGES[stage]
+    _, title = STAGES[stage]
     suites = SUITE_STAGES[stage]
     runs = find_runs([sweep_dir(stage)])
     settings = BenchmarkConfig(episodes=GENERALIST_EPISODES, planner_episodes=GENERALIST_PLANNER_EPISODES)
@@ -258,10 +260,7 @@ def report_suites(stage: str, jobs: int) -> None:
                     f"{100 * (mean.get('moving_collision_rate') or 0.0):.1f}")
         lines.append(f"| seed {run.summary['seed']} | " + " | ".join(cell(flown[suite]["mean"]) for suite in suites)
                      + f" | {run.summary['wall_time_s']:.0f} |")
-    command = (f"python -m uav_rl.train -m hydra/launcher=joblib hydra.launcher.n_jobs={jobs} logger=csv "
-               f"progress=false {' '.join(overrides)}")
-    made = sweep_dir(stage) / "REVISION"
-    revision = made.read_text().strip() if made.is_file() else "unknown"
+    command, revision = provenance(stage, jobs)
     body = (f"### {title}\n\nSweep: `{command}` ({len(runs)} runs, `multirun/study/{stage}`, made at revision "
             f"{revision}); each run's `checkpoints/best.pt` flown with `python -m uav_rl.benchmark checkpoint=RUN "
             f"suite=SUITE episodes={GENERALIST_EPISODES} planner_episodes={GENERALIST_PLANNER_EPISODES}` (headings "

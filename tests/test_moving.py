@@ -146,7 +146,8 @@ def test_the_broad_phase_keeps_every_clearance_below_its_range_exact() -> None:
     ends = starts + step
     chord_start = torch.rand(256, 1, generator=generator) * 100 + torch.arange(4) * 0.25
     dense = swept_clearance(starts, ends, chord_start, 0.25, moving)
-    near = swept_clearance_near(starts, ends, chord_start, 0.25, moving, reach=15.0)
+    centres, _ = centres_at(moving, chord_start[:, :1] + 1.0)  # at the step's end
+    near = swept_clearance_near(starts, ends, chord_start, 0.25, moving, reach=15.0, centres=centres)
     close = dense <= NEAR
     assert close.any() and (~close).any()
     torch.testing.assert_close(near[close], dense[close])

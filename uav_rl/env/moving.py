@@ -200,17 +200,17 @@ skip the exact test, m."""
 
 def swept_clearance_near(
     starts: torch.Tensor, ends: torch.Tensor, chord_start: torch.Tensor, duration: float, moving: MovingTensors,
-    reach: float,
+    reach: float, centres: torch.Tensor,
 ) -> torch.Tensor:
     """:func:`swept_clearance`, exact where it is below ``NEAR`` and a lower bound (> ``NEAR``) elsewhere.
 
-    A broad phase bounds each (env, patrol) pair's clearance over the step from the distance at its start
-    less how far both can fly (``reach`` m for the UAV); only the pairs that can come within ``NEAR`` get the
-    exact test, on a compacted batch (a host sync: eager mode only; under ``torch.compile`` use the dense one).
+    A broad phase bounds each (env, patrol) pair's clearance over the step from the distance between the
+    UAV's start and the patrol's centre at the step's end (``centres [N, M, 2]``), less how far both can fly
+    (``reach`` m for the UAV); only the pairs that can come within ``NEAR`` get the exact test, on a compacted
+    batch (a host sync: eager mode only; under ``torch.compile`` use the dense one).
     """
     n, s_count, m = chord_start.shape[0], chord_start.shape[1], moving.slots
-    centre, _ = centres_at(moving, chord_start[:, :1])  # [N, M, 2] at the step's start
-    gap = torch.linalg.vector_norm(starts[:, :1] - centre, dim=-1) - moving.radius  # [N, M]
+    gap = torch.linalg.vector_norm(starts[:, :1] - centres, dim=-1) - moving.radius  # [N, M]
     bound = gap - reach - moving.speed * (duration * s_count)
     near = (bound <= NEAR).nonzero()
     out = bound.clamp(min=NEAR + 1e-3).unsqueeze(1).expand(n, s_count, m).clone()

@@ -131,13 +131,15 @@ def swept_events(
     *,
     speed: float,
     substep_times: torch.Tensor,
+    moving_centres: torch.Tensor | None = None,
 ) -> Events:
     """Success, collision and out-of-bounds flags ``[N, 1]`` from the path flown during the step.
 
     The arc is cut into ``len(substep_times)`` chords ending at the integrator's end position; the first
     event along the path decides the outcome, and an obstacle or bound touched in the same chord as the
     goal wins (conservative). The step is not cut at the crossing. Moving obstacles are tested in relative
-    motion over each chord (:func:`uav_rl.env.moving.swept_clearance`), from ``step_start [N, 1]`` s.
+    motion over each chord (:func:`uav_rl.env.moving.swept_clearance`), from ``step_start [N, 1]`` s;
+    ``moving_centres [N, M, 2]``, the patrols at the step's end, feed the broad phase (computed if not given).
     """
     s = substep_times.shape[0]
     points = arc_points(position, heading, omega, speed=speed, times=substep_times)  # [N, S, 2]
@@ -152,7 +154,10 @@ def swept_events(
         if torch.compiler.is_compiling():  # one fused dense test: no data-dependent shapes
             clearance = swept_clearance(starts, ends, chord_start, chord, world.moving)
         else:
-            clearance = swept_clearance_near(starts, ends, chord_start, chord, world.moving, reach=speed * chord * s)
+            if moving_centres is None:
+                moving_centres = centres_at(world.moving, step_start + chord * s)[0]
+            clearance = swept_clearance_near(starts, ends, chord_start, chord, world.moving, reach=speed * chord * s,
+                                             centres=moving_centres)
         moving_hit = (clearance <= 0).any(-1)  # [N, S]
         hit = hit | moving_hit
     bounds = world.bounds.unsqueeze(1)
@@ -303,9 +308,9 @@ def transition(uav: UAVState, world: World, action: torch.Tensor, params: StepPa
         position, heading, omega, speed=config.speed, dt=config.dt, integrator=config.integrator
     )
     step_start = uav.step_count.to(position.dtype) * config.dt
-    events = swept_events(position, heading, omega, new_position, step_start, world,
-                          speed=config.speed, substep_times=params.substep_times)
-    after = advance_world(world, step_start + config.dt) if world.moving.slots else advance_world(world, step_start)
+    after = advance_world(world, step_start + config.dt)
+    events = swept_events(position, heading, omega, new_position, step_start, world, speed=config.speed,
+                          substep_times=params.substep_times, moving_centres=after.moving_centres)
     terms = heuristic_reward(
         goal_distance=torch.linalg.vector_norm(new_position - world.goal, dim=-1, keepdim=True),
         previous_goal_distance=torch.linalg.vector_norm(position - world.goal, dim=-1, keepdim=True),
