@@ -185,8 +185,12 @@ def animate_episodes(
             ax.plot(*points[-1], marker="o", markersize=4, color="black", zorder=6)
         ax.set_xlim(*extent[0])
         ax.set_ylim(*extent[1])
+        legend = ax.get_legend()
+        if legend is not None:  # it would jump from corner to corner between frames
+            legend.remove()
         return []
 
+    figure.subplots_adjust(left=0.16, right=0.97, bottom=0.11, top=0.92)
     animation = FuncAnimation(figure, draw, frames=frames, blit=False)
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)

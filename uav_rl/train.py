@@ -256,7 +256,8 @@ class Trainer:
             "frames": self.frames,
             "wall_time_s": round(self.wall_time, 2),
             **{k: last.get(k) for k in ("success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate",
-                                        "average_reward", "path_length", "episodes")},
+                                        "average_reward", "path_length", "episodes", "moving_collision_rate",
+                                        "min_separation")},
             "frames_to_target": self.frames_to_target,
             "phase_time_s": {k: round(v, 3) for k, v in self.timer.total.items()},
         }
