@@ -95,7 +95,7 @@ class FixedLayout(LayoutSource):
         return self._batch
 
     def reset(self, index: torch.Tensor, generator: torch.Generator) -> TensorDict:
-        return self._world.expand(index.numel())
+        return self._world.expand(index.numel())  # (the env does not call it: nothing changes)
 
     def worlds(self, index: torch.Tensor) -> World:
         return World.from_tensordict(self._world)

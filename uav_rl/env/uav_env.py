@@ -169,11 +169,13 @@ class UAVEnv(EnvBase):
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDictBase:
         n, dev, cfg = self.num_envs, self.device, self.config
-        index = torch.arange(n, device=dev)
+        index: torch.Tensor | None = None  # the envs being reset; None: all
         if tensordict is not None and "_reset" in tensordict.keys():
+            # Only the reset rows are observed: faster eager, and compiled too (a graph break, but observing
+            # every row inside the graph measured 330k / 189k steps/s against 363k / 246k, dense paper / sensor).
             index = tensordict.get("_reset").reshape(n).nonzero().squeeze(-1)
-        if index.numel():
-            self.layout_source.reset(index, self._generator)
+        if self.layout_source.is_random and (index is None or index.numel()):
+            self.layout_source.reset(torch.arange(n, device=dev) if index is None else index, self._generator)
         world_td = self.layout_source.blank()
         if cfg.initial_heading is None:
             heading = torch.rand(n, 1, generator=self._generator, device=dev) * TWO_PI
@@ -202,11 +204,12 @@ class UAVEnv(EnvBase):
             out["reward_terms"] = {key: torch.zeros(n, 1, device=dev) for key in REWARD_TERM_KEYS}
         return TensorDict(out, batch_size=self.batch_size, device=dev)
 
-    def _observe_reset(self, index: torch.Tensor, position: torch.Tensor, heading: torch.Tensor,
+    def _observe_reset(self, index: torch.Tensor | None, position: torch.Tensor, heading: torch.Tensor,
                        step_count: torch.Tensor, world_td: TensorDictBase) -> torch.Tensor:
-        """The first observation of the envs being reset; the other rows are zeros (TorchRL keeps their own)."""
+        """The first observation of the envs being reset (``index``; None: all); the other rows are zeros
+        (TorchRL keeps their own)."""
         n = self.num_envs
-        if index.numel() == n:
+        if index is None or index.numel() == n:
             world = World.from_tensordict(world_td)
             uav = UAVState(position, heading, step_count)
             return observe(uav, world, advance_world(world, step_count.to(position.dtype)), self._params)
