@@ -20,7 +20,7 @@ endif
 PYTHON := $(ENV_DIR)/bin/python
 STAMP := $(ENV_DIR)/.uav-rl-installed
 
-.PHONY: train test test-all bench lint install
+.PHONY: train test test-all bench lint install dist test-wheel
 
 $(PYTHON):
 	$(PYTHON_BOOTSTRAP) -m venv $(ENV_DIR)
@@ -51,3 +51,17 @@ lint: $(STAMP)
 	echo "lint-imports"; $(ENV_DIR)/bin/lint-imports --no-cache || status=1; \
 	echo "mypy"; $(PYTHON) -m mypy || status=1; \
 	exit $$status
+
+# torchrl-fd as an outside user gets it: a wheel and an sdist in dist/torchrl-fd, then its own tests run
+# against the installed wheel in a fresh venv (no uav-rl, no source tree on the path).
+WHEEL_ENV ?= /tmp/torchrl-fd-wheel-env
+dist: $(STAMP)
+	rm -rf dist/torchrl-fd
+	$(PYTHON) -m build --no-isolation --outdir dist/torchrl-fd transforms
+
+test-wheel: dist
+	rm -rf $(WHEEL_ENV) && $(PYTHON_BOOTSTRAP) -m venv $(WHEEL_ENV)
+	$(WHEEL_ENV)/bin/python -m pip install --quiet "$(TORCH_SPEC)" dist/torchrl-fd/*.whl pytest hypothesis
+	rm -rf $(WHEEL_ENV)/suite && mkdir -p $(WHEEL_ENV)/suite && cp -r transforms/tests transforms/examples $(WHEEL_ENV)/suite/
+	cd $(WHEEL_ENV)/suite && $(WHEEL_ENV)/bin/python -c "import torchrl_fd; assert 'site-packages' in torchrl_fd.__file__, torchrl_fd.__file__; print('torchrl-fd', torchrl_fd.__version__, 'from', torchrl_fd.__file__)"
+	cd $(WHEEL_ENV)/suite && $(WHEEL_ENV)/bin/python -m pytest -q -p no:cacheprovider tests

@@ -373,3 +373,20 @@ def test_repr_shows_the_decomposition():
                                              num_segments=2, weights="uniform")
     text = repr(estimator)
     assert text.startswith("FrequencyDecompositionReturn(k=3.0, num_segments=2, weights=[1.0, 1.0], critic='shared'")
+
+
+def test_saturation_warns_only_when_asked_and_above_the_threshold():
+    import warnings
+
+    data = with_reward(make_batch(), torch.full((N, T, 1), 100.0))  # > capacity 63 of k = 2, M = 6
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the default: no check, no warning
+        FrequencyDecompositionReturn(gamma=GAMMA, lmbda=LMBDA, value_network=make_critic(1))(data.clone())
+    asking = FrequencyDecompositionReturn(gamma=GAMMA, lmbda=LMBDA, value_network=make_critic(1), warn_saturation=0.5)
+    with pytest.warns(RuntimeWarning, match=r"100.0% of the rewards reach the capacity 63 of k=2, num_segments=6"):
+        asking(data.clone())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        asking(make_batch())  # rewards within [-20, 40]: nothing saturates
+    with pytest.raises(ValueError, match=r"warn_saturation must be None or in \[0, 1\)"):
+        FrequencyDecompositionReturn(gamma=GAMMA, lmbda=LMBDA, value_network=None, warn_saturation=1.5)

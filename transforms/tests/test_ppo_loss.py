@@ -115,23 +115,23 @@ def test_make_value_estimator_with_the_class(pendulum_setup):
     assert torch.isfinite(loss(batch.clone())["loss_objective"])
 
 
-def test_loss_set_keys_forwards_every_key(pendulum_setup):
+def test_loss_set_keys_forwards_every_key_but_keeps_the_estimators_reward_key(pendulum_setup):
     batch, actor = pendulum_setup
     loss, estimator = make_loss(actor, "per_segment")
     estimator.set_keys(reward="fd_reward")
     assert loss.value_estimator.tensor_keys.reward == "fd_reward"  # make_value_estimator keeps it
-    with torch.no_grad():
-        from_components = estimator(batch.clone())["advantage"]
-    # torchrl 0.15: any loss.set_keys(...) resends all of the loss's keys, reward included.
-    loss.set_keys(value_target="fd_value_target")
+    # torchrl 0.15: any loss.set_keys(...) resends all of the loss's keys, its default reward="reward" too:
+    # the estimator keeps the reward key it was given, and says so once.
+    with pytest.warns(UserWarning, match=r"the loss forwarded reward='reward'; keeping the estimator's reward='fd_reward'"):
+        loss.set_keys(value_target="fd_value_target")
     assert estimator.tensor_keys.value_target == "fd_value_target"
-    assert estimator.tensor_keys.reward == "reward"
+    assert estimator.tensor_keys.reward == "fd_reward"
     with torch.no_grad():
-        from_raw = estimator(batch.clone())
-    # harmless here: the estimator decomposes the raw reward itself, with the same k and M
-    torch.testing.assert_close(from_raw["advantage"], from_components)
-    assert "fd_value_target" in from_raw
-    # the reward key set on the loss reaches the estimator
+        assert "fd_value_target" in estimator(batch.clone())
+    # the estimator's own call back to "reward" is honoured, and a loss's explicit choice reaches it
+    estimator.set_keys(reward="reward")
+    loss.set_keys(value_target="fd_value_target")
+    assert estimator.tensor_keys.reward == "reward"
     loss.set_keys(reward="fd_reward")
     assert estimator.tensor_keys.reward == "fd_reward"
     assert torch.isfinite(loss(batch.clone())["loss_critic"])

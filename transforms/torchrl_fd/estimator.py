@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDictBase, unravel_key
 from tensordict.nn import TensorDictModuleBase
 from torch import Tensor
 from torchrl.objectives.value import GAE
@@ -14,6 +15,7 @@ from torchrl.objectives.value import GAE
 from torchrl_fd.decomposition import (
     _check_base,
     _check_num_segments,
+    decomposition_capacity,
     frequency_decompose,
     frequency_recompose,
     segment_weights,
@@ -50,10 +52,11 @@ class FrequencyDecompositionReturn(GAE):
 
     Use it inside a loss with ``loss.make_value_estimator(estimator)`` (torchrl 0.15 accepts an
     instance and keeps its keys as they are). ``loss.set_keys(...)`` afterwards forwards *all*
-    the loss's keys (advantage, value_target, value, reward, done, terminated) to the estimator:
-    set the reward key on the loss (``loss.set_keys(reward="fd_reward")``), not only on the
-    estimator, or it falls back to ``"reward"``, which this estimator decomposes itself.
-    Compute advantages on whole ``[N, T]`` batches, never on flattened minibatches.
+    the loss's keys (advantage, value_target, value, reward, done, terminated) to the estimator;
+    a reward key chosen on the estimator (``estimator.set_keys(reward="fd_reward")``) survives the
+    loss forwarding its default ``"reward"``, with one warning naming both keys (set it on the loss,
+    ``loss.set_keys(reward="fd_reward")``, to be explicit). Compute advantages on whole ``[N, T]``
+    batches, never on flattened minibatches.
 
     Args:
         gamma: discount factor, in [0, 1].
@@ -66,6 +69,8 @@ class FrequencyDecompositionReturn(GAE):
         weights: segment weights w_j: ``"uniform"``, ``"geometric"``, ``"sqrt"`` or M non-negative floats
             (see :func:`~torchrl_fd.segment_weights`).
         critic: ``"shared"`` (one V_FD head) or ``"per_segment"`` (M heads).
+        warn_saturation: warn (``RuntimeWarning``) when more than this fraction of a batch's rewards
+            exceeds the capacity (k^M - 1)/(k - 1) and is clipped; ``None`` (default) never checks.
         **gae_kwargs: every other keyword of :class:`~torchrl.objectives.value.GAE`
             (``average_gae``, ``differentiable``, ``vectorized``, ``skip_existing``, ``shifted``,
             ``device``, ``time_dim``, ``auto_reset_env``, ``group_key``, ...), with GAE's defaults.
@@ -85,15 +90,20 @@ class FrequencyDecompositionReturn(GAE):
         num_segments: int = 6,
         weights: str | Sequence[float] | Tensor = "uniform",
         critic: str = "shared",
+        warn_saturation: float | None = None,
         **gae_kwargs: Any,
     ) -> None:
         if critic not in CRITIC_MODES:
             raise ValueError(f"critic must be one of {CRITIC_MODES}, got {critic!r}.")
+        if warn_saturation is not None and not 0 <= warn_saturation < 1:
+            raise ValueError(f"warn_saturation must be None or in [0, 1), got {warn_saturation!r}.")
+        self._chosen_reward: Any = None  # a reward key set on the estimator itself (kept against a loss's default)
         gamma, lmbda = _discount(gamma, "gamma"), _discount(lmbda, "lmbda")
         super().__init__(gamma=gamma, lmbda=lmbda, value_network=value_network, **gae_kwargs)
         self.k = _check_base(k)
         self.num_segments = _check_num_segments(num_segments)
         self.critic = critic
+        self.warn_saturation = warn_saturation
         self.register_buffer(
             "weights", segment_weights(weights, k=self.k, num_segments=self.num_segments, device=self._device)
         )
@@ -106,8 +116,26 @@ class FrequencyDecompositionReturn(GAE):
     def __repr__(self) -> str:
         weights = [round(w, 4) for w in self.weights.tolist()]
         return (f"{type(self).__name__}(k={self.k}, num_segments={self.num_segments}, weights={weights}, "
-                f"critic={self.critic!r}, gamma={float(self.gamma):.4g}, lmbda={float(self.lmbda):.4g}, "
+                f"critic={self.critic!r}, warn_saturation={self.warn_saturation}, gamma={float(self.gamma):.4g}, lmbda={float(self.lmbda):.4g}, "
                 f"in_keys={self.in_keys}, out_keys={self.out_keys})")
+
+    def set_keys(self, **kwargs: Any) -> None:
+        """GAE's ``set_keys``; a loss forwarding its keys (``sample_log_prob`` among them) with the default
+        ``reward`` keeps a reward key set on the estimator itself, and warns once naming both."""
+        default = self.default_keys.reward
+        reward = kwargs.get("reward")
+        if reward is not None:
+            forwarded = "sample_log_prob" in kwargs  # what ClipPPOLoss._forward_value_estimator_keys passes
+            if forwarded and unravel_key(reward) == default and self._chosen_reward is not None:
+                if not getattr(self, "_warned_keys", False):
+                    warnings.warn(f"FrequencyDecompositionReturn: the loss forwarded reward={default!r}; keeping the "
+                                  f"estimator's reward={self._chosen_reward!r} (call loss.set_keys(reward=...) to "
+                                  "choose on the loss)", UserWarning, stacklevel=2)
+                    self._warned_keys = True
+                kwargs["reward"] = self._chosen_reward
+            elif not forwarded:
+                self._chosen_reward = None if unravel_key(reward) == default else unravel_key(reward)
+        super().set_keys(**kwargs)
 
     def forward(self, tensordict: TensorDictBase, **kwargs: Any) -> TensorDictBase:
         """Write ``advantage [..., 1]`` and ``value_target`` (``[..., 1]`` shared, ``[..., M]`` per
@@ -171,9 +199,20 @@ class FrequencyDecompositionReturn(GAE):
                 f"[..., {self.num_segments}] (already decomposed), got shape {tuple(reward.shape)}."
             )
         if reward.shape[-1] == self.num_segments and self.num_segments != 1:
-            return reward
-        # For M == 1 a decomposed reward c in [-1, 1] decomposes to itself: no ambiguity.
-        return frequency_decompose(reward, k=self.k, num_segments=self.num_segments)
+            components = reward
+        else:
+            # For M == 1 a decomposed reward c in [-1, 1] decomposes to itself: no ambiguity.
+            components = frequency_decompose(reward, k=self.k, num_segments=self.num_segments)
+        if self.warn_saturation is not None and components.numel():
+            # The last segment full: |r| reached the capacity (beyond it, the excess is clipped).
+            saturated = float((components[..., -1].abs() >= 1).float().mean())
+            if saturated > self.warn_saturation:
+                capacity = decomposition_capacity(self.k, self.num_segments)
+                warnings.warn(f"FrequencyDecompositionReturn: {saturated:.1%} of the rewards reach the capacity "
+                              f"{capacity:g} of k={self.k:g}, num_segments={self.num_segments} and are clipped "
+                              f"(warn_saturation={self.warn_saturation:g}); raise num_segments or k",
+                              RuntimeWarning, stacklevel=2)
+        return components
 
     def _check_value_width(self, value: Tensor) -> None:
         if value.ndim == 0 or value.shape[-1] != self.value_width:
