@@ -35,8 +35,9 @@ class UAVEnv(EnvBase):
     """A batch of ``num_envs`` UAVs, each flying its own episode on its own copy of the map.
 
     Args:
-        map: a built-in name (``simple``, ``mixed``, ``dense``, ``random``), a YAML path, a dict in the
-            DESIGN.md format, or a :class:`~uav_rl.env.maps.MapSpec`.
+        map: a built-in name (``simple``, ``mixed``, ``dense``, ``mixed_moving``, ``dense_moving``, ``random``),
+            a YAML path, a dict in the DESIGN.md format (with an optional ``moving`` list of patrols), or a
+            :class:`~uav_rl.env.maps.MapSpec`.
         num_envs: batch size N.
         seed: seed of the env's generator (initial headings, random maps); ``None`` draws one.
         device: torch device of every tensor.
@@ -50,6 +51,12 @@ class UAVEnv(EnvBase):
         uav_rl.env.maps.MapError: an invalid map.
 
     Note:
+        The tensordict carries, besides TorchRL's keys and the UAV state: ``world`` (the episode's obstacles,
+        goal, bounds and patrols), ``moving_collision`` (the collision was with a patrol) and
+        ``moving_separation`` (the least distance to a patrol's surface during the step, m; inf without
+        patrols). ``state_dict()`` holds the generator and the layout pool (an exact resume with the
+        collector's tensordict).
+
         TorchRL's own ``compile=`` keyword (handled by ``EnvBase``'s metaclass) compiles
         ``step_and_maybe_reset`` with ``torch.compile``: ``UAVEnv("dense", 1024, compile={"warmup": 4})``
         fuses the transition and the partial resets (faster rollouts, see docs/PERFORMANCE.md) at the
