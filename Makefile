@@ -62,6 +62,6 @@ dist: $(STAMP)
 test-wheel: dist
 	rm -rf $(WHEEL_ENV) && $(PYTHON_BOOTSTRAP) -m venv $(WHEEL_ENV)
 	$(WHEEL_ENV)/bin/python -m pip install --quiet "$(TORCH_SPEC)" dist/torchrl-fd/*.whl pytest hypothesis
-	rm -rf $(WHEEL_ENV)/suite && mkdir -p $(WHEEL_ENV)/suite && cp -r transforms/tests transforms/examples $(WHEEL_ENV)/suite/
+	rm -rf $(WHEEL_ENV)/suite && mkdir -p $(WHEEL_ENV)/suite && cp -r transforms/tests transforms/examples transforms/pyproject.toml transforms/README.md $(WHEEL_ENV)/suite/
 	cd $(WHEEL_ENV)/suite && $(WHEEL_ENV)/bin/python -c "import torchrl_fd; assert 'site-packages' in torchrl_fd.__file__, torchrl_fd.__file__; print('torchrl-fd', torchrl_fd.__version__, 'from', torchrl_fd.__file__)"
 	cd $(WHEEL_ENV)/suite && $(WHEEL_ENV)/bin/python -m pytest -q -p no:cacheprovider tests

@@ -21,7 +21,7 @@ except ModuleNotFoundError:  # Python 3.10
 needs_tomllib = pytest.mark.skipif(tomllib is None, reason="tomllib needs Python >= 3.11")
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]
-SOURCE_DIR = PACKAGE_ROOT / "torchrl_fd"
+SOURCE_DIR = Path(torchrl_fd.__file__).resolve().parent  # the package imported: the installed wheel in make test-wheel
 FORBIDDEN = ("uav_rl", "hydra", "omegaconf", "wandb")
 ALLOWED_THIRD_PARTY = {"torch", "tensordict", "torchrl"}
 
