@@ -6,7 +6,9 @@
 In the shape of TorchRL's sota-implementations/ppo (a collector, the advantage on the whole batch, minibatch
 epochs of ClipPPOLoss), on torchrl's pure-torch ``PendulumEnv`` (Pendulum-v1's dynamics; no gym needed).
 Only the lines marked ``# FD`` differ between the two estimators. Defaults: 100k frames, ~2-3 min on one
-CPU core; Pendulum rewards are in [-16.3, 0] per step, within the capacity 63 of k = 2, M = 6.
+CPU core; Pendulum rewards are in [-16.3, 0] per step, within the capacity 63 of k = 2, M = 6. The
+hyper-parameters are not tuned: at 100k frames neither estimator has learned to swing up yet (seed 0: GAE
+-1362, FD -1338 over the last three episodes).
 """
 
 from __future__ import annotations
