@@ -90,8 +90,9 @@ class FixedLayout(LayoutSource):
             self.field = self._field_of(world.goal, world.circles, world.rectangles)
 
     def blank(self) -> TensorDict:
-        # Materialised once: elementwise ops on stride-0 (expanded) inputs take a slow path on CPU (~40x for
-        # a comparison at N = 1024); the world of a fixed map never changes, so every reset can share it.
+        # Materialised once: elementwise ops on stride-0 (expanded) inputs take a slow path on CPU (one
+        # comparison took 215 µs per call on an expanded N = 1024 world); the world of a fixed map never
+        # changes, so every reset can share it.
         return self._batch
 
     def reset(self, index: torch.Tensor, generator: torch.Generator) -> TensorDict:
