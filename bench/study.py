@@ -335,8 +335,8 @@ def table2(rows_by_stage: dict[str, list[dict]], improvements_by_stage: dict[str
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--stages", nargs="+", default=["defaults", "paper", "ablation"], choices=list(STAGES),
-                        help="default: the reproduction stages; generalist (~40 min), moving (~20 min) and "
-                             "generalist_moving (~30 min, one job) are their own")
+                        help="default: the reproduction stages; generalist (~40 min), moving (~15 min, one job) and "
+                             "generalist_moving (~11 min, one job, flying three suites included) are their own")
     parser.add_argument("--jobs", type=int, default=2, help="parallel training jobs (joblib launcher)")
     parser.add_argument("--force", action="store_true", help="rerun stages whose runs are already there")
     parser.add_argument("--report-only", action="store_true", help="only rebuild the tables from existing runs")
