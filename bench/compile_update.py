@@ -47,8 +47,7 @@ def main() -> None:
     batch = next(iter(trainer.collector))
     with torch.no_grad():
         trainer.advantage(batch)
-    trainer.buffer.extend(batch.reshape(-1))
-    minibatch = trainer.buffer.sample()
+    minibatch = batch.select(*trainer.update_keys).reshape(-1)[:trainer.cfg.algo.minibatch_size]
     algo = trainer.cfg.algo
 
     def variant(actor, critic):

@@ -81,8 +81,8 @@ def test_cli_tiny_run_writes_every_output(tmp_path: Path) -> None:
     assert len(lines) == 1, result.stdout
     assert lines[0].startswith("fdppo on mixed (seed 0, 512 frames, ")
     assert f"-> {run_dir} (evaluations.json, learning_curve.png, summary.json, trajectories.png, " in lines[0]
-    assert "Initialized LazyTensorStorage" not in result.stdout + result.stderr
-    assert "Initialized LazyTensorStorage" in (run_dir / "train.log").read_text()
+    assert "[torchrl]" not in result.stdout + result.stderr  # library log lines go to train.log only
+    assert (run_dir / "train.log").is_file()
     summary = json.loads((run_dir / "summary.json").read_text())
     assert set(summary) == SUMMARY_KEYS
     assert summary["frames"] == 512 and summary["episodes"] == 8

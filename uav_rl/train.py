@@ -7,6 +7,7 @@ with deterministic evaluation every ``eval.interval_frames`` and atomic checkpoi
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from collections.abc import Iterator
@@ -18,7 +19,6 @@ import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
 from tqdm import tqdm
 
 from uav_rl import build
@@ -94,11 +94,7 @@ class Trainer:
         self.advantage = build.build_value_estimator(algo, self.critic)
         self.loss = build.build_loss(algo, self.actor, self.critic, self.advantage)
         self.optimizer = build.build_optimizer(algo, self.actor, self.critic)
-        self.buffer = ReplayBuffer(
-            storage=LazyTensorStorage(algo.frames_per_batch, device=device),
-            sampler=SamplerWithoutReplacement(),
-            batch_size=algo.minibatch_size,
-        )
+        self.update_keys = build.loss_input_keys(self.loss)
         self.collector = build.build_collector(self.env, self.actor, algo, device)
         self.frames = 0
         self.next_eval = cfg.eval.interval_frames
@@ -152,26 +148,30 @@ class Trainer:
         return self._finish(bar, complete=True)
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
-        """``algo.epochs`` passes of minibatch ClipPPOLoss steps over the batch; mean losses as floats."""
+        """``algo.epochs`` passes of minibatch ClipPPOLoss steps over the batch; mean losses as floats.
+
+        Each epoch visits every frame once in a fresh random order. Minibatches are indexed from the flat batch
+        restricted to what the loss reads (5-6 entries of ~50), and the step's scalars are kept as tensors: the
+        whole update syncs with the host once, at the end.
+        """
         algo = self.cfg.algo
-        self.buffer.empty()
-        self.buffer.extend(batch.exclude("world", ("next", "world")).reshape(-1))  # the loss never reads the world
+        data = batch.select(*self.update_keys).reshape(-1)
         parameters = list(self.actor.parameters()) + list(self.critic.parameters())
-        steps: list[TensorDictBase] = []
-        finite = torch.ones((), dtype=torch.bool, device=self.device)
-        for _ in range(algo.epochs * (algo.frames_per_batch // algo.minibatch_size)):
-            out = self.loss(self.buffer.sample())
-            loss = out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)
-            finite &= torch.isfinite(loss)
-            self.optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            grad_norm = torch.nn.utils.clip_grad_norm_(parameters, algo.max_grad_norm)
-            self.optimizer.step()
-            kept = out.select(*(key for key in LOSS_KEYS if key in out.keys())).detach()
-            steps.append(kept.set("grad_norm", grad_norm.detach()))
-        means = torch.stack(steps).float().mean(dim=0)  # two host syncs per batch, below
-        values = dict(zip(means.keys(), torch.stack([v.mean() for v in means.values()]).tolist(), strict=True))
-        if not bool(finite):
+        keys: list[str] = []
+        steps: list[torch.Tensor] = []
+        for _ in range(algo.epochs):
+            for index in torch.randperm(data.shape[0], device=data.device).split(algo.minibatch_size):
+                out = self.loss(data[index])
+                loss = out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)
+                self.optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                grad_norm = torch.nn.utils.clip_grad_norm_(parameters, algo.max_grad_norm, foreach=True)
+                self.optimizer.step()
+                keys = keys or [key for key in LOSS_KEYS if key in out.keys()]
+                steps.append(torch.stack([*(out[key].detach().float().mean() for key in keys), grad_norm, loss.detach()]))
+        means = torch.stack(steps).mean(dim=0).tolist()  # the one host sync of the update
+        values = dict(zip([*keys, "grad_norm"], means[:-1], strict=True))
+        if not math.isfinite(means[-1]):  # a non-finite loss in any step makes the mean non-finite
             # The weights of this batch are not saved: the last checkpoint on disk is the last good one.
             raise FloatingPointError(
                 f"non-finite loss at frame {self.frames} ({values}); the last good checkpoint is "

@@ -1,0 +1,124 @@
+"""A bare-torch PPO loop on the same batched env and networks: the practical ceiling on this CPU.
+
+No TensorDict modules, no collector, no replay buffer, no ClipPPOLoss: plain ``nn.Sequential`` MLPs
+(the sizes, activation and orthogonal init of :mod:`uav_rl.models`), a tanh-squashed Gaussian with a
+state-independent learned std, GAE over ``[T, N]`` tensors and minibatch Adam steps. The env is stepped
+through ``UAVEnv.step_and_maybe_reset`` (the one TorchRL call left; any loop on this env pays it).
+``bench/throughput.py`` times it beside our trainer and SB3; it is a yardstick, not a second trainer.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import torch
+from torch import nn
+
+from uav_rl.build import make_env
+from uav_rl.config import TrainConfig
+
+
+def mlp(in_features: int, out_features: int, hidden: list[int], activation: type[nn.Module], gain: float) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    for width in hidden:
+        layers += [nn.Linear(in_features, width), activation()]
+        in_features = width
+    layers.append(nn.Linear(in_features, out_features))
+    for layer in layers:
+        if isinstance(layer, nn.Linear):
+            nn.init.orthogonal_(layer.weight, gain=2**0.5)
+            nn.init.zeros_(layer.bias)
+    nn.init.orthogonal_(layers[-1].weight, gain=gain)  # type: ignore[arg-type]
+    return nn.Sequential(*layers)
+
+
+class BarePPO:
+    """PPO with ``cfg.algo``'s hyper-parameters on ``cfg.env``; :meth:`train` returns seconds per phase."""
+
+    def __init__(self, cfg: TrainConfig) -> None:
+        torch.manual_seed(cfg.seed)
+        algo = self.algo = cfg.algo
+        self.env = make_env(cfg, num_envs=cfg.env.num_envs, seed=cfg.seed, device=torch.device("cpu"))
+        obs, activation = self.env.observation_size, {"tanh": nn.Tanh, "relu": nn.ReLU}[algo.activation]
+        self.actor = mlp(obs, 1, list(algo.hidden_sizes), activation, 0.01)
+        self.critic = mlp(obs, 1, list(algo.hidden_sizes), activation, 1.0)
+        self.log_std = nn.Parameter(torch.full((1,), math.log(algo.action_std_init)))
+        self.omega = self.env.config.omega_max
+        self.optimizer = torch.optim.Adam(
+            [{"params": [*self.actor.parameters(), self.log_std], "lr": algo.lr_actor},
+             {"params": list(self.critic.parameters()), "lr": algo.lr_critic}], eps=algo.adam_eps)
+        self.steps = algo.frames_per_batch // cfg.env.num_envs
+        self.td = self.env.reset()
+
+    def log_prob(self, obs: torch.Tensor, raw: torch.Tensor) -> torch.Tensor:
+        """log pi(a | s) of the squashed action a = omega tanh(raw), tanh's Jacobian included."""
+        normal = torch.distributions.Normal(self.actor(obs), self.log_std.exp())
+        return (normal.log_prob(raw) - torch.log(self.omega * (1 - torch.tanh(raw) ** 2) + 1e-6)).sum(-1)
+
+    @torch.no_grad()
+    def collect(self) -> dict[str, torch.Tensor]:
+        rows: dict[str, list[torch.Tensor]] = {k: [] for k in ("obs", "raw", "logp", "reward", "done", "next_value")}
+        for _ in range(self.steps):
+            obs = self.td["observation"]
+            raw = torch.normal(self.actor(obs), self.log_std.exp().expand(obs.shape[0], 1))
+            rows["obs"].append(obs)
+            rows["raw"].append(raw)
+            rows["logp"].append(self.log_prob(obs, raw))
+            out, self.td = self.env.step_and_maybe_reset(self.td.set("action", self.omega * torch.tanh(raw)))
+            nxt = out["next"]
+            terminated = nxt["terminated"].squeeze(-1)
+            rows["reward"].append(nxt["reward"].squeeze(-1))
+            rows["done"].append(nxt["done"].squeeze(-1))
+            # Bootstrap from V(s') unless the episode terminated (a truncated one continues in expectation).
+            rows["next_value"].append(self.critic(nxt["observation"]).squeeze(-1) * ~terminated)
+        return {k: torch.stack(v) for k, v in rows.items()}  # [T, N, ...]
+
+    @torch.no_grad()
+    def advantages(self, batch: dict[str, torch.Tensor]) -> None:
+        value = self.critic(batch["obs"]).squeeze(-1)
+        gamma, lmbda = self.algo.gamma, self.algo.lmbda
+        delta = batch["reward"] + gamma * batch["next_value"] - value
+        advantage, running = torch.empty_like(delta), torch.zeros_like(delta[0])
+        for t in range(delta.shape[0] - 1, -1, -1):
+            running = delta[t] + gamma * lmbda * ~batch["done"][t] * running
+            advantage[t] = running
+        batch["advantage"], batch["target"] = advantage, advantage + value
+
+    def update(self, batch: dict[str, torch.Tensor]) -> float:
+        algo = self.algo
+        flat = {k: v.flatten(0, 1) for k, v in batch.items()}
+        parameters = [p for group in self.optimizer.param_groups for p in group["params"]]
+        total = torch.zeros(())
+        for _ in range(algo.epochs):
+            for index in torch.randperm(algo.frames_per_batch).split(algo.minibatch_size):
+                advantage = flat["advantage"][index]
+                advantage = (advantage - advantage.mean()) / (advantage.std() + 1e-8)
+                ratio = (self.log_prob(flat["obs"][index], flat["raw"][index]) - flat["logp"][index]).exp()
+                clipped = ratio.clamp(1 - algo.clip_epsilon, 1 + algo.clip_epsilon)
+                policy_loss = -torch.min(ratio * advantage, clipped * advantage).mean()
+                value_loss = (self.critic(flat["obs"][index]).squeeze(-1) - flat["target"][index]).pow(2).mean()
+                loss = policy_loss + algo.critic_coeff * value_loss
+                self.optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                nn.utils.clip_grad_norm_(parameters, algo.max_grad_norm)
+                self.optimizer.step()
+                total += loss.detach()
+        return float(total)  # one host sync per batch
+
+    def train(self, total_frames: int) -> dict[str, float]:
+        """Collect / advantage / update until ``total_frames``; wall seconds per phase and frames run."""
+        seconds = dict.fromkeys(("collect", "advantage", "update"), 0.0)
+        frames = 0
+        while frames < total_frames:
+            start = time.perf_counter()
+            batch = self.collect()
+            middle = time.perf_counter()
+            self.advantages(batch)
+            after = time.perf_counter()
+            self.update(batch)
+            seconds["collect"] += middle - start
+            seconds["advantage"] += after - middle
+            seconds["update"] += time.perf_counter() - after
+            frames += self.algo.frames_per_batch
+        return {**seconds, "frames": frames}
