@@ -59,7 +59,18 @@ STAGES: dict[str, tuple[list[str], str]] = {
                           "the generalist with patrols in its curriculum: FD-PPO on random maps with 0-4 patrols "
                           "(sensor + 4 nearest patrols, geodesic shaping), 3 seeds, 300k frames, flown on the "
                           "held-out, moving and paper suites"),
+    "reward_scale": (["env=mixed", "algo=ppo,ppo_returns,ppo_symlog,ppo_popart,fdppo,fdppo_uniform,fdppo_normalized",
+                      "env.reward.scale=0.1,1,10,100", "seed=0,1,2,3,4"],
+                     "reward scale: PPO (plain, standardised returns, symlog, PopArt) and FD-PPO (sqrt, uniform, "
+                     "per-segment normalised) on mixed with every reward term x 0.1 / 1 / 10 / 100, 5 seeds, 100k frames"),
+    "reward_bonus": (["env=mixed", "algo=ppo,ppo_returns,ppo_symlog,ppo_popart,fdppo,fdppo_uniform,fdppo_normalized",
+                      "env.reward.goal_bonus=100,1000", "seed=0,1,2,3,4"],
+                     "goal bonus: the same seven learners on mixed with a goal bonus of 100 / 1000 (default 10), "
+                     "5 seeds, 100k frames"),
 }
+# The reward-robustness stages: reported together, one table per (scale, goal bonus) cell.
+REWARD_STAGES = ("reward_scale", "reward_bonus")
+REWARD_LEARNERS = ("ppo", "ppo_returns", "ppo_symlog", "ppo_popart", "fdppo", "fdppo_uniform", "fdppo_normalized")
 # Stages reported per suite by report_suites (a trained generalist flown on frozen suites), not by report_stage.
 SUITE_STAGES = {"generalist_moving": ("heldout", "moving", "paper")}
 # Table 2 of the paper (one unpublished map; 200 test episodes).
@@ -275,6 +286,129 @@ def report_suites(stage: str, jobs: int) -> None:
     print(body)
 
 
+def run_means(run, keys: tuple[str, ...]) -> dict[str, float | None]:
+    """The mean over a run's logged batches of each ``group/name`` key (its csv logger's scalars)."""
+    out: dict[str, float | None] = {}
+    for key in keys:
+        values = [float(line.split(",")[1]) for csv in run.path.glob(f"logs/*/scalars/{key}.csv")
+                  for line in csv.read_text().splitlines() if line.strip()]
+        out[key] = statistics.mean(values) if values else None
+    return out
+
+
+def reward_cell(run) -> tuple[float, float, str]:
+    """(reward scale, goal bonus, learner preset) of a reward-stage run, from its overrides (defaults 1, 10, ppo)."""
+    given = dict(o.split("=", 1) for o in run.overrides)
+    return (float(given.get("env.reward.scale", 1)), float(given.get("env.reward.goal_bonus", 10)),
+            given.get("algo", "fdppo"))
+
+
+DIAGNOSTICS = ("fd/saturation", "fd/segment_0_full", "fd/segment_5_full", "train/advantage_std",
+               "train/critic_target_std", "reward/abs_max", "train/explained_variance")
+
+
+def report_reward(jobs: int) -> None:
+    """One table per (reward scale, goal bonus) cell: every learner with CIs, P(learner > PPO), the best FD-PPO."""
+    from uav_rl.compare import probability_of_improvement
+
+    runs = [r for stage in REWARD_STAGES if sweep_dir(stage).exists() for r in find_runs([sweep_dir(stage)])]
+    if not runs:
+        return
+    cells: dict[tuple[float, float], dict[str, list]] = {}
+    for run in runs:
+        scale, bonus, learner = reward_cell(run)
+        cells.setdefault((scale, bonus), {}).setdefault(learner, []).append(run)
+    sections, curves = [], {}
+    for (scale, bonus), learners in sorted(cells.items()):
+        cell_runs = [r for members in learners.values() for r in members]
+        rows = {row["group"]: row for row in group_rows(cell_runs)}
+        lines = ["| learner | seeds | success % [95 % CI] | reached 97.5 % | frames to 97.5 % (median) | "
+                 "path m [95 % CI] | P(learner > ppo) [95 % CI] | FD saturated % | segment 0 / 5 full % | "
+                 "advantage std | critic target std | explained variance |", "|---" * 12 + "|"]
+        ranked = []
+        for learner in REWARD_LEARNERS:
+            members = learners.get(learner)
+            if not members:
+                continue
+            row = rows[members[0].group]
+            ci, pci = row["success_ci"], row["path_length_ci"]
+            path = "–" if row["path_length"] is None else f"{row['path_length']:.1f} [{pci[0]:.1f}, {pci[1]:.1f}]"
+            if learner != "ppo" and "ppo" in learners:
+                pair = probability_of_improvement(cell_runs, members[0].group, learners["ppo"][0].group)
+                improvement = f"{pair.probability:.2f} [{pair.ci[0]:.2f}, {pair.ci[1]:.2f}]"
+            else:
+                improvement = "–"
+            d = {k: [v for v in (run_means(r, DIAGNOSTICS)[k] for r in members) if v is not None] for k in DIAGNOSTICS}
+
+            def mean(key: str, scale_by: float = 1.0, digits: int = 2, d: dict = d) -> str:
+                return f"{scale_by * statistics.mean(d[key]):.{digits}f}" if d[key] else "–"
+            full = (f"{mean('fd/segment_0_full', 100, 1)} / {mean('fd/segment_5_full', 100, 1)}"
+                    if d["fd/segment_0_full"] else "–")
+            lines.append(f"| {learner} | {len(members)} | {row['success_mean']:.1f} [{ci[0]:.1f}, {ci[1]:.1f}] | "
+                         f"{row['reached_target']} | {_frames(row['frames_to_target_median'])} | {path} | {improvement} | "
+                         f"{mean('fd/saturation', 100, 1)} | {full} | {mean('train/advantage_std')} | "
+                         f"{mean('train/critic_target_std')} | {mean('train/explained_variance')} |")
+            ranked.append((learner, row))
+            curves.setdefault((bonus, learner), []).append((scale, row))
+        fd_rows = [(name, row) for name, row in ranked if name.startswith("fdppo")]
+        best = ""
+        if fd_rows:
+            name, row = max(fd_rows, key=lambda item: (item[1]["success_mean"], -(item[1]["path_length"] or math.inf)))
+            best = f"Best FD-PPO here: **{name}** ({row['success_mean']:.1f} %)."
+        sections.append(f"#### reward scale {scale:g}, goal bonus {bonus:g}\n\n" + "\n".join(lines) + "\n\n" + best)
+    figure = DOCS / "figures" / "study_reward_scale.png"
+    plot_reward_curves(curves, figure)
+    commands = "; ".join(f"`{provenance(stage, jobs)[0]}` (revision {provenance(stage, jobs)[1]})"
+                         for stage in REWARD_STAGES if sweep_dir(stage).exists())
+    body = ("### Reward scale and goal bonus: FD-PPO against the baselines that target the same problem\n\n"
+            f"Sweeps: {commands}; {len(runs)} runs. Success: the final evaluation (200 episodes); CIs: 95 % "
+            "stratified bootstrap over seeds (rliable); P(learner > ppo): rliable's probability of improvement of "
+            "the final success over plain PPO in the same cell. Diagnostics are means over each run's logged "
+            "batches: FD saturated % is the fraction of rewards beyond the decomposition's capacity "
+            "(k^M - 1)/(k - 1) = 63, segment j full % the fraction that fill segment j, advantage std the raw GAE "
+            "advantage's std before PPO standardises it per minibatch, critic target std the std of what the "
+            "critic regresses (after the learner's transform).\n\n"
+            f"![success against reward scale](figures/{figure.name})\n\n" + "\n\n".join(sections))
+    write_section("study-reward-scale", body, path=RESULTS)
+    print(body)
+
+
+def _frames(value: float | None) -> str:
+    return "–" if value is None else f"{value:,.0f}"
+
+
+def plot_reward_curves(curves: dict[tuple[float, str], list[tuple[float, dict]]], path: Path) -> None:
+    """Final success against reward scale per learner (mean and 95 % CI), one panel per goal bonus."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    bonuses = sorted({bonus for bonus, _ in curves})
+    figure = Figure(figsize=(5.2 * len(bonuses), 3.6))
+    FigureCanvasAgg(figure)
+    for i, bonus in enumerate(bonuses):
+        ax = figure.add_subplot(1, len(bonuses), i + 1)
+        for j, learner in enumerate(REWARD_LEARNERS):
+            points = sorted(curves.get((bonus, learner), []), key=lambda item: item[0])
+            if not points:
+                continue
+            x = [p[0] for p in points]
+            y = [p[1]["success_mean"] for p in points]
+            low = [p[1]["success_ci"][0] for p in points]
+            high = [p[1]["success_ci"][1] for p in points]
+            style = "-" if learner.startswith("fdppo") else "--"
+            ax.plot(x, y, style, marker="o", color=f"C{j}", label=learner)
+            ax.fill_between(x, low, high, color=f"C{j}", alpha=0.12)
+        ax.set_xscale("log")
+        ax.set_xlabel("reward scale")
+        ax.set_ylabel("final success %")
+        ax.set_ylim(-2, 102)
+        ax.set_title(f"goal bonus {bonus:g}")
+        ax.grid(alpha=0.3)
+    figure.axes[-1].legend(fontsize=7, loc="lower left")
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+
+
 def references(headings: int = 8) -> dict[str, tuple[float | None, int, float]]:
     """Per map: mean hybrid-A* path over evenly spaced start headings (None if none found), how many were
     found, and the visibility lower bound."""
@@ -335,8 +469,9 @@ def table2(rows_by_stage: dict[str, list[dict]], improvements_by_stage: dict[str
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--stages", nargs="+", default=["defaults", "paper", "ablation"], choices=list(STAGES),
-                        help="default: the reproduction stages; generalist (~40 min), moving (~15 min, one job) and "
-                             "generalist_moving (~11 min, one job, flying three suites included) are their own")
+                        help="default: the reproduction stages; generalist (~40 min), moving (~15 min, one job), "
+                             "generalist_moving (~11 min, one job, flying three suites included), reward_scale "
+                             "(140 runs) and reward_bonus (70 runs) are their own")
     parser.add_argument("--jobs", type=int, default=2, help="parallel training jobs (joblib launcher)")
     parser.add_argument("--force", action="store_true", help="rerun stages whose runs are already there")
     parser.add_argument("--report-only", action="store_true", help="only rebuild the tables from existing runs")
@@ -348,6 +483,8 @@ def main() -> None:
             run_stage(stage, args.jobs, args.force)
         if not sweep_dir(stage).exists():
             continue
+        if stage in REWARD_STAGES:
+            continue  # reported together below
         if stage == "generalist":
             report_generalist(args.jobs)
         elif stage in SUITE_STAGES:
@@ -356,6 +493,8 @@ def main() -> None:
             report_stage(stage, args.jobs)  # beside the static results, not in the paper's Table 2
         else:
             rows[stage], pairs[stage] = report_stage(stage, args.jobs)
+    if any(stage in REWARD_STAGES for stage in args.stages):
+        report_reward(args.jobs)
     if rows:  # the Table-2 section needs at least one of the reproduction stages
         table2(rows, pairs)
 

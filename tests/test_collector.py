@@ -9,37 +9,49 @@ import torch
 from torchrl.collectors import Collector
 from torchrl.envs.utils import RandomPolicy
 
+from tests.test_train import make_config
 from uav_rl.env import UAVEnv
 
 NUM_ENVS, FRAMES_PER_ENV, BATCHES = 4, 40, 3
 
 
-def collect(env: UAVEnv) -> torch.Tensor:
+def training_layout() -> tuple[int, int]:
+    """(N, T) of a training batch with the defaults: env.num_envs and algo.frames_per_batch / N."""
+    cfg = make_config()
+    return cfg.env.num_envs, cfg.algo.frames_per_batch // cfg.env.num_envs
+
+
+def collect(env: UAVEnv, frames_per_env: int = FRAMES_PER_ENV) -> torch.Tensor:
     """BATCHES consecutive [N, T] batches of a random policy, concatenated along time: [N, BATCHES * T]."""
+    n = env.num_envs
     collector = Collector(
         env,
         RandomPolicy(env.action_spec),
-        frames_per_batch=NUM_ENVS * FRAMES_PER_ENV,
-        total_frames=NUM_ENVS * FRAMES_PER_ENV * BATCHES,
+        frames_per_batch=n * frames_per_env,
+        total_frames=n * frames_per_env * BATCHES,
     )
     try:
         batches = [batch.clone() for batch in collector]
     finally:
         collector.shutdown()
-    assert [tuple(b.batch_size) for b in batches] == [(NUM_ENVS, FRAMES_PER_ENV)] * BATCHES
+    assert [tuple(b.batch_size) for b in batches] == [(n, frames_per_env)] * BATCHES
     return torch.cat(batches, dim=1)
 
 
-@pytest.fixture(scope="module")
-def dense_data():
+# A long-rollout layout, and the training defaults' (many envs, short rollouts: most batch boundaries fall
+# mid-episode, and episodes span several batches).
+@pytest.fixture(scope="module", params=[(NUM_ENVS, FRAMES_PER_ENV), "defaults"], ids=["n4_t40", "training_defaults"])
+def dense_data(request):
+    num_envs, frames_per_env = training_layout() if request.param == "defaults" else request.param
     torch.manual_seed(0)  # RandomPolicy draws from the global generator
-    return collect(UAVEnv("dense", num_envs=NUM_ENVS, seed=0))
+    return collect(UAVEnv("dense", num_envs=num_envs, seed=0), frames_per_env)
 
 
 def test_the_batches_contain_both_resets_and_carry_overs(dense_data):
     done = dense_data["next", "done"].squeeze(-1)
-    assert done[:, :-1].sum() >= NUM_ENVS  # random yaw rates crash into the dense field quickly
-    assert (~done[:, :-1]).sum() >= NUM_ENVS * 10
+    n = dense_data.shape[0]
+    assert done[:, :-1].sum() >= n  # random yaw rates crash into the dense field quickly
+    assert (~done[:, :-1]).sum() >= n * 10
 
 
 def test_state_is_fresh_right_after_each_done(dense_data):
@@ -87,3 +99,23 @@ def test_random_layouts_change_only_for_the_envs_that_reset():
     assert same[~done].all()  # no reset: the env keeps its layout
     assert (~same[done]).all()  # each reset draws a new goal and obstacles for that env only
     assert done.sum() >= 2 * NUM_ENVS  # max_steps=15 forces several resets per env
+
+
+@pytest.mark.slow
+def test_the_compiled_training_env_collects_what_the_eager_one_does(tmp_path):
+    """env.compile=true (torch.compile of the step, ~20-50 s to compile): the same batch, to float rounding."""
+    from uav_rl.train import Trainer
+
+    def first_batches(compiled: bool):
+        cfg = make_config("logger=none", "progress=false", "device=cpu", "env=simple", "env.num_envs=16",
+                          "algo.frames_per_batch=512", f"env.compile={str(compiled).lower()}")
+        trainer = Trainer(cfg, tmp_path / str(compiled))
+        batches = iter(trainer.collector)
+        out = [next(batches).clone() for _ in range(2)]
+        trainer.collector.shutdown()
+        return torch.cat(out, dim=1)
+
+    eager, compiled = first_batches(False), first_batches(True)
+    torch.testing.assert_close(compiled["next", "done"], eager["next", "done"])
+    torch.testing.assert_close(compiled["next", "observation"], eager["next", "observation"], atol=1e-4, rtol=1e-4)
+    torch.testing.assert_close(compiled["next", "reward"], eager["next", "reward"], atol=1e-4, rtol=1e-4)

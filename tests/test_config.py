@@ -36,9 +36,9 @@ RULES = [
 ]
 
 
-@pytest.mark.parametrize(("override", "field"), RULES)
+@pytest.mark.parametrize(("override", "field"), [*RULES, ("env=random env.compile=true", "env.compile")])
 def test_each_rule_names_the_field(override: str, field: str) -> None:
-    cfg = make_config(override)
+    cfg = make_config(*override.split())
     with pytest.raises(ConfigError) as error:
         validate(cfg)
     message = str(error.value)

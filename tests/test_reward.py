@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 import torch
+from tensordict.nn import TensorDictModule
 
 from uav_rl.env import RewardConfig, UAVEnv
 from uav_rl.env.reward import heuristic_reward
@@ -185,3 +186,28 @@ def test_env_reward_terms_sum_to_the_reward(fly):
     for step in steps:
         total = sum(step["reward_terms", name] for name in ("r1", "r2", "r3", "distance", "collision"))
         torch.testing.assert_close(total, step["reward"])
+
+
+@pytest.mark.parametrize("shaping", ["none", "geodesic"])
+def test_reward_scale_multiplies_every_term_on_the_same_trajectory(shaping: str) -> None:
+    """reward.scale = 10: each term (and the total) is 10x scale 1's, step for step, on the same flight."""
+
+    def flown(scale: float):
+        env = UAVEnv("mixed", 6, seed=3, reward_terms=True, reward={"scale": scale, "shaping": shaping})
+        # A fixed yaw-rate schedule per UAV: the flight cannot depend on the reward.
+        steer = TensorDictModule(lambda step: 0.3 * torch.sin(0.2 * step.float() + torch.arange(6.0)[:, None]),
+                                 in_keys=["step_count"], out_keys=["action"])
+        return env.rollout(60, steer, break_when_any_done=False)
+
+    base, scaled = flown(1.0), flown(10.0)
+    torch.testing.assert_close(scaled["next", "position"], base["next", "position"])
+    assert base["next", "done"].any()  # the goal, collision and bounds terms take part
+    for term in ("r1", "r2", "r3", "distance", "collision", "shaping"):
+        torch.testing.assert_close(scaled["next", "reward_terms", term], 10 * base["next", "reward_terms", term])
+    torch.testing.assert_close(scaled["next", "reward"], 10 * base["next", "reward"])
+
+
+@pytest.mark.parametrize("scale", [0.0, -1.0, float("inf"), float("nan")])
+def test_reward_scale_must_be_finite_and_positive(scale: float) -> None:
+    with pytest.raises(ValueError, match=r"^reward.scale=.*must be a finite number > 0"):
+        UAVEnv("mixed", 1, reward={"scale": scale})

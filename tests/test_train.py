@@ -15,7 +15,7 @@ from torchrl.objectives.value import GAE
 import torchrl_fd as fd
 from uav_rl.build import build_value_estimator
 from uav_rl.cli import to_dataclass
-from uav_rl.config import TrainConfig
+from uav_rl.config import TrainConfig, validate
 from uav_rl.train import Trainer, check_train, train
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -47,11 +47,13 @@ def make_config(*overrides: str) -> TrainConfig:
 
 
 @pytest.mark.parametrize("env", ["simple", "mixed", "dense", "random"])
-@pytest.mark.parametrize("algo", ["ppo", "fdppo", "ppo_paper", "fdppo_paper"])
+@pytest.mark.parametrize("algo", ["ppo", "fdppo", "ppo_paper", "fdppo_paper", "ppo_returns", "ppo_popart",
+                                  "ppo_symlog", "fdppo_uniform", "fdppo_normalized"])
 def test_every_env_and_algo_composes(env: str, algo: str) -> None:
     cfg = make_config(f"env={env}", f"algo={algo}")
     assert cfg.env.map == env
-    assert cfg.algo.name == algo.removesuffix("_paper")
+    assert cfg.algo.name == algo.split("_")[0]
+    validate(cfg)
     if algo.endswith("_paper"):
         assert (cfg.algo.lmbda, cfg.algo.epochs, cfg.algo.frames_per_batch) == (1.0, 80, 800)
         assert cfg.algo.policy == "gaussian"
@@ -148,7 +150,8 @@ def test_fdppo_advantage_differs_from_ppo_unless_geometric(tmp_path: Path, weigh
 
 
 @pytest.mark.parametrize("env", [[], ["env=dense_moving"], ["env=random", "env.random.num_moving=[1,3]",
-                                                              "env.observed_moving=2"]])
+                                                              "env.observed_moving=2"],
+                                 ["algo.value_norm=popart", "env.reward.scale=10"]])
 def test_resume_ends_like_the_uninterrupted_run(tmp_path: Path, env: list[str]) -> None:
     full = ["eval.interval_frames=256", "checkpoint.interval_frames=256", *env]
     cfg = make_config(*TINY, *full, "total_frames=768")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -43,6 +44,12 @@ def test_loss_and_optimizer_take_their_config_fields() -> None:
     optimizer = build.build_optimizer(cfg.algo, actor, critic)
     assert [group["eps"] for group in optimizer.param_groups] == [1e-7, 1e-7]
     assert [group["lr"] for group in optimizer.param_groups] == [cfg.algo.lr_actor, cfg.algo.lr_critic]
+    assert optimizer.defaults["fused"]
+    assert not loss.entropy_bonus  # entropy_coeff 0: the Monte-Carlo entropy is not estimated
+    weighted = build.build_loss(replace(cfg.algo, entropy_coeff=0.01), actor, critic,
+                                build.build_value_estimator(cfg.algo, critic))
+    assert weighted.entropy_bonus
+    assert build.loss_input_keys(loss) == ["observation", "action", "action_log_prob", "advantage", "value_target"]
 
 
 def test_phase_timer_adds_each_phase_and_keeps_the_last(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -88,6 +95,26 @@ def test_update_returns_the_mean_of_each_minibatch_loss(tmp_path: Path) -> None:
     assert metrics["train/grad_norm"] > 0
 
 
+def test_each_epoch_visits_every_frame_once(tmp_path: Path) -> None:
+    trainer, batch = ppo_with_a_batch(tmp_path)
+    seen: list[torch.Tensor] = []
+    loss = trainer.loss
+
+    def recording(minibatch):
+        seen.append(minibatch["observation"].clone())
+        return loss(minibatch)
+
+    trainer.loss = recording  # type: ignore[assignment]
+    trainer.update(batch)
+    algo = trainer.cfg.algo
+    per_epoch = algo.frames_per_batch // algo.minibatch_size
+    every = batch["observation"].reshape(-1, batch["observation"].shape[-1])
+    for epoch in range(algo.epochs):
+        visited = torch.cat(seen[epoch * per_epoch:(epoch + 1) * per_epoch])
+        assert torch.equal(visited.sort(0).values, every.sort(0).values)  # each column: the same multiset
+    assert not torch.equal(seen[0], seen[per_epoch])  # a fresh order each epoch
+
+
 def test_a_non_finite_loss_stops_with_the_last_good_checkpoint_named(tmp_path: Path) -> None:
     trainer, batch = ppo_with_a_batch(tmp_path)
     batch["advantage"][3] = float("nan")
@@ -104,9 +131,11 @@ def test_stored_configs_from_before_algo_fd_are_upgraded(tmp_path: Path) -> None
     fd_config = algo.pop("fd")
     algo.update(k=fd_config["k"], num_segments=fd_config["num_segments"], weights=fd_config["weights"],
                 critic=fd_config["critic_heads"])
+    del algo["value_norm"], state["config"]["env"]["reward"]["scale"], state["config"]["env"]["compile"]  # newer fields
     save_checkpoint(path, {k: v for k, v in state.items() if k != "format"})
     upgraded = upgrade_stored_config(load_checkpoint(path)["config"])
-    assert upgraded["algo"]["fd"] == fd_config and "k" not in upgraded["algo"]
+    legacy = ("k", "num_segments", "weights", "critic_heads")
+    assert upgraded["algo"]["fd"] == {key: fd_config[key] for key in legacy} and "k" not in upgraded["algo"]
     check_train(make_config(*TINY, "total_frames=512", f"checkpoint.resume={path}"))  # resumable as before
     ppo = {"algo": {"name": "ppo", "k": 2.0, "num_segments": 6, "weights": "sqrt", "critic": "shared"}}
     assert upgrade_stored_config(ppo)["algo"] == {"name": "ppo", "fd": None}

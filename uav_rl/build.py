@@ -11,6 +11,7 @@ from typing import Any
 
 import torch
 from omegaconf import OmegaConf
+from tensordict.nn import TensorDictModule, TensorDictSequential
 from torchrl.collectors import Collector
 from torchrl.envs import EnvBase, RewardSum, TransformedEnv
 from torchrl.modules import ProbabilisticActor, ValueOperator
@@ -18,10 +19,11 @@ from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
 import torchrl_fd as fd
+from uav_rl import value_norm as vn
 from uav_rl.cli import to_dataclass
 from uav_rl.config import AlgoConfig, ConfigError, TrainConfig, upgrade_stored_config
 from uav_rl.env import UAVEnv
-from uav_rl.models import build_actor, build_critic
+from uav_rl.models import build_actor, build_critic, critic_width
 
 __all__ = [
     "build_actor",
@@ -30,6 +32,7 @@ __all__ = [
     "build_loss",
     "build_optimizer",
     "build_value_estimator",
+    "build_value_transform",
     "loss_input_keys",
     "make_env",
     "make_training_env",
@@ -84,23 +87,55 @@ def policy_for(state: dict[str, Any], config: TrainConfig, *, num_envs: int, see
 
 
 def make_training_env(cfg: TrainConfig, device: torch.device) -> TransformedEnv:
-    """``env.num_envs`` UAVs seeded with ``seed``, writing each reward term and the running episode reward."""
+    """``env.num_envs`` UAVs seeded with ``seed``, writing each reward term and the running episode reward
+    (``env.compile``: the step compiled by ``torch.compile``, TorchRL's ``EnvBase.compile``)."""
     env = make_env(cfg, num_envs=cfg.env.num_envs, seed=cfg.seed, device=device, reward_terms=True)
-    return TransformedEnv(env, RewardSum(in_keys=["reward"], out_keys=["episode_reward"]))
+    transformed = TransformedEnv(env, RewardSum(in_keys=["reward"], out_keys=["episode_reward"]))
+    if cfg.env.compile:
+        # The collector steps the transformed env: compiling the base env alone would never be called.
+        transformed.compile(warmup=2)
+    return transformed
 
 
-def build_value_estimator(algo: AlgoConfig, critic: ValueOperator) -> GAE:
-    """GAE on the raw reward (PPO), or GAE on the frequency-decomposed reward (``algo.fd``: FD-PPO)."""
+def build_value_transform(algo: AlgoConfig, critic: ValueOperator, max_steps: int) -> vn.ValueTransform | None:
+    """What the critic regresses instead of the value (``algo.value_norm``, ``algo.fd.normalize_segments``);
+    None: the value itself."""
+    width = critic_width(algo)
+    if algo.fd is not None and algo.fd.normalize_segments:
+        weights = fd.segment_weights(_weights(algo), k=algo.fd.k, num_segments=algo.fd.num_segments)
+        return vn.Bounded(vn.segment_bounds(algo.gamma, max_steps, weights, per_segment=width > 1))
+    if algo.value_norm == "symlog":
+        return vn.Symlog()
+    if algo.value_norm in ("returns", "popart"):
+        layer = vn.output_layer(critic) if algo.value_norm == "popart" else None
+        return vn.RunningNorm(width, output_layer=layer)
+    return None
+
+
+def _weights(algo: AlgoConfig) -> str | list[float]:
+    assert algo.fd is not None
+    return algo.fd.weights if isinstance(algo.fd.weights, str) else [float(w) for w in algo.fd.weights]
+
+
+def build_value_estimator(algo: AlgoConfig, critic: ValueOperator,
+                          transform: vn.ValueTransform | None = None) -> GAE:
+    """GAE on the raw reward (PPO), or GAE on the frequency-decomposed reward (``algo.fd``: FD-PPO).
+
+    With a value ``transform`` the estimator reads the critic's outputs decoded to reward units.
+    """
+    value_network: Any = critic
+    if transform is not None:
+        decode = TensorDictModule(transform.decode, in_keys=["state_value"], out_keys=["state_value"])
+        value_network = TensorDictSequential(critic, decode)
     if algo.fd is None:
-        return GAE(gamma=algo.gamma, lmbda=algo.lmbda, value_network=critic, average_gae=False)
-    weights = algo.fd.weights if isinstance(algo.fd.weights, str) else [float(w) for w in algo.fd.weights]
+        return GAE(gamma=algo.gamma, lmbda=algo.lmbda, value_network=value_network, average_gae=False)
     return fd.FrequencyDecompositionReturn(
         gamma=algo.gamma,
         lmbda=algo.lmbda,
-        value_network=critic,
+        value_network=value_network,
         k=algo.fd.k,
         num_segments=algo.fd.num_segments,
-        weights=weights,
+        weights=_weights(algo),
         critic=algo.fd.critic_heads,
         average_gae=False,
         # torchrl's vectorised GAE kernel, as FD-PPO used before the estimator became a GAE subclass (GAE's

@@ -16,6 +16,7 @@ from hydra.core.config_store import ConfigStore
 from torchrl_fd import CRITIC_MODES, WEIGHT_SCHEMES
 from uav_rl.env.config import EnvConfig
 from uav_rl.planners.hybrid_astar import PlannerConfig
+from uav_rl.value_norm import VALUE_NORMS
 
 # The Hydra config tree, by absolute path: the apps work however they are started (python -m, import, tests).
 CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
@@ -37,6 +38,9 @@ class TrainEnvConfig(EnvConfig):
     """Built-in name (simple, mixed, dense, random) or a path to a YAML map."""
     num_envs: int = 32
     """UAVs simulated in parallel by the collector."""
+    compile: bool = False
+    """torch.compile the training env's step (TorchRL's ``EnvBase.compile``; fixed maps only): ~1.5x the
+    collector's frames/s after 20-50 s of compilation on first use, so it pays on long runs only."""
 
     def env_fields(self) -> dict[str, Any]:
         """The :class:`EnvConfig` fields alone (UAVEnv's keywords), without ``map`` and ``num_envs``."""
@@ -56,6 +60,9 @@ class FDConfig:
     default) or a list of M non-negative numbers."""
     critic_heads: str = "shared"
     """``shared`` (one V_FD head, eq. 9) or ``per_segment`` (one value head per frequency segment)."""
+    normalize_segments: bool = False
+    """Regress each head on its value target divided by the largest value the decomposition allows, so every
+    target lies in [-1, 1] (Spectral DQN's critic; uav_rl.value_norm). Not combined with ``algo.value_norm``."""
 
 
 @dataclass
@@ -109,6 +116,10 @@ class AlgoConfig:
     """Value-loss type of ClipPPOLoss: l2 (the template's MSE), l1 or smooth_l1."""
     adam_eps: float = 1.0e-5
     """Adam's epsilon (CleanRL / the PPO implementation details use 1e-5, not torch's 1e-8)."""
+    value_norm: str = "none"
+    """What the critic regresses: ``none`` (the value), ``returns`` (standardised by the running mean and std of
+    the returns), ``popart`` (``returns`` with the output layer rescaled to preserve the values) or ``symlog``
+    (DreamerV3); see uav_rl.value_norm."""
     fd: FDConfig | None = None
     """FD-PPO's frequency decomposition; absent (null) for PPO, which runs GAE on the raw reward."""
 
@@ -259,6 +270,8 @@ def validate(cfg: Any) -> None:
     """Check ranges that types alone cannot; raises :class:`ConfigError` on the first violation."""
     algo = cfg.algo
     _check(cfg.env.num_envs >= 1, "env.num_envs", cfg.env.num_envs, "an integer >= 1")
+    _check(not (cfg.env.compile and cfg.env.map == "random"), "env.compile", True,
+           "false with env=random (inductor cannot compile the layout generator's data-dependent resets)")
     _check(algo.name in ALGORITHMS, "algo.name", algo.name, f"one of {ALGORITHMS}")
     _check(0 < algo.gamma <= 1, "algo.gamma", algo.gamma, "in (0, 1]")
     _check(0 <= algo.lmbda <= 1, "algo.lmbda", algo.lmbda, "in [0, 1]")
@@ -281,11 +294,12 @@ def validate(cfg: Any) -> None:
     _check(algo.action_std_init > 0, "algo.action_std_init", algo.action_std_init, "> 0")
     _check(algo.critic_loss in CRITIC_LOSSES, "algo.critic_loss", algo.critic_loss, f"one of {CRITIC_LOSSES}")
     _check(math.isfinite(algo.adam_eps) and algo.adam_eps > 0, "algo.adam_eps", algo.adam_eps, "a finite number > 0")
+    _check(algo.value_norm in VALUE_NORMS, "algo.value_norm", algo.value_norm, f"one of {VALUE_NORMS}")
     expected = "fdppo" if algo.fd is not None else "ppo"
     _check(algo.name == expected, "algo.name", algo.name,
            f"{expected!r} when algo.fd is {'set' if algo.fd is not None else 'absent'} (algo=ppo or algo=fdppo)")
     if algo.fd is not None:
-        _validate_fd(algo.fd)
+        _validate_fd(algo.fd, algo)
     _check(cfg.total_frames >= 1, "total_frames", cfg.total_frames, "an integer >= 1")
     _check(cfg.num_threads >= 1, "num_threads", cfg.num_threads, "an integer >= 1")
     _check(cfg.device in ("auto", "cpu", "cuda") or cfg.device.startswith("cuda:"), "device", cfg.device,
@@ -300,9 +314,11 @@ def validate(cfg: Any) -> None:
            "an integer >= 1")
 
 
-def _validate_fd(fd: FDConfig) -> None:
+def _validate_fd(fd: FDConfig, algo: AlgoConfig) -> None:
     _check(math.isfinite(fd.k) and fd.k > 1, "algo.fd.k", fd.k, "a finite number > 1")
     _check(fd.num_segments >= 1, "algo.fd.num_segments", fd.num_segments, "an integer >= 1")
+    _check(not (fd.normalize_segments and algo.value_norm != "none"), "algo.fd.normalize_segments", True,
+           f"false with algo.value_norm={algo.value_norm!r} (the critic regresses one transform of its target)")
     _check(fd.critic_heads in CRITIC_MODES, "algo.fd.critic_heads", fd.critic_heads, f"one of {CRITIC_MODES}")
     weights = fd.weights
     if isinstance(weights, str):

@@ -38,12 +38,19 @@ def batch_metrics(batch: TensorDictBase, cfg: Any, losses: dict[str, float]) -> 
             metrics[f"reward/{key}"] = float(nxt["reward_terms", key].mean())
     reward = nxt["reward"]
     metrics["reward/total"] = float(reward.mean())
+    metrics["reward/abs_max"] = float(reward.abs().max())
+    if "advantage" in batch.keys():  # the scale PPO sees before its per-minibatch standardisation
+        metrics["train/advantage_std"] = float(batch["advantage"].std())
+        metrics["train/critic_target_std"] = float(batch["value_target"].std())  # what the critic regresses
     decomposition = cfg.algo.fd
     if decomposition is not None:
         k, segments = decomposition.k, decomposition.num_segments
         components = fd.frequency_decompose(reward, k=k, num_segments=segments)
-        for j, value in enumerate(components.reshape(-1, segments).mean(0).tolist()):
+        flat = components.reshape(-1, segments)
+        full = (flat.abs() >= 1).float().mean(0).tolist()
+        for j, value in enumerate(flat.mean(0).tolist()):
             metrics[f"fd/segment_{j}"] = value
+            metrics[f"fd/segment_{j}_full"] = full[j]  # the fraction of rewards that fill segment j
         metrics["fd/saturation"] = fd.saturation_fraction(reward, k=k, num_segments=segments)
     return metrics
 

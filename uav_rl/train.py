@@ -91,7 +91,10 @@ class Trainer:
                                        device=device)
         self.actor = build.build_actor(self.env, algo).to(device)
         self.critic = build.build_critic(self.env, algo).to(device)
-        self.advantage = build.build_value_estimator(algo, self.critic)
+        self.value_transform = build.build_value_transform(algo, self.critic, cfg.env.max_steps)
+        if self.value_transform is not None:
+            self.value_transform.to(device)
+        self.advantage = build.build_value_estimator(algo, self.critic, self.value_transform)
         self.loss = build.build_loss(algo, self.actor, self.critic, self.advantage)
         self.optimizer = build.build_optimizer(algo, self.actor, self.critic)
         self.update_keys = build.loss_input_keys(self.loss)
@@ -126,6 +129,7 @@ class Trainer:
                 self.frames += batch.numel()
                 with self.timer.phase("advantage"), torch.no_grad():
                     self.advantage(batch)
+                    self.encode_targets(batch)
                 with self.timer.phase("update"):
                     losses = self.update(batch)
                 self.schedule()
@@ -178,6 +182,13 @@ class Trainer:
                 f"{self.run_dir / 'checkpoints' / 'last.pt'}"
             )
         return {f"train/{key}": value for key, value in values.items()}
+
+    def encode_targets(self, batch: TensorDictBase) -> None:
+        """With a value transform: fold the batch's returns into its statistics, then train on encoded targets."""
+        if self.value_transform is not None:
+            target = batch.get("value_target")
+            self.value_transform.update(target)
+            batch.set("value_target", self.value_transform.encode(target))
 
     def schedule(self) -> None:
         """Learning-rate annealing and the template's std decay, both functions of frames."""
@@ -281,6 +292,7 @@ class Trainer:
             "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
             **_rollout_state(self.env.base_env, self.collector),
             "logger": self.logger.state_dict(),
+            "value_transform": None if self.value_transform is None else self.value_transform.state_dict(),
         }
         ckpt.save_checkpoint(self.run_dir / "checkpoints" / "last.pt", state)
 
@@ -309,6 +321,8 @@ class Trainer:
         if state.get("cuda_rng") is not None and torch.cuda.is_available():
             torch.cuda.set_rng_state_all(state["cuda_rng"])
         _load_rollout_state(self.env.base_env, self.collector, state, self.device)
+        if self.value_transform is not None and state.get("value_transform") is not None:
+            self.value_transform.load_state_dict(state["value_transform"])
         self.logger.load_state_dict(state.get("logger", {}))
         self.schedule()
 
@@ -372,7 +386,9 @@ def check_train(config: TrainConfig) -> None:
         if "optimizer" not in state:
             raise ConfigError(f"checkpoint.resume={config.checkpoint.resume!r}: holds a policy only (best.pt); "
                               "resume from the run's checkpoints/last.pt")
-        stored = upgrade_stored_config(state["config"])
+        # Over today's schema: a field newer than the checkpoint compares as its default (the behaviour then).
+        stored = OmegaConf.to_container(OmegaConf.merge(OmegaConf.structured(TrainConfig),
+                                                        upgrade_stored_config(state["config"])))
         current = OmegaConf.to_container(OmegaConf.structured(config))
         difference = first_difference(stored, current, RESUMABLE_CHANGES)
         if difference is not None:

@@ -48,6 +48,8 @@ class RewardConfig:
     """Metres of geodesic progress worth 1 reward unit in the shaping (ours)."""
     shaping_gamma: float = 0.99
     """γ of the shaping; it should be the learner's discount (the training config sets it to algo.gamma)."""
+    scale: float = 1.0
+    """Multiplies every term above, the shaping included (the reward-scale study; 1 is the paper's reward)."""
 
 
 @dataclass
@@ -243,6 +245,7 @@ class EnvConfig:
         if self.reward.shaping not in SHAPINGS:
             raise ValueError(f"reward.shaping={self.reward.shaping!r}: must be one of {SHAPINGS}")
         _positive("reward.shaping_scale", self.reward.shaping_scale)
+        _positive("reward.scale", self.reward.scale)
         shaping_on = self.reward.shaping != "none"  # (checked only when used: it follows algo.gamma in training)
         if shaping_on and (not _finite(self.reward.shaping_gamma) or not 0 <= self.reward.shaping_gamma <= 1):
             raise ValueError(f"reward.shaping_gamma={self.reward.shaping_gamma!r}: must be in [0, 1]")

@@ -333,6 +333,8 @@ def transition(uav: UAVState, world: World, action: torch.Tensor, params: StepPa
             params=config.reward,
         )
         terms = terms._replace(shaping=shaping)
+    if config.reward.scale != 1.0:
+        terms = RewardTerms(*(term * config.reward.scale for term in terms))
     new_uav = UAVState(new_position, new_heading, decisions)
     observation = observe(new_uav, world, after, params)
     return Step(new_uav, events.success, events.collision, events.out_of_bounds, events.moving_collision,

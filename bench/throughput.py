@@ -1,0 +1,149 @@
+"""Training throughput side by side: our PPO / FD-PPO, SB3 PPO and a bare-torch PPO loop on the same env.
+
+    pip install -e ".[bench]"
+    python bench/throughput.py [--frames 65536] [--rounds 2] [--env mixed] [--compiled] [OVERRIDE ...]
+
+Every runner trains on the same batched env (``UAVEnv`` of ``env.num_envs`` UAVs on ``--env``) with the same
+hyper-parameters (the defaults plus the Hydra OVERRIDEs: N x T frames per batch, minibatch, epochs, lr,
+networks) for ``--frames`` frames, without evaluations (they are the same for all; time_to_solve.py counts
+them): our trainer (``uav_rl.train.Trainer``, PPO and FD-PPO), Stable-Baselines3 PPO through a VecEnv over
+the same batched env (bench/sb3_peer.py's adapter), and bench/bare_ppo.py (plain torch, the ceiling). Our
+PPO also runs on ``random`` maps (the generalist's training set) and, with ``--compiled``, with the
+compiled env step (``env.compile=true``). Runners interleave over ``--rounds`` rounds; the best round of
+each is reported. Writes docs/PERFORMANCE.md (section throughput-<env>).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bare_ppo import BarePPO
+from common import bench_config, write_section
+from sb3_peer import batched_vec_env
+
+from uav_rl.config import TrainConfig
+from uav_rl.train import Trainer
+
+PHASES = ("collect", "advantage", "update")
+
+
+def ours(cfg: TrainConfig) -> dict[str, float]:
+    with tempfile.TemporaryDirectory() as tmp:
+        trainer = Trainer(cfg, Path(tmp))
+        trainer.run()
+    seconds = trainer.timer.total
+    return {**{p: seconds[p] for p in PHASES}, "other": seconds["log"] + seconds["checkpoint"],
+            "frames": trainer.frames}
+
+
+def bare(cfg: TrainConfig) -> dict[str, float]:
+    return {**BarePPO(cfg).train(cfg.total_frames), "other": 0.0}
+
+
+def sb3(cfg: TrainConfig) -> dict[str, float]:
+    """SB3 PPO with ``cfg``'s hyper-parameters; its rollout and train phases timed by wrapping them."""
+    from stable_baselines3 import PPO
+
+    algo, n = cfg.algo, cfg.env.num_envs
+    env = batched_vec_env(n, cfg.env.map, cfg.env.env_fields(), cfg.seed)
+    model = PPO("MlpPolicy", env, seed=cfg.seed, device="cpu", verbose=0, n_steps=algo.frames_per_batch // n,
+                batch_size=algo.minibatch_size, n_epochs=algo.epochs, learning_rate=algo.lr_actor,
+                gamma=algo.gamma, gae_lambda=algo.lmbda, clip_range=algo.clip_epsilon, ent_coef=algo.entropy_coeff,
+                vf_coef=algo.critic_coeff, max_grad_norm=algo.max_grad_norm,
+                policy_kwargs={"net_arch": {"pi": list(algo.hidden_sizes), "vf": list(algo.hidden_sizes)},
+                               "activation_fn": torch.nn.Tanh if algo.activation == "tanh" else torch.nn.ReLU,
+                               "log_std_init": math.log(algo.action_std_init)})
+    seconds = {"collect": 0.0, "update": 0.0}
+
+    def timed(phase: str, method: Callable) -> Callable:
+        def wrapper(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return method(*args, **kwargs)
+            finally:
+                seconds[phase] += time.perf_counter() - start
+        return wrapper
+
+    model.collect_rollouts = timed("collect", model.collect_rollouts)  # GAE runs inside it
+    model.train = timed("update", model.train)
+    start = time.perf_counter()
+    model.learn(total_timesteps=cfg.total_frames)
+    total = time.perf_counter() - start
+    return {**seconds, "advantage": 0.0, "other": total - seconds["collect"] - seconds["update"],
+            "frames": model.num_timesteps}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=65_536)
+    parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument("--env", default="mixed")
+    parser.add_argument("--compiled", action="store_true", help="also our PPO with env.compile=true")
+    parser.add_argument("--no-sb3", action="store_true")
+    parser.add_argument("--no-write", action="store_true")
+    parser.add_argument("overrides", nargs="*", help="Hydra overrides applied to every runner")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    common = (f"env={args.env}", f"total_frames={args.frames}", "eval.interval_frames=1000000000", "eval.episodes=1",
+              "checkpoint.interval_frames=1000000000", *args.overrides)
+    runners: dict[str, tuple[Callable, TrainConfig]] = {
+        "uav-rl ppo": (ours, bench_config("algo=ppo", *common)),
+        "uav-rl fdppo": (ours, bench_config("algo=fdppo", *common)),
+        "bare torch ppo": (bare, bench_config("algo=ppo", *common)),
+    }
+    if not args.no_sb3:
+        runners["sb3 ppo"] = (sb3, bench_config("algo=ppo", *common))
+    if args.compiled:
+        runners["uav-rl ppo, compiled env"] = (ours, bench_config("algo=ppo", *common, "env.compile=true"))
+    runners["uav-rl ppo, random maps"] = (ours, bench_config("algo=ppo", *common, "env=random"))
+    best: dict[str, dict[str, float]] = {}
+    for round_ in range(args.rounds):
+        for name, (runner, cfg) in runners.items():
+            result = runner(cfg)
+            result["total"] = sum(result[p] for p in (*PHASES, "other"))
+            print(f"round {round_}: {name}: {result['frames'] / result['total']:,.0f} frames/s {result}", flush=True)
+            if name not in best or result["total"] < best[name]["total"]:
+                best[name] = result
+    cfg = runners["uav-rl ppo"][1]
+    algo = cfg.algo
+    steps_per_batch = algo.epochs * (algo.frames_per_batch // algo.minibatch_size)
+    lines = ["| runner | frames/s | collect ms/frame | advantage ms/frame | update ms/frame | other ms/frame | "
+             "update ms per minibatch step |", "|---|---|---|---|---|---|---|"]
+    fps = {}
+    for name, r in best.items():
+        fps[name] = r["frames"] / r["total"]
+        per_frame = " | ".join(f"{1e3 * r[p] / r['frames']:.3f}" for p in (*PHASES, "other"))
+        step = 1e3 * r["update"] / (r["frames"] / algo.frames_per_batch * steps_per_batch)
+        lines.append(f"| {name} | {fps[name]:,.0f} | {per_frame} | {step:.2f} |")
+    step_ms = {n: best[n]["update"] / best[n]["frames"] for n in best}
+    ratios = [f"uav-rl ppo / bare torch: {fps['uav-rl ppo'] / fps['bare torch ppo']:.2f}x frames/s (target >= 0.7x), "
+              f"update step {step_ms['uav-rl ppo'] / step_ms['bare torch ppo']:.2f}x bare torch's (target <= 1.3x)",
+              f"uav-rl fdppo / bare torch: {fps['uav-rl fdppo'] / fps['bare torch ppo']:.2f}x frames/s"]
+    if "sb3 ppo" in fps:
+        ratios += [f"uav-rl ppo / sb3: {fps['uav-rl ppo'] / fps['sb3 ppo']:.2f}x frames/s (target >= 3x)",
+                   f"uav-rl fdppo / sb3: {fps['uav-rl fdppo'] / fps['sb3 ppo']:.2f}x",
+                   f"bare torch / sb3: {fps['bare torch ppo'] / fps['sb3 ppo']:.2f}x"]
+    ratios.append(f"random maps / {args.env}: {fps['uav-rl ppo, random maps'] / fps['uav-rl ppo']:.2f}x (target >= 0.67x)")
+    if args.compiled:
+        ratios.append(f"compiled env / eager: {fps['uav-rl ppo, compiled env'] / fps['uav-rl ppo']:.2f}x "
+                      "(the compilation, ~20-50 s on first use, is inside the first batches' collect time)")
+    body = (f"### Training throughput on `{args.env}`: N = {cfg.env.num_envs}, T = {algo.frames_per_batch // cfg.env.num_envs}, "
+            f"minibatch {algo.minibatch_size}, {algo.epochs} epochs, {args.frames:,} frames, no evaluations "
+            f"(best of {args.rounds} interleaved rounds)\n\n" + "\n".join(lines) + "\n\nRatios: " + "; ".join(ratios)
+            + "." + (f" Overrides: `{' '.join(args.overrides)}`." if args.overrides else ""))
+    print(body)
+    if not args.no_write:
+        write_section(f"throughput-{args.env}", body)
+
+
+if __name__ == "__main__":
+    main()
