@@ -20,7 +20,7 @@ endif
 PYTHON := $(ENV_DIR)/bin/python
 STAMP := $(ENV_DIR)/.uav-rl-installed
 
-.PHONY: train test test-all bench lint install dist test-wheel
+.PHONY: train test test-all bench lint install dist test-wheel test-newest
 
 $(PYTHON):
 	$(PYTHON_BOOTSTRAP) -m venv $(ENV_DIR)
@@ -65,3 +65,16 @@ test-wheel: dist
 	rm -rf $(WHEEL_ENV)/suite && mkdir -p $(WHEEL_ENV)/suite && cp -r transforms/tests transforms/examples transforms/pyproject.toml transforms/README.md $(WHEEL_ENV)/suite/
 	cd $(WHEEL_ENV)/suite && $(WHEEL_ENV)/bin/python -c "import torchrl_fd; assert 'site-packages' in torchrl_fd.__file__, torchrl_fd.__file__; print('torchrl-fd', torchrl_fd.__version__, 'from', torchrl_fd.__file__)"
 	cd $(WHEEL_ENV)/suite && $(WHEEL_ENV)/bin/python -m pytest -q -p no:cacheprovider tests
+
+# The canary for the next TorchRL: the wheel's tests against the newest torchrl and tensordict pip can get
+# (our pin <0.16 ignored: the wheel goes in with --no-deps), so a release that breaks torchrl-fd shows up before
+# the pin is widened. .ci/run reports its result without failing on it.
+NEWEST_ENV ?= /tmp/torchrl-fd-newest-env
+test-newest: dist
+	rm -rf $(NEWEST_ENV) && $(PYTHON_BOOTSTRAP) -m venv $(NEWEST_ENV)
+	$(NEWEST_ENV)/bin/python -m pip install --quiet "$(TORCH_SPEC)" pytest hypothesis
+	$(NEWEST_ENV)/bin/python -m pip install --quiet --upgrade --upgrade-strategy only-if-needed torchrl tensordict
+	$(NEWEST_ENV)/bin/python -m pip install --quiet --no-deps dist/torchrl-fd/*.whl
+	rm -rf $(NEWEST_ENV)/suite && mkdir -p $(NEWEST_ENV)/suite && cp -r transforms/tests transforms/examples transforms/pyproject.toml transforms/README.md $(NEWEST_ENV)/suite/
+	cd $(NEWEST_ENV)/suite && $(NEWEST_ENV)/bin/python -c "import torch, torchrl, tensordict; print('newest: torch', torch.__version__, 'torchrl', torchrl.__version__, 'tensordict', tensordict.__version__)"
+	cd $(NEWEST_ENV)/suite && $(NEWEST_ENV)/bin/python -m pytest -q -p no:cacheprovider tests

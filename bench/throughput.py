@@ -89,6 +89,7 @@ def main() -> None:
     parser.add_argument("--env", default="mixed")
     parser.add_argument("--compiled", action="store_true", help="also our PPO with env.compile=true")
     parser.add_argument("--no-sb3", action="store_true")
+    parser.add_argument("--section", help="docs/PERFORMANCE.md section name (default: throughput-<env>)")
     parser.add_argument("--no-write", action="store_true")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides applied to every runner")
     args = parser.parse_args()
@@ -142,7 +143,7 @@ def main() -> None:
             + "." + (f" Overrides: `{' '.join(args.overrides)}`." if args.overrides else ""))
     print(body)
     if not args.no_write:
-        write_section(f"throughput-{args.env}", body)
+        write_section(args.section or f"throughput-{args.env}", body)
 
 
 if __name__ == "__main__":

@@ -36,8 +36,9 @@ class TrainEnvConfig(EnvConfig):
 
     map: str = "mixed"
     """Built-in name (simple, mixed, dense, random) or a path to a YAML map."""
-    num_envs: int = 32
-    """UAVs simulated in parallel by the collector."""
+    num_envs: int = 128
+    """UAVs simulated in parallel by the collector (128 x 16 steps per 2048-frame batch: see docs/PERFORMANCE.md,
+    time to solve, for the layouts measured)."""
     compile: bool = False
     """torch.compile the training env's step (TorchRL's ``EnvBase.compile``; fixed maps only): ~1.5x the
     collector's frames/s after 20-50 s of compilation on first use, so it pays on long runs only."""
@@ -81,8 +82,8 @@ class AlgoConfig:
     """Passes over each collected batch (the paper's template uses K = 80 full-batch epochs)."""
     frames_per_batch: int = 2048
     """Frames collected between updates (num_envs x steps)."""
-    minibatch_size: int = 256
-    """Frames per gradient step."""
+    minibatch_size: int = 512
+    """Frames per gradient step (4 per batch and epoch by default: 40 Adam steps per batch)."""
     lr_actor: float = 3.0e-4
     """Actor learning rate (paper section V.A)."""
     lr_critic: float = 1.0e-3

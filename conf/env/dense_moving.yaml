@@ -6,6 +6,6 @@ defaults:
   - _self_
 
 map: dense_moving
-num_envs: 32
+num_envs: 128
 observation: sensor
 observed_moving: 4

@@ -5,5 +5,5 @@ defaults:
   - _self_
 
 map: mixed
-num_envs: 32
+num_envs: 128
 observation: sensor

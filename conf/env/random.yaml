@@ -7,7 +7,7 @@ defaults:
   - _self_
 
 map: random
-num_envs: 32
+num_envs: 128
 observation: sensor
 random:
   num_circles: [0, 12]
