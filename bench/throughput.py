@@ -107,11 +107,13 @@ def main() -> None:
         runners["uav-rl ppo, compiled env"] = (ours, bench_config("algo=ppo", *common, "env.compile=true"))
     runners["uav-rl ppo, random maps"] = (ours, bench_config("algo=ppo", *common, "env=random"))
     best: dict[str, dict[str, float]] = {}
+    first: dict[str, dict[str, float]] = {}
     for round_ in range(args.rounds):
         for name, (runner, cfg) in runners.items():
             result = runner(cfg)
             result["total"] = sum(result[p] for p in (*PHASES, "other"))
             print(f"round {round_}: {name}: {result['frames'] / result['total']:,.0f} frames/s {result}", flush=True)
+            first.setdefault(name, result)
             if name not in best or result["total"] < best[name]["total"]:
                 best[name] = result
     cfg = runners["uav-rl ppo"][1]
@@ -135,8 +137,10 @@ def main() -> None:
                    f"bare torch / sb3: {fps['bare torch ppo'] / fps['sb3 ppo']:.2f}x"]
     ratios.append(f"random maps / {args.env}: {fps['uav-rl ppo, random maps'] / fps['uav-rl ppo']:.2f}x (target >= 0.67x)")
     if args.compiled:
-        ratios.append(f"compiled env / eager: {fps['uav-rl ppo, compiled env'] / fps['uav-rl ppo']:.2f}x "
-                      "(the compilation, ~20-50 s on first use, is inside the first batches' collect time)")
+        cold = first["uav-rl ppo, compiled env"]
+        ratios.append(f"compiled env / eager: {fps['uav-rl ppo, compiled env'] / fps['uav-rl ppo']:.2f}x in its best "
+                      f"round (a later round finds inductor's on-disk cache warm); its first round, compiling cold, "
+                      f"ran at {cold['frames'] / cold['total']:,.0f} frames/s ({cold['collect']:.0f} s collecting)")
     body = (f"### Training throughput on `{args.env}`: N = {cfg.env.num_envs}, T = {algo.frames_per_batch // cfg.env.num_envs}, "
             f"minibatch {algo.minibatch_size}, {algo.epochs} epochs, {args.frames:,} frames, no evaluations "
             f"(best of {args.rounds} interleaved rounds)\n\n" + "\n".join(lines) + "\n\nRatios: " + "; ".join(ratios)

@@ -4,6 +4,7 @@ defaults:
   - env: mixed
   - algo: fdppo
   - logger: wandb
+  - collector: single
   - _self_
   - experiment: null
 

@@ -1,4 +1,5 @@
-"""Builders: config -> the parts of a run (device, envs, networks, value estimator, loss, optimiser, collector).
+"""Builders: config -> the parts of a run (device, envs, networks, value estimator, loss, optimiser).
+The collectors are built by uav_rl.collectors.
 
 Every part is made here and nowhere else, so the trainer, the CLIs and the benches wire the same objects.
 Shapes are read from the env's specs. FD-PPO is PPO with ``algo.fd`` set: the only part that differs is
@@ -12,8 +13,7 @@ from typing import Any
 import torch
 from omegaconf import OmegaConf
 from tensordict.nn import TensorDictModule, TensorDictSequential
-from torchrl.collectors import Collector
-from torchrl.envs import EnvBase, RewardSum, TransformedEnv
+from torchrl.envs import RewardSum, TransformedEnv
 from torchrl.modules import ProbabilisticActor, ValueOperator
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
@@ -27,7 +27,6 @@ from uav_rl.models import build_actor, build_critic, critic_width
 
 __all__ = [
     "build_actor",
-    "build_collector",
     "build_critic",
     "build_loss",
     "build_optimizer",
@@ -185,12 +184,4 @@ def build_optimizer(algo: AlgoConfig, actor: torch.nn.Module, critic: torch.nn.M
         ],
         eps=algo.adam_eps,
         fused=True,  # one kernel over all parameters: ~0.3 ms of a 2.5 ms minibatch step on CPU
-    )
-
-
-def build_collector(env: EnvBase, actor: ProbabilisticActor, algo: AlgoConfig, device: torch.device) -> Collector:
-    """An in-process collector yielding ``[num_envs, frames_per_batch / num_envs]`` batches, without end."""
-    return Collector(
-        env, actor, frames_per_batch=algo.frames_per_batch, total_frames=-1, device=device,
-        auto_register_policy_transforms=False,
     )

@@ -161,6 +161,20 @@ class EvalConfig:
     (one plan per successful episode, ~0.3-1 s each on one core; fixed maps only)."""
 
 
+COLLECTORS = ("single", "multi_sync")
+
+
+@dataclass
+class CollectorConfig:
+    """The ``collector`` group: who steps the training env (uav_rl.collectors)."""
+
+    kind: str = "single"
+    """``single`` (the trainer's process; exact mid-episode resume) or ``multi_sync`` (``num_workers`` processes,
+    each ``env.num_envs / num_workers`` UAVs; a resume restarts the workers' episodes)."""
+    num_workers: int = 1
+    """multi_sync only: worker processes."""
+
+
 @dataclass
 class CheckpointConfig:
     interval_frames: int = 65536
@@ -178,6 +192,7 @@ class TrainConfig:
     logger: LoggerConfig = field(default_factory=LoggerConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     checkpoint: CheckpointConfig = field(default_factory=CheckpointConfig)
+    collector: CollectorConfig = field(default_factory=CollectorConfig)
     seed: int = 0
     """Seeds torch, the training env (seed) and the evaluation env (seed + eval.seed_offset)."""
     device: str = "auto"
@@ -261,6 +276,7 @@ def register_configs() -> None:
     store.store(group="env", name="base_env", node=TrainEnvConfig)
     store.store(group="algo", name="base_algo", node=AlgoConfig)
     store.store(group="logger", name="base_logger", node=LoggerConfig)
+    store.store(group="collector", name="base_collector", node=CollectorConfig)
 
 
 class ConfigError(ValueError):
@@ -311,8 +327,20 @@ def validate(cfg: Any) -> None:
     _check(cfg.eval.interval_frames >= 1, "eval.interval_frames", cfg.eval.interval_frames, "an integer >= 1")
     _check(str(cfg.eval.render).lower() in RENDER_MODES, "eval.render", cfg.eval.render, f"one of {RENDER_MODES}")
     _check(cfg.eval.gif_episodes >= 1, "eval.gif_episodes", cfg.eval.gif_episodes, "an integer >= 1")
+    _validate_collector(cfg)
     _check(cfg.checkpoint.interval_frames >= 1, "checkpoint.interval_frames", cfg.checkpoint.interval_frames,
            "an integer >= 1")
+
+
+def _validate_collector(cfg: Any) -> None:
+    collector = cfg.collector
+    _check(collector.kind in COLLECTORS, "collector.kind", collector.kind, f"one of {COLLECTORS}")
+    _check(collector.num_workers >= 1, "collector.num_workers", collector.num_workers, "an integer >= 1")
+    if collector.kind == "multi_sync":
+        _check(cfg.env.num_envs % collector.num_workers == 0, "collector.num_workers", collector.num_workers,
+               f"a divisor of env.num_envs ({cfg.env.num_envs}): each worker steps the same number of UAVs")
+        _check(not cfg.env.compile, "env.compile", True, "false with collector=multi_sync (compile in the workers is "
+               "not wired)")
 
 
 def _validate_fd(fd: FDConfig, algo: AlgoConfig) -> None:

@@ -18,12 +18,13 @@ from typing import Any
 import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf
-from tensordict import TensorDict, TensorDictBase
+from tensordict import TensorDictBase
 from tqdm import tqdm
 
 from uav_rl import build
 from uav_rl import checkpoint as ckpt
-from uav_rl.cli import first_difference, run_app
+from uav_rl.cli import EXIT_FAILED, first_difference, run_app
+from uav_rl.collectors import WorkerDied, build_rollouts
 from uav_rl.config import (
     BOOKKEEPING_FIELDS,
     CONF_DIR,
@@ -47,6 +48,10 @@ PHASES = ("collect", "advantage", "update", "eval", "log", "checkpoint")
 # ClipPPOLoss outputs averaged over a batch's minibatches into the train/* metrics.
 LOSS_KEYS = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx", "clip_fraction",
              "explained_variance")
+
+
+class CollectorFailed(RuntimeError):
+    """A collector worker died; the message names it and the last checkpoint (untouched)."""
 
 
 class Interrupted(Exception):
@@ -98,7 +103,7 @@ class Trainer:
         self.loss = build.build_loss(algo, self.actor, self.critic, self.advantage)
         self.optimizer = build.build_optimizer(algo, self.actor, self.critic)
         self.update_keys = build.loss_input_keys(self.loss)
-        self.collector = build.build_collector(self.env, self.actor, algo, device)
+        self.collector = build_rollouts(cfg, self.env, self.actor, device)
         self.frames = 0
         self.next_eval = cfg.eval.interval_frames
         self.next_checkpoint = cfg.checkpoint.interval_frames
@@ -121,17 +126,17 @@ class Trainer:
         bar = tqdm(total=cfg.total_frames, initial=self.frames, unit="f", disable=not cfg.progress,
                    dynamic_ncols=True, desc=f"{cfg.algo.name} {cfg.env.map}")
         self._clock_start = time.perf_counter() - self.wall_time
-        batches = iter(self.collector)
         with GracefulStop() as stop:
             while self.frames < cfg.total_frames:
                 with self.timer.phase("collect"):
-                    batch = next(batches)
+                    batch = self.next_batch(bar)
                 self.frames += batch.numel()
                 with self.timer.phase("advantage"), torch.no_grad():
                     self.advantage(batch)
                     self.encode_targets(batch)
                 with self.timer.phase("update"):
                     losses = self.update(batch)
+                    self.collector.update_policy_weights_(self.actor)
                 self.schedule()
                 evaluation = {}
                 if self.frames >= self.next_eval or self.frames >= cfg.total_frames:
@@ -150,6 +155,16 @@ class Trainer:
                     self.next_checkpoint = _next_multiple(self.next_checkpoint, self.frames,
                                                           cfg.checkpoint.interval_frames)
         return self._finish(bar, complete=True)
+
+    def next_batch(self, bar: tqdm) -> TensorDictBase:
+        try:
+            return self.collector.next_batch()
+        except WorkerDied as error:
+            bar.close()
+            last = self.run_dir / "checkpoints" / "last.pt"
+            where = (f"the last checkpoint {last} is intact: resume with checkpoint.resume={last}" if last.is_file()
+                     else "no checkpoint was written yet")
+            raise CollectorFailed(f"{error} at frame {self.frames}; {where}") from error
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
         """``algo.epochs`` passes of minibatch ClipPPOLoss steps over the batch; mean losses as floats.
@@ -290,7 +305,7 @@ class Trainer:
             "phase_time_s": self.timer.total,
             "torch_rng": torch.get_rng_state(),
             "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
-            **_rollout_state(self.env.base_env, self.collector),
+            **self.collector.state_dict(),
             "logger": self.logger.state_dict(),
             "value_transform": None if self.value_transform is None else self.value_transform.state_dict(),
         }
@@ -320,7 +335,7 @@ class Trainer:
         torch.set_rng_state(state["torch_rng"])
         if state.get("cuda_rng") is not None and torch.cuda.is_available():
             torch.cuda.set_rng_state_all(state["cuda_rng"])
-        _load_rollout_state(self.env.base_env, self.collector, state, self.device)
+        self.collector.load_state_dict(state, device=self.device, frames=self.frames, seed=self.cfg.seed)
         if self.value_transform is not None and state.get("value_transform") is not None:
             self.value_transform.load_state_dict(state["value_transform"])
         self.logger.load_state_dict(state.get("logger", {}))
@@ -341,25 +356,6 @@ def _next_multiple(scheduled: int, frames: int, interval: int) -> int:
     while scheduled <= frames:
         scheduled += interval
     return scheduled
-
-
-# The env's state (generator, layout pool, fields) is its state_dict(); the episodes in flight are the
-# collector's carry-over tensordict (UAV and world state live there), the one private attribute read here
-# (checked against torchrl 0.15).
-def _rollout_state(env: Any, collector: Any) -> dict[str, Any]:
-    return {
-        "env_state": dict(env.state_dict()),
-        "carrier": collector._carrier.to_dict(),  # plain nested dict: checkpoints hold no TensorDict
-    }
-
-
-def _load_rollout_state(env: Any, collector: Any, state: dict[str, Any], device: torch.device) -> None:
-    if "env_state" not in state:
-        raise ConfigError("checkpoint.resume: the checkpoint predates the world-in-the-tensordict env (no "
-                          "env_state); start a new run, or evaluate it (its policy still loads)")
-    carrier = collector._carrier
-    carrier.update(TensorDict(state["carrier"], batch_size=carrier.batch_size).to(device))
-    env.load_state_dict(state["env_state"])
 
 
 def train(cfg: TrainConfig, run_dir: Path) -> dict[str, Any]:
@@ -427,6 +423,9 @@ def main(cfg: DictConfig) -> None:
     except Interrupted as stop:
         print(stop, file=sys.stderr)
         code = 128 + stop.signum  # the shell's convention for "ended by this signal"
+    except CollectorFailed as failure:
+        print(f"error: {failure}", file=sys.stderr)
+        code = EXIT_FAILED
     if code:
         sys.exit(code)
 

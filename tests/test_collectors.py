@@ -1,0 +1,88 @@
+"""The ``collector`` group: single and multi_sync behind one interface; weights reach the workers; a dead
+worker stops the run with one line and a resumable checkpoint."""
+
+from __future__ import annotations
+
+import os
+import signal
+from pathlib import Path
+
+import pytest
+import torch
+
+from tests.test_train import TINY, make_config
+from uav_rl.checkpoint import load_checkpoint
+from uav_rl.collectors import WorkerDied
+from uav_rl.config import ConfigError, validate
+from uav_rl.models import policy_scale
+from uav_rl.train import CollectorFailed, Trainer, check_train
+
+MULTI = [*TINY, "collector=multi_sync"]
+
+
+def first_batch(tmp_path: Path, *overrides: str):
+    trainer = Trainer(make_config(*TINY, *overrides), tmp_path)
+    try:
+        return trainer.collector.next_batch().clone()
+    finally:
+        trainer.collector.shutdown()
+
+
+def test_one_worker_steps_the_same_envs_as_single(tmp_path: Path) -> None:
+    """Documented difference: the worker samples actions from its own RNG, so only the envs (seed, initial
+    headings, first observations) are the same, not the actions."""
+    single = first_batch(tmp_path / "single")
+    multi = first_batch(tmp_path / "multi", "collector=multi_sync", "collector.num_workers=1")
+    assert multi.batch_size == single.batch_size
+    torch.testing.assert_close(multi[:, 0]["observation"], single[:, 0]["observation"])
+    torch.testing.assert_close(multi[:, 0]["heading"], single[:, 0]["heading"])
+
+
+def test_two_workers_give_one_batch_of_every_env_and_new_weights_reach_them(tmp_path: Path) -> None:
+    trainer = Trainer(make_config(*MULTI, "collector.num_workers=2"), tmp_path)
+    try:
+        batch = trainer.collector.next_batch()
+        n, t = trainer.cfg.env.num_envs, trainer.cfg.algo.frames_per_batch // trainer.cfg.env.num_envs
+        assert batch.batch_size == (n, t)
+        assert not torch.equal(batch[: n // 2, 0]["heading"], batch[n // 2:, 0]["heading"])  # own seeds
+        omega = trainer.env.base_env.config.omega_max
+        assert (batch["action"].abs() < 0.999 * omega).float().mean() > 0.5  # the initial policy spreads its actions
+        with torch.no_grad():  # a policy that always turns hard left: a loc far beyond the bound, almost no std
+            last = [m for m in trainer.actor.modules() if isinstance(m, torch.nn.Linear)][-1]
+            last.weight.zero_()
+            last.bias.fill_(50.0)
+        policy_scale(trainer.actor).set_std(1e-3)
+        trainer.collector.update_policy_weights_(trainer.actor)
+        after = trainer.collector.next_batch()
+        torch.testing.assert_close(after["action"], torch.full_like(after["action"], omega), atol=1e-3, rtol=0)
+    finally:
+        trainer.collector.shutdown()
+
+
+def test_a_dead_worker_stops_the_run_naming_it_and_the_checkpoint_that_resumes(tmp_path: Path) -> None:
+    cfg = make_config(*MULTI, "collector.num_workers=2", "total_frames=1024")
+    trainer = Trainer(cfg, tmp_path / "run")
+    trainer.collector.next_batch()
+    trainer.save()
+    checkpoint = tmp_path / "run/checkpoints/last.pt"
+    os.kill(trainer.collector.collector.procs[1].pid, signal.SIGKILL)
+    with pytest.raises(CollectorFailed) as failure:
+        trainer.run()
+    message = str(failure.value)
+    assert "\n" not in message
+    assert message.startswith("collector worker 1 (exit code -9) ended during collection at frame 0")
+    assert f"the last checkpoint {checkpoint} is intact: resume with checkpoint.resume={checkpoint}" in message
+    assert isinstance(failure.value.__cause__, WorkerDied)
+    trainer.collector.shutdown()
+    assert "optimizer" in load_checkpoint(checkpoint)  # intact
+    resumed = make_config(*MULTI, "collector.num_workers=2", "total_frames=512", f"checkpoint.resume={checkpoint}")
+    check_train(resumed)
+    summary = Trainer(resumed, tmp_path / "resumed").run()
+    assert summary["frames"] == 512
+
+
+def test_multi_sync_config_is_checked() -> None:
+    with pytest.raises(ConfigError, match=r"^collector.num_workers=3: must be a divisor of env.num_envs \(8\)"):
+        validate(make_config(*MULTI, "collector.num_workers=3"))
+    with pytest.raises(ConfigError, match=r"^collector.kind='ray'"):
+        validate(make_config(*TINY, "collector.kind=ray"))

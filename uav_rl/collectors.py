@@ -1,0 +1,130 @@
+"""Where training batches come from: the ``collector`` config group behind one small interface.
+
+``collector=single`` steps the training env in the trainer's process (TorchRL's ``Collector``);
+``collector=multi_sync collector.num_workers=W`` steps W envs of ``env.num_envs / W`` UAVs each in W worker
+processes (TorchRL's ``MultiSyncCollector``; worker w is seeded ``seed + w * WORKER_SEED_STRIDE``), their
+batches concatenated along the env dimension. The trainer sees only :class:`Rollouts`: iterate for
+``[env.num_envs, T]`` batches, push the policy's weights after every update, ``state_dict`` /
+``load_state_dict`` for checkpoints, ``shutdown``.
+
+What a resume restores:
+
+* ``single``: exactly the uninterrupted run. The state holds the env's (its generator and layout pool) and the
+  episodes in flight (the collector's carry-over tensordict, the one private attribute read here, checked
+  against torchrl 0.15).
+* ``multi_sync``: the learner exactly (weights, optimiser, RNG, counters, schedules), not the workers' episodes:
+  TorchRL's multi-process collector does not serialise its workers' env state, so the resumed workers start
+  fresh episodes, reseeded with ``seed + frames`` (a new stream, not a replay of the first one).
+"""
+
+from __future__ import annotations
+
+import functools
+import re
+from collections.abc import Iterator
+from dataclasses import replace
+from typing import Any
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.collectors import Collector, MultiSyncCollector
+from torchrl.envs import EnvBase
+from torchrl.weight_update import SharedMemWeightSyncScheme
+
+from uav_rl.build import make_training_env
+from uav_rl.config import ConfigError, TrainConfig
+
+WORKER_SEED_STRIDE = 1_000_003
+"""Seed offset between collector workers (a prime: worker streams never line up with seed sweeps)."""
+
+
+class WorkerDied(RuntimeError):
+    """A collector worker process ended during collection."""
+
+
+class Rollouts:
+    """A TorchRL collector seen through the calls the trainer makes."""
+
+    def __init__(self, collector: Any, kind: str, env: EnvBase | None = None) -> None:
+        self.collector, self.kind, self.env = collector, kind, env
+        self._batches: Iterator[TensorDictBase] | None = None
+
+    def __iter__(self) -> Iterator[TensorDictBase]:
+        while True:
+            yield self.next_batch()
+
+    def next_batch(self) -> TensorDictBase:
+        """The next ``[N, T]`` batch.
+
+        Raises:
+            WorkerDied: a worker process of ``multi_sync`` ended (the message names it and its exit code).
+        """
+        if self._batches is None:
+            self._batches = iter(self.collector)
+        try:
+            return next(self._batches)
+        except RuntimeError as error:
+            # torchrl 0.15 reports "At least one process failed: worker 1 (exit code -9)" (and closes the processes).
+            dead = re.findall(r"worker \d+ \(exit code -?\d+\)", str(error))
+            if self.kind == "single" or not dead:
+                raise
+            raise WorkerDied(f"collector {', '.join(dead)} ended during collection") from error
+
+    def update_policy_weights_(self, policy: torch.nn.Module) -> None:
+        """Send ``policy``'s weights to whoever steps the env (a no-op copy for ``single``: the same module)."""
+        if self.kind != "single":
+            self.collector.update_policy_weights_(policy)
+
+    def state_dict(self) -> dict[str, Any]:
+        if self.kind == "single":
+            assert self.env is not None
+            return {"env_state": dict(self.env.state_dict()),
+                    "carrier": self.collector._carrier.to_dict()}  # a plain nested dict: checkpoints hold no TensorDict
+        return {"collector_state": self.collector.state_dict()}
+
+    def load_state_dict(self, state: dict[str, Any], *, device: torch.device, frames: int, seed: int) -> None:
+        if self.kind == "single":
+            assert self.env is not None
+            if "env_state" not in state:
+                raise ConfigError("checkpoint.resume: the checkpoint predates the world-in-the-tensordict env (no "
+                                  "env_state); start a new run, or evaluate it (its policy still loads)")
+            carrier = self.collector._carrier
+            carrier.update(TensorDict(state["carrier"], batch_size=carrier.batch_size).to(device))
+            self.env.load_state_dict(state["env_state"])
+            return
+        if "collector_state" not in state:
+            raise ConfigError(f"checkpoint.resume: the checkpoint was written with collector=single; resume it with "
+                              f"collector=single (collector={self.kind} keeps other state)")
+        self.collector.load_state_dict(state["collector_state"])
+        self.collector.set_seed(seed + frames)
+
+    def shutdown(self) -> None:
+        self.collector.shutdown()
+
+
+def worker_env(cfg: TrainConfig, worker: int, num_workers: int) -> EnvBase:
+    """Worker ``worker``'s training env: ``env.num_envs / num_workers`` UAVs, its own seed (picklable factory)."""
+    torch.set_num_threads(cfg.num_threads)
+    env = replace(cfg.env, num_envs=cfg.env.num_envs // num_workers)
+    return make_training_env(replace(cfg, env=env, seed=cfg.seed + worker * WORKER_SEED_STRIDE), torch.device("cpu"))
+
+
+def build_rollouts(cfg: TrainConfig, env: EnvBase, actor: torch.nn.Module, device: torch.device) -> Rollouts:
+    """The collector of ``cfg.collector`` over ``env`` (single) or over worker copies of it (multi_sync)."""
+    algo, kind = cfg.algo, cfg.collector.kind
+    if kind == "single":
+        collector = Collector(env, actor, frames_per_batch=algo.frames_per_batch, total_frames=-1, device=device,
+                              auto_register_policy_transforms=False)
+        return Rollouts(collector, kind, env.base_env if hasattr(env, "base_env") else env)
+    workers = cfg.collector.num_workers
+    factories = [functools.partial(worker_env, cfg, w, workers) for w in range(workers)]
+    collector = MultiSyncCollector(factories, actor, frames_per_batch=algo.frames_per_batch, total_frames=-1,
+                                   device=device, cat_results=0, num_threads=workers, num_sub_threads=cfg.num_threads,
+                                   auto_register_policy_transforms=False, use_buffers=True,
+                                   # Workers keep their own copy of the weights and see new ones only when the
+                                   # trainer sends them (after each update), never half an optimiser step.
+                                   weight_sync_schemes={"policy": SharedMemWeightSyncScheme(atomic=True)})
+    return Rollouts(collector, kind)
+
+
+__all__ = ["WORKER_SEED_STRIDE", "Rollouts", "WorkerDied", "build_rollouts", "worker_env"]
