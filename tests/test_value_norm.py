@@ -98,6 +98,22 @@ def test_normalized_segments_keep_every_target_in_range(tmp_path: Path, heads: s
     torch.testing.assert_close(trainer.value_transform.decode(batch["value_target"]), raw)
 
 
+def test_bounded_critics_start_from_the_values_of_an_untransformed_one(tmp_path: Path) -> None:
+    """The segment bounds rescale the output layer: decode(critic(s)) at init equals a plain critic's output."""
+    torch.manual_seed(0)
+    plain = Trainer(make_config(*TINY, "algo=fdppo", "algo.fd.critic_heads=per_segment"), tmp_path / "plain")
+    torch.manual_seed(0)
+    bounded = Trainer(make_config(*TINY, "algo=fdppo", "algo.fd.critic_heads=per_segment",
+                                  "algo.fd.normalize_segments=true"), tmp_path / "bounded")
+    for trainer in (plain, bounded):
+        trainer.collector.shutdown()
+    states = torch.randn(32, plain.env.base_env.observation_size)
+    expected = plain.critic.module(states)
+    got = bounded.value_transform.decode(bounded.critic.module(states))
+    torch.testing.assert_close(got, expected)
+    assert float(bounded.critic.module(states).abs().max()) < 0.1  # what the critic regresses starts small
+
+
 @pytest.mark.parametrize("mode", ["returns", "popart", "symlog"])
 def test_the_trainer_trains_the_critic_on_encoded_targets(tmp_path: Path, mode: str) -> None:
     cfg = make_config(*TINY, "algo=ppo", f"algo.value_norm={mode}", "env.reward.scale=100")

@@ -102,7 +102,9 @@ def build_value_transform(algo: AlgoConfig, critic: ValueOperator, max_steps: in
     width = critic_width(algo)
     if algo.fd is not None and algo.fd.normalize_segments:
         weights = fd.segment_weights(_weights(algo), k=algo.fd.k, num_segments=algo.fd.num_segments)
-        return vn.Bounded(vn.segment_bounds(algo.gamma, max_steps, weights, per_segment=width > 1))
+        bounded = vn.Bounded(vn.segment_bounds(algo.gamma, max_steps, weights, per_segment=width > 1))
+        vn.match_initial_values(bounded, critic)
+        return bounded
     if algo.value_norm == "symlog":
         return vn.Symlog()
     if algo.value_norm in ("returns", "popart"):

@@ -127,6 +127,17 @@ def segment_bounds(gamma: float, max_steps: int, weights: torch.Tensor, per_segm
     return torch.tensor([bound * float(weights.sum())])
 
 
+@torch.no_grad()
+def match_initial_values(transform: Bounded, critic: nn.Module) -> None:
+    """Divide the critic's output layer by the bounds, so the values it starts with (decoded) are those of the
+    untransformed critic. Without it an initial output of ~±1 decodes to ~±bound (100 per head at gamma 0.99):
+    the lambda-returns bootstrap from that noise, which swamps the [-1, 1] components in every advantage
+    (measured: 0-54 % success on mixed at 100k frames, docs/RESULTS.md, reward scale)."""
+    layer = output_layer(critic)
+    layer.weight.div_(transform.bound.to(layer.weight).unsqueeze(-1))
+    layer.bias.div_(transform.bound.to(layer.bias))
+
+
 def output_layer(critic: nn.Module) -> nn.Linear:
     """The critic's last ``nn.Linear`` (the one PopArt rescales)."""
     layers = [m for m in critic.modules() if isinstance(m, nn.Linear)]
@@ -135,5 +146,5 @@ def output_layer(critic: nn.Module) -> nn.Linear:
     return layers[-1]
 
 
-__all__ = ["VALUE_NORMS", "Bounded", "RunningNorm", "Symlog", "ValueTransform", "output_layer",
+__all__ = ["VALUE_NORMS", "Bounded", "RunningNorm", "Symlog", "ValueTransform", "match_initial_values", "output_layer",
            "segment_bounds", "value_bound"]
