@@ -60,13 +60,14 @@ STAGES: dict[str, tuple[list[str], str]] = {
                           "(sensor + 4 nearest patrols, geodesic shaping), 3 seeds, 300k frames, flown on the "
                           "held-out, moving and paper suites"),
     "reward_scale": (["env=mixed", "algo=ppo,ppo_returns,ppo_symlog,ppo_popart,fdppo,fdppo_uniform,fdppo_normalized",
-                      "env.reward.scale=0.1,1,10,100", "seed=0,1,2,3,4"],
+                      "env.reward.scale=0.1,1,10,100", "seed=0,1,2,3,4", "algo.minibatch_size=512"],
                      "reward scale: PPO (plain, standardised returns, symlog, PopArt) and FD-PPO (sqrt, uniform, "
-                     "per-segment normalised) on mixed with every reward term x 0.1 / 1 / 10 / 100, 5 seeds, 100k frames"),
+                     "per-segment normalised) on mixed with every reward term x 0.1 / 1 / 10 / 100, 5 seeds, 100k frames "
+                     "(128 envs, minibatch 512)"),
     "reward_bonus": (["env=mixed", "algo=ppo,ppo_returns,ppo_symlog,ppo_popart,fdppo,fdppo_uniform,fdppo_normalized",
-                      "env.reward.goal_bonus=100,1000", "seed=0,1,2,3,4"],
+                      "env.reward.goal_bonus=100,1000", "seed=0,1,2,3,4", "algo.minibatch_size=512"],
                      "goal bonus: the same seven learners on mixed with a goal bonus of 100 / 1000 (default 10), "
-                     "5 seeds, 100k frames"),
+                     "5 seeds, 100k frames (128 envs, minibatch 512)"),
 }
 # The reward-robustness stages: reported together, one table per (scale, goal bonus) cell.
 REWARD_STAGES = ("reward_scale", "reward_bonus")

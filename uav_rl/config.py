@@ -82,8 +82,9 @@ class AlgoConfig:
     """Passes over each collected batch (the paper's template uses K = 80 full-batch epochs)."""
     frames_per_batch: int = 2048
     """Frames collected between updates (num_envs x steps)."""
-    minibatch_size: int = 512
-    """Frames per gradient step (4 per batch and epoch by default: 40 Adam steps per batch)."""
+    minibatch_size: int = 256
+    """Frames per gradient step (8 per batch and epoch by default: 80 Adam steps per batch; 512 solves mixed
+    faster but PPO on dense worse, docs/PERFORMANCE.md)."""
     lr_actor: float = 3.0e-4
     """Actor learning rate (paper section V.A)."""
     lr_critic: float = 1.0e-3
