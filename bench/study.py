@@ -94,14 +94,44 @@ def sweep_dir(stage: str) -> Path:
     return ROOT / "multirun" / "study" / stage
 
 
-def run_stage(stage: str, jobs: int, force: bool) -> None:
+# Hydra launchers a stage can run on: the plugin that provides each, and its overrides for ``jobs`` at a time.
+LAUNCHERS: dict[str, tuple[str, list[str]]] = {
+    "joblib": ("hydra_plugins.hydra_joblib_launcher", ["hydra/launcher=joblib", "hydra.launcher.n_jobs={jobs}"]),
+    "submitit_local": ("hydra_plugins.hydra_submitit_launcher",
+                       ["hydra/launcher=submitit_local", "hydra.sweeper.max_batch_size={jobs}",
+                        "hydra.launcher.cpus_per_task=1", "hydra.launcher.timeout_min=240"]),
+    "submitit_slurm": ("hydra_plugins.hydra_submitit_launcher",
+                       ["hydra/launcher=submitit_slurm", "hydra.launcher.array_parallelism={jobs}",
+                        "hydra.launcher.cpus_per_task=1", "hydra.launcher.timeout_min=240"]),
+    "ray": ("hydra_plugins.hydra_ray_launcher",
+            ["hydra/launcher=ray", "+hydra.launcher.ray.init.num_cpus={jobs}", "hydra.launcher.ray.remote.num_cpus=1"]),
+}
+
+
+def launcher_overrides(launcher: str, jobs: int) -> list[str]:
+    """The Hydra overrides that run a sweep on ``launcher``, ``jobs`` jobs at a time.
+
+    Raises:
+        SystemExit: the launcher's plugin is not installed (one line naming the pip command).
+    """
+    import importlib.util
+
+    plugin, overrides = LAUNCHERS[launcher]
+    if importlib.util.find_spec(plugin) is None:
+        extra = "uav-rl" if launcher == "joblib" else "uav-rl[cluster]"
+        raise SystemExit(f"error: --launcher {launcher} needs {plugin.split('.')[-1].replace('_', '-')}: "
+                         f"pip install '{extra}'")
+    return [o.format(jobs=jobs) for o in overrides]
+
+
+def run_stage(stage: str, jobs: int, force: bool, launcher: str = "joblib") -> None:
     overrides, _ = STAGES[stage]
     folder = sweep_dir(stage)
     done = len(list(folder.rglob("summary.json"))) if folder.exists() else 0
     if done >= expected_runs(overrides) and not force:
         print(f"{stage}: all {done} runs present in {folder}, not rerun (--force to rerun)")
         return
-    command = [sys.executable, "-m", "uav_rl.train", "-m", "hydra/launcher=joblib", f"hydra.launcher.n_jobs={jobs}",
+    command = [sys.executable, "-m", "uav_rl.train", "-m", *launcher_overrides(launcher, jobs),
                "logger=csv", "progress=false", *overrides, f"hydra.sweep.dir={folder}"]
     print(" ".join(command[1:]), flush=True)
     folder.mkdir(parents=True, exist_ok=True)
@@ -473,7 +503,11 @@ def main() -> None:
                         help="default: the reproduction stages; generalist (~40 min), moving (~15 min, one job), "
                              "generalist_moving (~11 min, one job, flying three suites included), reward_scale "
                              "(140 runs) and reward_bonus (70 runs) are their own")
-    parser.add_argument("--jobs", type=int, default=2, help="parallel training jobs (joblib launcher)")
+    parser.add_argument("--jobs", type=int, default=2, help="training jobs at a time")
+    parser.add_argument("--launcher", default="joblib", choices=list(LAUNCHERS),
+                        help="Hydra launcher of the sweeps: joblib (this machine), submitit_local / submitit_slurm "
+                             "or ray (pip install 'uav-rl[cluster]'; ray: a local Ray instance, or the cluster of "
+                             "RAY_ADDRESS)")
     parser.add_argument("--force", action="store_true", help="rerun stages whose runs are already there")
     parser.add_argument("--report-only", action="store_true", help="only rebuild the tables from existing runs")
     args = parser.parse_args()
@@ -481,7 +515,7 @@ def main() -> None:
     rows, pairs = {}, {}
     for stage in args.stages:
         if not args.report_only:
-            run_stage(stage, args.jobs, args.force)
+            run_stage(stage, args.jobs, args.force, args.launcher)
         if not sweep_dir(stage).exists():
             continue
         if stage in REWARD_STAGES:

@@ -1,0 +1,62 @@
+"""Training frames/s against collector workers: collector=single, multi_sync with 1 and 2 worker processes.
+
+    python bench/collector_scaling.py [--frames 65536] [--rounds 2] [OVERRIDE ...]
+
+Our PPO with the defaults (plus OVERRIDEs), no evaluations, the same frames per runner; runners interleave over
+``--rounds`` and the best round is reported. On this 2-core machine two workers and the learner share two
+cores, so what scales is only the overlap the machine allows; anything said about more cores is extrapolation.
+Writes docs/PERFORMANCE.md (section collector-scaling).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import bench_config, write_section
+from throughput import PHASES, ours
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=65_536)
+    parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument("--no-write", action="store_true")
+    parser.add_argument("overrides", nargs="*")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    common = ("algo=ppo", f"total_frames={args.frames}", "eval.interval_frames=1000000000", "eval.episodes=1",
+              "checkpoint.interval_frames=1000000000", *args.overrides)
+    runners = {"single": bench_config(*common),
+               "multi_sync, 1 worker": bench_config(*common, "collector=multi_sync", "collector.num_workers=1"),
+               "multi_sync, 2 workers": bench_config(*common, "collector=multi_sync", "collector.num_workers=2")}
+    best: dict[str, dict[str, float]] = {}
+    for round_ in range(args.rounds):
+        for name, cfg in runners.items():
+            result = ours(cfg)
+            result["total"] = sum(result[p] for p in (*PHASES, "other"))
+            print(f"round {round_}: {name}: {result['frames'] / result['total']:,.0f} frames/s", flush=True)
+            if name not in best or result["total"] < best[name]["total"]:
+                best[name] = result
+    base = best["single"]["frames"] / best["single"]["total"]
+    lines = ["| collector | frames/s | / single | collect ms/frame | update ms/frame |", "|---|---|---|---|---|"]
+    for name, r in best.items():
+        fps = r["frames"] / r["total"]
+        lines.append(f"| {name} | {fps:,.0f} | {fps / base:.2f}x | {1e3 * r['collect'] / r['frames']:.3f} | "
+                     f"{1e3 * r['update'] / r['frames']:.3f} |")
+    cfg = runners["single"]
+    body = (f"### Collector workers (ppo on `{cfg.env.map}`, N = {cfg.env.num_envs} in all, {args.frames:,} frames, best of "
+            f"{args.rounds} interleaved rounds)\n\n" + "\n".join(lines) + "\n\nCollection and update alternate "
+            "(a synchronous collector): workers can only speed up the collect phase, and here they share the "
+            "machine's 2 cores with the learner.")
+    print(body)
+    if not args.no_write:
+        write_section("collector-scaling", body)
+
+
+if __name__ == "__main__":
+    main()
