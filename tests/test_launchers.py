@@ -10,19 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from tests.test_study import TINY_SWEEP
+from tests.test_study import TINY_SWEEP, load_study
 from tests.test_train import ROOT
-
-
-def load_study():
-    sys.path.insert(0, str(ROOT / "bench"))
-    try:
-        spec = importlib.util.spec_from_file_location("study_launchers", ROOT / "bench" / "study.py")
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-    finally:
-        sys.path.remove(str(ROOT / "bench"))
-    return module
 
 
 def test_a_launcher_whose_plugin_is_missing_is_one_line_naming_the_install(monkeypatch: pytest.MonkeyPatch) -> None:

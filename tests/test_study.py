@@ -15,8 +15,8 @@ TINY_SWEEP = [o for o in TINY if not o.startswith(("logger=", "progress="))] + [
     "logger.interval_frames=1", "hydra.sweep.subdir=${hydra.job.num}"]
 
 
-@pytest.fixture()
-def study(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+def load_study():
+    """bench/study.py as a module (bench/ is not a package: its own imports need it on the path)."""
     sys.path.insert(0, str(ROOT / "bench"))
     try:
         spec = importlib.util.spec_from_file_location("study_under_test", ROOT / "bench" / "study.py")
@@ -24,6 +24,12 @@ def study(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
         spec.loader.exec_module(module)
     finally:
         sys.path.remove(str(ROOT / "bench"))
+    return module
+
+
+@pytest.fixture()
+def study(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    module = load_study()
     (tmp_path / "docs" / "figures").mkdir(parents=True)
     monkeypatch.setattr(module, "DOCS", tmp_path / "docs")
     monkeypatch.setattr(module, "RESULTS", tmp_path / "docs" / "RESULTS.md")

@@ -79,18 +79,24 @@ def test_segment_bounds() -> None:
         Bounded(torch.tensor([1.0, 0.0]))
 
 
-@pytest.mark.parametrize("heads", ["shared", "per_segment"])
-def test_normalized_segments_keep_every_target_in_range(tmp_path: Path, heads: str) -> None:
-    """On a real batch with rewards of ~1000 per goal step, every head's encoded target lies in [-1, 1]."""
-    cfg = make_config(*TINY, "algo=fdppo", f"algo.fd.critic_heads={heads}", "algo.fd.normalize_segments=true",
-                      "env.reward.scale=30")
-    trainer = Trainer(cfg, tmp_path)
+def encoded_batch(cfg, run_dir: Path):
+    """A trainer of ``cfg``, one collected batch with its advantages and encoded targets, and the raw targets."""
+    trainer = Trainer(cfg, run_dir)
     batch = next(iter(trainer.collector))
     trainer.collector.shutdown()
     with torch.no_grad():
         trainer.advantage(batch)
         raw = batch["value_target"].clone()
         trainer.encode_targets(batch)
+    return trainer, batch, raw
+
+
+@pytest.mark.parametrize("heads", ["shared", "per_segment"])
+def test_normalized_segments_keep_every_target_in_range(tmp_path: Path, heads: str) -> None:
+    """On a real batch with rewards of ~1000 per goal step, every head's encoded target lies in [-1, 1]."""
+    cfg = make_config(*TINY, "algo=fdppo", f"algo.fd.critic_heads={heads}", "algo.fd.normalize_segments=true",
+                      "env.reward.scale=30")
+    trainer, batch, raw = encoded_batch(cfg, tmp_path)
     width = cfg.algo.fd.num_segments if heads == "per_segment" else 1
     assert batch["value_target"].shape[-1] == width
     assert float(batch["next", "reward"].abs().max()) > 60  # beyond the 63 capacity: saturated segments
@@ -117,13 +123,7 @@ def test_bounded_critics_start_from_the_values_of_an_untransformed_one(tmp_path:
 @pytest.mark.parametrize("mode", ["returns", "popart", "symlog"])
 def test_the_trainer_trains_the_critic_on_encoded_targets(tmp_path: Path, mode: str) -> None:
     cfg = make_config(*TINY, "algo=ppo", f"algo.value_norm={mode}", "env.reward.scale=100")
-    trainer = Trainer(cfg, tmp_path)
-    batch = next(iter(trainer.collector))
-    trainer.collector.shutdown()
-    with torch.no_grad():
-        trainer.advantage(batch)
-        raw = batch["value_target"].clone()
-        trainer.encode_targets(batch)
+    trainer, batch, raw = encoded_batch(cfg, tmp_path)
     encoded = batch["value_target"]
     torch.testing.assert_close(encoded, trainer.value_transform.encode(raw))
     if mode != "symlog":  # standardised with statistics that include this batch
