@@ -334,6 +334,7 @@ def reward_cell(run) -> tuple[float, float, str]:
             given.get("algo", "fdppo"))
 
 
+DEFAULT_BONUS = 10.0  # RewardConfig.goal_bonus
 DIAGNOSTICS = ("fd/saturation", "fd/segment_0_full", "fd/segment_5_full", "train/advantage_std",
                "train/critic_target_std", "reward/abs_max", "train/explained_variance")
 
@@ -380,14 +381,17 @@ def report_reward(jobs: int) -> None:
                          f"{mean('fd/saturation', 100, 1)} | {full} | {mean('train/advantage_std')} | "
                          f"{mean('train/critic_target_std')} | {mean('train/explained_variance')} |")
             ranked.append((learner, row))
-            curves.setdefault((bonus, learner), []).append((scale, row))
+            if bonus == DEFAULT_BONUS:  # the scale axis at the default bonus, the bonus axis at scale 1
+                curves.setdefault(("reward scale", learner), []).append((scale, row))
+            if scale == 1:
+                curves.setdefault(("goal bonus (reward scale 1)", learner), []).append((bonus, row))
         fd_rows = [(name, row) for name, row in ranked if name.startswith("fdppo")]
         best = ""
         if fd_rows:
             name, row = max(fd_rows, key=lambda item: (item[1]["success_mean"], -(item[1]["path_length"] or math.inf)))
             best = f"Best FD-PPO here: **{name}** ({row['success_mean']:.1f} %)."
         sections.append(f"#### reward scale {scale:g}, goal bonus {bonus:g}\n\n" + "\n".join(lines) + "\n\n" + best)
-    figure = DOCS / "figures" / "study_reward_scale.png"
+    figure = DOCS / "figures" / "study_reward_scale.png"  # both axes: scale at bonus 10, bonus at scale 1
     plot_reward_curves(curves, figure)
     commands = "; ".join(f"`{provenance(stage, jobs)[0]}` (revision {provenance(stage, jobs)[1]})"
                          for stage in REWARD_STAGES if sweep_dir(stage).exists())
@@ -408,18 +412,18 @@ def _frames(value: float | None) -> str:
     return "–" if value is None else f"{value:,.0f}"
 
 
-def plot_reward_curves(curves: dict[tuple[float, str], list[tuple[float, dict]]], path: Path) -> None:
-    """Final success against reward scale per learner (mean and 95 % CI), one panel per goal bonus."""
+def plot_reward_curves(curves: dict[tuple[str, str], list[tuple[float, dict]]], path: Path) -> None:
+    """Final success per learner (mean and 95 % CI) against reward scale and against goal bonus, a panel each."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    bonuses = sorted({bonus for bonus, _ in curves})
-    figure = Figure(figsize=(5.2 * len(bonuses), 3.6))
+    axes = sorted({axis for axis, _ in curves}, reverse=True)  # "reward scale" first
+    figure = Figure(figsize=(5.6 * len(axes), 3.8))
     FigureCanvasAgg(figure)
-    for i, bonus in enumerate(bonuses):
-        ax = figure.add_subplot(1, len(bonuses), i + 1)
+    for i, axis in enumerate(axes):
+        ax = figure.add_subplot(1, len(axes), i + 1)
         for j, learner in enumerate(REWARD_LEARNERS):
-            points = sorted(curves.get((bonus, learner), []), key=lambda item: item[0])
+            points = sorted(curves.get((axis, learner), []), key=lambda item: item[0])
             if not points:
                 continue
             x = [p[0] for p in points]
@@ -430,10 +434,10 @@ def plot_reward_curves(curves: dict[tuple[float, str], list[tuple[float, dict]]]
             ax.plot(x, y, style, marker="o", color=f"C{j}", label=learner)
             ax.fill_between(x, low, high, color=f"C{j}", alpha=0.12)
         ax.set_xscale("log")
-        ax.set_xlabel("reward scale")
+        ax.set_xlabel(axis)
         ax.set_ylabel("final success %")
         ax.set_ylim(-2, 102)
-        ax.set_title(f"goal bonus {bonus:g}")
+        ax.set_title(f"success against {axis.split(' (')[0]} (mixed, 5 seeds)")
         ax.grid(alpha=0.3)
     figure.axes[-1].legend(fontsize=7, loc="lower left")
     figure.tight_layout()
