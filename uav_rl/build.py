@@ -1,5 +1,4 @@
-"""Builders: config -> the parts of a run (device, envs, networks, value estimator, loss, optimiser).
-The collectors are built by uav_rl.collectors.
+"""Builders: config -> the parts of a run (device, envs, networks, value estimator, loss, optimiser, collector).
 
 Every part is made here and nowhere else, so the trainer, the CLIs and the benches wire the same objects.
 Shapes are read from the env's specs. FD-PPO is PPO with ``algo.fd`` set: the only part that differs is
@@ -8,25 +7,31 @@ the value estimator (and the critic's width for ``critic_heads=per_segment``).
 
 from __future__ import annotations
 
+import functools
+from dataclasses import replace
 from typing import Any
 
 import torch
 from omegaconf import OmegaConf
 from tensordict.nn import TensorDictModule, TensorDictSequential
-from torchrl.envs import RewardSum, TransformedEnv
+from torchrl.collectors import Collector, MultiSyncCollector
+from torchrl.envs import EnvBase, RewardSum, TransformedEnv
 from torchrl.modules import ProbabilisticActor, ValueOperator
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
+from torchrl.weight_update import SharedMemWeightSyncScheme
 
 import torchrl_fd as fd
 from uav_rl import value_norm as vn
 from uav_rl.cli import to_dataclass
+from uav_rl.collectors import WORKER_SEED_STRIDE, Rollouts
 from uav_rl.config import AlgoConfig, ConfigError, TrainConfig, upgrade_stored_config
 from uav_rl.env import UAVEnv
 from uav_rl.models import build_actor, build_critic, critic_width
 
 __all__ = [
     "build_actor",
+    "build_collector",
     "build_critic",
     "build_loss",
     "build_optimizer",
@@ -38,6 +43,7 @@ __all__ = [
     "policy_for",
     "resolve_device",
     "stored_config",
+    "worker_env",
 ]
 
 
@@ -187,3 +193,28 @@ def build_optimizer(algo: AlgoConfig, actor: torch.nn.Module, critic: torch.nn.M
         eps=algo.adam_eps,
         fused=True,  # one kernel over all parameters: ~0.3 ms of a 2.5 ms minibatch step on CPU
     )
+
+
+def worker_env(cfg: TrainConfig, worker: int, num_workers: int) -> EnvBase:
+    """Worker ``worker``'s training env: ``env.num_envs / num_workers`` UAVs, its own seed (picklable factory)."""
+    torch.set_num_threads(cfg.num_threads)
+    env = replace(cfg.env, num_envs=cfg.env.num_envs // num_workers)
+    return make_training_env(replace(cfg, env=env, seed=cfg.seed + worker * WORKER_SEED_STRIDE), torch.device("cpu"))
+
+
+def build_collector(cfg: TrainConfig, env: EnvBase, actor: torch.nn.Module, device: torch.device) -> Rollouts:
+    """The collector of ``cfg.collector`` over ``env`` (single) or over worker copies of it (multi_sync)."""
+    algo, kind = cfg.algo, cfg.collector.kind
+    if kind == "single":
+        collector = Collector(env, actor, frames_per_batch=algo.frames_per_batch, total_frames=-1, device=device,
+                              auto_register_policy_transforms=False)
+        return Rollouts(collector, kind, env.base_env if hasattr(env, "base_env") else env)
+    workers = cfg.collector.num_workers
+    factories = [functools.partial(worker_env, cfg, w, workers) for w in range(workers)]
+    collector = MultiSyncCollector(factories, actor, frames_per_batch=algo.frames_per_batch, total_frames=-1,
+                                   device=device, cat_results=0, num_threads=workers, num_sub_threads=cfg.num_threads,
+                                   auto_register_policy_transforms=False, use_buffers=True,
+                                   # Workers keep their own copy of the weights and see new ones only when the
+                                   # trainer sends them (after each update), never half an optimiser step.
+                                   weight_sync_schemes={"policy": SharedMemWeightSyncScheme(atomic=True)})
+    return Rollouts(collector, kind)

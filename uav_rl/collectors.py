@@ -3,7 +3,7 @@
 ``collector=single`` steps the training env in the trainer's process (TorchRL's ``Collector``);
 ``collector=multi_sync collector.num_workers=W`` steps W envs of ``env.num_envs / W`` UAVs each in W worker
 processes (TorchRL's ``MultiSyncCollector``; worker w is seeded ``seed + w * WORKER_SEED_STRIDE``), their
-batches concatenated along the env dimension. The trainer sees only :class:`Rollouts`: iterate for
+batches concatenated along the env dimension. ``uav_rl.build.build_collector`` makes either; the trainer sees only :class:`Rollouts`: iterate for
 ``[env.num_envs, T]`` batches, push the policy's weights after every update, ``state_dict`` /
 ``load_state_dict`` for checkpoints, ``shutdown``.
 
@@ -19,20 +19,15 @@ What a resume restores:
 
 from __future__ import annotations
 
-import functools
 import re
 from collections.abc import Iterator
-from dataclasses import replace
 from typing import Any
 
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.envs import EnvBase
-from torchrl.weight_update import SharedMemWeightSyncScheme
 
-from uav_rl.build import make_training_env
-from uav_rl.config import ConfigError, TrainConfig
+from uav_rl.config import ConfigError
 
 WORKER_SEED_STRIDE = 1_000_003
 """Seed offset between collector workers (a prime: worker streams never line up with seed sweeps)."""
@@ -102,29 +97,4 @@ class Rollouts:
         self.collector.shutdown()
 
 
-def worker_env(cfg: TrainConfig, worker: int, num_workers: int) -> EnvBase:
-    """Worker ``worker``'s training env: ``env.num_envs / num_workers`` UAVs, its own seed (picklable factory)."""
-    torch.set_num_threads(cfg.num_threads)
-    env = replace(cfg.env, num_envs=cfg.env.num_envs // num_workers)
-    return make_training_env(replace(cfg, env=env, seed=cfg.seed + worker * WORKER_SEED_STRIDE), torch.device("cpu"))
-
-
-def build_rollouts(cfg: TrainConfig, env: EnvBase, actor: torch.nn.Module, device: torch.device) -> Rollouts:
-    """The collector of ``cfg.collector`` over ``env`` (single) or over worker copies of it (multi_sync)."""
-    algo, kind = cfg.algo, cfg.collector.kind
-    if kind == "single":
-        collector = Collector(env, actor, frames_per_batch=algo.frames_per_batch, total_frames=-1, device=device,
-                              auto_register_policy_transforms=False)
-        return Rollouts(collector, kind, env.base_env if hasattr(env, "base_env") else env)
-    workers = cfg.collector.num_workers
-    factories = [functools.partial(worker_env, cfg, w, workers) for w in range(workers)]
-    collector = MultiSyncCollector(factories, actor, frames_per_batch=algo.frames_per_batch, total_frames=-1,
-                                   device=device, cat_results=0, num_threads=workers, num_sub_threads=cfg.num_threads,
-                                   auto_register_policy_transforms=False, use_buffers=True,
-                                   # Workers keep their own copy of the weights and see new ones only when the
-                                   # trainer sends them (after each update), never half an optimiser step.
-                                   weight_sync_schemes={"policy": SharedMemWeightSyncScheme(atomic=True)})
-    return Rollouts(collector, kind)
-
-
-__all__ = ["WORKER_SEED_STRIDE", "Rollouts", "WorkerDied", "build_rollouts", "worker_env"]
+__all__ = ["WORKER_SEED_STRIDE", "Rollouts", "WorkerDied"]

@@ -24,7 +24,7 @@ from tqdm import tqdm
 from uav_rl import build
 from uav_rl import checkpoint as ckpt
 from uav_rl.cli import EXIT_FAILED, first_difference, run_app
-from uav_rl.collectors import WorkerDied, build_rollouts
+from uav_rl.collectors import WorkerDied
 from uav_rl.config import (
     BOOKKEEPING_FIELDS,
     CONF_DIR,
@@ -103,7 +103,7 @@ class Trainer:
         self.loss = build.build_loss(algo, self.actor, self.critic, self.advantage)
         self.optimizer = build.build_optimizer(algo, self.actor, self.critic)
         self.update_keys = build.loss_input_keys(self.loss)
-        self.collector = build_rollouts(cfg, self.env, self.actor, device)
+        self.collector = build.build_collector(cfg, self.env, self.actor, device)
         self.frames = 0
         self.next_eval = cfg.eval.interval_frames
         self.next_checkpoint = cfg.checkpoint.interval_frames
