@@ -416,10 +416,24 @@ def _train_and_report(config: TrainConfig, run_dir: Path) -> dict[str, Any]:
     return summary
 
 
+def objective(summary: dict[str, Any]) -> float:
+    """What a sweeper maximises (``hydra/sweeper=fdppo_search``): the final success rate, and among equal rates
+    the run that reached 97.5 % in fewer frames (a tie-break worth at most 0.01)."""
+    reached = summary["frames_to_target"]
+    late = 1.0 if reached is None else reached / summary["frames"]
+    return float(summary["success_rate"] or 0.0) - 0.01 * late
+
+
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="config")
-def main(cfg: DictConfig) -> None:
+def main(cfg: DictConfig) -> float | None:
+    summaries: list[dict[str, Any]] = []
+
+    def train_and_keep(config: TrainConfig, run_dir: Path) -> dict[str, Any]:
+        summaries.append(_train_and_report(config, run_dir))
+        return summaries[-1]
+
     try:
-        code = run_app(cfg, TrainConfig, _train_and_report, check=check_train)
+        code = run_app(cfg, TrainConfig, train_and_keep, check=check_train)
     except Interrupted as stop:
         print(stop, file=sys.stderr)
         code = 128 + stop.signum  # the shell's convention for "ended by this signal"
@@ -428,6 +442,7 @@ def main(cfg: DictConfig) -> None:
         code = EXIT_FAILED
     if code:
         sys.exit(code)
+    return objective(summaries[-1]) if summaries else None
 
 
 if __name__ == "__main__":
