@@ -161,7 +161,7 @@ def build_loss(algo: AlgoConfig, actor: ProbabilisticActor, critic: ValueOperato
         critic_coeff=algo.critic_coeff,
         loss_critic_type=algo.critic_loss,
         normalize_advantage=algo.normalize_advantage,
-        # A PPO loss has no target networks: calling the modules directly saves ~10 % of a step. The entropy of a
+        # A PPO loss has no target networks: calling the modules directly saves ~7 % of a step. The entropy of a
         # TanhNormal is a Monte-Carlo estimate (one rsample per step): computed only when it enters the loss.
         functional=False,
         entropy_bonus=algo.entropy_coeff > 0,

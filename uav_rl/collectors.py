@@ -3,8 +3,8 @@
 ``collector=single`` steps the training env in the trainer's process (TorchRL's ``Collector``);
 ``collector=multi_sync collector.num_workers=W`` steps W envs of ``env.num_envs / W`` UAVs each in W worker
 processes (TorchRL's ``MultiSyncCollector``; worker w is seeded ``seed + w * WORKER_SEED_STRIDE``), their
-batches concatenated along the env dimension. ``uav_rl.build.build_collector`` makes either; the trainer sees only :class:`Rollouts`: iterate for
-``[env.num_envs, T]`` batches, push the policy's weights after every update, ``state_dict`` /
+batches concatenated along the env dimension. ``uav_rl.build.build_collector`` makes either; the trainer
+sees only :class:`Rollouts`: iterate for ``[env.num_envs, T]`` batches, push the policy's weights after every update, ``state_dict`` /
 ``load_state_dict`` for checkpoints, ``shutdown``.
 
 What a resume restores:
@@ -30,7 +30,7 @@ from torchrl.envs import EnvBase
 from uav_rl.config import ConfigError
 
 WORKER_SEED_STRIDE = 1_000_003
-"""Seed offset between collector workers (a prime: worker streams never line up with seed sweeps)."""
+"""Seed offset between collector workers (large, so the workers of seed s never reuse the seeds of a sweep s, s+1, ...)."""
 
 
 class WorkerDied(RuntimeError):

@@ -40,8 +40,9 @@ class TrainEnvConfig(EnvConfig):
     """UAVs simulated in parallel by the collector (128 x 16 steps per 2048-frame batch: see docs/PERFORMANCE.md,
     time to solve, for the layouts measured)."""
     compile: bool = False
-    """torch.compile the training env's step (TorchRL's ``EnvBase.compile``; fixed maps only): ~1.5x the
-    collector's frames/s after 20-50 s of compilation on first use, so it pays on long runs only."""
+    """torch.compile the training env's step (TorchRL's ``EnvBase.compile``; fixed maps only): ~1.7x the
+    collector's frames/s (1.1-1.3x end to end) after 12-33 s of compilation on first use, so it pays on long runs
+    only (docs/PERFORMANCE.md)."""
 
     def env_fields(self) -> dict[str, Any]:
         """The :class:`EnvConfig` fields alone (UAVEnv's keywords), without ``map`` and ``num_envs``."""
