@@ -50,6 +50,12 @@ STAGES: dict[str, tuple[list[str], str]] = {
                     "seed=0,1,2", "total_frames=300000", "eval.episodes=100", "eval.interval_frames=32768"],
                    "the generalist: FD-PPO on random maps (sensor vs + geodesic cue x geodesic shaping), 3 seeds, "
                    "300k frames, flown on the held-out suite"),
+    "generalist_cue": (["env=random", "env.observation=sensor_geodesic", "env.geodesic.inflation=10,15",
+                        "env.geodesic.inflation_speed=0.1", "env.reward.shaping=none,geodesic", "seed=0,1,2,3,4",
+                        "total_frames=300000", "eval.episodes=100", "eval.interval_frames=32768"],
+                       "the geodesic cue with a 10-15 m no-go margin: FD-PPO on random maps (sensor_geodesic, "
+                       "inflation 10 / 15 m at front speed 0.1 x geodesic shaping), 5 seeds, 300k frames, flown on "
+                       "the held-out suite"),
     "moving": (["env=mixed_moving,dense_moving", "algo=ppo,fdppo", "seed=0,1,2,3,4"],
                "PPO and FD-PPO on the paper maps with four patrols each (sensor + the 4 nearest patrols), 5 seeds, "
                "100k frames"),
