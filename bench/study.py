@@ -16,10 +16,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import multiprocessing
 import shutil
 import statistics
 import subprocess
 import sys
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import torch
@@ -27,7 +29,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import DOCS, git_revision, write_section
 
-from uav_rl.benchmark import benchmark_checkpoint, markdown_report, suite_maps
+from uav_rl.benchmark import benchmark_checkpoint, benchmark_suites, markdown_report, suite_maps
 from uav_rl.checkpoint import resolve_checkpoint
 from uav_rl.compare import Improvement, find_runs, group_rows, improvements, markdown_table, write_curves
 from uav_rl.config import BenchmarkConfig
@@ -56,6 +58,11 @@ STAGES: dict[str, tuple[list[str], str]] = {
                        "the geodesic cue with a 10-15 m no-go margin: FD-PPO on random maps (sensor_geodesic, "
                        "inflation 10 / 15 m at front speed 0.1 x geodesic shaping), 5 seeds, 300k frames, flown on "
                        "the held-out suite"),
+    "paper_paths": (["env=mixed,dense", "env.observation=sensor,sensor_geodesic", "seed=0,1,2,3,4",
+                     "total_frames=200000"],
+                    "path optimality on the paper maps: FD-PPO per map with the paper's reward, the sensor "
+                    "observation vs + the geodesic cue (default field: 5 m margin at front speed 0.25), 5 seeds, "
+                    "200k frames, flown against hybrid A* from the same headings"),
     "moving": (["env=mixed_moving,dense_moving", "algo=ppo,fdppo", "seed=0,1,2,3,4"],
                "PPO and FD-PPO on the paper maps with four patrols each (sensor + the 4 nearest patrols), 5 seeds, "
                "100k frames"),
@@ -80,6 +87,8 @@ REWARD_STAGES = ("reward_scale", "reward_bonus")
 REWARD_LEARNERS = ("ppo", "ppo_returns", "ppo_symlog", "ppo_popart", "fdppo", "fdppo_uniform", "fdppo_normalized")
 # Stages reported per suite by report_suites (a trained generalist flown on frozen suites), not by report_stage.
 SUITE_STAGES = {"generalist_moving": ("heldout", "moving", "paper")}
+# Stages reported per variant by report_generalist (trained on random maps, flown on the held-out and paper suites).
+GENERALIST_STAGES = ("generalist", "generalist_cue")
 # Table 2 of the paper (one unpublished map; 200 test episodes).
 PAPER_TABLE2 = {"fdppo": (29.59, 377.75, 97.5), "ppo": (18.36, 431.82, 91.9)}
 
@@ -208,31 +217,60 @@ def compact_png(path: Path, colors: int = 64) -> None:
         image.convert("RGB").quantize(colors=colors).save(path, optimize=True)
 
 
-def report_generalist(jobs: int) -> None:
-    """Fly every generalist run's best.pt on the held-out and the paper suites; per group means over seeds."""
-    _, title = STAGES["generalist"]
-    runs = find_runs([sweep_dir("generalist")])
-    settings = BenchmarkConfig(episodes=GENERALIST_EPISODES, planner_episodes=GENERALIST_PLANNER_EPISODES)
+def varied(stage: str) -> list[str]:
+    """The override keys a stage sweeps over, seeds aside (those whose value lists several)."""
+    return [o.split("=", 1)[0] for o in STAGES[stage][0]
+            if not o.startswith("seed=") and expected_runs([o]) > 1]
+
+
+def fly_runs(runs: list, stage: str, settings: dict[str, BenchmarkConfig], jobs: int) -> dict[Path, dict]:
+    """Each run's best.pt on every suite of ``settings``, ``jobs`` runs at a time, cached per run in
+    ``benchmark_<stage>.json`` (the report then reruns in seconds); seed-0 runs also return their panels."""
+    flown: dict[Path, dict] = {}
+    pending = []
+    for run in runs:
+        cached = run.path / f"benchmark_{stage}.json"
+        if cached.is_file():
+            flown[run.path] = {"entries": json.loads(cached.read_text()), "panels": None}
+        else:
+            pending.append(run)
+    with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=multiprocessing.get_context("fork")) as pool:
+        futures = {run.path: pool.submit(benchmark_suites, resolve_checkpoint(run.path), settings) for run in pending}
+        for run in pending:
+            result = futures[run.path].result()
+            entries = {suite: entry for suite, (entry, _) in result.items()}
+            (run.path / f"benchmark_{stage}.json").write_text(json.dumps(entries))
+            flown[run.path] = {"entries": entries, "panels": {suite: panels for suite, (_, panels) in result.items()}}
+            print(f"flown {run.path.name}", flush=True)
+    return flown
+
+
+def report_generalist(stage: str, jobs: int) -> None:
+    """Fly every run's best.pt of a generalist stage on the held-out and the paper suites; per variant (the
+    overrides the stage sweeps, seeds aside) the means over seeds, and the best run per map."""
+    _, title = STAGES[stage]
+    runs = sorted(find_runs([sweep_dir(stage)]), key=lambda r: (r.group, r.summary["seed"]))
+    keys = varied(stage)
+    settings = {"heldout": BenchmarkConfig(episodes=GENERALIST_EPISODES, planner_episodes=GENERALIST_PLANNER_EPISODES),
+                "paper": BenchmarkConfig(planner_episodes=0)}
+    flown = fly_runs(runs, stage, settings, jobs)
     per_group: dict[str, list[tuple[dict, dict, Path]]] = {}
     seconds_by_group: dict[str, list[float]] = {}
-    for run in sorted(runs, key=lambda r: (r.group, r.summary["seed"])):
-        source = resolve_checkpoint(run.path)
-        varied = dict(o.split("=", 1) for o in run.overrides if o.startswith(("env.observation", "env.reward")))
-        label = f"observation={varied.get('env.observation')}, shaping={varied.get('env.reward.shaping')}"
-        cached = run.path / "benchmark_generalist.json"  # one benchmark per run: the report reruns in seconds
-        if cached.is_file():
-            heldout, paper = json.loads(cached.read_text())
-        else:
-            heldout, panels = benchmark_checkpoint(source, suite_maps("heldout"), settings, torch.device("cpu"))
-            paper, _ = benchmark_checkpoint(source, suite_maps("paper"), BenchmarkConfig(planner_episodes=0),
-                                            torch.device("cpu"))
-            cached.write_text(json.dumps([heldout, paper]))
-            if run.summary["seed"] == 0:
-                name = f"generalist_{varied.get('env.observation')}_shaping-{varied.get('env.reward.shaping')}.png"
-                plot_suite(panels, path=DOCS / "figures" / name)
-                compact_png(DOCS / "figures" / name)
-        per_group.setdefault(label, []).append((heldout, paper, source))
+    figures = []
+    for run in runs:
+        values = dict(o.split("=", 1) for o in run.overrides)
+        label = ", ".join(f"{key.split('.')[-1]}={values.get(key)}" for key in keys)
+        entries = flown[run.path]["entries"]
+        per_group.setdefault(label, []).append((entries["heldout"], entries["paper"], resolve_checkpoint(run.path)))
         seconds_by_group.setdefault(label, []).append(run.summary["wall_time_s"])
+        if run.summary["seed"] == 0:
+            name = f"{stage}_" + "_".join(f"{key.split('.')[-1]}-{values.get(key)}" for key in keys) + ".png"
+            panels = flown[run.path]["panels"]
+            if panels is not None:
+                plot_suite(panels["heldout"], path=DOCS / "figures" / name)
+                compact_png(DOCS / "figures" / name)
+            if (DOCS / "figures" / name).is_file():
+                figures.append((label, name))
     lines = ["| FD-PPO on random maps | seeds | held-out success % (mean over maps; min-max over seeds) | maps ≥ 97.5 % | "
              "path / lower bound | path / hybrid A* | SPL | paper maps success % | training s |",
              "|---|---|---|---|---|---|---|---|---|"]
@@ -256,21 +294,63 @@ def report_generalist(jobs: int) -> None:
             key = (heldout["mean"]["success_rate"], heldout["mean"]["spl"] or 0.0)
             if best is None or key > best[0]:
                 best = (key, source, group, heldout, paper)
-    command, revision = provenance("generalist", jobs)
-    body = (f"### {title}\n\nSweep: `{command}` ({len(runs)} runs, `multirun/study/generalist`, made at revision "
+    command, revision = provenance(stage, jobs)
+    body = (f"### {title}\n\nSweep: `{command}` ({len(runs)} runs, `multirun/study/{stage}`, made at revision "
             f"{revision}); each run's `checkpoints/best.pt` flown with `python -m uav_rl.benchmark "
             f"checkpoint=RUN suite=heldout episodes={GENERALIST_EPISODES} "
             f"planner_episodes={GENERALIST_PLANNER_EPISODES}` and `suite=paper` (100 episodes per map, headings "
             "from seed 0 + 20 000, never the training or training-evaluation ones).\n\n" + "\n".join(lines))
     if best is not None:
         _, source, group, heldout, paper = best
-        body += (f"\n\nBest single run: {group}, `{source}`: held-out {100 * heldout['mean']['success_rate']:.1f} % "
+        body += (f"\n\nBest single run: {group}, `{source.relative_to(ROOT) if source.is_relative_to(ROOT) else source}`: "
+                 f"held-out {100 * heldout['mean']['success_rate']:.1f} % "
                  f"({heldout['mean']['maps_at_97_5']}/{heldout['mean']['maps']} maps ≥ 97.5 %), paper maps "
                  f"{100 * paper['mean']['success_rate']:.1f} %. Per map:\n\n"
                  + markdown_report({"checkpoints": [heldout]}) + "\n\n" + markdown_report({"checkpoints": [paper]}))
-        figures = sorted((DOCS / "figures").glob("generalist_*.png"))
-        body += "\n\n" + "\n".join(f"![{f.stem}: seed-0 paths on the held-out suite](figures/{f.name})" for f in figures)
-    write_section("study-generalist", body, path=RESULTS)
+    if figures:
+        body += "\n\n" + "\n".join(f"![{label}: seed-0 paths on the held-out suite](figures/{name})"
+                                     for label, name in figures)
+    write_section(f"study-{stage}", body, path=RESULTS)
+    print(body)
+
+
+PAPER_PATH_PLANNER_EPISODES = 8
+
+
+def report_paper_paths(jobs: int) -> None:
+    """Fly each per-map run's best.pt on its own map; per (map, variant) the means over seeds of success, path,
+    path / lower bound and path / hybrid A* from the same headings (the issue's target: <= 1.05)."""
+    stage = "paper_paths"
+    _, title = STAGES[stage]
+    runs = sorted(find_runs([sweep_dir(stage)]), key=lambda r: (r.group, r.summary["seed"]))
+    keys = [key for key in varied(stage) if key != "env"]
+    settings = {"paper": BenchmarkConfig(planner_episodes=PAPER_PATH_PLANNER_EPISODES)}
+    flown = fly_runs(runs, stage, settings, jobs)
+    cells: dict[tuple[str, str], list[dict]] = {}
+    for run in runs:
+        values = dict(o.split("=", 1) for o in run.overrides)
+        label = ", ".join(f"{key.split('.')[-1]}={values.get(key)}" for key in keys)
+        own = next(row for row in flown[run.path]["entries"]["paper"]["maps"] if row["map"] == run.summary["env"])
+        cells.setdefault((run.summary["env"], label), []).append(own)
+    lines = ["| map | variant | seeds | success % | path m | path / lower bound | path / hybrid A* (min-max over seeds) |",
+             "|---|---|---|---|---|---|---|"]
+    for (name, label), rows in sorted(cells.items()):
+        def mean(key: str, rows: list = rows) -> float | None:
+            values = [row[key] for row in rows if row.get(key) is not None]
+            return statistics.mean(values) if values else None
+        ratios = [row["path_ratio_planner"] for row in rows if row.get("path_ratio_planner") is not None]
+        spread = f" ({min(ratios):.3f}-{max(ratios):.3f})" if ratios else ""
+        path, bound, planner = mean("path_length"), mean("path_ratio_lower_bound"), mean("path_ratio_planner")
+        lines.append(f"| {name} | {label} | {len(rows)} | {100 * mean('success_rate'):.1f} | "
+                     f"{'–' if path is None else f'{path:.1f}'} | {'–' if bound is None else f'{bound:.3f}'} | "
+                     f"{'–' if planner is None else f'{planner:.3f}'}{spread} |")
+    command, revision = provenance(stage, jobs)
+    body = (f"### {title}\n\nSweep: `{command}` ({len(runs)} runs, `multirun/study/{stage}`, made at revision "
+            f"{revision}); each run's `checkpoints/best.pt` flown on its own map with `python -m uav_rl.benchmark "
+            f"checkpoint=RUN suite=paper episodes=100 planner_episodes={PAPER_PATH_PLANNER_EPISODES}` (headings from "
+            "seed 0 + 20 000; path / hybrid A* over the first successful episodes, each against the search from its "
+            "heading).\n\n" + "\n".join(lines))
+    write_section(f"study-{stage}", body, path=RESULTS)
     print(body)
 
 
@@ -530,8 +610,10 @@ def main() -> None:
             continue
         if stage in REWARD_STAGES:
             continue  # reported together below
-        if stage == "generalist":
-            report_generalist(args.jobs)
+        if stage in GENERALIST_STAGES:
+            report_generalist(stage, args.jobs)
+        elif stage == "paper_paths":
+            report_paper_paths(args.jobs)
         elif stage in SUITE_STAGES:
             report_suites(stage, args.jobs)
         elif stage == "moving":

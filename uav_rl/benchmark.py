@@ -31,6 +31,7 @@ from uav_rl.config import (
     TrainConfig,
     register_configs,
 )
+from uav_rl.env.config import EnvConfig
 from uav_rl.env.maps import MapSpec, load_map
 from uav_rl.evaluation import EpisodeResults, run_episodes
 from uav_rl.planners import plan, visibility_lower_bound
@@ -72,6 +73,22 @@ def spl(results: EpisodeResults, bound: float) -> float | None:
     return float((results.success.float() * weights).mean())
 
 
+_PLANNED: dict[tuple[MapSpec, float, str], float | None] = {}
+
+
+def planner_length(spec: MapSpec, heading: float, env_config: EnvConfig) -> float | None:
+    """Hybrid A*'s path length from ``heading`` (None if it finds none), memoised per process.
+
+    Several checkpoints flown on one suite start from the same seeded headings, so a side-by-side benchmark
+    or a study's report searches each (map, heading) once; the search is the slow part of a benchmark.
+    """
+    key = (spec, heading, repr(env_config))
+    if key not in _PLANNED:
+        reference = plan(spec, initial_heading=heading, env_config=env_config)
+        _PLANNED[key] = reference.path_length if reference.success else None
+    return _PLANNED[key]
+
+
 def fly_map(state: dict[str, Any], config: TrainConfig, spec: MapSpec, cfg: BenchmarkConfig,
             device: torch.device) -> tuple[dict[str, Any], EpisodeResults]:
     """One checkpoint on one map: the per-map row of benchmark.json and the episodes."""
@@ -82,9 +99,9 @@ def fly_map(state: dict[str, Any], config: TrainConfig, spec: MapSpec, cfg: Benc
     ok = results.success.nonzero().flatten().tolist()
     ratios = []
     for i in ok[: cfg.planner_episodes]:
-        reference = plan(spec, initial_heading=float(results.initial_heading[i]), env_config=env.config)
-        if reference.success:
-            ratios.append(float(results.path_length[i]) / reference.path_length)
+        reference = planner_length(spec, float(results.initial_heading[i]), env.config)
+        if reference is not None:
+            ratios.append(float(results.path_length[i]) / reference)
     row = {
         "map": spec.name,
         **{k: metrics[k] for k in ("episodes", "success_rate", "collision_rate", "out_of_bounds_rate",
@@ -116,6 +133,17 @@ def benchmark_checkpoint(source: Path, maps: list[Path], cfg: BenchmarkConfig, d
                        f"{spec.name}: {100 * row['success_rate']:.0f} %"))
     entry = {"checkpoint": str(source), "frames": state.get("frames"), "maps": rows, "mean": _mean_row(rows)}
     return entry, panels
+
+
+def benchmark_suites(source: Path, settings: dict[str, BenchmarkConfig]) -> dict[str, tuple[dict[str, Any], list]]:
+    """One checkpoint on each suite of ``settings`` (suite name -> its settings), on the CPU with one thread.
+
+    A top-level function of plain arguments, so a process pool can fly several checkpoints at once (a study's
+    report); each suite maps to its benchmark.json entry and the figure's panels.
+    """
+    torch.set_num_threads(1)
+    return {suite: benchmark_checkpoint(source, suite_maps(suite), cfg, torch.device("cpu"))
+            for suite, cfg in settings.items()}
 
 
 def benchmark(cfg: BenchmarkConfig, run_dir: Path) -> dict[str, Any]:
