@@ -57,6 +57,30 @@ def test_checkpoint_lists_are_read_and_an_empty_one_is_refused() -> None:
         checkpoints_of([])
 
 
+def test_the_hybrid_astar_reference_is_searched_once_per_map_and_heading(monkeypatch: pytest.MonkeyPatch) -> None:
+    from types import SimpleNamespace
+
+    from uav_rl import benchmark
+    from uav_rl.env import EnvConfig
+    from uav_rl.env.maps import load_map
+
+    calls = []
+
+    def fake_plan(spec, *, initial_heading, env_config):
+        calls.append(initial_heading)
+        return SimpleNamespace(success=initial_heading < 1.0, path_length=400.0 + initial_heading)
+
+    monkeypatch.setattr(benchmark, "plan", fake_plan)
+    monkeypatch.setattr(benchmark, "_PLANNED", {})
+    spec = load_map("mixed")
+    assert benchmark.planner_length(spec, 0.5, EnvConfig()) == 400.5
+    assert benchmark.planner_length(spec, 0.5, EnvConfig()) == 400.5  # memoised
+    assert benchmark.planner_length(spec, 2.0, EnvConfig()) is None  # no path found is remembered too
+    assert benchmark.planner_length(spec, 2.0, EnvConfig()) is None
+    assert benchmark.planner_length(spec, 0.5, EnvConfig(speed=10.0)) == 400.5  # other kinematics: searched again
+    assert calls == [0.5, 2.0, 0.5]
+
+
 def test_suites_are_there_and_frozen() -> None:
     assert [p.stem for p in suite_maps("paper")] == ["dense", "mixed", "simple"]
     moving = suite_maps("moving")

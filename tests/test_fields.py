@@ -151,6 +151,29 @@ def test_the_env_observes_the_cue_and_the_shaping_telescopes() -> None:
     torch.testing.assert_close(rollout["next", "reward"], paper + t["shaping"])
 
 
+def test_a_random_pool_marches_a_window_that_reads_as_the_whole_grid() -> None:
+    from uav_rl.env.config import RandomMapConfig
+    from uav_rl.env.layouts import RandomPool
+
+    random = RandomMapConfig(num_circles=(4, 12), num_rectangles=(0, 5), num_structures=(0, 2),
+                             goal_distance=(250.0, 450.0), goal_angle=(0.0, 2 * math.pi))
+    config = EnvConfig(observation="sensor_geodesic", random=random)
+    pool = RandomPool(MapSpec(name="random"), config, 4, torch.device("cpu"))
+    worlds, window = pool._generate(24, torch.Generator().manual_seed(3))
+    assert window.distance.shape == (24, 69, 69) and window.origin.shape == (24, 2)  # 690 m, not the bounds' 1100
+    whole = geodesic_field(worlds["circles"], worlds["rectangles"], worlds["goal"], pool.goal_radius, pool.bounds,
+                           config.geodesic)
+    assert whole.distance.shape[1:] == (110, 110)
+    # Anywhere within 100 m of the start-goal box (and off it, by the straight distance added), the same field.
+    goal = worlds["goal"][:, None]
+    low, high = torch.minimum(goal, torch.zeros_like(goal)) - 100, torch.maximum(goal, torch.zeros_like(goal)) + 100
+    points = low + torch.rand(24, 400, 2, generator=torch.Generator().manual_seed(4)) * (high - low)
+    assert torch.allclose(sample(window, points, cap=3000), sample(whole, points, cap=3000), atol=1e-2)
+    # and the envs read their own window's origin after a reset
+    pool.reset(torch.tensor([2]), torch.Generator().manual_seed(5))
+    assert pool.field.origin[2].tolist() == pool._pool_fields.origin[0].tolist()
+
+
 def test_geodesic_config_is_validated() -> None:
     with pytest.raises(ValueError, match=r"^geodesic.inflation_speed=0.0: must be in \(0, 1\]"):
         EnvConfig(geodesic={"inflation_speed": 0.0})

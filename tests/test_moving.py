@@ -283,7 +283,8 @@ def test_resume_from_state_dict_and_the_tensordict_is_exact_with_patrols() -> No
 
 GOLDEN_CASES = [("simple", "paper", {}), ("mixed", "sensor", {}), ("dense", "sensor_geodesic", {}),
                 ("random", "sensor", {}), ("random", "paper", {}),
-                ("random", "sensor_geodesic", {"reward": {"shaping": "geodesic"}}),
+                # the whole-bounds field of 4fd1064 (a window reads the same near the layout, not 300 m off it)
+                ("random", "sensor_geodesic", {"reward": {"shaping": "geodesic"}, "geodesic": {"window": False}}),
                 ("mixed", "sensor", {"reward": {"shaping": "geodesic"}})]
 
 

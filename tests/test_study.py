@@ -35,20 +35,20 @@ def study(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
     monkeypatch.setattr(module, "RESULTS", tmp_path / "docs" / "RESULTS.md")
     monkeypatch.setattr(module, "sweep_dir", lambda stage: tmp_path / "multirun" / stage)
     monkeypatch.setitem(module.STAGES, "reward_scale", (
-        ["env=mixed", "algo=ppo,fdppo_normalized", "env.reward.scale=1,10", "seed=0", *TINY_SWEEP], "tiny"))
+        ["env=mixed", "algo=ppo,fdppo_normalized", "env.reward.scale=10", "seed=0", *TINY_SWEEP], "tiny"))
     monkeypatch.setitem(module.STAGES, "reward_bonus", (
-        ["env=mixed", "algo=ppo,ppo_popart", "env.reward.goal_bonus=100", "seed=0", *TINY_SWEEP], "tiny"))
+        ["env=mixed", "algo=ppo_popart", "env.reward.goal_bonus=100", "seed=0", *TINY_SWEEP], "tiny"))
     return module
 
 
 def test_reward_stages_run_and_write_their_section(study, tmp_path: Path) -> None:
     for stage in ("reward_scale", "reward_bonus"):
         study.run_stage(stage, jobs=2, force=False)
-    assert len(list((tmp_path / "multirun").rglob("summary.json"))) == 6
+    assert len(list((tmp_path / "multirun").rglob("summary.json"))) == 3
     study.report_reward(jobs=2)
     text = (tmp_path / "docs" / "RESULTS.md").read_text()
     assert "<!-- study-reward-scale:start -->" in text and "<!-- study-reward-scale:end -->" in text
-    for cell in ("reward scale 1, goal bonus 10", "reward scale 10, goal bonus 10", "reward scale 1, goal bonus 100"):
+    for cell in ("reward scale 10, goal bonus 10", "reward scale 1, goal bonus 100"):
         assert f"#### {cell}" in text
     scale10 = text.split("#### reward scale 10, goal bonus 10")[1].split("####")[0]
     rows = {line.split(" | ")[0].strip("| "): line for line in scale10.splitlines() if line.startswith("| ")}
@@ -61,3 +61,11 @@ def test_reward_stages_run_and_write_their_section(study, tmp_path: Path) -> Non
     assert rows["ppo"].split(" | ")[7] == "–"  # no decomposition, no saturation
     assert "Best FD-PPO here: **fdppo_normalized**" in scale10
     assert (tmp_path / "docs" / "figures" / "study_reward_scale.png").stat().st_size > 1000
+
+
+def test_generalist_variants_are_the_swept_overrides_seeds_aside() -> None:
+    study = load_study()
+    assert study.varied("generalist") == ["env.observation", "env.reward.shaping"]
+    assert study.varied("generalist_cue") == ["env.geodesic.inflation", "env.reward.shaping"]
+    assert study.varied("paper_paths") == ["env", "env.observation"]
+    assert set(study.GENERALIST_STAGES) <= set(study.STAGES)

@@ -158,6 +158,10 @@ class GeodesicConfig:
     """Relative speed of the front near obstacles, in (0, 1]: paths hugging obstacles cost more (ours)."""
     cap: float = 3000.0
     """Largest geodesic distance observed, m; unreachable cells read this (ours)."""
+    window: bool = True
+    """Random maps: march each layout on a square around its start and goal (``layouts.WINDOW_PAD`` beyond
+    where obstacles are placed; ~2.5x fewer cells, the same field there, and off it the straight distance to
+    its edge is added); false: on the whole bounds (ours)."""
 
     def validate(self) -> None:
         _positive("geodesic.resolution", self.resolution)

@@ -26,10 +26,10 @@ from uav_rl.env.config import GeodesicConfig
 
 
 class GeodesicField(NamedTuple):
-    """Geodesic distance to the goal surface on a grid: ``distance[b, i, j]`` at ``origin + (i + ½, j + ½)·res``."""
+    """Geodesic distance to the goal surface on a grid: ``distance[b, i, j]`` at ``origin[b] + (i + ½, j + ½)·res``."""
 
     distance: torch.Tensor  # [B, NX, NY] m, inf inside obstacles and where unreachable
-    origin: torch.Tensor  # [1, 2]: (x_lo, y_lo) of the grid, m
+    origin: torch.Tensor  # [B, 2]: (x_lo, y_lo) of each layout's grid, m (the bounds' corner, or its window's)
     resolution: float  # m per cell
 
 
@@ -46,6 +46,8 @@ def geodesic_field(
     goal_radius: torch.Tensor,
     bounds: torch.Tensor,
     config: GeodesicConfig,
+    *,
+    window: tuple[torch.Tensor, float] | None = None,
 ) -> GeodesicField:
     """The field of each layout of a batch.
 
@@ -55,34 +57,48 @@ def geodesic_field(
         goal: ``[B, 2]``; goal_radius: ``[1|B, 1]``.
         bounds: ``[1, 4]`` shared by the batch.
         config: grid resolution and obstacle inflation.
+        window: ``(centres [B, 2], side m)``: march each layout only on a square of ``side`` metres around its
+            centre (moved inside ``bounds`` and onto their lattice) instead of the whole bounds. A random layout's obstacles
+            and goal lie near its start, so its field there is the same at a fraction of the cells; off the
+            window :func:`sample` adds the straight distance to it.
     """
     device, resolution = goal.device, config.resolution
-    nx, ny = grid_shape(bounds, resolution)
-    origin = bounds[:, :2]
-    xs = origin[0, 0] + resolution * (torch.arange(nx, device=device) + 0.5)  # cell centres
-    ys = origin[0, 1] + resolution * (torch.arange(ny, device=device) + 0.5)
+    if window is None:
+        nx, ny = grid_shape(bounds, resolution)
+        origin = bounds[:, :2]
+    else:
+        centres, side = window
+        nx = ny = max(1, math.ceil(side / resolution))
+        # Inside the bounds and on their lattice: a window's cells are cells of the whole grid.
+        lo, room = bounds[:, :2], (bounds[:, 2:] - bounds[:, :2]) / resolution - nx
+        origin = lo + resolution * torch.minimum(torch.round((centres - resolution * nx / 2 - lo) / resolution).clamp(min=0),
+                                                 room.floor().clamp(min=0))
+    xs = origin[:, :1] + resolution * (torch.arange(nx, device=device) + 0.5)  # cell centres [1|B, NX]
+    ys = origin[:, 1:] + resolution * (torch.arange(ny, device=device) + 0.5)
     batch = goal.shape[0]
     blocked = _covered(xs, ys, circles, rectangles, 0.0)  # [B, NX, NY]
     slow = _covered(xs, ys, circles, rectangles, config.inflation)
-    to_goal = torch.sqrt((xs[None, :, None] - goal[:, None, None, 0]) ** 2 + (ys[None, None, :] - goal[:, None, None, 1]) ** 2)
+    to_goal = torch.sqrt((xs[:, :, None] - goal[:, None, None, 0]) ** 2 + (ys[:, None, :] - goal[:, None, None, 1]) ** 2)
     level = (to_goal - goal_radius.reshape(-1, 1, 1)).double().cpu().numpy()  # zero on the goal circle
     speed = torch.where(slow, config.inflation_speed, 1.0).double().cpu().numpy()
     blocked_np = blocked.cpu().numpy()
     out = np.full((batch, nx, ny), np.inf)
     for b in range(batch):
         out[b] = _travel_time(level[b], speed[b], blocked_np[b], resolution)
-    return GeodesicField(torch.as_tensor(out, dtype=torch.float32, device=device), origin.clone(), resolution)
+    return GeodesicField(torch.as_tensor(out, dtype=torch.float32, device=device), origin.expand(batch, 2).float().clone(), resolution)
 
 
 def _covered(xs: torch.Tensor, ys: torch.Tensor, circles: torch.Tensor, rectangles: torch.Tensor,
              margin: float) -> torch.Tensor:
-    """Cells whose centre lies within ``margin`` of an obstacle (inside it for 0): ``[B, NX, NY]`` bool.
+    """Cells whose centre lies within ``margin`` of an obstacle (inside it for 0): ``[B, NX, NY]`` bool, for cell
+    centres ``xs [1|B, NX]`` and ``ys [1|B, NY]``.
 
     Separable in x and y (outer products of per-axis terms), so it costs B x obstacles x cells additions and
     no per-point gathers. Rectangles grow by ``margin`` as boxes (square corners, slightly more than the
     rounded true offset); padding slots (far away, size 0) cover nothing.
     """
     cx, cy, radius = circles[..., 0, None], circles[..., 1, None], circles[..., 2, None]  # [B, C, 1]
+    xs, ys = xs[:, None, :], ys[:, None, :]  # [1|B, 1, X], [1|B, 1, Y]
     reach = torch.where(radius > 0, radius + margin, torch.zeros_like(radius)) ** 2
     near_circle = ((xs - cx) ** 2)[..., :, None] + ((ys - cy) ** 2)[..., None, :] < reach[..., None]  # [B, C, X, Y]
     x_lo, y_lo, x_hi, y_hi = (rectangles[..., i, None] for i in range(4))  # [B, R, 1]

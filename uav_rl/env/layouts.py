@@ -20,6 +20,11 @@ from uav_rl.env.maps import PAD_THRESHOLD, MapError, MapSpec, obstacle_tensors
 from uav_rl.env.moving import MovingTensors, moving_specs, moving_tensors, shortest_segment
 from uav_rl.env.step import World
 
+WINDOW_PAD = 60.0
+"""Free room, m, beyond the region where the generator places obstacles (the start-goal box grown by
+``random.margin``) that a random layout's field window keeps on every side: a 450 m goal gives a 690 m square,
+69² cells at 10 m instead of the bounds' 110² (fast marching costs about the cells)."""
+
 
 def world_tensordict(world: World) -> TensorDict:
     """A :class:`World` as the env's ``world`` entry (batch size = its leading dim)."""
@@ -118,13 +123,28 @@ class RandomPool(LayoutSource):
     def __init__(self, spec: MapSpec, config: EnvConfig, num_envs: int, device: torch.device) -> None:
         super().__init__(spec, config, num_envs, device)
         self._pool: TensorDict | None = None  # unused worlds, in order
-        self._pool_fields: torch.Tensor | None = None  # [pool, X, Y]
+        self._pool_fields: GeodesicField | None = None  # [pool, X, Y] and their origins [pool, 2]
         self._pool_next = 0
         self._in_flight = self._empty(num_envs)  # the worlds last handed to each env
+        random = config.random
+        side = random.goal_distance[1] + 2 * (random.margin + WINDOW_PAD)
+        (x_lo, x_hi), (y_lo, y_hi) = spec.bounds
+        self._window_side = side if config.geodesic.window and side < max(x_hi - x_lo, y_hi - y_lo) else None
         if config.needs_field:
-            shape = grid_shape(self.bounds, config.geodesic.resolution)
+            resolution = config.geodesic.resolution
+            shape = (grid_shape(self.bounds, resolution) if self._window_side is None
+                     else (math.ceil(self._window_side / resolution),) * 2)
             self.field = GeodesicField(torch.full((num_envs, *shape), math.inf, device=device),
-                                       self.bounds[:, :2].clone(), config.geodesic.resolution)
+                                       self.bounds[:, :2].repeat(num_envs, 1), resolution)
+
+    def _field_of(self, goal: torch.Tensor, circles: torch.Tensor, rectangles: torch.Tensor) -> GeodesicField:
+        """Each layout's field on a window around its start and goal (``WINDOW_PAD``), not the whole bounds."""
+        window = None
+        if self._window_side is not None:
+            start = torch.tensor([self.spec.start], dtype=goal.dtype, device=goal.device)
+            window = ((start + goal) / 2, self._window_side)
+        return geodesic_field(circles, rectangles, goal, self.goal_radius, self.bounds, self.config.geodesic,
+                              window=window)
 
     def _empty(self, count: int) -> TensorDict:
         random, dev = self.config.random, self.device
@@ -147,17 +167,20 @@ class RandomPool(LayoutSource):
                 rest = slice(self._pool_next, None)
                 fresh = TensorDict.cat([self._pool[rest], fresh])
                 if fresh_fields is not None and self._pool_fields is not None:
-                    fresh_fields = torch.cat([self._pool_fields[rest], fresh_fields])
+                    kept = self._pool_fields
+                    fresh_fields = fresh_fields._replace(distance=torch.cat([kept.distance[rest], fresh_fields.distance]),
+                                                         origin=torch.cat([kept.origin[rest], fresh_fields.origin]))
             self._pool, self._pool_fields, self._pool_next = fresh, fresh_fields, 0
         taken = slice(self._pool_next, self._pool_next + count)
         self._pool_next += count
         rows = self._pool[taken]
         self._in_flight[index] = rows
         if self.field is not None and self._pool_fields is not None:
-            self.field.distance[index] = self._pool_fields[taken]
+            self.field.distance[index] = self._pool_fields.distance[taken]
+            self.field.origin[index] = self._pool_fields.origin[taken]
         return rows
 
-    def _generate(self, count: int, generator: torch.Generator) -> tuple[TensorDict, torch.Tensor | None]:
+    def _generate(self, count: int, generator: torch.Generator) -> tuple[TensorDict, GeodesicField | None]:
         spec, random, dev = self.spec, self.config.random, self.device
         layouts = random_layouts(count, random, generator=generator, start=spec.start, bounds=spec.bounds, device=dev)
         worlds = self._empty(count)
@@ -168,7 +191,7 @@ class RandomPool(LayoutSource):
             worlds["moving"] = TensorDict(patrols._asdict(), batch_size=[count])
         fields = None
         if self.config.needs_field:
-            fields = self._field_of(layouts.goal, layouts.circles, layouts.rectangles).distance
+            fields = self._field_of(layouts.goal, layouts.circles, layouts.rectangles)
         return worlds, fields
 
     def worlds(self, index: torch.Tensor) -> World:
@@ -210,7 +233,7 @@ class RandomPool(LayoutSource):
             self.field = self._field_of(world.goal, world.circles, world.rectangles)
             if self._pool is not None:
                 pool_world = World.from_tensordict(self._pool)
-                self._pool_fields = self._field_of(pool_world.goal, pool_world.circles, pool_world.rectangles).distance
+                self._pool_fields = self._field_of(pool_world.goal, pool_world.circles, pool_world.rectangles)
 
 
 def layout_source(map: MapSpec | str, config: EnvConfig, num_envs: int, device: torch.device) -> LayoutSource:

@@ -222,7 +222,9 @@ class UAVEnv(EnvBase):
             return observe(uav, world, advance_world(world, step_count.to(position.dtype)), self._params)
         params = self._params
         if params.field is not None and params.field.distance.shape[0] == n:  # one field per env
-            params = params._replace(field=params.field._replace(distance=params.field.distance[index]))
+            field = params.field
+            origin = field.origin[index] if field.origin.shape[0] == n else field.origin
+            params = params._replace(field=field._replace(distance=field.distance[index], origin=origin))
         world = self.layout_source.worlds(index)
         uav = UAVState(position[index], heading[index], step_count[index])
         rows = observe(uav, world, advance_world(world, uav.step_count.to(position.dtype)), params)
