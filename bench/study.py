@@ -49,6 +49,7 @@ STAGES: dict[str, tuple[list[str], str]] = {
                   "algo.fd.critic_heads=shared,per_segment", "seed=0,1,2", "total_frames=65536"],
                  "FD-PPO on mixed: k x segment weights x critic, 3 seeds, 65k frames"),
     "generalist": (["env=random", "env.observation=sensor,sensor_geodesic", "env.reward.shaping=none,geodesic",
+                    "env.geodesic.inflation=5", "env.geodesic.inflation_speed=0.25",
                     "seed=0,1,2", "total_frames=300000", "eval.episodes=100", "eval.interval_frames=32768"],
                    "the generalist: FD-PPO on random maps (sensor vs + geodesic cue x geodesic shaping), 3 seeds, "
                    "300k frames, flown on the held-out suite"),
@@ -58,6 +59,10 @@ STAGES: dict[str, tuple[list[str], str]] = {
                        "the geodesic cue with a 10-15 m no-go margin: FD-PPO on random maps (sensor_geodesic, "
                        "inflation 10 / 15 m at front speed 0.1 x geodesic shaping), 5 seeds, 300k frames, flown on "
                        "the held-out suite"),
+    "generalist_long": (["env=random", "seed=0,1,2,3,4", "total_frames=1000000", "eval.episodes=200",
+                         "eval.interval_frames=65536"],
+                        "the generalist default (sensor_geodesic, 10 m margin, geodesic shaping) trained longer: "
+                        "FD-PPO on random maps, 5 seeds, 1M frames, flown on the held-out suite"),
     "paper_paths": (["env=mixed,dense", "env.observation=sensor,sensor_geodesic", "seed=0,1,2,3,4",
                      "total_frames=200000"],
                     "path optimality on the paper maps: FD-PPO per map with the paper's reward, the sensor "
@@ -66,8 +71,9 @@ STAGES: dict[str, tuple[list[str], str]] = {
     "moving": (["env=mixed_moving,dense_moving", "algo=ppo,fdppo", "seed=0,1,2,3,4"],
                "PPO and FD-PPO on the paper maps with four patrols each (sensor + the 4 nearest patrols), 5 seeds, "
                "100k frames"),
-    "generalist_moving": (["env=random", "env.random.num_moving=[0,4]", "env.observed_moving=4",
-                           "env.reward.shaping=geodesic", "seed=0,1,2", "total_frames=300000", "eval.episodes=100",
+    "generalist_moving": (["env=random", "env.observation=sensor", "env.random.num_moving=[0,4]",
+                           "env.observed_moving=4", "env.reward.shaping=geodesic", "env.geodesic.inflation=5",
+                           "env.geodesic.inflation_speed=0.25", "seed=0,1,2", "total_frames=300000", "eval.episodes=100",
                            "eval.interval_frames=32768"],
                           "the generalist with patrols in its curriculum: FD-PPO on random maps with 0-4 patrols "
                           "(sensor + 4 nearest patrols, geodesic shaping), 3 seeds, 300k frames, flown on the "
@@ -88,7 +94,7 @@ REWARD_LEARNERS = ("ppo", "ppo_returns", "ppo_symlog", "ppo_popart", "fdppo", "f
 # Stages reported per suite by report_suites (a trained generalist flown on frozen suites), not by report_stage.
 SUITE_STAGES = {"generalist_moving": ("heldout", "moving", "paper")}
 # Stages reported per variant by report_generalist (trained on random maps, flown on the held-out and paper suites).
-GENERALIST_STAGES = ("generalist", "generalist_cue")
+GENERALIST_STAGES = ("generalist", "generalist_cue", "generalist_long")
 # Table 2 of the paper (one unpublished map; 200 test episodes).
 PAPER_TABLE2 = {"fdppo": (29.59, 377.75, 97.5), "ppo": (18.36, 431.82, 91.9)}
 
@@ -259,12 +265,12 @@ def report_generalist(stage: str, jobs: int) -> None:
     figures = []
     for run in runs:
         values = dict(o.split("=", 1) for o in run.overrides)
-        label = ", ".join(f"{key.split('.')[-1]}={values.get(key)}" for key in keys)
+        label = ", ".join(f"{key.split('.')[-1]}={values.get(key)}" for key in keys) or "env=random (defaults)"
         entries = flown[run.path]["entries"]
         per_group.setdefault(label, []).append((entries["heldout"], entries["paper"], resolve_checkpoint(run.path)))
         seconds_by_group.setdefault(label, []).append(run.summary["wall_time_s"])
         if run.summary["seed"] == 0:
-            name = f"{stage}_" + "_".join(f"{key.split('.')[-1]}-{values.get(key)}" for key in keys) + ".png"
+            name = "_".join([stage, *(f"{key.split('.')[-1]}-{values.get(key)}" for key in keys)]) + ".png"
             panels = flown[run.path]["panels"]
             if panels is not None:
                 plot_suite(panels["heldout"], path=DOCS / "figures" / name)

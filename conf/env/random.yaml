@@ -1,14 +1,22 @@
-# The generalist's training set (uav_rl/env/maps.py): a new random layout every episode, goals 250-450 m away
-# in any direction the bounds allow, 0-12 circles, 0-5 boxes and 0-2 concave structures (U-shapes, dead-end
-# corridors, walls with one gap). Training uses the sensor observation (body-frame goal bearing and a 16-ray
-# range finder); env.observation=sensor_geodesic adds the geodesic distance-to-goal cue.
+# The generalist's training set (uav_rl/env/generator.py): a new random layout every episode, goals 250-450 m
+# away in any direction the bounds allow, 0-12 circles, 0-5 boxes and 0-2 concave structures (U-shapes,
+# dead-end corridors, walls with one gap). The generalist observes the sensor (body-frame goal bearing, 16 rays)
+# and the geodesic cue (distance to the goal around the obstacles and its descent direction), from a field whose
+# front slows to 0.1 within 10 m of an obstacle, and learns with geodesic potential-based shaping: the best of
+# the variants compared in docs/RESULTS.md ("The generalist"). observation=sensor, reward.shaping=none is the
+# reactive baseline.
 defaults:
   - base_env
   - _self_
 
 map: random
 num_envs: 128
-observation: sensor
+observation: sensor_geodesic
+reward:
+  shaping: geodesic
+geodesic:
+  inflation: 10.0
+  inflation_speed: 0.1
 random:
   num_circles: [0, 12]
   num_rectangles: [0, 5]
