@@ -68,6 +68,11 @@ STAGES: dict[str, tuple[list[str], str]] = {
                     "path optimality on the paper maps: FD-PPO per map with the paper's reward, the sensor "
                     "observation vs + the geodesic cue (default field: 5 m margin at front speed 0.25), 5 seeds, "
                     "200k frames, flown against hybrid A* from the same headings"),
+    "paper_paths_shaping": (["env=mixed,dense", "env.observation=sensor_geodesic", "env.reward.shaping=geodesic",
+                             "env.reward.near_obstacle=-1,0", "seed=0,1,2,3,4", "total_frames=200000"],
+                            "path optimality on the paper maps, options beyond the paper's reward: FD-PPO per map "
+                            "with the geodesic cue and geodesic shaping, the near-obstacle penalty kept (-1) or off "
+                            "(0), 5 seeds, 200k frames, flown against hybrid A* from the same headings"),
     "moving": (["env=mixed_moving,dense_moving", "algo=ppo,fdppo", "seed=0,1,2,3,4"],
                "PPO and FD-PPO on the paper maps with four patrols each (sensor + the 4 nearest patrols), 5 seeds, "
                "100k frames"),
@@ -95,6 +100,8 @@ REWARD_LEARNERS = ("ppo", "ppo_returns", "ppo_symlog", "ppo_popart", "fdppo", "f
 SUITE_STAGES = {"generalist_moving": ("heldout", "moving", "paper")}
 # Stages reported per variant by report_generalist (trained on random maps, flown on the held-out and paper suites).
 GENERALIST_STAGES = ("generalist", "generalist_cue", "generalist_long")
+# Stages of per-map runs each flown on its own map against hybrid A* by report_paper_paths.
+PAPER_PATH_STAGES = ("paper_paths", "paper_paths_shaping")
 # Table 2 of the paper (one unpublished map; 200 test episodes).
 PAPER_TABLE2 = {"fdppo": (29.59, 377.75, 97.5), "ppo": (18.36, 431.82, 91.9)}
 
@@ -323,10 +330,9 @@ def report_generalist(stage: str, jobs: int) -> None:
 PAPER_PATH_PLANNER_EPISODES = 8
 
 
-def report_paper_paths(jobs: int) -> None:
+def report_paper_paths(stage: str, jobs: int) -> None:
     """Fly each per-map run's best.pt on its own map; per (map, variant) the means over seeds of success, path,
     path / lower bound and path / hybrid A* from the same headings (the issue's target: <= 1.05)."""
-    stage = "paper_paths"
     _, title = STAGES[stage]
     runs = sorted(find_runs([sweep_dir(stage)]), key=lambda r: (r.group, r.summary["seed"]))
     keys = [key for key in varied(stage) if key != "env"]
@@ -618,8 +624,8 @@ def main() -> None:
             continue  # reported together below
         if stage in GENERALIST_STAGES:
             report_generalist(stage, args.jobs)
-        elif stage == "paper_paths":
-            report_paper_paths(args.jobs)
+        elif stage in PAPER_PATH_STAGES:
+            report_paper_paths(stage, args.jobs)
         elif stage in SUITE_STAGES:
             report_suites(stage, args.jobs)
         elif stage == "moving":
