@@ -32,6 +32,8 @@ from uav_rl.env.maps import load_map
 from uav_rl.env.uav_env import REWARD_TERM_KEYS
 from uav_rl.planners import plan
 
+SEARCHED: dict = {}
+
 
 @torch.no_grad()
 def fly(env: UAVEnv, act, gamma: float) -> dict[str, float]:
@@ -68,7 +70,10 @@ def compare_run(run: Path, headings: int) -> tuple[str, list[dict[str, float]], 
         env = UAVEnv(config.env.map, 1, seed=0, reward_terms=True, **config.env.env_fields())
         with set_exploration_type(ExplorationType.DETERMINISTIC):
             learned.append(fly(env, lambda td, t, actor=actor: actor(td), gamma))
-        reference = plan(spec, initial_heading=heading, env_config=env.config)
+        key = (spec, heading)
+        if key not in SEARCHED:  # the same map and heading for every seed's run: searched once
+            SEARCHED[key] = plan(spec, initial_heading=heading, env_config=env.config)
+        reference = SEARCHED[key]
         if reference.success:
             rates = reference.yaw_rates
 
