@@ -3,7 +3,8 @@
     python bench/generalist_cost.py [--layouts 64] [--repeats 3]
 
 Times (best of ``repeats``, one torch thread) the random-layout generator with the default and the
-generalist ranges (``conf/env/random.yaml``), the fast-marching field per layout at 10 m and 5 m, and
+generalist ranges (``conf/env/random.yaml``), the fast-marching field per layout at 10 m and 5 m over the
+bounds and on a random layout's window (what ``RandomPool`` marches), and
 random-action env steps/s with the ``sensor`` and the ``sensor_geodesic`` observation (+ shaping) on a
 fixed map and on random maps. Writes docs/PERFORMANCE.md section generalist-cost.
 """
@@ -24,6 +25,7 @@ from uav_rl.env import UAVEnv
 from uav_rl.env.config import GeodesicConfig, RandomMapConfig
 from uav_rl.env.fields import geodesic_field
 from uav_rl.env.generator import random_layouts
+from uav_rl.env.layouts import WINDOW_PAD
 
 STEPS = 100  # env steps per timed rollout
 
@@ -58,9 +60,18 @@ def main() -> None:
                                                                          layouts.goal, radius, bounds, c))
         lines.append(f"| geodesic field, {resolution:g} m grid ({int(1100 / resolution)}² cells, scikit-fmm) | "
                      f"{1000 * seconds / args.layouts:.2f} |")
+    side = generalist.goal_distance[1] + 2 * (generalist.margin + WINDOW_PAD)
+    window = (layouts.goal / 2, side)  # around the start (0, 0) and the goal, as RandomPool marches it
+    seconds = best_of(args.repeats, lambda: geodesic_field(layouts.circles, layouts.rectangles, layouts.goal, radius,
+                                                           bounds, GeodesicConfig(), window=window))
+    lines.append(f"| geodesic field, 10 m grid, {side:g} m window of a random layout ({int(side / 10)}² cells) | "
+                 f"{1000 * seconds / args.layouts:.2f} |")
     lines += ["", "| env (random actions, partial resets) | N | sensor steps/s | sensor_geodesic + shaping steps/s | ratio |",
               "|---|---|---|---|---|"]
-    for map_name, extra in (("mixed", {}), ("random", {"random": generalist})):
+    cases = (("mixed", {}), ("random", {"random": generalist}),
+             ("random, whole-bounds field", {"random": generalist, "geodesic": {"window": False}}))
+    for label, extra in cases:
+        map_name = label.split(",")[0]
         for n in (32, 1024):
             rates = []
             for observation, reward in (("sensor", {}), ("sensor_geodesic", {"shaping": "geodesic"})):
@@ -68,7 +79,7 @@ def main() -> None:
                 env.rollout(10, break_when_any_done=False)
                 seconds = best_of(args.repeats, lambda e=env: e.rollout(STEPS, break_when_any_done=False))
                 rates.append(n * STEPS / seconds)
-            lines.append(f"| {map_name} | {n} | {rates[0]:,.0f} | {rates[1]:,.0f} | {rates[1] / rates[0]:.2f} |")
+            lines.append(f"| {label} | {n} | {rates[0]:,.0f} | {rates[1]:,.0f} | {rates[1] / rates[0]:.2f} |")
     body = "\n".join(lines)
     print(body)
     if not args.no_write:

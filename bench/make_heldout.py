@@ -1,6 +1,7 @@
 """Generate the frozen ``heldout`` and ``moving`` benchmark suites (uav_rl/benchmarks/<suite>/*.yaml) once.
 
     python bench/make_heldout.py [--suite heldout|moving] [--force]
+    python bench/make_heldout.py --out DIR --seed-base 9000000 --per-tier 12   # a fresh suite of the same kind
 
 Four tiers of six maps, none of them ever used for training (seeds far from any training seed, and the
 files are read only by ``uav_rl.benchmark``): sparse (0-5 obstacles), medium (6-11), dense (12-20) and traps
@@ -102,6 +103,10 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--force", action="store_true", help="overwrite the frozen suite (changes the benchmark)")
     parser.add_argument("--suite", choices=("heldout", "moving"), default="heldout")
+    parser.add_argument("--out", type=Path, help="heldout: write the maps here instead (a confirmation suite "
+                        "from other seeds, never committed, for a model selected on the frozen one)")
+    parser.add_argument("--seed-base", type=int, default=SEED_BASE, help="heldout: seed of the first tier")
+    parser.add_argument("--per-tier", type=int, default=PER_TIER, help="heldout: maps per tier")
     args = parser.parse_args()
     if args.suite == "moving":
         folder = SUITES / "moving"
@@ -110,24 +115,26 @@ def main() -> int:
             return 2
         print(f"wrote {moving_suite(folder)} moving maps to {folder}")
         return 0
-    heldout = SUITES / "heldout"
+    heldout = args.out or SUITES / "heldout"
     if any(heldout.glob("*.yaml")) and not args.force:
-        print(f"error: {heldout} already holds the frozen suite; --force regenerates it", file=sys.stderr)
+        print(f"error: {heldout} already holds a suite; --force regenerates it", file=sys.stderr)
         return 2
-    (SUITES / "paper").mkdir(parents=True, exist_ok=True)
-    for name in ("simple", "mixed", "dense"):
-        write(SUITES / "paper" / f"{name}.yaml", BUILTIN_MAPS[name], f"the paper's {name} map (uav_rl.env.maps)")
+    if args.out is None:
+        (SUITES / "paper").mkdir(parents=True, exist_ok=True)
+        for name in ("simple", "mixed", "dense"):
+            write(SUITES / "paper" / f"{name}.yaml", BUILTIN_MAPS[name], f"the paper's {name} map (uav_rl.env.maps)")
     heldout.mkdir(parents=True, exist_ok=True)
     number = 0
     for tier_index, (tier, config) in enumerate(TIERS.items()):
-        layouts = random_layouts(PER_TIER, config, generator=torch.Generator().manual_seed(SEED_BASE + tier_index))
-        for i in range(PER_TIER):
+        seed = args.seed_base + tier_index
+        layouts = random_layouts(args.per_tier, config, generator=torch.Generator().manual_seed(seed))
+        for i in range(args.per_tier):
             name = f"{number:02d}_{tier}"
             spec = spec_of(layouts, i, name)
             write(heldout / f"{name}.yaml", spec, f"held-out map {name}: bench/make_heldout.py, seed "
-                  f"{SEED_BASE + tier_index}, layout {i}; {len(spec.circles)} circles, {len(spec.rectangles)} boxes")
+                  f"{seed}, layout {i}; {len(spec.circles)} circles, {len(spec.rectangles)} boxes")
             number += 1
-    print(f"wrote {number} held-out maps to {heldout} and 3 paper maps to {SUITES / 'paper'}")
+    print(f"wrote {number} held-out maps to {heldout}" + ("" if args.out else f" and 3 paper maps to {SUITES / 'paper'}"))
     return 0
 
 
