@@ -63,6 +63,11 @@ STAGES: dict[str, tuple[list[str], str]] = {
                          "eval.interval_frames=65536"],
                         "the generalist default (sensor_geodesic, 10 m margin, geodesic shaping) trained longer: "
                         "FD-PPO on random maps, 5 seeds, 1M frames, flown on the held-out suite"),
+    "generalist_capacity": (["env=random", "env.n_rays=16,32", "algo.hidden_sizes=[64,64],[128,128]",
+                             "seed=0,1,2,3,4", "total_frames=300000", "eval.episodes=100",
+                             "eval.interval_frames=32768"],
+                            "what the generalist sees and holds: the env=random default with 16 or 32 rays x "
+                            "64x64 or 128x128 networks, 5 seeds, 300k frames, flown on the held-out suite"),
     "paper_paths": (["env=mixed,dense", "env.observation=sensor,sensor_geodesic", "seed=0,1,2,3,4",
                      "total_frames=200000"],
                     "path optimality on the paper maps: FD-PPO per map with the paper's reward, the sensor "
@@ -99,7 +104,7 @@ REWARD_LEARNERS = ("ppo", "ppo_returns", "ppo_symlog", "ppo_popart", "fdppo", "f
 # Stages reported per suite by report_suites (a trained generalist flown on frozen suites), not by report_stage.
 SUITE_STAGES = {"generalist_moving": ("heldout", "moving", "paper")}
 # Stages reported per variant by report_generalist (trained on random maps, flown on the held-out and paper suites).
-GENERALIST_STAGES = ("generalist", "generalist_cue", "generalist_long")
+GENERALIST_STAGES = ("generalist", "generalist_cue", "generalist_long", "generalist_capacity")
 # Stages of per-map runs each flown on its own map against hybrid A* by report_paper_paths.
 PAPER_PATH_STAGES = ("paper_paths", "paper_paths_shaping")
 # Table 2 of the paper (one unpublished map; 200 test episodes).
