@@ -282,7 +282,8 @@ def report_generalist(stage: str, jobs: int) -> None:
         per_group.setdefault(label, []).append((entries["heldout"], entries["paper"], resolve_checkpoint(run.path)))
         seconds_by_group.setdefault(label, []).append(run.summary["wall_time_s"])
         if run.summary["seed"] == 0:
-            name = "_".join([stage, *(f"{key.split('.')[-1]}-{values.get(key)}" for key in keys)]) + ".png"
+            name = "_".join([stage, *(f"{key.split('.')[-1]}-{values.get(key)}" for key in keys)])
+            name = name.replace("[", "").replace("]", "").replace(",", "x") + ".png"  # [64,64] -> 64x64
             panels = flown[run.path]["panels"]
             if panels is not None:
                 plot_suite(panels["heldout"], path=DOCS / "figures" / name)
