@@ -22,4 +22,4 @@ def test_it_flies_a_paper_map_it_never_trained_on() -> None:
     config.env.map = "mixed"
     env, actor = build.policy_for(state, config, num_envs=8, seed=1, device=torch.device("cpu"))
     results = run_episodes(env, actor)
-    assert results.success.all()  # 8 seeded headings (the benchmark measures the rate: 99 % on mixed)
+    assert results.success.all()  # 8 seeded headings (the benchmark measures the rate: 100 % on mixed)
