@@ -71,6 +71,13 @@ def test_paper_experiment_uses_paper_observation() -> None:
     assert cfg.algo.name == "fdppo" and cfg.algo.fd.weights == "uniform" and cfg.algo.epochs == 80
 
 
+def test_generalist_experiment_is_the_random_map_recipe() -> None:
+    cfg = make_config("experiment=generalist")
+    assert (cfg.env.map, cfg.env.observation, cfg.env.reward.shaping) == ("random", "sensor_geodesic", "geodesic")
+    assert (cfg.env.geodesic.inflation, cfg.env.geodesic.inflation_speed) == (10.0, 0.1)
+    assert cfg.env.n_rays == 32 and list(cfg.algo.hidden_sizes) == [128, 128] and cfg.algo.name == "fdppo"
+
+
 def test_cli_tiny_run_writes_every_output(tmp_path: Path) -> None:
     run_dir = tmp_path / "run"
     result = subprocess.run(
