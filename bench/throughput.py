@@ -8,7 +8,8 @@ hyper-parameters (the defaults plus the Hydra OVERRIDEs: N x T frames per batch,
 networks) for ``--frames`` frames, without evaluations (they are the same for all; time_to_solve.py counts
 them): our trainer (``uav_rl.train.Trainer``, PPO and FD-PPO), Stable-Baselines3 PPO through a VecEnv over
 the same batched env (bench/sb3_peer.py's adapter), and bench/bare_ppo.py (plain torch, the ceiling). Our
-PPO also runs on ``random`` maps (the generalist's training set) and, with ``--compiled``, with the
+PPO also runs on ``random`` maps (the generalist's training set: with the sensor observation, and with the
+``env=random`` defaults, the geodesic cue and shaping) and, with ``--compiled``, with the
 compiled env step (``env.compile=true``). Runners interleave over ``--rounds`` rounds; the best round of
 each is reported. Writes docs/PERFORMANCE.md (section throughput-<env>).
 """
@@ -105,7 +106,10 @@ def main() -> None:
         runners["sb3 ppo"] = (sb3, bench_config("algo=ppo", *common))
     if args.compiled:
         runners["uav-rl ppo, compiled env"] = (ours, bench_config("algo=ppo", *common, "env.compile=true"))
-    runners["uav-rl ppo, random maps"] = (ours, bench_config("algo=ppo", *common, "env=random"))
+    # random maps: the layouts alone (sensor observation), and the generalist default (+ the geodesic field)
+    runners["uav-rl ppo, random maps"] = (ours, bench_config("algo=ppo", *common, "env=random", "env.observation=sensor",
+                                                             "env.reward.shaping=none"))
+    runners["uav-rl ppo, random maps, geodesic cue + shaping"] = (ours, bench_config("algo=ppo", *common, "env=random"))
     best: dict[str, dict[str, float]] = {}
     first: dict[str, dict[str, float]] = {}
     for round_ in range(args.rounds):
@@ -135,7 +139,9 @@ def main() -> None:
         ratios += [f"uav-rl ppo / sb3: {fps['uav-rl ppo'] / fps['sb3 ppo']:.2f}x frames/s (target >= 3x)",
                    f"uav-rl fdppo / sb3: {fps['uav-rl fdppo'] / fps['sb3 ppo']:.2f}x",
                    f"bare torch / sb3: {fps['bare torch ppo'] / fps['sb3 ppo']:.2f}x"]
-    ratios.append(f"random maps / {args.env}: {fps['uav-rl ppo, random maps'] / fps['uav-rl ppo']:.2f}x (target >= 0.67x)")
+    ratios.append(f"random maps / {args.env}: {fps['uav-rl ppo, random maps'] / fps['uav-rl ppo']:.2f}x (target >= 0.67x); "
+                  f"with the geodesic cue + shaping (the generalist default): "
+                  f"{fps['uav-rl ppo, random maps, geodesic cue + shaping'] / fps['uav-rl ppo']:.2f}x")
     if args.compiled:
         cold = first["uav-rl ppo, compiled env"]
         ratios.append(f"compiled env / eager: {fps['uav-rl ppo, compiled env'] / fps['uav-rl ppo']:.2f}x in its best "
