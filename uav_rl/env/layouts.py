@@ -129,7 +129,7 @@ class RandomPool(LayoutSource):
         random = config.random
         side = random.goal_distance[1] + 2 * (random.margin + WINDOW_PAD)
         (x_lo, x_hi), (y_lo, y_hi) = spec.bounds
-        self._window_side = side if config.geodesic.window and side < max(x_hi - x_lo, y_hi - y_lo) else None
+        self._window_side = side if config.geodesic.window and side < min(x_hi - x_lo, y_hi - y_lo) else None
         if config.needs_field:
             resolution = config.geodesic.resolution
             shape = (grid_shape(self.bounds, resolution) if self._window_side is None
