@@ -27,12 +27,10 @@ from common import DOCS, write_section
 
 from uav_rl import build
 from uav_rl import checkpoint as ckpt
+from uav_rl.benchmark import reference_plan
 from uav_rl.env import UAVEnv
 from uav_rl.env.maps import load_map
 from uav_rl.env.uav_env import REWARD_TERM_KEYS
-from uav_rl.planners import plan
-
-SEARCHED: dict = {}
 
 
 @torch.no_grad()
@@ -62,18 +60,15 @@ def compare_run(run: Path, headings: int) -> tuple[str, list[dict[str, float]], 
     config = build.stored_config(state)
     spec = load_map(config.env.map)
     gamma = config.algo.gamma
+    _, actor = build.policy_for(state, config, num_envs=1, seed=0, device=torch.device("cpu"))
     learned, searched = [], []
     for i in range(headings):
         heading = 2 * math.pi * i / headings
         config.env.initial_heading = heading
-        _, actor = build.policy_for(state, config, num_envs=1, seed=0, device=torch.device("cpu"))
         env = UAVEnv(config.env.map, 1, seed=0, reward_terms=True, **config.env.env_fields())
         with set_exploration_type(ExplorationType.DETERMINISTIC):
-            learned.append(fly(env, lambda td, t, actor=actor: actor(td), gamma))
-        key = (spec, heading)
-        if key not in SEARCHED:  # the same map and heading for every seed's run: searched once
-            SEARCHED[key] = plan(spec, initial_heading=heading, env_config=env.config)
-        reference = SEARCHED[key]
+            learned.append(fly(env, lambda td, t: actor(td), gamma))
+        reference = reference_plan(spec, heading, env.config)  # memoised: every seed's run has the same headings
         if reference.success:
             rates = reference.yaw_rates
 

@@ -29,7 +29,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import DOCS, git_revision, write_section
 
-from uav_rl.benchmark import benchmark_checkpoint, benchmark_suites, markdown_report, suite_maps
+from uav_rl.benchmark import benchmark_suites, markdown_report
 from uav_rl.checkpoint import resolve_checkpoint
 from uav_rl.compare import Improvement, find_runs, group_rows, improvements, markdown_table, write_curves
 from uav_rl.config import BenchmarkConfig
@@ -241,6 +241,12 @@ def varied(stage: str) -> list[str]:
             if not o.startswith("seed=") and expected_runs([o]) > 1]
 
 
+def variant_label(run, keys: list[str]) -> str:
+    """``inflation=10, shaping=geodesic``: a run's values of the swept ``keys`` (last part of each key)."""
+    values = dict(o.split("=", 1) for o in run.overrides)
+    return ", ".join(f"{key.split('.')[-1]}={values.get(key)}" for key in keys)
+
+
 def fly_runs(runs: list, stage: str, settings: dict[str, BenchmarkConfig], jobs: int) -> dict[Path, dict]:
     """Each run's best.pt on every suite of ``settings``, ``jobs`` runs at a time, cached per run in
     ``benchmark_<stage>.json`` (the report then reruns in seconds); seed-0 runs also return their panels."""
@@ -277,7 +283,7 @@ def report_generalist(stage: str, jobs: int) -> None:
     figures = []
     for run in runs:
         values = dict(o.split("=", 1) for o in run.overrides)
-        label = ", ".join(f"{key.split('.')[-1]}={values.get(key)}" for key in keys) or "env=random (defaults)"
+        label = variant_label(run, keys) or "env=random (defaults)"
         entries = flown[run.path]["entries"]
         per_group.setdefault(label, []).append((entries["heldout"], entries["paper"], resolve_checkpoint(run.path)))
         seconds_by_group.setdefault(label, []).append(run.summary["wall_time_s"])
@@ -346,8 +352,7 @@ def report_paper_paths(stage: str, jobs: int) -> None:
     flown = fly_runs(runs, stage, settings, jobs)
     cells: dict[tuple[str, str], list[dict]] = {}
     for run in runs:
-        values = dict(o.split("=", 1) for o in run.overrides)
-        label = ", ".join(f"{key.split('.')[-1]}={values.get(key)}" for key in keys)
+        label = variant_label(run, keys)
         own = next(row for row in flown[run.path]["entries"]["paper"]["maps"] if row["map"] == run.summary["env"])
         cells.setdefault((run.summary["env"], label), []).append(own)
     lines = ["| map | variant | seeds | success % | path m | path / lower bound | path / hybrid A* (min-max over seeds) |",
@@ -376,27 +381,20 @@ def report_suites(stage: str, jobs: int) -> None:
     """Fly every run's best.pt of ``stage`` on each of its suites; per suite the mean over maps, per run."""
     _, title = STAGES[stage]
     suites = SUITE_STAGES[stage]
-    runs = find_runs([sweep_dir(stage)])
+    runs = sorted(find_runs([sweep_dir(stage)]), key=lambda r: r.summary["seed"])
     settings = BenchmarkConfig(episodes=GENERALIST_EPISODES, planner_episodes=GENERALIST_PLANNER_EPISODES)
+    flights = fly_runs(runs, stage, dict.fromkeys(suites, settings), jobs)
     header = "| run | " + " | ".join(f"{suite}: success % · maps ≥ 97.5 % · path/A* · SPL · moving hit %"
                                       for suite in suites) + " | training s |"
     lines = [header, "|---" * (len(suites) + 2) + "|"]
     entries = []
-    for run in sorted(runs, key=lambda r: r.summary["seed"]):
-        source = resolve_checkpoint(run.path)
-        cached = run.path / f"benchmark_{stage}.json"
-        if cached.is_file():
-            flown = json.loads(cached.read_text())
-        else:
-            flown = {}
+    for run in runs:
+        flown, panels = flights[run.path]["entries"], flights[run.path]["panels"]
+        if panels is not None and run.summary["seed"] == 0:
             for suite in suites:
-                entry, panels = benchmark_checkpoint(source, suite_maps(suite), settings, torch.device("cpu"))
-                flown[suite] = entry
-                if run.summary["seed"] == 0:
-                    figure = DOCS / "figures" / f"{stage}_{suite}.png"
-                    plot_suite(panels, path=figure)
-                    compact_png(figure)
-            cached.write_text(json.dumps(flown))
+                figure = DOCS / "figures" / f"{stage}_{suite}.png"
+                plot_suite(panels[suite], path=figure)
+                compact_png(figure)
         entries.append((run, flown))
 
         def cell(mean: dict) -> str:

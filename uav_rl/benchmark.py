@@ -34,7 +34,7 @@ from uav_rl.config import (
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.maps import MapSpec, load_map
 from uav_rl.evaluation import EpisodeResults, run_episodes
-from uav_rl.planners import plan, visibility_lower_bound
+from uav_rl.planners import PlanResult, plan, visibility_lower_bound
 from uav_rl.plotting import plot_suite
 
 register_configs()
@@ -73,20 +73,25 @@ def spl(results: EpisodeResults, bound: float) -> float | None:
     return float((results.success.float() * weights).mean())
 
 
-_PLANNED: dict[tuple[MapSpec, float, str], float | None] = {}
+_PLANNED: dict[tuple[MapSpec, float, str], PlanResult] = {}
 
 
-def planner_length(spec: MapSpec, heading: float, env_config: EnvConfig) -> float | None:
-    """Hybrid A*'s path length from ``heading`` (None if it finds none), memoised per process.
+def reference_plan(spec: MapSpec, heading: float, env_config: EnvConfig) -> PlanResult:
+    """Hybrid A*'s search from ``heading``, memoised per process.
 
     Several checkpoints flown on one suite start from the same seeded headings, so a side-by-side benchmark
     or a study's report searches each (map, heading) once; the search is the slow part of a benchmark.
     """
     key = (spec, heading, repr(env_config))
     if key not in _PLANNED:
-        reference = plan(spec, initial_heading=heading, env_config=env_config)
-        _PLANNED[key] = reference.path_length if reference.success else None
+        _PLANNED[key] = plan(spec, initial_heading=heading, env_config=env_config)
     return _PLANNED[key]
+
+
+def planner_length(spec: MapSpec, heading: float, env_config: EnvConfig) -> float | None:
+    """Hybrid A*'s path length from ``heading`` (:func:`reference_plan`), None if it finds none."""
+    reference = reference_plan(spec, heading, env_config)
+    return reference.path_length if reference.success else None
 
 
 def fly_map(state: dict[str, Any], config: TrainConfig, spec: MapSpec, cfg: BenchmarkConfig,
