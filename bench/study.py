@@ -68,6 +68,10 @@ STAGES: dict[str, tuple[list[str], str]] = {
                              "eval.interval_frames=32768"],
                             "what the generalist sees and holds: the env=random default with 16 or 32 rays x "
                             "64x64 or 128x128 networks, 5 seeds, 300k frames, flown on the held-out suite"),
+    "generalist_length": (["env=random", "env.reward.step_cost=0,-0.25,-1", "seed=0,1,2,3,4", "total_frames=300000",
+                           "eval.episodes=100", "eval.interval_frames=32768"],
+                          "a charge per decision (path length, not in the paper): the env=random default with "
+                          "reward.step_cost 0 / -0.25 / -1, 5 seeds, 300k frames, flown on the held-out suite"),
     "paper_paths": (["env=mixed,dense", "env.observation=sensor,sensor_geodesic", "seed=0,1,2,3,4",
                      "total_frames=200000"],
                     "path optimality on the paper maps: FD-PPO per map with the paper's reward, the sensor "
@@ -78,6 +82,11 @@ STAGES: dict[str, tuple[list[str], str]] = {
                             "path optimality on the paper maps, options beyond the paper's reward: FD-PPO per map "
                             "with the geodesic cue and geodesic shaping, the near-obstacle penalty kept (-1) or off "
                             "(0), 5 seeds, 200k frames, flown against hybrid A* from the same headings"),
+    "paper_paths_length": (["env=mixed,dense", "env.observation=sensor_geodesic", "env.reward.step_cost=-1",
+                            "env.reward.near_obstacle=-1,0", "seed=0,1,2,3,4", "total_frames=200000"],
+                           "path optimality on the paper maps with a charge per decision (not in the paper): FD-PPO "
+                           "per map with the geodesic cue and reward.step_cost -1, the near-obstacle penalty kept (-1) "
+                           "or off (0), 5 seeds, 200k frames, flown against hybrid A* from the same headings"),
     "moving": (["env=mixed_moving,dense_moving", "algo=ppo,fdppo", "seed=0,1,2,3,4"],
                "PPO and FD-PPO on the paper maps with four patrols each (sensor + the 4 nearest patrols), 5 seeds, "
                "100k frames"),
@@ -104,9 +113,9 @@ REWARD_LEARNERS = ("ppo", "ppo_returns", "ppo_symlog", "ppo_popart", "fdppo", "f
 # Stages reported per suite by report_suites (a trained generalist flown on frozen suites), not by report_stage.
 SUITE_STAGES = {"generalist_moving": ("heldout", "moving", "paper")}
 # Stages reported per variant by report_generalist (trained on random maps, flown on the held-out and paper suites).
-GENERALIST_STAGES = ("generalist", "generalist_cue", "generalist_long", "generalist_capacity")
+GENERALIST_STAGES = ("generalist", "generalist_cue", "generalist_long", "generalist_capacity", "generalist_length")
 # Stages of per-map runs each flown on its own map against hybrid A* by report_paper_paths.
-PAPER_PATH_STAGES = ("paper_paths", "paper_paths_shaping")
+PAPER_PATH_STAGES = ("paper_paths", "paper_paths_shaping", "paper_paths_length")
 # Table 2 of the paper (one unpublished map; 200 test episodes).
 PAPER_TABLE2 = {"fdppo": (29.59, 377.75, 97.5), "ppo": (18.36, 431.82, 91.9)}
 

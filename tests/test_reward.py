@@ -44,6 +44,7 @@ def values(terms) -> dict[str, float]:
     """The paper's terms and the total; the shaping term of the paper's reward is always exactly 0."""
     named = {name: float(value) for name, value in terms._asdict().items()}
     assert named.pop("shaping") == 0.0
+    assert named.pop("step") == 0.0
     return named | {"total": float(terms.total)}
 
 
@@ -188,6 +189,31 @@ def test_env_reward_terms_sum_to_the_reward(fly):
         torch.testing.assert_close(total, step["reward"])
 
 
+def test_step_cost_charges_every_decision_and_leaves_the_paper_terms() -> None:
+    """reward.step_cost = -0.5: on the same flight each step's reward is 0.5 lower, the paper's terms equal."""
+
+    def flown(step_cost: float):
+        env = UAVEnv("dense", 6, seed=3, reward_terms=True, reward={"step_cost": step_cost})
+        steer = TensorDictModule(lambda step: 0.3 * torch.sin(0.2 * step.float() + torch.arange(6.0)[:, None]),
+                                 in_keys=["step_count"], out_keys=["action"])
+        return env.rollout(60, steer, break_when_any_done=False)
+
+    base, charged = flown(0.0), flown(-0.5)
+    torch.testing.assert_close(charged["next", "position"], base["next", "position"])
+    assert base["next", "done"].any()  # the terminal steps are charged too
+    for term in ("r1", "r2", "r3", "distance", "collision", "shaping"):
+        torch.testing.assert_close(charged["next", "reward_terms", term], base["next", "reward_terms", term])
+    assert (base["next", "reward_terms", "step"] == 0).all()
+    assert (charged["next", "reward_terms", "step"] == -0.5).all()
+    torch.testing.assert_close(charged["next", "reward"], base["next", "reward"] - 0.5)
+
+
+@pytest.mark.parametrize("cost", [0.1, float("nan")])
+def test_step_cost_must_be_finite_and_not_positive(cost: float) -> None:
+    with pytest.raises(ValueError, match=r"^reward.step_cost="):
+        UAVEnv("mixed", 1, reward={"step_cost": cost})
+
+
 @pytest.mark.parametrize("shaping", ["none", "geodesic"])
 def test_reward_scale_multiplies_every_term_on_the_same_trajectory(shaping: str) -> None:
     """reward.scale = 10: each term (and the total) is 10x scale 1's, step for step, on the same flight."""
@@ -202,7 +228,7 @@ def test_reward_scale_multiplies_every_term_on_the_same_trajectory(shaping: str)
     base, scaled = flown(1.0), flown(10.0)
     torch.testing.assert_close(scaled["next", "position"], base["next", "position"])
     assert base["next", "done"].any()  # the goal, collision and bounds terms take part
-    for term in ("r1", "r2", "r3", "distance", "collision", "shaping"):
+    for term in ("r1", "r2", "r3", "distance", "collision", "shaping", "step"):
         torch.testing.assert_close(scaled["next", "reward_terms", term], 10 * base["next", "reward_terms", term])
     torch.testing.assert_close(scaled["next", "reward"], 10 * base["next", "reward"])
 

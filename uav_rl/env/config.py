@@ -48,6 +48,10 @@ class RewardConfig:
     """Metres of geodesic progress worth 1 reward unit in the shaping (ours)."""
     shaping_gamma: float = 0.99
     """γ of the shaping; it should be the learner's discount (the training config sets it to algo.gamma)."""
+    step_cost: float = 0.0
+    """Reward added on every decision, <= 0 (not in the paper; 0 is the paper's reward). The UAV flies speed * dt
+    metres per decision, so a negative value charges path length directly: unlike potential-based shaping,
+    it changes which path is optimal (the lever left by the path-optimality study, docs/RESULTS.md)."""
     scale: float = 1.0
     """Multiplies every term above, the shaping included (the reward-scale study; 1 is the paper's reward)."""
 
@@ -253,9 +257,13 @@ class EnvConfig:
         shaping_on = self.reward.shaping != "none"  # (checked only when used: it follows algo.gamma in training)
         if shaping_on and (not _finite(self.reward.shaping_gamma) or not 0 <= self.reward.shaping_gamma <= 1):
             raise ValueError(f"reward.shaping_gamma={self.reward.shaping_gamma!r}: must be in [0, 1]")
-        for name in ("goal_bonus", "near_obstacle", "not_closer", "out_of_bounds", "c", "a", "collision_penalty"):
+        for name in ("goal_bonus", "near_obstacle", "not_closer", "out_of_bounds", "c", "a", "collision_penalty",
+                     "step_cost"):
             if not _finite(getattr(self.reward, name)):
                 raise ValueError(f"reward.{name}={getattr(self.reward, name)!r}: must be a finite float")
+        if self.reward.step_cost > 0:
+            raise ValueError(f"reward.step_cost={self.reward.step_cost!r}: must be <= 0 (a cost per decision; a "
+                             "positive value pays the UAV for flying longer)")
 
     @property
     def needs_field(self) -> bool:

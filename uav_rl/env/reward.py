@@ -10,7 +10,7 @@ from uav_rl.env.config import RewardConfig
 
 
 class RewardTerms(NamedTuple):
-    """Each term of R = r1 + r2 + r3 + a / d1 + r_collision (+ shaping F), ``[..., 1]`` float."""
+    """Each term of R = r1 + r2 + r3 + a / d1 + r_collision (+ shaping F + step cost), ``[..., 1]`` float."""
 
     r1: torch.Tensor
     r2: torch.Tensor
@@ -18,10 +18,11 @@ class RewardTerms(NamedTuple):
     distance: torch.Tensor
     collision: torch.Tensor
     shaping: torch.Tensor  # 0 unless reward.shaping is on
+    step: torch.Tensor  # reward.step_cost on every decision (0 by default)
 
     @property
     def total(self) -> torch.Tensor:
-        return self.r1 + self.r2 + self.r3 + self.distance + self.collision + self.shaping
+        return self.r1 + self.r2 + self.r3 + self.distance + self.collision + self.shaping + self.step
 
 
 def heuristic_reward(
@@ -58,7 +59,8 @@ def heuristic_reward(
     r3 = torch.where(reached_goal, params.c - decisions.to(goal_distance.dtype) / 2, zero)  # eq. (13)
     distance = params.a / torch.clamp(goal_distance, min=goal_radius)  # eq. (14)
     collision = torch.where(collided, zero + params.collision_penalty, zero)
-    return RewardTerms(r1=r1, r2=r2, r3=r3, distance=distance, collision=collision, shaping=zero)
+    step = zero + params.step_cost  # not in the paper: a charge per decision, i.e. per speed * dt metres flown
+    return RewardTerms(r1=r1, r2=r2, r3=r3, distance=distance, collision=collision, shaping=zero, step=step)
 
 
 def potential_shaping(
