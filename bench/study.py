@@ -82,11 +82,11 @@ STAGES: dict[str, tuple[list[str], str]] = {
                             "path optimality on the paper maps, options beyond the paper's reward: FD-PPO per map "
                             "with the geodesic cue and geodesic shaping, the near-obstacle penalty kept (-1) or off "
                             "(0), 5 seeds, 200k frames, flown against hybrid A* from the same headings"),
-    "paper_paths_length": (["env=mixed,dense", "env.observation=sensor_geodesic", "env.reward.step_cost=-1",
-                            "env.reward.near_obstacle=-1,0", "seed=0,1,2,3,4", "total_frames=200000"],
+    "paper_paths_length": (["env=mixed,dense", "env.observation=sensor_geodesic", "env.reward.shaping=geodesic",
+                            "env.reward.step_cost=-0.25,-1", "seed=0,1,2,3,4", "total_frames=200000"],
                            "path optimality on the paper maps with a charge per decision (not in the paper): FD-PPO "
-                           "per map with the geodesic cue and reward.step_cost -1, the near-obstacle penalty kept (-1) "
-                           "or off (0), 5 seeds, 200k frames, flown against hybrid A* from the same headings"),
+                           "per map with the geodesic cue, geodesic shaping and reward.step_cost -0.25 or -1, 5 seeds, "
+                           "200k frames, flown against hybrid A* from the same headings"),
     "moving": (["env=mixed_moving,dense_moving", "algo=ppo,fdppo", "seed=0,1,2,3,4"],
                "PPO and FD-PPO on the paper maps with four patrols each (sensor + the 4 nearest patrols), 5 seeds, "
                "100k frames"),
@@ -146,7 +146,7 @@ LAUNCHERS: dict[str, tuple[str, list[str]]] = {
                        ["hydra/launcher=submitit_slurm", "hydra.launcher.array_parallelism={jobs}",
                         "hydra.launcher.cpus_per_task=1", "hydra.launcher.timeout_min=240"]),
     "ray": ("hydra_plugins.hydra_ray_launcher",
-            ["hydra/launcher=ray", "+hydra.launcher.ray.init.num_cpus={jobs}", "hydra.launcher.ray.remote.num_cpus=1"]),
+            ["hydra/launcher=ray", "+hydra.launcher.ray.init.num_cpus={jobs}", "+hydra.launcher.ray.remote.num_cpus=1"]),
 }
 
 

@@ -1,8 +1,9 @@
-"""The ``collector`` group: single and multi_sync behind one interface; weights reach the workers; a dead
-worker stops the run with one line and a resumable checkpoint."""
+"""The ``collector`` group: single, multi_sync and ray behind one interface; weights reach the workers; a dead
+worker stops the run with one line and a resumable checkpoint. The ray cases need the cluster extra."""
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import signal
 from pathlib import Path
@@ -18,6 +19,19 @@ from uav_rl.models import policy_scale
 from uav_rl.train import CollectorFailed, Trainer, check_train
 
 MULTI = [*TINY, "collector=multi_sync"]
+HAS_RAY = importlib.util.find_spec("ray") is not None
+WORKER_KINDS = ["multi_sync", pytest.param("ray", marks=pytest.mark.skipif(
+    not HAS_RAY, reason="the cluster extra is not installed (pip install 'uav-rl[cluster]')"))]
+
+
+def kill_worker(trainer: Trainer, worker: int) -> None:
+    """SIGKILL a multi_sync worker process, or kill a ray worker's actor."""
+    if trainer.cfg.collector.kind == "ray":
+        import ray
+
+        ray.kill(trainer.collector.collector.remote_collectors[worker])
+    else:
+        os.kill(trainer.collector.collector.procs[worker].pid, signal.SIGKILL)
 
 
 def first_batch(tmp_path: Path, *overrides: str):
@@ -38,8 +52,9 @@ def test_one_worker_steps_the_same_envs_as_single(tmp_path: Path) -> None:
     torch.testing.assert_close(multi[:, 0]["heading"], single[:, 0]["heading"])
 
 
-def test_two_workers_give_one_batch_of_every_env_and_new_weights_reach_them(tmp_path: Path) -> None:
-    trainer = Trainer(make_config(*MULTI, "collector.num_workers=2"), tmp_path)
+@pytest.mark.parametrize("kind", WORKER_KINDS)
+def test_two_workers_give_one_batch_of_every_env_and_new_weights_reach_them(tmp_path: Path, kind: str) -> None:
+    trainer = Trainer(make_config(*TINY, f"collector={kind}", "collector.num_workers=2"), tmp_path)
     try:
         batch = trainer.collector.next_batch()
         n, t = trainer.cfg.env.num_envs, trainer.cfg.algo.frames_per_batch // trainer.cfg.env.num_envs
@@ -59,23 +74,25 @@ def test_two_workers_give_one_batch_of_every_env_and_new_weights_reach_them(tmp_
         trainer.collector.shutdown()
 
 
-def test_a_dead_worker_stops_the_run_naming_it_and_the_checkpoint_that_resumes(tmp_path: Path) -> None:
-    cfg = make_config(*MULTI, "collector.num_workers=2", "total_frames=1024")
-    trainer = Trainer(cfg, tmp_path / "run")
+@pytest.mark.parametrize("kind", WORKER_KINDS)
+def test_a_dead_worker_stops_the_run_naming_it_and_the_checkpoint_that_resumes(tmp_path: Path, kind: str) -> None:
+    workers = [*TINY, f"collector={kind}", "collector.num_workers=2"]
+    trainer = Trainer(make_config(*workers, "total_frames=1024"), tmp_path / "run")
     trainer.collector.next_batch()
     trainer.save()
     checkpoint = tmp_path / "run/checkpoints/last.pt"
-    os.kill(trainer.collector.collector.procs[1].pid, signal.SIGKILL)
+    kill_worker(trainer, 1)
     with pytest.raises(CollectorFailed) as failure:
         trainer.run()
     message = str(failure.value)
     assert "\n" not in message
-    assert message.startswith("collector worker 1 (exit code -9) ended during collection at frame 0")
+    dead = "worker 1 (exit code -9)" if kind == "multi_sync" else "worker 1 (Ray actor)"
+    assert message.startswith(f"collector {dead} ended during collection at frame 0")
     assert f"the last checkpoint {checkpoint} is intact: resume with checkpoint.resume={checkpoint}" in message
     assert isinstance(failure.value.__cause__, WorkerDied)
     trainer.collector.shutdown()
     assert "optimizer" in load_checkpoint(checkpoint)  # intact
-    resumed = make_config(*MULTI, "collector.num_workers=2", "total_frames=512", f"checkpoint.resume={checkpoint}")
+    resumed = make_config(*workers, "total_frames=512", f"checkpoint.resume={checkpoint}")
     check_train(resumed)
     summary = Trainer(resumed, tmp_path / "resumed").run()
     assert summary["frames"] == 512
@@ -84,5 +101,14 @@ def test_a_dead_worker_stops_the_run_naming_it_and_the_checkpoint_that_resumes(t
 def test_multi_sync_config_is_checked() -> None:
     with pytest.raises(ConfigError, match=r"^collector.num_workers=3: must be a divisor of env.num_envs \(8\)"):
         validate(make_config(*MULTI, "collector.num_workers=3"))
-    with pytest.raises(ConfigError, match=r"^collector.kind='ray'"):
-        validate(make_config(*TINY, "collector.kind=ray"))
+    with pytest.raises(ConfigError, match=r"^collector.kind='mpi'"):
+        validate(make_config(*TINY, "collector.kind=mpi"))
+    with pytest.raises(ConfigError, match=r"^collector.num_workers=3: must be a divisor"):
+        validate(make_config(*TINY, "collector=ray", "collector.num_workers=3"))
+
+
+def test_ray_without_ray_is_one_line_naming_the_install(monkeypatch: pytest.MonkeyPatch) -> None:
+    find_spec = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "ray" else find_spec(name, *a))
+    with pytest.raises(ConfigError, match=r"^collector=ray needs ray: pip install 'uav-rl\[cluster\]'$"):
+        validate(make_config(*TINY, "collector=ray"))

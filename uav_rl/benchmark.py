@@ -12,7 +12,6 @@ checkpoints give a side-by-side table, as RL Zoo's benchmark tables do.
 from __future__ import annotations
 
 import math
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +22,7 @@ from tqdm import tqdm
 
 from uav_rl import build
 from uav_rl import checkpoint as ckpt
-from uav_rl.cli import run_app
+from uav_rl.cli import exit_on_failure, run_app
 from uav_rl.config import (
     CONF_DIR,
     BenchmarkConfig,
@@ -227,8 +226,7 @@ def check_benchmark(cfg: BenchmarkConfig) -> None:
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="benchmark")
 def main(cfg: DictConfig) -> None:
     code = run_app(cfg, BenchmarkConfig, benchmark, check=check_benchmark)
-    if code:
-        sys.exit(code)
+    exit_on_failure(code)
 
 
 if __name__ == "__main__":

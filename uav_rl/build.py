@@ -13,8 +13,9 @@ from typing import Any
 
 import torch
 from omegaconf import OmegaConf
+from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictSequential
-from torchrl.collectors import Collector, MultiSyncCollector
+from torchrl.collectors import Collector, MultiSyncCollector, RayWeightUpdater
 from torchrl.envs import EnvBase, RewardSum, TransformedEnv
 from torchrl.modules import ProbabilisticActor, ValueOperator
 from torchrl.objectives import ClipPPOLoss
@@ -202,8 +203,29 @@ def worker_env(cfg: TrainConfig, worker: int, num_workers: int) -> EnvBase:
     return make_training_env(replace(cfg, env=env, seed=cfg.seed + worker * WORKER_SEED_STRIDE), torch.device("cpu"))
 
 
+class ObjectStoreWeights(RayWeightUpdater):
+    """The policy's weights to the Ray actors through Ray's object store, one ``ray.put`` per update.
+
+    TorchRL's default for RayCollector (``RayWeightSyncScheme``) opens a Gloo process group with every actor and
+    gives up after 60 s: on a busy machine, where Ray's workers run at nice 15, their start-up alone takes
+    longer. An actor runs its calls in order, so the weights land before its next batch is collected.
+    """
+
+    def __init__(self, policy_weights: TensorDictBase) -> None:
+        super().__init__(policy_weights=policy_weights, remote_collectors=[])
+
+    def register_collector(self, collector: Any) -> None:
+        super().register_collector(collector)
+        self.remote_collectors = collector.remote_collectors  # made by now: RayCollector registers us after
+        self._batches_since_weight_update = [0] * len(self.remote_collectors)
+
+
+RAY_ENDLESS = 2**62
+"""RayCollector's ``total_frames`` for "until shut down" (it reads -1 as zero frames left); the trainer stops it."""
+
+
 def build_collector(cfg: TrainConfig, env: EnvBase, actor: torch.nn.Module, device: torch.device) -> Rollouts:
-    """The collector of ``cfg.collector`` over ``env`` (single) or over worker copies of it (multi_sync)."""
+    """The collector of ``cfg.collector`` over ``env`` (single) or over worker copies of it (multi_sync, ray)."""
     algo, kind = cfg.algo, cfg.collector.kind
     if kind == "single":
         collector = Collector(env, actor, frames_per_batch=algo.frames_per_batch, total_frames=-1, device=device,
@@ -211,6 +233,21 @@ def build_collector(cfg: TrainConfig, env: EnvBase, actor: torch.nn.Module, devi
         return Rollouts(collector, kind, env.base_env if hasattr(env, "base_env") else env)
     workers = cfg.collector.num_workers
     factories = [functools.partial(worker_env, cfg, w, workers) for w in range(workers)]
+    if kind == "ray":
+        from torchrl.collectors.distributed import RayCollector  # needs ray (the cluster extra)
+
+        # One single-process Collector per Ray actor, sampled together (sync): batches of every env at the same
+        # policy version. A local instance gets one CPU per actor; on a cluster each actor asks for one CPU.
+        ray_init = {"address": cfg.collector.ray_address, "include_dashboard": False, "log_to_driver": False}
+        if cfg.collector.ray_address is None:
+            ray_init["num_cpus"] = workers
+        collector = RayCollector(factories, actor, frames_per_batch=algo.frames_per_batch,
+                                 total_frames=RAY_ENDLESS, device=device, collector_class=Collector,
+                                 num_collectors=workers, sync=True, ray_init_config=ray_init,
+                                 remote_configs={"num_cpus": 1},
+                                 collector_kwargs={"auto_register_policy_transforms": False},
+                                 weight_updater=ObjectStoreWeights(TensorDict.from_module(actor)))
+        return Rollouts(collector, kind)
     collector = MultiSyncCollector(factories, actor, frames_per_batch=algo.frames_per_batch, total_frames=-1,
                                    device=device, cat_results=0, num_threads=workers, num_sub_threads=cfg.num_threads,
                                    auto_register_policy_transforms=False, use_buffers=True,

@@ -3,7 +3,9 @@
 ``collector=single`` steps the training env in the trainer's process (TorchRL's ``Collector``);
 ``collector=multi_sync collector.num_workers=W`` steps W envs of ``env.num_envs / W`` UAVs each in W worker
 processes (TorchRL's ``MultiSyncCollector``; worker w is seeded ``seed + w * WORKER_SEED_STRIDE``), their
-batches concatenated along the env dimension. ``uav_rl.build.build_collector`` makes either; the trainer
+batches concatenated along the env dimension; ``collector=ray`` makes the same split over W Ray actors (TorchRL's
+``RayCollector``, each actor one ``Collector``), on a local Ray instance or the cluster at
+``collector.ray_address``. ``uav_rl.build.build_collector`` makes each; the trainer
 sees only :class:`Rollouts`: iterate for ``[env.num_envs, T]`` batches, push the policy's weights after every update, ``state_dict`` /
 ``load_state_dict`` for checkpoints, ``shutdown``.
 
@@ -12,9 +14,10 @@ What a resume restores:
 * ``single``: exactly the uninterrupted run. The state holds the env's (its generator and layout pool) and the
   episodes in flight (the collector's carry-over tensordict, the one private attribute read here, checked
   against torchrl 0.15).
-* ``multi_sync``: the learner exactly (weights, optimiser, RNG, counters, schedules), not the workers' episodes:
-  TorchRL's multi-process collector does not serialise its workers' env state, so the resumed workers start
-  fresh episodes, reseeded with ``seed + frames`` (a new stream, not a replay of the first one).
+* ``multi_sync`` and ``ray``: the learner exactly (weights, optimiser, RNG, counters, schedules), not the
+  workers' episodes: TorchRL's multi-process and Ray collectors do not serialise their workers' episodes in
+  flight, so the resumed workers start fresh episodes, reseeded with ``seed + frames`` (a new stream, not a
+  replay of the first one).
 """
 
 from __future__ import annotations
@@ -43,6 +46,8 @@ class Rollouts:
     def __init__(self, collector: Any, kind: str, env: EnvBase | None = None) -> None:
         self.collector, self.kind, self.env = collector, kind, env
         self._batches: Iterator[TensorDictBase] | None = None
+        if kind == "ray":
+            self._actor_ids = [actor._actor_id.hex() for actor in collector.remote_collectors]
 
     def __iter__(self) -> Iterator[TensorDictBase]:
         while True:
@@ -56,6 +61,8 @@ class Rollouts:
         """
         if self._batches is None:
             self._batches = iter(self.collector)
+        if self.kind == "ray":
+            return self._next_ray_batch()
         try:
             return next(self._batches)
         except RuntimeError as error:
@@ -65,9 +72,24 @@ class Rollouts:
                 raise
             raise WorkerDied(f"collector {', '.join(dead)} ended during collection") from error
 
+    def _next_ray_batch(self) -> TensorDictBase:
+        """RayCollector stacks its actors' ``[N / W, T]`` batches to ``[W, N / W, T]``: flattened to ``[N, T]``."""
+        import ray
+
+        assert self._batches is not None
+        try:
+            batch = next(self._batches)
+        except ray.exceptions.RayActorError as error:
+            ids = self._actor_ids  # (the collector has let go of its actors by now)
+            name = f"worker {ids.index(error.actor_id)}" if error.actor_id in ids else "a worker"
+            raise WorkerDied(f"collector {name} (Ray actor) ended during collection") from error
+        return batch.reshape(-1, *batch.shape[2:])
+
     def update_policy_weights_(self, policy: torch.nn.Module) -> None:
         """Send ``policy``'s weights to whoever steps the env (a no-op copy for ``single``: the same module)."""
-        if self.kind != "single":
+        if self.kind == "ray":
+            self.collector.update_policy_weights_()  # its updater holds a view of these weights (ObjectStoreWeights)
+        elif self.kind != "single":
             self.collector.update_policy_weights_(policy)
 
     def state_dict(self) -> dict[str, Any]:
@@ -94,7 +116,7 @@ class Rollouts:
         self.collector.set_seed(seed + frames)
 
     def shutdown(self) -> None:
-        self.collector.shutdown()
+        self.collector.shutdown()  # ray: also shuts down a local Ray instance the collector started
 
 
 __all__ = ["WORKER_SEED_STRIDE", "Rollouts", "WorkerDied"]

@@ -5,7 +5,8 @@ grouped by their Hydra overrides other than ``seed`` (and bookkeeping keys such 
 gives one row: seeds, success rate mean and IQM, path length and average reward, each with a 95 %
 stratified-bootstrap CI, and the median of frames_to_target. Where the runs hold groups of both algorithms of
 ``--improvement X Y`` (default ``fdppo ppo``) on one map, the probability of improvement P(X > Y) of that map
-follows the table.
+follows the table. Jobs of a sweep that did not finish are listed after it: those that failed (their
+``failed.json``: exit code and error) and those with neither file (still running, or killed).
 
 The statistics are rliable's (Agarwal et al., "Deep RL at the edge of the statistical precipice", NeurIPS
 2021): the score of a run is its final success rate, the tasks are the maps, and a group (one algorithm on
@@ -29,7 +30,7 @@ import yaml
 from rliable import metrics
 
 from uav_rl import plotting, statistics
-from uav_rl.cli import override_key
+from uav_rl.cli import FAILED_FILE, override_key
 from uav_rl.config import BOOKKEEPING_FIELDS
 from uav_rl.plotting import PROFILE_MIN_SIZE_PX, PROFILE_SIZE_PX, BandedCurve
 from uav_rl.statistics import BOOTSTRAP_REPS, BOOTSTRAP_SEED, CONFIDENCE, PROFILE_THRESHOLDS, score_matrix
@@ -80,6 +81,48 @@ def find_runs(paths: list[Path]) -> list[Run]:
                 evaluations = _evaluations_from_csv(run_dir)
             runs.append(Run(run_dir, json.loads((run_dir / "summary.json").read_text()), overrides or [], evaluations))
     return runs
+
+
+@dataclass
+class UnfinishedRun:
+    """A Hydra job dir without ``summary.json``: ``exit_code``/``error`` from its ``failed.json``, else None."""
+
+    path: Path
+    overrides: list[str]
+    exit_code: int | None
+    error: str | None
+
+
+def find_unfinished(paths: list[Path]) -> list[UnfinishedRun]:
+    """Every training job dir under ``paths`` (Hydra's ``.hydra/`` of ``uav_rl.train``) without summary.json."""
+    found = []
+    for root in paths:
+        for overrides_file in sorted(root.rglob(".hydra/overrides.yaml")):
+            run_dir = overrides_file.parent.parent
+            hydra_file = overrides_file.with_name("hydra.yaml")
+            if (run_dir / "summary.json").is_file() or not hydra_file.is_file():
+                continue
+            if (yaml.safe_load(hydra_file.read_text()) or {}).get("hydra", {}).get("job", {}).get("name") != "train":
+                continue  # an evaluate / benchmark / plan run dir
+            failed = run_dir / FAILED_FILE
+            record = json.loads(failed.read_text()) if failed.is_file() else {}
+            found.append(UnfinishedRun(run_dir, yaml.safe_load(overrides_file.read_text()) or [],
+                                       record.get("exit_code"), record.get("error")))
+    return found
+
+
+def unfinished_table(unfinished: list[UnfinishedRun], root: Path | None = None) -> str:
+    """Markdown: one row per unfinished job (path relative to ``root`` where it lies below it)."""
+    failed = sum(u.error is not None for u in unfinished)
+    lines = [f"Unfinished jobs: {failed} failed, {len(unfinished) - failed} without a result (still running, "
+             "or killed)", "", "| run | overrides | exit code | error |", "|---|---|---|---|"]
+    for run in unfinished:
+        path = run.path.relative_to(root) if root is not None and run.path.is_relative_to(root) else run.path
+        kept = [o for o in run.overrides if not override_key(o).startswith("hydra")]
+        code = "–" if run.exit_code is None else str(run.exit_code)
+        error = "no summary.json or failed.json" if run.error is None else run.error.replace("|", "\\|")
+        lines.append(f"| {path} | {' '.join(kept)} | {code} | {error} |")
+    return "\n".join(lines)
 
 
 def _evaluations_from_csv(run_dir: Path) -> list[dict[str, Any]]:
@@ -299,10 +342,14 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         runs = find_runs(args.dirs)
+        unfinished = find_unfinished(args.dirs)
     except (FileNotFoundError, json.JSONDecodeError, yaml.YAMLError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
+    root = args.dirs[0] if len(args.dirs) == 1 else None
     if not runs:
+        if unfinished:
+            print(unfinished_table(unfinished, root))
         print(f"error: no summary.json under {', '.join(map(str, args.dirs))}", file=sys.stderr)
         return 2
     bootstrap = {"reps": args.reps, "seed": args.seed}
@@ -311,6 +358,8 @@ def main(argv: list[str] | None = None) -> int:
     pairs = improvements(runs, *args.improvement, **bootstrap)
     if pairs:
         print("\n" + improvement_table(pairs, *args.improvement))
+    if unfinished:
+        print("\n" + unfinished_table(unfinished, root))
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2))
     if args.plot:

@@ -6,6 +6,7 @@ key or a wrong type fails at start with Hydra's own message; :func:`validate` ch
 
 from __future__ import annotations
 
+import importlib.util
 import math
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -163,7 +164,7 @@ class EvalConfig:
     (one plan per successful episode, ~0.3-1 s each on one core; fixed maps only)."""
 
 
-COLLECTORS = ("single", "multi_sync")
+COLLECTORS = ("single", "multi_sync", "ray")
 
 
 @dataclass
@@ -171,10 +172,14 @@ class CollectorConfig:
     """The ``collector`` group: who steps the training env (uav_rl.collectors)."""
 
     kind: str = "single"
-    """``single`` (the trainer's process; exact mid-episode resume) or ``multi_sync`` (``num_workers`` processes,
-    each ``env.num_envs / num_workers`` UAVs; a resume restarts the workers' episodes)."""
+    """``single`` (the trainer's process; exact mid-episode resume), ``multi_sync`` (``num_workers`` processes,
+    each ``env.num_envs / num_workers`` UAVs; a resume restarts the workers' episodes) or ``ray`` (the same split
+    over ``num_workers`` Ray actors, on a local Ray instance or the cluster at ``ray_address``)."""
     num_workers: int = 1
-    """multi_sync only: worker processes."""
+    """multi_sync and ray: worker processes (Ray actors for ray)."""
+    ray_address: str | None = None
+    """ray only: the cluster to join (``auto``, ``HOST:6379`` or ``ray://HOST:10001``); null starts a local Ray
+    instance with ``num_workers`` CPUs."""
 
 
 @dataclass
@@ -338,11 +343,13 @@ def _validate_collector(cfg: Any) -> None:
     collector = cfg.collector
     _check(collector.kind in COLLECTORS, "collector.kind", collector.kind, f"one of {COLLECTORS}")
     _check(collector.num_workers >= 1, "collector.num_workers", collector.num_workers, "an integer >= 1")
-    if collector.kind == "multi_sync":
+    if collector.kind != "single":
         _check(cfg.env.num_envs % collector.num_workers == 0, "collector.num_workers", collector.num_workers,
                f"a divisor of env.num_envs ({cfg.env.num_envs}): each worker steps the same number of UAVs")
-        _check(not cfg.env.compile, "env.compile", True, "false with collector=multi_sync (compile in the workers is "
-               "not wired)")
+        _check(not cfg.env.compile, "env.compile", True, f"false with collector={collector.kind} (compile in the "
+               "workers is not wired)")
+    if collector.kind == "ray" and importlib.util.find_spec("ray") is None:
+        raise ConfigError("collector=ray needs ray: pip install 'uav-rl[cluster]'")
 
 
 def _validate_fd(fd: FDConfig, algo: AlgoConfig) -> None:

@@ -7,7 +7,6 @@ visibility-graph lower bound; with ``eval.planner=true`` also to hybrid A* from 
 
 from __future__ import annotations
 
-import sys
 from dataclasses import fields
 from pathlib import Path
 from typing import Any
@@ -19,7 +18,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from uav_rl import build
 from uav_rl import checkpoint as ckpt
-from uav_rl.cli import override_key, run_app, to_dataclass
+from uav_rl.cli import exit_on_failure, override_key, run_app, to_dataclass
 from uav_rl.config import (
     CONF_DIR,
     RENDER_MODES,
@@ -96,8 +95,7 @@ def check_evaluate(config: EvaluateConfig) -> None:
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="evaluate")
 def main(cfg: DictConfig) -> None:
     code = run_app(cfg, EvaluateConfig, evaluate_checkpoint, check=check_evaluate)
-    if code:
-        sys.exit(code)
+    exit_on_failure(code)
 
 
 if __name__ == "__main__":

@@ -8,7 +8,6 @@ into its run dir and prints one line: the outcome and the length against the vis
 from __future__ import annotations
 
 import math
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -18,7 +17,7 @@ from omegaconf import DictConfig
 
 from uav_rl import build
 from uav_rl import checkpoint as ckpt
-from uav_rl.cli import run_app
+from uav_rl.cli import exit_on_failure, run_app
 from uav_rl.config import (
     CONF_DIR,
     ConfigError,
@@ -82,8 +81,7 @@ def check_fly(cfg: FlyConfig) -> None:
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="fly")
 def main(cfg: DictConfig) -> None:
     code = run_app(cfg, FlyConfig, fly, check=check_fly)
-    if code:
-        sys.exit(code)
+    exit_on_failure(code)
 
 
 if __name__ == "__main__":

@@ -7,7 +7,6 @@ lower bound with its relaxed path) and ``plan.png``.
 from __future__ import annotations
 
 import math
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -16,7 +15,7 @@ import torch
 from omegaconf import DictConfig
 
 from uav_rl import checkpoint as ckpt
-from uav_rl.cli import run_app
+from uav_rl.cli import exit_on_failure, run_app
 from uav_rl.config import CONF_DIR, ConfigError, PlanConfig, register_configs
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.maps import load_map
@@ -68,8 +67,7 @@ def run(cfg: PlanConfig, run_dir: Path) -> dict[str, Any]:
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="plan")
 def main(cfg: DictConfig) -> None:
     code = run_app(cfg, PlanConfig, run, check=_check)
-    if code:
-        sys.exit(code)
+    exit_on_failure(code)
 
 
 if __name__ == "__main__":

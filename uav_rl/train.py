@@ -17,13 +17,14 @@ from typing import Any
 
 import hydra
 import torch
+from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
 from tqdm import tqdm
 
 from uav_rl import build
 from uav_rl import checkpoint as ckpt
-from uav_rl.cli import EXIT_FAILED, first_difference, run_app
+from uav_rl.cli import EXIT_FAILED, exit_on_failure, first_difference, record_failure, run_app
 from uav_rl.collectors import WorkerDied
 from uav_rl.config import (
     BOOKKEEPING_FIELDS,
@@ -437,11 +438,13 @@ def main(cfg: DictConfig) -> float | None:
     except Interrupted as stop:
         print(stop, file=sys.stderr)
         code = 128 + stop.signum  # the shell's convention for "ended by this signal"
+        record_failure(Path(HydraConfig.get().runtime.output_dir), code, str(stop))
+        sys.exit(code)  # a signal stops the whole sweep, not one job
     except CollectorFailed as failure:
         print(f"error: {failure}", file=sys.stderr)
         code = EXIT_FAILED
-    if code:
-        sys.exit(code)
+        record_failure(Path(HydraConfig.get().runtime.output_dir), code, str(failure))
+    exit_on_failure(code)
     return objective(summaries[-1]) if summaries else None
 
 
