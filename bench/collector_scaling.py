@@ -1,9 +1,10 @@
-"""Training frames/s against collector workers: collector=single, multi_sync with 1 and 2 worker processes.
+"""Training frames/s against collector workers: collector=single, multi_sync and ray with 1 and 2 workers.
 
     python bench/collector_scaling.py [--frames 65536] [--rounds 2] [OVERRIDE ...]
 
 Our PPO with the defaults (plus OVERRIDEs), no evaluations, the same frames per runner; runners interleave over
-``--rounds`` and the best round is reported. On this 2-core machine two workers and the learner share two
+``--rounds`` and the best round is reported. The ray runners (a local Ray instance, started inside each run) need
+the cluster extra and are left out without it. On this 2-core machine two workers and the learner share two
 cores, so what scales is only the overlap the machine allows; anything said about more cores is extrapolation.
 Writes docs/PERFORMANCE.md (section collector-scaling).
 """
@@ -11,6 +12,7 @@ Writes docs/PERFORMANCE.md (section collector-scaling).
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import sys
 from pathlib import Path
 
@@ -34,6 +36,10 @@ def main() -> None:
     runners = {"single": bench_config(*common),
                "multi_sync, 1 worker": bench_config(*common, "collector=multi_sync", "collector.num_workers=1"),
                "multi_sync, 2 workers": bench_config(*common, "collector=multi_sync", "collector.num_workers=2")}
+    if importlib.util.find_spec("ray") is not None:
+        for workers in (1, 2):
+            runners[f"ray, {workers} worker{'s' * (workers > 1)}"] = bench_config(
+                *common, "collector=ray", f"collector.num_workers={workers}")
     best: dict[str, dict[str, float]] = {}
     for round_ in range(args.rounds):
         for name, cfg in runners.items():
@@ -52,7 +58,9 @@ def main() -> None:
     body = (f"### Collector workers (ppo on `{cfg.env.map}`, N = {cfg.env.num_envs} in all, {args.frames:,} frames, best of "
             f"{args.rounds} interleaved rounds)\n\n" + "\n".join(lines) + "\n\nCollection and update alternate "
             "(a synchronous collector): workers can only speed up the collect phase, and here they share the "
-            "machine's 2 cores with the learner.")
+            "machine's 2 cores with the learner. The times are the trainer's phases, so starting Ray and its actors "
+            "(in the trainer's construction) is not in them; anything said about more cores is extrapolation "
+            "from these rows.")
     print(body)
     if not args.no_write:
         write_section("collector-scaling", body)

@@ -87,6 +87,11 @@ STAGES: dict[str, tuple[list[str], str]] = {
                            "path optimality on the paper maps with a charge per decision (not in the paper): FD-PPO "
                            "per map with the geodesic cue, geodesic shaping and reward.step_cost -0.25 or -1, 5 seeds, "
                            "200k frames, flown against hybrid A* from the same headings"),
+    "paper_paths_length_dense": (["env=dense", "env.observation=sensor_geodesic", "env.reward.shaping=geodesic",
+                                  "env.reward.step_cost=-1.5,-2.5", "seed=0,1,2,3,4", "total_frames=200000"],
+                                 "a larger charge per decision on dense: FD-PPO with the geodesic cue, geodesic shaping "
+                                 "and reward.step_cost -1.5 or -2.5, 5 seeds, 200k frames, flown against hybrid A* from "
+                                 "the same headings"),
     "moving": (["env=mixed_moving,dense_moving", "algo=ppo,fdppo", "seed=0,1,2,3,4"],
                "PPO and FD-PPO on the paper maps with four patrols each (sensor + the 4 nearest patrols), 5 seeds, "
                "100k frames"),
@@ -115,7 +120,7 @@ SUITE_STAGES = {"generalist_moving": ("heldout", "moving", "paper")}
 # Stages reported per variant by report_generalist (trained on random maps, flown on the held-out and paper suites).
 GENERALIST_STAGES = ("generalist", "generalist_cue", "generalist_long", "generalist_capacity", "generalist_length")
 # Stages of per-map runs each flown on its own map against hybrid A* by report_paper_paths.
-PAPER_PATH_STAGES = ("paper_paths", "paper_paths_shaping", "paper_paths_length")
+PAPER_PATH_STAGES = ("paper_paths", "paper_paths_shaping", "paper_paths_length", "paper_paths_length_dense")
 # Table 2 of the paper (one unpublished map; 200 test episodes).
 PAPER_TABLE2 = {"fdppo": (29.59, 377.75, 97.5), "ppo": (18.36, 431.82, 91.9)}
 

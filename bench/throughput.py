@@ -83,6 +83,10 @@ def sb3(cfg: TrainConfig) -> dict[str, float]:
             "frames": model.num_timesteps}
 
 
+IN_PROCESS = "the same, fields marched in the env's process"
+"""The generalist-default runner with ``env.geodesic.background=false``."""
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=65_536)
@@ -110,6 +114,8 @@ def main() -> None:
     runners["uav-rl ppo, random maps"] = (ours, bench_config("algo=ppo", *common, "env=random", "env.observation=sensor",
                                                              "env.reward.shaping=none"))
     runners["uav-rl ppo, random maps, geodesic cue + shaping"] = (ours, bench_config("algo=ppo", *common, "env=random"))
+    runners[IN_PROCESS] = (
+        ours, bench_config("algo=ppo", *common, "env=random", "env.geodesic.background=false"))
     best: dict[str, dict[str, float]] = {}
     first: dict[str, dict[str, float]] = {}
     for round_ in range(args.rounds):
@@ -141,7 +147,9 @@ def main() -> None:
                    f"bare torch / sb3: {fps['bare torch ppo'] / fps['sb3 ppo']:.2f}x"]
     ratios.append(f"random maps / {args.env}: {fps['uav-rl ppo, random maps'] / fps['uav-rl ppo']:.2f}x (target >= 0.67x); "
                   f"with the geodesic cue + shaping (the generalist default): "
-                  f"{fps['uav-rl ppo, random maps, geodesic cue + shaping'] / fps['uav-rl ppo']:.2f}x")
+                  f"{fps['uav-rl ppo, random maps, geodesic cue + shaping'] / fps['uav-rl ppo']:.2f}x "
+                  f"(fields marched in the env's process: "
+                  f"{fps[IN_PROCESS] / fps['uav-rl ppo']:.2f}x)")
     if args.compiled:
         cold = first["uav-rl ppo, compiled env"]
         ratios.append(f"compiled env / eager: {fps['uav-rl ppo, compiled env'] / fps['uav-rl ppo']:.2f}x in its best "

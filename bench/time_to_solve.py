@@ -63,6 +63,8 @@ def main() -> None:
     parser.add_argument("--total-frames", type=int, default=100_000)
     parser.add_argument("--variant", nargs="+", action="append", metavar=("NAME", "OVERRIDE"),
                         help="a named set of Hydra overrides (repeatable); runs interleave over variants")
+    parser.add_argument("--section", help="the docs/PERFORMANCE.md section to write (default: time-to-solve-ENV, "
+                        "plus -variants with --variant)")
     parser.add_argument("--no-write", action="store_true")
     args = parser.parse_args()
     variants = parse_variants(args.variant)
@@ -88,7 +90,7 @@ def main() -> None:
             + "\n".join(lines) + "\n\n" + "; ".join(medians) + ".")
     print(body)
     if not args.no_write:
-        write_section(f"time-to-solve-{args.env}" + ("-variants" if args.variant else ""), body)
+        write_section(args.section or f"time-to-solve-{args.env}" + ("-variants" if args.variant else ""), body)
 
 
 if __name__ == "__main__":

@@ -190,3 +190,37 @@ def test_presets_with_the_same_algo_name_stay_apart(tmp_path: Path) -> None:
     write_run(tmp_path, "b", seed=0, success=0.5, overrides=["algo=ppo_paper"], target=None)
     groups = {row["group"] for row in compare.group_rows(compare.find_runs([tmp_path]))}
     assert groups == {"ppo on mixed", "ppo on mixed (algo=ppo_paper)"}
+
+
+def write_job(root: Path, name: str, overrides: list[str], *, app: str = "train", failed: dict | None = None) -> None:
+    """A Hydra job dir without a summary: ``.hydra/`` of ``app``, and ``failed.json`` if given."""
+    run = root / name
+    (run / ".hydra").mkdir(parents=True)
+    (run / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump(overrides))
+    (run / ".hydra" / "hydra.yaml").write_text(yaml.safe_dump({"hydra": {"job": {"name": app}}}))
+    if failed is not None:
+        (run / "failed.json").write_text(json.dumps(failed))
+
+
+def test_unfinished_jobs_are_listed_after_the_table(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    write_run(tmp_path, "0", seed=0, success=1.0, overrides=["algo=ppo"], target=500)
+    write_job(tmp_path, "1", ["algo=ppo", "seed=1"], failed={"exit_code": 1, "error": "non-finite loss | at 512"})
+    write_job(tmp_path, "2", ["algo=ppo", "seed=2"])  # running, or killed
+    write_job(tmp_path, "3", ["checkpoint=x"], app="evaluate")  # not a training run: not listed
+    unfinished = compare.find_unfinished([tmp_path])
+    assert [(u.path.name, u.exit_code, u.error) for u in unfinished] == [
+        ("1", 1, "non-finite loss | at 512"), ("2", None, None)]
+    assert compare.main([str(tmp_path)]) == 0
+    table, tail = capsys.readouterr().out.split("Unfinished jobs: 1 failed, 1 without a result (still running, or killed)")
+    assert "| ppo on mixed | 1 |" in table
+    assert "| 1 | algo=ppo seed=1 | 1 | non-finite loss \\| at 512 |" in tail
+    assert "| 2 | algo=ppo seed=2 | – | no summary.json or failed.json |" in tail
+
+
+def test_a_sweep_where_every_job_failed_lists_them_and_exits_2(tmp_path: Path,
+                                                              capsys: pytest.CaptureFixture[str]) -> None:
+    write_job(tmp_path, "0", ["seed=0"], failed={"exit_code": 2, "error": "env.dt=-1: must be > 0"})
+    assert compare.main([str(tmp_path)]) == 2
+    out, err = capsys.readouterr()
+    assert "| 0 | seed=0 | 2 | env.dt=-1: must be > 0 |" in out
+    assert err == f"error: no summary.json under {tmp_path}\n"

@@ -5,13 +5,15 @@ from __future__ import annotations
 import heapq
 import itertools
 import math
+import os
+import signal
 
 import numpy as np
 import pytest
 import torch
 from torchrl.envs.utils import step_mdp
 
-from uav_rl.env import UAVEnv
+from uav_rl.env import UAVEnv, layouts
 from uav_rl.env.config import EnvConfig, GeodesicConfig
 from uav_rl.env.fields import descent, geodesic_field, sample
 from uav_rl.env.maps import PAD_COORDINATE, MapSpec
@@ -179,3 +181,54 @@ def test_geodesic_config_is_validated() -> None:
         EnvConfig(geodesic={"inflation_speed": 0.0})
     with pytest.raises(ValueError, match=r"^reward.shaping='potential': must be one of \('none', 'geodesic'\)"):
         EnvConfig(reward={"shaping": "potential"})
+
+
+def _fly_random(steps: int = 200, kill_marcher_at: int | None = None):
+    """A random-map rollout with the generalist's cue and shaping, fixed steering; the marcher killed on request."""
+    from tensordict.nn import TensorDictModule
+
+    env = UAVEnv("random", 16, seed=5, observation="sensor_geodesic", reward={"shaping": "geodesic"},
+                 geodesic={"inflation": 10, "inflation_speed": 0.1}, random={"batch": 32})
+    steer = TensorDictModule(lambda s: 0.4 * torch.sin(0.3 * s.float() + torch.arange(16.0)[:, None]),
+                             in_keys=["step_count"], out_keys=["action"])
+    if kill_marcher_at is None:
+        return env.rollout(steps, steer, break_when_any_done=False)
+    first = env.rollout(kill_marcher_at, steer, break_when_any_done=False)
+    executor = layouts.FieldMarcher._executor
+    assert executor is not None, "the background marcher never started"
+    for process in list(executor._processes.values()):
+        os.kill(process.pid, signal.SIGKILL)
+    rest = env.rollout(steps - kill_marcher_at, steer, auto_reset=False, tensordict=step_mdp(first[..., -1]),
+                       break_when_any_done=False)
+    return torch.cat([first, rest], dim=-1)
+
+
+@pytest.fixture
+def marcher(monkeypatch: pytest.MonkeyPatch):
+    """A fresh FieldMarcher state for the test (and the old one back after it)."""
+    monkeypatch.setattr(layouts.FieldMarcher, "_executor", None)
+    monkeypatch.setattr(layouts.FieldMarcher, "_broken", False)
+    yield layouts.FieldMarcher
+    if layouts.FieldMarcher._executor is not None:
+        layouts.FieldMarcher._executor.shutdown(cancel_futures=True)
+
+
+def test_fields_marched_in_the_background_fly_exactly_as_the_synchronous_ones(marcher) -> None:
+    marcher._broken = True  # the synchronous path
+    synchronous = _fly_random()
+    marcher._broken = False
+    background = _fly_random()
+    assert marcher._executor is not None  # the background process did the marching
+    assert background["next", "done"].sum() > 32  # more episodes than the first pool: the refills were exercised
+    for key in (("next", "observation"), ("next", "reward"), ("next", "position")):
+        assert torch.equal(background[key], synchronous[key])
+
+
+def test_a_dead_marcher_falls_back_to_marching_here_with_the_same_numbers(marcher) -> None:
+    marcher._broken = True
+    synchronous = _fly_random()
+    marcher._broken = False
+    survived = _fly_random(kill_marcher_at=60)
+    assert marcher._broken  # noticed, and given up
+    for key in (("next", "observation"), ("next", "reward")):
+        assert torch.equal(survived[key], synchronous[key])

@@ -166,6 +166,10 @@ class GeodesicConfig:
     """Random maps: march each layout on a square around its start and goal (``layouts.WINDOW_PAD`` beyond
     where obstacles are placed; ~2.5x fewer cells, the same field there, and off it the straight distance to
     its edge is added); false: on the whole bounds (ours)."""
+    background: bool = True
+    """Random maps: march the pool's fields in one background process while the env steps and the trainer
+    learns (``uav_rl.env.layouts.FieldMarcher``; the same numbers as marching them in the env's process, which
+    is what false does, and what happens where ``fork`` or children are not available)."""
 
     def validate(self) -> None:
         _positive("geodesic.resolution", self.resolution)

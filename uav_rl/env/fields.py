@@ -156,7 +156,9 @@ def sample(field: GeodesicField, points: torch.Tensor, *, cap: float) -> torch.T
         weight = weight + torch.where(finite, w, 0.0)
     inside = total / weight.clamp(min=1e-9)
     cornered = weight <= 1e-6
-    if bool(cornered.any()):  # rare (one sync): only those points search their 4 x 4 neighbourhood
+    # Rare: only those points search their 4 x 4 neighbourhood. On the CPU the test is cheap; on a GPU it would be
+    # a host sync per step, so there the search always runs (16 more gathers, no sync).
+    if not points.is_cpu or bool(cornered.any()):
         inside = torch.where(cornered, _nearest_free(flat, clamped, i0, j0, nx, ny, resolution), inside)
     result: torch.Tensor = torch.where(torch.isfinite(inside), inside.clamp(max=cap), cap) + outside
     return result

@@ -8,12 +8,16 @@ of the world, too large for the tensordict), and saves and restores everything i
 from __future__ import annotations
 
 import math
+import multiprocessing
+from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
+import numpy as np
 import torch
 from tensordict import TensorDict
 
-from uav_rl.env.config import EnvConfig
+from uav_rl.env.config import EnvConfig, GeodesicConfig
 from uav_rl.env.fields import GeodesicField, geodesic_field, grid_shape
 from uav_rl.env.generator import random_layouts, random_patrols
 from uav_rl.env.maps import PAD_THRESHOLD, MapError, MapSpec, obstacle_tensors
@@ -38,6 +42,63 @@ def world_of(spec: MapSpec, device: torch.device | str = "cpu") -> World:
     moving = MovingTensors(*(t.to(device) for t in moving_tensors([spec])))
     return World(circles.to(device), rectangles.to(device), torch.tensor([[x_lo, y_lo, x_hi, y_hi]], device=device),
                  torch.tensor([spec.goal], device=device), torch.full((1, 1), spec.goal_radius, device=device), moving)
+
+FIELD_CHUNK = 16
+"""Layouts per background field job: the first chunks of a fresh pool are back before the resets reach them."""
+
+
+class FieldMarcher:
+    """One background process that marches geodesic fields while the trainer steps and learns.
+
+    scikit-fmm holds the GIL, so a thread would not overlap it; a process on the other core does. Shared by every
+    :class:`RandomPool` of the process (forked on first use, as a DataLoader worker is; one torch thread). The
+    fields it returns are computed by the same :func:`geodesic_field` on the CPU as the synchronous path, so a
+    run's numbers do not depend on whether (or when) it was used. Not used where ``fork`` is not available
+    (spawn would re-run the user's script) or inside a daemonic process (a multi_sync worker may not have
+    children), and given up, for synchronous marching, if its process dies.
+    """
+
+    _executor: ProcessPoolExecutor | None = None
+    _broken = False
+
+    @classmethod
+    def available(cls) -> bool:
+        return (not cls._broken and not multiprocessing.current_process().daemon
+                and "fork" in multiprocessing.get_all_start_methods())
+
+    @classmethod
+    def submit(cls, circles: torch.Tensor, rectangles: torch.Tensor, goal: torch.Tensor, goal_radius: torch.Tensor,
+               bounds: torch.Tensor, config: GeodesicConfig,
+               window: tuple[torch.Tensor, float] | None) -> Future | None:
+        """Queue one field job (None if the process has died: march here instead)."""
+        if cls._executor is None:
+            cls._executor = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork"),
+                                                initializer=torch.set_num_threads, initargs=(1,))
+        arrays = [t.detach().cpu().numpy() for t in (circles, rectangles, goal, goal_radius, bounds)]
+        centres = None if window is None else (window[0].detach().cpu().numpy(), window[1])
+        try:
+            return cls._executor.submit(_march, *arrays, config, centres)
+        except BrokenProcessPool:
+            cls._broken, cls._executor = True, None
+            return None
+
+    @classmethod
+    def result(cls, future: Future) -> tuple[np.ndarray, np.ndarray] | None:
+        """The future's (distance, origin), or None if the process died (marching goes synchronous)."""
+        try:
+            return future.result()
+        except BrokenProcessPool:
+            cls._broken, cls._executor = True, None
+            return None
+
+
+def _march(circles: np.ndarray, rectangles: np.ndarray, goal: np.ndarray, goal_radius: np.ndarray,
+           bounds: np.ndarray, config: GeodesicConfig,
+           window: tuple[np.ndarray, float] | None) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`geodesic_field` of numpy inputs on the CPU, as numpy (the background process's job)."""
+    field = geodesic_field(*(torch.from_numpy(a) for a in (circles, rectangles, goal, goal_radius, bounds)), config,
+                           window=None if window is None else (torch.from_numpy(window[0]), window[1]))
+    return field.distance.numpy(), field.origin.numpy()
 
 
 class LayoutSource:
@@ -123,7 +184,9 @@ class RandomPool(LayoutSource):
     def __init__(self, spec: MapSpec, config: EnvConfig, num_envs: int, device: torch.device) -> None:
         super().__init__(spec, config, num_envs, device)
         self._pool: TensorDict | None = None  # unused worlds, in order
-        self._pool_fields: GeodesicField | None = None  # [pool, X, Y] and their origins [pool, 2]
+        self._pool_fields: GeodesicField | None = None  # of the pool's first ``_ready`` rows ([rows, X, Y], [rows, 2])
+        self._ready = 0
+        self._pending: list[tuple[int, int, Future]] = []  # (start, stop, fields of those pool rows), in order
         self._pool_next = 0
         self._in_flight = self._empty(num_envs)  # the worlds last handed to each env
         random = config.random
@@ -137,14 +200,63 @@ class RandomPool(LayoutSource):
             self.field = GeodesicField(torch.full((num_envs, *shape), math.inf, device=device),
                                        self.bounds[:, :2].repeat(num_envs, 1), resolution)
 
+    def _window(self, goal: torch.Tensor) -> tuple[torch.Tensor, float] | None:
+        """Each layout's field window: a square around its start and goal (``WINDOW_PAD``), or None (the bounds)."""
+        if self._window_side is None:
+            return None
+        start = torch.tensor([self.spec.start], dtype=goal.dtype, device=goal.device)
+        return (start + goal) / 2, self._window_side
+
     def _field_of(self, goal: torch.Tensor, circles: torch.Tensor, rectangles: torch.Tensor) -> GeodesicField:
-        """Each layout's field on a window around its start and goal (``WINDOW_PAD``), not the whole bounds."""
-        window = None
-        if self._window_side is not None:
-            start = torch.tensor([self.spec.start], dtype=goal.dtype, device=goal.device)
-            window = ((start + goal) / 2, self._window_side)
+        """Each layout's field, on its window."""
         return geodesic_field(circles, rectangles, goal, self.goal_radius, self.bounds, self.config.geodesic,
-                              window=window)
+                              window=self._window(goal))
+
+    def _pool_rows_field(self, start: int, stop: int) -> GeodesicField:
+        """The fields of pool rows ``[start, stop)``, marched here."""
+        assert self._pool is not None
+        rows = self._pool[start:stop]
+        return self._field_of(rows["goal"], rows["circles"], rows["rectangles"])
+
+    def _append_fields(self, fields: GeodesicField) -> None:
+        """Extend the ready fields by the next pool rows' ``fields``."""
+        kept, rows = self._pool_fields, fields.distance.shape[0]
+        if kept is not None and self._ready:
+            fields = fields._replace(distance=torch.cat([kept.distance, fields.distance]),
+                                     origin=torch.cat([kept.origin, fields.origin]))
+        self._pool_fields = fields
+        self._ready += rows
+
+    def _fields_upto(self, stop: int) -> GeodesicField:
+        """The pool's fields, ready at least to row ``stop``: from the background chunks that are done, the
+        rest marched here (a chunk still running is left to finish and then skipped; same numbers either way)."""
+        while self._ready < stop:
+            self._pending = [chunk for chunk in self._pending if chunk[1] > self._ready]
+            if self._pending and self._pending[0][0] <= self._ready and self._pending[0][2].done():
+                begin, end, future = self._pending.pop(0)
+                result = FieldMarcher.result(future)
+                if result is not None:
+                    distance, origin = (torch.from_numpy(a).to(self.device) for a in result)
+                    skip = self._ready - begin
+                    self._append_fields(GeodesicField(distance[skip:], origin[skip:], self.config.geodesic.resolution))
+                    continue
+            end = min(stop, self._pending[0][0]) if self._pending and self._pending[0][0] > self._ready else stop
+            self._append_fields(self._pool_rows_field(self._ready, end))
+        assert self._pool_fields is not None
+        return self._pool_fields
+
+    def _march_ahead(self, start: int) -> None:
+        """Queue the fields of pool rows ``[start, end)`` in the background, :data:`FIELD_CHUNK` rows a job."""
+        assert self._pool is not None
+        if not self.config.geodesic.background or not FieldMarcher.available():
+            return
+        for begin in range(start, self._pool.shape[0], FIELD_CHUNK):
+            rows = self._pool[begin:begin + FIELD_CHUNK]
+            future = FieldMarcher.submit(rows["circles"], rows["rectangles"], rows["goal"], self.goal_radius,
+                                         self.bounds, self.config.geodesic, self._window(rows["goal"]))
+            if future is None:
+                return
+            self._pending.append((begin, begin + rows.shape[0], future))
 
     def _empty(self, count: int) -> TensorDict:
         random, dev = self.config.random, self.device
@@ -162,25 +274,39 @@ class RandomPool(LayoutSource):
     def reset(self, index: torch.Tensor, generator: torch.Generator) -> TensorDict:
         count = index.numel()
         if self._pool is None or self._pool.shape[0] - self._pool_next < count:
-            fresh, fresh_fields = self._generate(max(count, self.config.random.batch), generator)
-            if self._pool is not None:  # keep the unused rest, in order
-                rest = slice(self._pool_next, None)
-                fresh = TensorDict.cat([self._pool[rest], fresh])
-                if fresh_fields is not None and self._pool_fields is not None:
-                    kept = self._pool_fields
-                    fresh_fields = fresh_fields._replace(distance=torch.cat([kept.distance[rest], fresh_fields.distance]),
-                                                         origin=torch.cat([kept.origin[rest], fresh_fields.origin]))
-            self._pool, self._pool_fields, self._pool_next = fresh, fresh_fields, 0
+            self._refill(count, generator)
+        assert self._pool is not None
         taken = slice(self._pool_next, self._pool_next + count)
         self._pool_next += count
         rows = self._pool[taken]
         self._in_flight[index] = rows
-        if self.field is not None and self._pool_fields is not None:
-            self.field.distance[index] = self._pool_fields.distance[taken]
-            self.field.origin[index] = self._pool_fields.origin[taken]
+        if self.field is not None:
+            fields = self._fields_upto(taken.stop)
+            self.field.distance[index] = fields.distance[taken]
+            self.field.origin[index] = fields.origin[taken]
         return rows
 
-    def _generate(self, count: int, generator: torch.Generator) -> tuple[TensorDict, GeodesicField | None]:
+    def _refill(self, count: int, generator: torch.Generator) -> None:
+        """A new pool: the unused rest of the old one, in order, then ``max(count, random.batch)`` fresh layouts.
+        With a field, the rows this reset takes are marched now and the others queued in the background."""
+        fresh = self._generate(max(count, self.config.random.batch), generator)
+        rest_fields = None
+        if self._pool is not None:  # keep the unused rest, in order
+            if self.field is not None and self._pool_next < self._pool.shape[0]:
+                kept = self._fields_upto(self._pool.shape[0])
+                rest_fields = kept._replace(distance=kept.distance[self._pool_next:],
+                                            origin=kept.origin[self._pool_next:])
+            fresh = TensorDict.cat([self._pool[self._pool_next:], fresh])
+        self._pool, self._pool_next = fresh, 0
+        self._pool_fields, self._ready, self._pending = None, 0, []
+        if self.field is None:
+            return
+        if rest_fields is not None:
+            self._append_fields(rest_fields)
+        self._fields_upto(min(count, fresh.shape[0]))
+        self._march_ahead(self._ready)
+
+    def _generate(self, count: int, generator: torch.Generator) -> TensorDict:
         spec, random, dev = self.spec, self.config.random, self.device
         layouts = random_layouts(count, random, generator=generator, start=spec.start, bounds=spec.bounds, device=dev)
         worlds = self._empty(count)
@@ -189,16 +315,13 @@ class RandomPool(LayoutSource):
             patrols = random_patrols(layouts.goal, spec.goal_radius, random, generator=generator, start=spec.start,
                                      bounds=spec.bounds)
             worlds["moving"] = TensorDict(patrols._asdict(), batch_size=[count])
-        fields = None
-        if self.config.needs_field:
-            fields = self._field_of(layouts.goal, layouts.circles, layouts.rectangles)
-        return worlds, fields
+        return worlds
 
     def worlds(self, index: torch.Tensor) -> World:
         return World.from_tensordict(self._in_flight[index])
 
     def reseed(self) -> None:
-        self._pool, self._pool_fields, self._pool_next = None, None, 0
+        self._pool, self._pool_fields, self._pool_next, self._ready, self._pending = None, None, 0, 0, []
 
     def layout(self, index: int) -> MapSpec:
         row = World.from_tensordict(self._in_flight)
@@ -231,9 +354,9 @@ class RandomPool(LayoutSource):
         if self.field is not None:  # fields are a function of the worlds: recomputed, not stored
             world = World.from_tensordict(self._in_flight)
             self.field = self._field_of(world.goal, world.circles, world.rectangles)
+            self._pool_fields, self._ready, self._pending = None, 0, []
             if self._pool is not None:
-                pool_world = World.from_tensordict(self._pool)
-                self._pool_fields = self._field_of(pool_world.goal, pool_world.circles, pool_world.rectangles)
+                self._fields_upto(self._pool.shape[0])
 
 
 def layout_source(map: MapSpec | str, config: EnvConfig, num_envs: int, device: torch.device) -> LayoutSource:

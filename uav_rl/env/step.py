@@ -131,6 +131,7 @@ def swept_events(
     *,
     speed: float,
     substep_times: torch.Tensor,
+    chord: float,
     moving_centres: torch.Tensor | None = None,
 ) -> Events:
     """Success, collision and out-of-bounds flags ``[N, 1]`` from the path flown during the step.
@@ -150,7 +151,6 @@ def swept_events(
     moving_hit = None
     if world.moving.slots:
         chord_start = step_start + torch.cat([substep_times.new_zeros(1), substep_times[:-1]])  # [N, S]
-        chord = float(substep_times[0])
         if torch.compiler.is_compiling():  # one fused dense test: no data-dependent shapes
             clearance = swept_clearance(starts, ends, chord_start, chord, world.moving)
         else:
@@ -310,7 +310,8 @@ def transition(uav: UAVState, world: World, action: torch.Tensor, params: StepPa
     step_start = uav.step_count.to(position.dtype) * config.dt
     after = advance_world(world, step_start + config.dt)
     events = swept_events(position, heading, omega, new_position, step_start, world, speed=config.speed,
-                          substep_times=params.substep_times, moving_centres=after.moving_centres)
+                          substep_times=params.substep_times, chord=config.dt / config.collision_substeps,
+                          moving_centres=after.moving_centres)
     terms = heuristic_reward(
         goal_distance=torch.linalg.vector_norm(new_position - world.goal, dim=-1, keepdim=True),
         previous_goal_distance=torch.linalg.vector_norm(position - world.goal, dim=-1, keepdim=True),

@@ -233,7 +233,9 @@ class UAVEnv(EnvBase):
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         cfg = self.config
         action = tensordict.get("action")
-        if not bool(torch.isfinite(action).all()):
+        # Checked on the CPU only: on a GPU the check would stall every step on a host sync (a NaN action there
+        # shows as a non-finite loss, which the trainer refuses).
+        if action.device.type == "cpu" and not bool(torch.isfinite(action).all()):
             raise ValueError(f"UAVEnv.step: the action holds NaN or Inf ({action.flatten()[:8].tolist()} ...)")
         world_td = tensordict.get("world")
         uav = UAVState(tensordict.get("position"), tensordict.get("heading"), tensordict.get("step_count"))
