@@ -161,7 +161,8 @@ def test_a_random_pool_marches_a_window_that_reads_as_the_whole_grid() -> None:
                              goal_distance=(250.0, 450.0), goal_angle=(0.0, 2 * math.pi))
     config = EnvConfig(observation="sensor_geodesic", random=random)
     pool = RandomPool(MapSpec(name="random"), config, 4, torch.device("cpu"))
-    worlds, window = pool._generate(24, torch.Generator().manual_seed(3))
+    worlds = pool._generate(24, torch.Generator().manual_seed(3))
+    window = pool._field_of(worlds["goal"], worlds["circles"], worlds["rectangles"])
     assert window.distance.shape == (24, 69, 69) and window.origin.shape == (24, 2)  # 690 m, not the bounds' 1100
     whole = geodesic_field(worlds["circles"], worlds["rectangles"], worlds["goal"], pool.goal_radius, pool.bounds,
                            config.geodesic)

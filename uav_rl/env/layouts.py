@@ -43,6 +43,8 @@ def world_of(spec: MapSpec, device: torch.device | str = "cpu") -> World:
     return World(circles.to(device), rectangles.to(device), torch.tensor([[x_lo, y_lo, x_hi, y_hi]], device=device),
                  torch.tensor([spec.goal], device=device), torch.full((1, 1), spec.goal_radius, device=device), moving)
 
+FieldJob = Future[tuple[np.ndarray, np.ndarray]]
+"""A background field job: the (distance, origin) arrays of some pool rows."""
 FIELD_CHUNK = 16
 """Layouts per background field job: the first chunks of a fresh pool are back before the resets reach them."""
 
@@ -69,21 +71,21 @@ class FieldMarcher:
     @classmethod
     def submit(cls, circles: torch.Tensor, rectangles: torch.Tensor, goal: torch.Tensor, goal_radius: torch.Tensor,
                bounds: torch.Tensor, config: GeodesicConfig,
-               window: tuple[torch.Tensor, float] | None) -> Future | None:
+               window: tuple[torch.Tensor, float] | None) -> FieldJob | None:
         """Queue one field job (None if the process has died: march here instead)."""
         if cls._executor is None:
             cls._executor = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork"),
                                                 initializer=torch.set_num_threads, initargs=(1,))
-        arrays = [t.detach().cpu().numpy() for t in (circles, rectangles, goal, goal_radius, bounds)]
+        c, r, g, gr, b = (t.detach().cpu().numpy() for t in (circles, rectangles, goal, goal_radius, bounds))
         centres = None if window is None else (window[0].detach().cpu().numpy(), window[1])
         try:
-            return cls._executor.submit(_march, *arrays, config, centres)
+            return cls._executor.submit(_march, c, r, g, gr, b, config, centres)
         except BrokenProcessPool:
             cls._broken, cls._executor = True, None
             return None
 
     @classmethod
-    def result(cls, future: Future) -> tuple[np.ndarray, np.ndarray] | None:
+    def result(cls, future: FieldJob) -> tuple[np.ndarray, np.ndarray] | None:
         """The future's (distance, origin), or None if the process died (marching goes synchronous)."""
         try:
             return future.result()
@@ -96,7 +98,8 @@ def _march(circles: np.ndarray, rectangles: np.ndarray, goal: np.ndarray, goal_r
            bounds: np.ndarray, config: GeodesicConfig,
            window: tuple[np.ndarray, float] | None) -> tuple[np.ndarray, np.ndarray]:
     """:func:`geodesic_field` of numpy inputs on the CPU, as numpy (the background process's job)."""
-    field = geodesic_field(*(torch.from_numpy(a) for a in (circles, rectangles, goal, goal_radius, bounds)), config,
+    c, r, g, gr, b = (torch.from_numpy(a) for a in (circles, rectangles, goal, goal_radius, bounds))
+    field = geodesic_field(c, r, g, gr, b, config,
                            window=None if window is None else (torch.from_numpy(window[0]), window[1]))
     return field.distance.numpy(), field.origin.numpy()
 
@@ -186,7 +189,7 @@ class RandomPool(LayoutSource):
         self._pool: TensorDict | None = None  # unused worlds, in order
         self._pool_fields: GeodesicField | None = None  # of the pool's first ``_ready`` rows ([rows, X, Y], [rows, 2])
         self._ready = 0
-        self._pending: list[tuple[int, int, Future]] = []  # (start, stop, fields of those pool rows), in order
+        self._pending: list[tuple[int, int, FieldJob]] = []  # (start, stop, fields of those pool rows), in order
         self._pool_next = 0
         self._in_flight = self._empty(num_envs)  # the worlds last handed to each env
         random = config.random
