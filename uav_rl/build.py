@@ -207,8 +207,8 @@ class ObjectStoreWeights(RayWeightUpdater):
     """The policy's weights to the Ray actors through Ray's object store, one ``ray.put`` per update.
 
     TorchRL's default for RayCollector (``RayWeightSyncScheme``) opens a Gloo process group with every actor and
-    gives up after 60 s: on a busy machine, where Ray's workers run at nice 15, their start-up alone takes
-    longer. An actor runs its calls in order, so the weights land before its next batch is collected.
+    gives up after 60 s: on a busy machine, where Ray's workers ran at nice 15 (its default), their start-up
+    alone took longer. An actor runs its calls in order, so the weights land before its next batch is collected.
     """
 
     def __init__(self, policy_weights: TensorDictBase) -> None:
@@ -238,9 +238,11 @@ def build_collector(cfg: TrainConfig, env: EnvBase, actor: torch.nn.Module, devi
 
         # One single-process Collector per Ray actor, sampled together (sync): batches of every env at the same
         # policy version. A local instance gets one CPU per actor; on a cluster each actor asks for one CPU.
-        ray_init = {"address": cfg.collector.ray_address, "include_dashboard": False, "log_to_driver": False}
+        ray_init: dict[str, Any] = {"address": cfg.collector.ray_address, "include_dashboard": False,
+                                    "log_to_driver": False}
         if cfg.collector.ray_address is None:
-            ray_init["num_cpus"] = workers
+            # Ray runs its workers at nice 15 by default; ours step the envs the learner waits for.
+            ray_init |= {"num_cpus": workers, "_system_config": {"worker_niceness": 0}}
         collector = RayCollector(factories, actor, frames_per_batch=algo.frames_per_batch,
                                  total_frames=RAY_ENDLESS, device=device, collector_class=Collector,
                                  num_collectors=workers, sync=True, ray_init_config=ray_init,
