@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # What a GPU gives, measured and written to docs/PERFORMANCE.md (needs CUDA; run from anywhere):
-#   bash bench/gpu_check.sh            (PYTHON=... picks the interpreter, default .venv's; ~5-10 min on one GPU)
+#   bash bench/gpu_check.sh            (PYTHON=... picks the interpreter, default .venv's; not yet run on a GPU)
 # 1. env steps/s at N = 4096 / 65536 / 262144 (mixed and random, sensor; section env-throughput-cuda-eager);
 # 2. host syncs per env step, per collector batch and per update (section gpu-host-syncs);
 # 3. training on mixed with the defaults on cuda and on cpu, 3 seeds each: wall s and frames to 97.5 % and the
