@@ -88,10 +88,10 @@ STAGES: dict[str, tuple[list[str], str]] = {
                            "per map with the geodesic cue, geodesic shaping and reward.step_cost -0.25 or -1, 5 seeds, "
                            "200k frames, flown against hybrid A* from the same headings"),
     "paper_paths_length_dense": (["env=dense", "env.observation=sensor_geodesic", "env.reward.shaping=geodesic",
-                                  "env.reward.step_cost=-1.5,-2.5", "seed=0,1,2,3,4", "total_frames=200000"],
+                                  "env.reward.step_cost=-1.5,-2,-2.5", "seed=0,1,2,3,4", "total_frames=200000"],
                                  "a larger charge per decision on dense: FD-PPO with the geodesic cue, geodesic shaping "
-                                 "and reward.step_cost -1.5 or -2.5, 5 seeds, 200k frames, flown against hybrid A* from "
-                                 "the same headings"),
+                                 "and reward.step_cost -1.5, -2 or -2.5, 5 seeds, 200k frames, flown against hybrid A* "
+                                 "from the same headings"),
     "moving": (["env=mixed_moving,dense_moving", "algo=ppo,fdppo", "seed=0,1,2,3,4"],
                "PPO and FD-PPO on the paper maps with four patrols each (sensor + the 4 nearest patrols), 5 seeds, "
                "100k frames"),
