@@ -75,7 +75,6 @@ def test_a_failed_job_leaves_the_others_and_compare_lists_it(tmp_path: Path) -> 
     assert "| 2 | env.num_envs=16 | – | no summary.json or failed.json |" in tail
 
 
-@pytest.mark.slow
 @pytest.mark.skipif(importlib.util.find_spec("hydra_plugins.hydra_ray_launcher") is None,
                     reason="the cluster extra is not installed (pip install 'uav-rl[cluster]')")
 def test_two_jobs_through_a_local_ray_instance_and_a_failed_one_loses_nothing(tmp_path: Path) -> None:
