@@ -58,10 +58,15 @@ def resolve_device(name: str) -> torch.device:
 
 
 def make_env(
-    cfg: TrainConfig, *, num_envs: int, seed: int, device: torch.device, reward_terms: bool = False
+    cfg: TrainConfig, *, num_envs: int, seed: int, device: torch.device, reward_terms: bool = False,
+    training: bool = False,
 ) -> UAVEnv:
-    """The UAV env described by ``cfg.env`` (every EnvConfig field passes through)."""
-    return UAVEnv(cfg.env.map, num_envs, seed=seed, device=device, reward_terms=reward_terms, **cfg.env.env_fields())
+    """The UAV env described by ``cfg.env`` (every EnvConfig field passes through). ``env.curriculum`` applies
+    to the ``training`` env only: every other env (evaluation, benchmark, fly) flies the full ranges."""
+    fields = cfg.env.env_fields()
+    if not training:
+        fields["curriculum"] = replace(cfg.env.curriculum, enabled=False)
+    return UAVEnv(cfg.env.map, num_envs, seed=seed, device=device, reward_terms=reward_terms, **fields)
 
 
 def stored_config(state: dict[str, Any]) -> TrainConfig:
@@ -95,7 +100,7 @@ def policy_for(state: dict[str, Any], config: TrainConfig, *, num_envs: int, see
 def make_training_env(cfg: TrainConfig, device: torch.device) -> TransformedEnv:
     """``env.num_envs`` UAVs seeded with ``seed``, writing each reward term and the running episode reward
     (``env.compile``: the step compiled by ``torch.compile``, TorchRL's ``EnvBase.compile``)."""
-    env = make_env(cfg, num_envs=cfg.env.num_envs, seed=cfg.seed, device=device, reward_terms=True)
+    env = make_env(cfg, num_envs=cfg.env.num_envs, seed=cfg.seed, device=device, reward_terms=True, training=True)
     transformed = TransformedEnv(env, RewardSum(in_keys=["reward"], out_keys=["episode_reward"]))
     if cfg.env.compile:
         # The collector steps the transformed env: compiling the base env alone would never be called.

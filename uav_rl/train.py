@@ -238,11 +238,20 @@ class Trainer:
         metrics = {**batch_metrics(batch, self.cfg, losses), **evaluation,
                    "collect_fps": frames / timer["collect"], "update_fps": frames / timer["update"],
                    "advantage_time_s": timer["advantage"]}
+        level = self.curriculum_level()
+        if level is not None:
+            metrics["train/curriculum_level"] = level
         self.logger.log(metrics, self.frames)
         bar.update(frames)
         bar.set_postfix(success=f"{self.history[-1]['success_rate']:.2f}" if self.history else "-",
                         train_success=f"{metrics.get('train/success_rate', float('nan')):.2f}",
                         fps=f"{metrics['collect_fps']:.0f}")
+
+    def curriculum_level(self) -> float | None:
+        """``env.curriculum``'s level where the training env is in this process (collector=single); None when
+        there is no curriculum or each worker keeps its own."""
+        env = self.collector.env
+        return env.curriculum_level if self.cfg.env.curriculum.enabled and env is not None else None
 
     def elapsed(self) -> float:
         return time.perf_counter() - self._clock_start
@@ -286,6 +295,7 @@ class Trainer:
                                         "average_reward", "path_length", "episodes", "moving_collision_rate",
                                         "min_separation")},
             "frames_to_target": self.frames_to_target,
+            **({"curriculum_level": level} if (level := self.curriculum_level()) is not None else {}),
             "phase_time_s": {k: round(v, 3) for k, v in self.timer.total.items()},
         }
 

@@ -151,6 +151,40 @@ class RandomMapConfig:
 
 
 @dataclass
+class CurriculumConfig:
+    """``env.curriculum``: random maps whose obstacle counts rise with the training success (ours).
+
+    At level L in (0, 1] each count range ``[low, high]`` of ``env.random`` (circles, boxes, structures,
+    patrols) is drawn from ``[low, low + round(L x (high - low))]``; level 1 is the ranges themselves. The
+    level starts at ``start`` and rises by ``step`` whenever at least ``success`` of the last ``episodes``
+    training episodes (counted over every env of the batch) reached the goal. New layouts are drawn at the new
+    level from the next pool refill (``random.batch`` layouts a refill). Evaluation, ``benchmark`` and ``fly``
+    always fly the full ranges.
+    """
+
+    enabled: bool = False
+    """Raise the obstacle counts with the training success (``map=random`` only)."""
+    start: float = 0.25
+    """The level training starts at, in (0, 1]."""
+    step: float = 0.25
+    """How much the level rises at a time, in (0, 1]."""
+    success: float = 0.9
+    """The training success rate over the last ``episodes`` episodes that raises the level, in [0, 1]."""
+    episodes: int = 512
+    """Training episodes per decision (each window of this many ended episodes is judged once)."""
+
+    def validate(self) -> None:
+        for name in ("start", "step"):
+            value = getattr(self, name)
+            if not _finite(value) or not 0 < value <= 1:
+                raise ValueError(f"curriculum.{name}={value!r}: must be in (0, 1]")
+        if not _finite(self.success) or not 0 <= self.success <= 1:
+            raise ValueError(f"curriculum.success={self.success!r}: must be in [0, 1]")
+        if not _integer(self.episodes) or self.episodes < 1:
+            raise ValueError(f"curriculum.episodes={self.episodes!r}: must be an integer >= 1")
+
+
+@dataclass
 class GeodesicConfig:
     """The geodesic distance-to-goal field (``observation=sensor_geodesic``, ``reward.shaping=geodesic``)."""
 
@@ -215,6 +249,7 @@ class EnvConfig:
     reward: RewardConfig = field(default_factory=RewardConfig)
     random: RandomMapConfig = field(default_factory=RandomMapConfig)
     geodesic: GeodesicConfig = field(default_factory=GeodesicConfig)
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
 
     def __post_init__(self) -> None:
         if isinstance(self.reward, dict):
@@ -223,6 +258,8 @@ class EnvConfig:
             self.random = _build(RandomMapConfig, self.random, "random")
         if isinstance(self.geodesic, dict):
             self.geodesic = _build(GeodesicConfig, self.geodesic, "geodesic")
+        if isinstance(self.curriculum, dict):
+            self.curriculum = _build(CurriculumConfig, self.curriculum, "curriculum")
         self.validate()
 
     def validate(self) -> None:
@@ -253,6 +290,7 @@ class EnvConfig:
                              f"collision chord (dt / collision_substeps), more than the {MIN_PATROL:g} m shortest "
                              "patrol; raise collision_substeps")
         self.geodesic.validate()
+        self.curriculum.validate()
         _positive("reward.d_obs", self.reward.d_obs)
         if self.reward.shaping not in SHAPINGS:
             raise ValueError(f"reward.shaping={self.reward.shaping!r}: must be one of {SHAPINGS}")

@@ -7,6 +7,8 @@ line; obstacles too close to start or goal are dropped, and unreachable layouts 
 
 from __future__ import annotations
 
+import math
+
 import torch
 
 from uav_rl.env import geometry
@@ -14,7 +16,7 @@ from uav_rl.env.config import MIN_PATROL, RandomMapConfig
 from uav_rl.env.maps import PAD_COORDINATE, PAPER_BOUNDS, MapError, RandomLayouts, reachable_on_grid
 from uav_rl.env.moving import MovingTensors
 
-__all__ = ["STRUCTURE_KINDS", "random_layouts", "random_patrols"]
+__all__ = ["STRUCTURE_KINDS", "count_range", "random_layouts", "random_patrols"]
 
 
 def random_layouts(
@@ -25,18 +27,21 @@ def random_layouts(
     start: tuple[float, float] = (0.0, 0.0),
     bounds: tuple[tuple[float, float], tuple[float, float]] = PAPER_BOUNDS,
     device: torch.device | str = "cpu",
+    level: float = 1.0,
 ) -> RandomLayouts:
     """Sample ``num`` layouts with a reachable goal, batched (resampling only the failures).
 
     Obstacles that come within ``config.clearance`` of the start or goal are dropped (become padding);
-    reachability is a flood fill on an occupancy grid of ``config.grid_cell`` metres.
+    reachability is a flood fill on an occupancy grid of ``config.grid_cell`` metres. ``level`` in (0, 1]
+    narrows every obstacle count range to :func:`count_range` (a curriculum, ``env.curriculum``); the layouts'
+    slots stay those of the full ranges.
     """
     goal = torch.empty(num, 2, device=device)
     circles = torch.empty(num, config.circle_slots, 3, device=device)
     rectangles = torch.empty(num, config.rectangle_slots, 4, device=device)
     pending = torch.arange(num, device=device)
     for _ in range(config.max_tries):
-        layout = _sample_layouts(len(pending), config, generator, start, bounds, device)
+        layout = _sample_layouts(len(pending), config, generator, start, bounds, device, level)
         ok = reachable_on_grid(layout, config, start, bounds)
         accepted = pending[ok]
         goal[accepted], circles[accepted], rectangles[accepted] = (
@@ -57,12 +62,20 @@ def _uniform(
     return low + (high - low) * torch.rand(shape, generator=generator, device=device)
 
 
+def count_range(counts: tuple[int, int], level: float) -> tuple[int, int]:
+    """The count range ``[low, high]`` at curriculum ``level``: ``[low, low + round(level x (high - low))]``
+    (halves round up)."""
+    low, high = counts
+    return low, low + math.floor(level * (high - low) + 0.5)
+
+
 def _count_mask(
-    num: int, count_range: tuple[int, int], generator: torch.Generator, device: torch.device | str
+    num: int, counts: tuple[int, int], generator: torch.Generator, device: torch.device | str, level: float = 1.0
 ) -> torch.Tensor:
-    low, high = count_range
-    counts = torch.randint(low, high + 1, (num, 1), generator=generator, device=device)
-    return torch.arange(max(high, 1), device=device) < counts
+    """Which of ``max(high, 1)`` slots hold an obstacle: a count per layout drawn from :func:`count_range`."""
+    low, top = count_range(counts, level)
+    drawn = torch.randint(low, top + 1, (num, 1), generator=generator, device=device)
+    return torch.arange(max(counts[1], 1), device=device) < drawn
 
 
 def _sample_layouts(
@@ -72,6 +85,7 @@ def _sample_layouts(
     start: tuple[float, float],
     bounds: tuple[tuple[float, float], tuple[float, float]],
     device: torch.device | str,
+    level: float,
 ) -> RandomLayouts:
     start_t = torch.tensor(start, dtype=torch.float32, device=device)
     goal = _sample_goals(num, config, generator, start_t, bounds, device)
@@ -88,10 +102,10 @@ def _sample_layouts(
 
     pad_c = torch.tensor([PAD_COORDINATE, PAD_COORDINATE, 0.0], device=device)
     pad_r = torch.full((4,), PAD_COORDINATE, device=device)
-    keep_c = _count_mask(num, config.num_circles, generator, device)
-    keep_r = _count_mask(num, config.num_rectangles, generator, device)
+    keep_c = _count_mask(num, config.num_circles, generator, device, level)
+    keep_r = _count_mask(num, config.num_rectangles, generator, device, level)
     if config.num_structures[1] > 0:
-        walls, keep_walls = _sample_structures(num, config, generator, start_t, goal, device)
+        walls, keep_walls = _sample_structures(num, config, generator, start_t, goal, device, level)
         rectangles, keep_r = torch.cat([rectangles, walls], dim=1), torch.cat([keep_r, keep_walls], dim=1)
     # Keep start and goal clear: drop obstacles whose surface comes within `clearance` of either.
     for point in (start_t.expand(num, 2), goal):
@@ -143,6 +157,7 @@ def _sample_structures(
     start: torch.Tensor,
     goal: torch.Tensor,
     device: torch.device | str,
+    level: float,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Up to ``num_structures[1]`` concave structures per map, three wall rectangles each: ``[num, 3S, 4]``
     and which walls exist ``[num, 3S]``.
@@ -201,7 +216,7 @@ def _sample_structures(
     y_lo = torch.where(xm, cy + b1, cy + a_min)
     y_hi = torch.where(xm, cy + b2, cy + a_max)
     walls = torch.stack([x_lo, y_lo, x_hi, y_hi], dim=-1).reshape(num, 3 * count, 4)
-    keep = exists & _count_mask(num, config.num_structures, generator, device)[..., None]
+    keep = exists & _count_mask(num, config.num_structures, generator, device, level)[..., None]
     return walls, keep.reshape(num, 3 * count)
 
 
@@ -213,6 +228,7 @@ def random_patrols(
     generator: torch.Generator,
     start: tuple[float, float] = (0.0, 0.0),
     bounds: tuple[tuple[float, float], tuple[float, float]] = PAPER_BOUNDS,
+    level: float = 1.0,
 ) -> MovingTensors:
     """Up to ``num_moving[1]`` patrols per map of ``goal [B, 2]``: ``pingpong`` along straight lines across the
     start-goal line, at a random point of their cycle at t = 0.
@@ -233,7 +249,7 @@ def random_patrols(
     radius = _uniform((num, m), *config.moving_radius, generator, device)
     speed = _uniform((num, m), *config.moving_speed, generator, device)
     phase = torch.rand(num, m, generator=generator, device=device)
-    keep = _count_mask(num, config.num_moving, generator, device)[:, :m]
+    keep = _count_mask(num, config.num_moving, generator, device, level)[:, :m]
     (x_lo, x_hi), (y_lo, y_hi) = bounds
     low = torch.tensor([x_lo, y_lo], device=device) + radius[..., None]
     high = torch.tensor([x_hi, y_hi], device=device) - radius[..., None]

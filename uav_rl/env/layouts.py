@@ -17,7 +17,7 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
-from uav_rl.env.config import EnvConfig, GeodesicConfig
+from uav_rl.env.config import CurriculumConfig, EnvConfig, GeodesicConfig
 from uav_rl.env.fields import GeodesicField, geodesic_field, grid_shape
 from uav_rl.env.generator import random_layouts, random_patrols
 from uav_rl.env.maps import PAD_THRESHOLD, MapError, MapSpec, obstacle_tensors
@@ -115,6 +115,7 @@ class LayoutSource:
         self.bounds = torch.tensor([[x_lo, y_lo, x_hi, y_hi]], device=device)
         self.goal_radius = torch.full((1, 1), spec.goal_radius, device=device)
         self.field: GeodesicField | None = None
+        self.curriculum: Curriculum | None = None  # random maps only
 
     def blank(self) -> TensorDict:
         """A world batch of the right shapes (what specs are made from)."""
@@ -174,6 +175,44 @@ class FixedLayout(LayoutSource):
         return self.spec
 
 
+class Curriculum:
+    """The level of ``env.curriculum``: raised by ``step`` when a window of ``episodes`` training episodes
+    succeeded at least ``success`` of the time (:meth:`record` counts on the env's device, without a host
+    sync; :meth:`advance` decides, at pool refills). Disabled, the level stays 1: the full count ranges."""
+
+    def __init__(self, config: CurriculumConfig, device: torch.device) -> None:
+        self.config = config
+        self.level = config.start if config.enabled else 1.0
+        self._tally = torch.zeros(2, dtype=torch.int64, device=device)  # episodes ended, successes
+
+    @property
+    def active(self) -> bool:
+        return self.config.enabled and self.level < 1.0
+
+    def record(self, done: torch.Tensor, success: torch.Tensor) -> None:
+        """Count the episodes that ended this step (``done``) and those that reached the goal."""
+        self._tally += torch.stack([done.sum(), (done & success).sum()])
+
+    def advance(self) -> None:
+        """Judge the episodes counted since the last decision, once there are ``episodes`` of them."""
+        if not self.active:
+            return
+        episodes, successes = self._tally.tolist()
+        if episodes < self.config.episodes:
+            return
+        if successes >= self.config.success * episodes:
+            self.level = min(1.0, self.level + self.config.step)
+        self._tally.zero_()
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"level": self.level, "tally": self._tally.clone()}
+
+    def load_state_dict(self, state: dict[str, Any] | None) -> None:
+        if state is not None:  # checkpoints from before the curriculum have none
+            self.level = float(state["level"])
+            self._tally = state["tally"].to(self._tally.device)
+
+
 class RandomPool(LayoutSource):
     """A new generated map for every episode, drawn from a pool made ``random.batch`` maps at a time.
 
@@ -192,6 +231,7 @@ class RandomPool(LayoutSource):
         self._pending: list[tuple[int, int, FieldJob]] = []  # (start, stop, fields of those pool rows), in order
         self._pool_next = 0
         self._in_flight = self._empty(num_envs)  # the worlds last handed to each env
+        self.curriculum: Curriculum = Curriculum(config.curriculum, device)
         random = config.random
         side = random.goal_distance[1] + 2 * (random.margin + WINDOW_PAD)
         (x_lo, x_hi), (y_lo, y_hi) = spec.bounds
@@ -292,6 +332,7 @@ class RandomPool(LayoutSource):
     def _refill(self, count: int, generator: torch.Generator) -> None:
         """A new pool: the unused rest of the old one, in order, then ``max(count, random.batch)`` fresh layouts.
         With a field, the rows this reset takes are marched now and the others queued in the background."""
+        self.curriculum.advance()
         fresh = self._generate(max(count, self.config.random.batch), generator)
         rest_fields = None
         if self._pool is not None:  # keep the unused rest, in order
@@ -311,12 +352,14 @@ class RandomPool(LayoutSource):
 
     def _generate(self, count: int, generator: torch.Generator) -> TensorDict:
         spec, random, dev = self.spec, self.config.random, self.device
-        layouts = random_layouts(count, random, generator=generator, start=spec.start, bounds=spec.bounds, device=dev)
+        level = self.curriculum.level
+        layouts = random_layouts(count, random, generator=generator, start=spec.start, bounds=spec.bounds, device=dev,
+                                 level=level)
         worlds = self._empty(count)
         worlds["goal"], worlds["circles"], worlds["rectangles"] = layouts.goal, layouts.circles, layouts.rectangles
         if random.moving_slots:
             patrols = random_patrols(layouts.goal, spec.goal_radius, random, generator=generator, start=spec.start,
-                                     bounds=spec.bounds)
+                                     bounds=spec.bounds, level=level)
             worlds["moving"] = TensorDict(patrols._asdict(), batch_size=[count])
         return worlds
 
@@ -347,6 +390,7 @@ class RandomPool(LayoutSource):
             "in_flight": self._in_flight.to_dict(),
             "pool": None if self._pool is None else self._pool.to_dict(),
             "pool_next": self._pool_next,
+            "curriculum": self.curriculum.state_dict(),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -354,6 +398,7 @@ class RandomPool(LayoutSource):
         pool = state["pool"]
         self._pool = None if pool is None else TensorDict(pool, batch_size=pool["goal"].shape[:1]).to(self.device)
         self._pool_next = state["pool_next"]
+        self.curriculum.load_state_dict(state.get("curriculum"))
         if self.field is not None:  # fields are a function of the worlds: recomputed, not stored
             world = World.from_tensordict(self._in_flight)
             self.field = self._field_of(world.goal, world.circles, world.rectangles)

@@ -92,6 +92,10 @@ class UAVEnv(EnvBase):
         layout = load_map(map)
         self.layout_source: LayoutSource = layout_source(layout, config, num_envs, self.device)
         self.is_random = self.layout_source.is_random
+        if config.curriculum.enabled and not self.is_random:
+            raise ValueError(f"curriculum.enabled=true: needs map='random' (it raises the random maps' obstacle "
+                             f"counts), not map={self.layout_source.spec.name!r}")
+        self._curriculum = self.layout_source.curriculum if config.curriculum.enabled else None  # what _step counts
         self.map_spec = self.layout_source.spec
         self._params = StepParams.of(config, self.device, self.layout_source.field)
         self._make_specs()
@@ -116,6 +120,12 @@ class UAVEnv(EnvBase):
         return self.layout_source.layout(index)
 
     # ------------------------------------------------------------------ specs
+
+    @property
+    def curriculum_level(self) -> float:
+        """The obstacle-count level of ``env.curriculum`` (1: the full ``env.random`` ranges)."""
+        curriculum = self.layout_source.curriculum
+        return 1.0 if curriculum is None else curriculum.level
 
     @property
     def observation_size(self) -> int:
@@ -262,4 +272,6 @@ class UAVEnv(EnvBase):
         }
         if self.write_reward_terms:
             out["reward_terms"] = result.terms._asdict()
+        if self._curriculum is not None:
+            self._curriculum.record(out["done"], result.success)
         return TensorDict(out, batch_size=self.batch_size, device=self.device)
