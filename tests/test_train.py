@@ -158,7 +158,9 @@ def test_fdppo_advantage_differs_from_ppo_unless_geometric(tmp_path: Path, weigh
 
 @pytest.mark.parametrize("env", [[], ["env=dense_moving"], ["env=random", "env.random.num_moving=[1,3]",
                                                               "env.observed_moving=2"],
-                                 ["algo.value_norm=popart", "env.reward.scale=10"]])
+                                 ["algo.value_norm=popart", "env.reward.scale=10"],
+                                 ["env=random", "env.observation=sensor", "env.curriculum.enabled=true",
+                                  "env.curriculum.episodes=2", "env.curriculum.success=0", "env.random.batch=8"]])
 def test_resume_ends_like_the_uninterrupted_run(tmp_path: Path, env: list[str]) -> None:
     full = ["eval.interval_frames=256", "checkpoint.interval_frames=256", *env]
     cfg = make_config(*TINY, *full, "total_frames=768")
