@@ -256,6 +256,27 @@ def test_flood_fill_sees_walls_and_gaps(gap, reachable):
     assert _reachable_by_bfs((0.0, 0.0), (200.0, 100.0), layout.circles[0].numpy(), walls.numpy()) is reachable
 
 
+@pytest.mark.parametrize("cell", [10.0, 5.0])
+def test_the_free_cells_per_axis_are_the_cells_far_from_every_obstacle_surface(cell):
+    from uav_rl.env import geometry
+    from uav_rl.env.generator import _sample_layouts
+    from uav_rl.env.maps import PAPER_BOUNDS, _free_cells
+
+    config = RandomMapConfig(num_circles=(0, 12), num_rectangles=(0, 5), num_structures=(0, 2),
+                             goal_angle=(0.0, 2 * math.pi), goal_distance=(250.0, 450.0))
+    layout = _sample_layouts(32, config, torch.Generator().manual_seed(7), (0.0, 0.0), PAPER_BOUNDS, "cpu", 1.0)
+    xs = (-320.0 + cell * (torch.arange(int(1140 / cell)) + 0.5)).expand(32, -1)  # past the bounds on both sides
+    ys = xs.clone()
+    clearance = cell * math.sqrt(0.5)
+    free = _free_cells(xs, ys, layout, clearance, PAPER_BOUNDS)
+    points = torch.stack(torch.broadcast_tensors(xs[:, :, None], ys[:, None, :]), dim=-1).reshape(32, -1, 2)
+    distance = geometry.obstacle_distance(points, layout.circles.unsqueeze(1), layout.rectangles.unsqueeze(1))
+    inside = ((points > -300.0) & (points < 800.0)).all(-1)
+    expected = ((distance > clearance) & inside).reshape(free.shape)
+    assert torch.equal(free, expected)
+    assert 0.2 < expected.float().mean() < 0.95  # obstacles, free space and the outside of the bounds all occur
+
+
 def test_unsatisfiable_generator_config_fails_with_a_clear_error():
     crowded = RandomMapConfig(num_circles=(60, 60), circle_radius=(45.0, 60.0), clearance=1.0, max_tries=2)
     with pytest.raises(MapError, match=r"map=random: \d+ layout\(s\) stayed unreachable after random\.max_tries=2"):

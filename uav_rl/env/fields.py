@@ -184,9 +184,18 @@ def descent(field: GeodesicField, points: torch.Tensor, *, cap: float) -> tuple[
     The gradient is a central difference of :func:`sample` one cell either side; where it vanishes (a
     ridge, or a flat capped region) the direction is zero.
     """
+    return descent_of(sample(field, descent_points(field, points), cap=cap), field.resolution)
+
+
+def descent_points(field: GeodesicField, points: torch.Tensor) -> torch.Tensor:
+    """Where :func:`descent` samples the field: each point and one cell either side on both axes, ``[B, 5, 2]``."""
     h = field.resolution
     offsets = torch.tensor([[0.0, 0.0], [h, 0.0], [-h, 0.0], [0.0, h], [0.0, -h]], device=points.device)
-    values = sample(field, points.unsqueeze(1) + offsets, cap=cap)  # [B, 5]
+    return points.unsqueeze(1) + offsets
+
+
+def descent_of(values: torch.Tensor, h: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`descent` from the field's values at :func:`descent_points` (``[B, 5]``)."""
     gradient = torch.stack([values[:, 1] - values[:, 2], values[:, 3] - values[:, 4]], dim=-1) / (2 * h)
     norm = torch.linalg.vector_norm(gradient, dim=-1, keepdim=True)
     direction = torch.where(norm > 1e-6, -gradient / norm.clamp(min=1e-6), 0.0)

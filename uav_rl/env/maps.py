@@ -383,6 +383,29 @@ class RandomLayouts(NamedTuple):
     rectangles: torch.Tensor  # [B, R, 4]
 
 
+def _free_cells(xs: torch.Tensor, ys: torch.Tensor, layout: RandomLayouts, clearance: float,
+                bounds: tuple[tuple[float, float], tuple[float, float]]) -> torch.Tensor:
+    """Grid cells (centres ``xs [B, X]`` x ``ys [B, Y]``) inside the bounds whose centre lies more than
+    ``clearance`` from every obstacle surface: ``[B, X, Y]`` bool.
+
+    The same test as ``geometry.obstacle_distance(centre) > clearance``, done per axis: a circle's squared
+    distance and a box's squared outside distance are sums of an x part and a y part, so the ``[B, K, X, Y]``
+    work is one add and one compare (no square root), ~4x cheaper than the distances themselves.
+    """
+    (x_lo, x_hi), (y_lo, y_hi) = bounds
+    gx, gy = xs[:, None, :], ys[:, None, :]  # [B, 1, X], [B, 1, Y]
+    circles, rectangles = layout.circles, layout.rectangles
+    dx2 = (gx - circles[..., 0:1]) ** 2  # [B, C, X]
+    dy2 = (gy - circles[..., 1:2]) ** 2
+    reach2 = ((circles[..., 2:3] + clearance) ** 2)[..., None]  # [B, C, 1, 1]
+    near = (dx2[..., :, None] + dy2[..., None, :] <= reach2).any(1)
+    ox = torch.maximum(rectangles[..., 0:1] - gx, gx - rectangles[..., 2:3]).clamp(min=0)  # [B, R, X]
+    oy = torch.maximum(rectangles[..., 1:2] - gy, gy - rectangles[..., 3:4]).clamp(min=0)
+    near |= (ox[..., :, None] ** 2 + oy[..., None, :] ** 2 <= clearance**2).any(1)
+    inside = ((xs > x_lo) & (xs < x_hi))[:, :, None] & ((ys > y_lo) & (ys < y_hi))[:, None, :]
+    return inside & ~near
+
+
 def reachable_on_grid(
     layout: RandomLayouts,
     config: RandomMapConfig,
@@ -416,12 +439,7 @@ def reachable_on_grid(
     nx, ny = (int(v) for v in torch.ceil((high - low).amax(0) / cell).tolist())
     xs = low[:, :1] + cell * (torch.arange(nx, device=device) + 0.5)  # [B, nx]
     ys = low[:, 1:] + cell * (torch.arange(ny, device=device) + 0.5)  # [B, ny]
-    points = torch.stack([xs[:, :, None].expand(-1, -1, ny), ys[:, None, :].expand(-1, nx, -1)], dim=-1)
-    points = points.reshape(num, nx * ny, 2)
-    # A cell is free when its centre lies inside the bounds, half a cell diagonal from every obstacle surface.
-    distance = geometry.obstacle_distance(points, layout.circles.unsqueeze(1), layout.rectangles.unsqueeze(1))
-    inside = ((points > bound_lo) & (points < bound_hi)).all(-1)
-    free = ((distance > cell * math.sqrt(0.5)) & inside).reshape(num, nx, ny)
+    free = _free_cells(xs, ys, layout, cell * math.sqrt(0.5), bounds)
 
     def cell_index(p: torch.Tensor) -> torch.Tensor:
         index = ((p - low) / cell).long()

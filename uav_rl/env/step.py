@@ -184,11 +184,12 @@ def swept_events(
     return Events(success, collision, out_of_bounds, moving_collision, separation)
 
 
-def observe(uav: UAVState, world: World, obstacles: Obstacles, params: StepParams) -> torch.Tensor:
+def observe(uav: UAVState, world: World, obstacles: Obstacles, params: StepParams,
+            descent: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
     """The ``observation`` entry for ``config.observation`` (``paper``, ``sensor``, ``sensor_geodesic``): ``[N, D]``.
 
     ``obstacles`` is the world at the UAV's time (:func:`advance_world`): rays see moving obstacles where
-    they are now.
+    they are now. ``descent``: the field's :func:`~uav_rl.env.fields.descent` at the UAV, when the caller has it.
     """
     config = params.config
     position, heading = uav.position, uav.heading
@@ -207,7 +208,7 @@ def observe(uav: UAVState, world: World, obstacles: Obstacles, params: StepParam
         )
         sensor = [distance / scale, forward, left, cos_h, sin_h, rays / config.ray_range]
         if config.observation == "sensor_geodesic":
-            sensor.append(_geodesic_cue(position, cos_h, sin_h, params))
+            sensor.append(_geodesic_cue(position, cos_h, sin_h, params, descent))
         if config.observed_moving:
             sensor.append(_nearest_moving(position, cos_h, sin_h, world, obstacles, config))
         return torch.cat(sensor, dim=-1)
@@ -271,11 +272,12 @@ def _nearest_moving(position: torch.Tensor, cos_h: torch.Tensor, sin_h: torch.Te
     return out.flatten(1)
 
 
-def _geodesic_cue(position: torch.Tensor, cos_h: torch.Tensor, sin_h: torch.Tensor, params: StepParams) -> torch.Tensor:
+def _geodesic_cue(position: torch.Tensor, cos_h: torch.Tensor, sin_h: torch.Tensor, params: StepParams,
+                  descent: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
     """Geodesic distance / position_scale and the descent direction in the body frame (forward, left)."""
     if params.field is None:
         raise ValueError("observation='sensor_geodesic' needs the geodesic field (params.field is None)")
-    distance, direction = fields.descent(params.field, position, cap=params.config.geodesic.cap)
+    distance, direction = descent or fields.descent(params.field, position, cap=params.config.geodesic.cap)
     forward = direction[:, :1] * cos_h + direction[:, 1:] * sin_h
     left = direction[:, 1:] * cos_h - direction[:, :1] * sin_h
     return torch.cat([distance / params.config.position_scale, forward, left], dim=-1)
@@ -323,9 +325,16 @@ def transition(uav: UAVState, world: World, action: torch.Tensor, params: StepPa
         goal_radius=world.goal_radius,
         params=config.reward,
     )
+    descent = None
     if config.reward.shaping == "geodesic":
-        # Both ends of the step in one lookup.
-        ends = geodesic_distance(torch.stack([position, new_position], dim=1), params)
+        # One lookup: both ends of the step, and with the cue the cells around the end that it observes.
+        if config.observation == "sensor_geodesic" and params.field is not None:
+            values = geodesic_distance(
+                torch.cat([fields.descent_points(params.field, new_position), position.unsqueeze(1)], dim=1), params)
+            descent = fields.descent_of(values[:, :5], params.field.resolution)
+            ends = torch.stack([values[:, 5], values[:, 0]], dim=1)
+        else:
+            ends = geodesic_distance(torch.stack([position, new_position], dim=1), params)
         shaping = potential_shaping(
             geodesic=ends[:, 1:],
             previous_geodesic=ends[:, :1],
@@ -337,6 +346,6 @@ def transition(uav: UAVState, world: World, action: torch.Tensor, params: StepPa
     if config.reward.scale != 1.0:
         terms = RewardTerms(*(term * config.reward.scale for term in terms))
     new_uav = UAVState(new_position, new_heading, decisions)
-    observation = observe(new_uav, world, after, params)
+    observation = observe(new_uav, world, after, params, descent)
     return Step(new_uav, events.success, events.collision, events.out_of_bounds, events.moving_collision,
                 events.moving_separation, terms, observation)
