@@ -77,6 +77,11 @@ STAGES: dict[str, tuple[list[str], str]] = {
                               "a curriculum on obstacle count: the env=random default without and with "
                               "env.curriculum (counts from a quarter of each range, up a quarter whenever 90 % of "
                               "512 training episodes succeed), 5 seeds, 300k frames, flown on the held-out suite"),
+    "generalist_patch": (["env=random", "env.geodesic.patch=0,5,7", "seed=0,1,2,3,4", "total_frames=300000",
+                          "eval.episodes=100", "eval.interval_frames=32768"],
+                         "the way ahead: the env=random default observing the field's slope on a 5 x 5 or 7 x 7 "
+                         "patch around the UAV (15 m apart, body frame) or not, 5 seeds, 300k frames, flown on the "
+                         "held-out suite"),
     "paper_paths": (["env=mixed,dense", "env.observation=sensor,sensor_geodesic", "seed=0,1,2,3,4",
                      "total_frames=200000"],
                     "path optimality on the paper maps: FD-PPO per map with the paper's reward, the sensor "
@@ -124,7 +129,7 @@ REWARD_LEARNERS = ("ppo", "ppo_returns", "ppo_symlog", "ppo_popart", "fdppo", "f
 SUITE_STAGES = {"generalist_moving": ("heldout", "moving", "paper")}
 # Stages reported per variant by report_generalist (trained on random maps, flown on the held-out and paper suites).
 GENERALIST_STAGES = ("generalist", "generalist_cue", "generalist_long", "generalist_capacity", "generalist_length",
-                     "generalist_curriculum")
+                     "generalist_curriculum", "generalist_patch")
 # Stages of per-map runs each flown on its own map against hybrid A* by report_paper_paths.
 PAPER_PATH_STAGES = ("paper_paths", "paper_paths_shaping", "paper_paths_length", "paper_paths_length_dense")
 # Table 2 of the paper (one unpublished map; 200 test episodes).

@@ -153,6 +153,29 @@ def test_the_env_observes_the_cue_and_the_shaping_telescopes() -> None:
     torch.testing.assert_close(rollout["next", "reward"], paper + t["shaping"])
 
 
+@pytest.mark.parametrize("heading", [0.0, math.pi / 2, 2.0])
+def test_the_patch_reads_the_fields_slope_to_points_around_the_uav_in_its_body_frame(heading: float) -> None:
+    spec = MapSpec(goal=(300.0, 0.0), circles=((150.0, 0.0, 30.0),), name="one circle")
+    env = UAVEnv(spec, 2, seed=0, observation="sensor_geodesic", initial_heading=heading,
+                 geodesic={"patch": 3, "patch_spacing": 20.0})
+    assert env.observation_size == 5 + env.config.n_rays + 3 + 8
+    td = env.reset()
+    field, position = env.layout_source.field, td["position"][:1]
+    here = float(sample(field, position[:, None], cap=3000)[0, 0])
+    # The patch's order: forward offsets -20, 0, 20 (outer), left offsets -20, 0, 20 (inner), the centre left out.
+    offsets = [(ahead, aside) for ahead in (-20.0, 0.0, 20.0) for aside in (-20.0, 0.0, 20.0) if ahead or aside]
+    cos_h, sin_h = math.cos(heading), math.sin(heading)
+    for k, (ahead, aside) in enumerate(offsets):
+        point = position + torch.tensor([[ahead * cos_h - aside * sin_h, ahead * sin_h + aside * cos_h]])
+        there = float(sample(field, point[:, None], cap=3000)[0, 0])
+        expected = min(max((there - here) / math.hypot(ahead, aside), -1.0), 3.0)
+        assert float(td["observation"][0, -8 + k]) == pytest.approx(expected, abs=1e-5), (ahead, aside)
+    # The goal lies along +x: the point ahead along +x is downhill, the one behind uphill.
+    ahead = offsets.index((20.0, 0.0)) if heading == 0.0 else None
+    if ahead is not None:
+        assert float(td["observation"][0, -8 + ahead]) < -0.9 < 0.9 < float(td["observation"][0, -8 + offsets.index((-20.0, 0.0))])
+
+
 def test_a_random_pool_marches_a_window_that_reads_as_the_whole_grid() -> None:
     from uav_rl.env.config import RandomMapConfig
     from uav_rl.env.layouts import RandomPool
@@ -182,6 +205,13 @@ def test_geodesic_config_is_validated() -> None:
         EnvConfig(geodesic={"inflation_speed": 0.0})
     with pytest.raises(ValueError, match=r"^reward.shaping='potential': must be one of \('none', 'geodesic'\)"):
         EnvConfig(reward={"shaping": "potential"})
+    for patch in (1, 4, -3, 2.0):
+        with pytest.raises(ValueError, match=rf"^geodesic.patch={patch!r}: must be 0 \(off\) or an odd integer >= 3"):
+            EnvConfig(observation="sensor_geodesic", geodesic={"patch": patch})
+    with pytest.raises(ValueError, match=r"^geodesic.patch=5: the patch is part of observation='sensor_geodesic'"):
+        EnvConfig(observation="sensor", geodesic={"patch": 5})
+    with pytest.raises(ValueError, match=r"^geodesic.patch_spacing=0: must be a finite number > 0"):
+        EnvConfig(observation="sensor_geodesic", geodesic={"patch": 3, "patch_spacing": 0})
 
 
 def _fly_random(steps: int = 200, kill_marcher_at: int | None = None):

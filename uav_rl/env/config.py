@@ -200,6 +200,13 @@ class GeodesicConfig:
     """Random maps: march each layout on a square around its start and goal (``layouts.WINDOW_PAD`` beyond
     where obstacles are placed; ~2.5x fewer cells, the same field there, and off it the straight distance to
     its edge is added); false: on the whole bounds (ours)."""
+    patch: int = 0
+    """``sensor_geodesic`` only: also observe the field on a ``patch`` x ``patch`` grid around the UAV in its body
+    frame (odd, >= 3; 0: off), ``patch_spacing`` apart: for each point but the centre the slope
+    (field there - field here) / distance, clipped to [-1, 3] (-1: straight down the way to the goal; large:
+    towards an obstacle). The cue's descent direction is one point of it; the patch shows the way ahead (ours)."""
+    patch_spacing: float = 15.0
+    """Distance between neighbouring patch points, m (one decision's flight at the paper's speed)."""
     background: bool = True
     """Random maps: march the pool's fields in one background process while the env steps and the trainer
     learns (``uav_rl.env.layouts.FieldMarcher``; the same numbers as marching them in the env's process, which
@@ -212,6 +219,9 @@ class GeodesicConfig:
             raise ValueError(f"geodesic.inflation={self.inflation!r}: must be a finite number >= 0")
         if not _finite(self.inflation_speed) or not 0 < self.inflation_speed <= 1:
             raise ValueError(f"geodesic.inflation_speed={self.inflation_speed!r}: must be in (0, 1]")
+        if not _integer(self.patch) or not (self.patch == 0 or (self.patch >= 3 and self.patch % 2 == 1)):
+            raise ValueError(f"geodesic.patch={self.patch!r}: must be 0 (off) or an odd integer >= 3")
+        _positive("geodesic.patch_spacing", self.patch_spacing)
 
 
 @dataclass
@@ -290,6 +300,9 @@ class EnvConfig:
                              f"collision chord (dt / collision_substeps), more than the {MIN_PATROL:g} m shortest "
                              "patrol; raise collision_substeps")
         self.geodesic.validate()
+        if self.geodesic.patch and self.observation != "sensor_geodesic":
+            raise ValueError(f"geodesic.patch={self.geodesic.patch}: the patch is part of observation='sensor_geodesic', "
+                             f"not of observation={self.observation!r}")
         self.curriculum.validate()
         _positive("reward.d_obs", self.reward.d_obs)
         if self.reward.shaping not in SHAPINGS:

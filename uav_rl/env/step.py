@@ -91,6 +91,7 @@ class StepParams(NamedTuple):
     substep_times: torch.Tensor  # [S]: chord end times of the swept test within a step, s
     ray_angles: torch.Tensor  # [K]: range-finder angles relative to the heading
     field: GeodesicField | None = None  # distance-to-goal grid [N|1, X, Y], when the config needs it
+    patch: torch.Tensor | None = None  # [P, 2]: the cue's patch points but the centre, (forward, left) m
 
     @classmethod
     def of(cls, config: EnvConfig, device: torch.device | str = "cpu", field: GeodesicField | None = None) -> StepParams:
@@ -98,7 +99,13 @@ class StepParams(NamedTuple):
             config.dt / config.collision_substeps
         )
         rays = torch.arange(config.n_rays, device=device) * (TWO_PI / config.n_rays)
-        return cls(config, substeps, rays, field)
+        patch = None
+        if config.geodesic.patch:
+            half = config.geodesic.patch // 2
+            steps = torch.arange(-half, half + 1, device=device, dtype=torch.float32) * config.geodesic.patch_spacing
+            grid = torch.stack(torch.meshgrid(steps, steps, indexing="ij"), dim=-1).reshape(-1, 2)
+            patch = grid[torch.linalg.vector_norm(grid, dim=-1) > 0]
+        return cls(config, substeps, rays, field, patch)
 
 
 class Step(NamedTuple):
@@ -280,7 +287,21 @@ def _geodesic_cue(position: torch.Tensor, cos_h: torch.Tensor, sin_h: torch.Tens
     distance, direction = descent or fields.descent(params.field, position, cap=params.config.geodesic.cap)
     forward = direction[:, :1] * cos_h + direction[:, 1:] * sin_h
     left = direction[:, 1:] * cos_h - direction[:, :1] * sin_h
-    return torch.cat([distance / params.config.position_scale, forward, left], dim=-1)
+    cue = [distance / params.config.position_scale, forward, left]
+    if params.patch is not None:
+        cue.append(_geodesic_patch(position, distance, cos_h, sin_h, params.patch, params))
+    return torch.cat(cue, dim=-1)
+
+
+def _geodesic_patch(position: torch.Tensor, here: torch.Tensor, cos_h: torch.Tensor, sin_h: torch.Tensor,
+                    patch: torch.Tensor, params: StepParams) -> torch.Tensor:
+    """The field's slope from the UAV to each patch point (body frame, ``patch [P, 2]`` forward/left m): ``[N, P]``."""
+    assert params.field is not None
+    ahead, aside = patch[:, 0], patch[:, 1]  # forward, left
+    x = position[:, :1] + ahead * cos_h - aside * sin_h  # [N, P]
+    y = position[:, 1:] + ahead * sin_h + aside * cos_h
+    values = fields.sample(params.field, torch.stack([x, y], dim=-1), cap=params.config.geodesic.cap)
+    return ((values - here) / torch.linalg.vector_norm(patch, dim=-1)).clamp(-1.0, 3.0)
 
 
 def geodesic_distance(points: torch.Tensor, params: StepParams) -> torch.Tensor:

@@ -131,7 +131,7 @@ class UAVEnv(EnvBase):
     def observation_size(self) -> int:
         cfg = self.config
         if cfg.observation in ("sensor", "sensor_geodesic"):
-            geodesic = 3 if cfg.observation == "sensor_geodesic" else 0
+            geodesic = 3 + max(cfg.geodesic.patch**2 - 1, 0) if cfg.observation == "sensor_geodesic" else 0
             return 5 + cfg.n_rays + geodesic + MOVING_FEATURES * cfg.observed_moving
         world = World.from_tensordict(self.layout_source.blank())
         circles, rectangles = world.circles.shape[1], world.rectangles.shape[1]
