@@ -301,7 +301,8 @@ def _geodesic_patch(position: torch.Tensor, here: torch.Tensor, cos_h: torch.Ten
     x = position[:, :1] + ahead * cos_h - aside * sin_h  # [N, P]
     y = position[:, 1:] + ahead * sin_h + aside * cos_h
     values = fields.sample(params.field, torch.stack([x, y], dim=-1), cap=params.config.geodesic.cap)
-    return ((values - here) / torch.linalg.vector_norm(patch, dim=-1)).clamp(-1.0, 3.0)
+    slope: torch.Tensor = (values - here) / torch.linalg.vector_norm(patch, dim=-1)
+    return slope.clamp(-1.0, 3.0)
 
 
 def geodesic_distance(points: torch.Tensor, params: StepParams) -> torch.Tensor:
