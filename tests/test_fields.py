@@ -5,6 +5,7 @@ from __future__ import annotations
 import heapq
 import itertools
 import math
+import multiprocessing
 import os
 import signal
 
@@ -263,3 +264,45 @@ def test_a_dead_marcher_falls_back_to_marching_here_with_the_same_numbers(marche
     assert marcher._broken  # noticed, and given up
     for key in (("next", "observation"), ("next", "reward")):
         assert torch.equal(survived[key], synchronous[key])
+
+
+def _marcher_process(marcher) -> multiprocessing.Process:
+    env = UAVEnv("random", 4, seed=0, observation="sensor_geodesic", random={"batch": 32})
+    env.reset()  # a fresh pool: its fields go to the background
+    assert marcher._executor is not None, "the background marcher never started"
+    return next(iter(marcher._executor._processes.values()))
+
+
+def test_the_marcher_takes_the_default_sigterm_not_the_trainers_handler(marcher) -> None:
+    caught: list[int] = []
+    previous = signal.signal(signal.SIGTERM, lambda signum, frame: caught.append(signum))  # the trainer's handler
+    try:
+        process = _marcher_process(marcher)
+        os.kill(process.pid, signal.SIGTERM)
+        process.join(timeout=30)
+        assert process.exitcode == -signal.SIGTERM and not caught
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def test_a_multiprocessing_worker_that_used_the_marcher_exits() -> None:
+    """A multiprocessing child joins its children before the interpreter's exit hooks run (joblib's loky workers
+    end this way): the marcher must be stopped by then, or the worker never exits and the sweep hangs."""
+    context = multiprocessing.get_context("fork")
+    helper = context.Value("i", 0)
+    worker = context.Process(target=_reset_a_random_env, args=(helper,))
+    worker.start()
+    worker.join(timeout=60)
+    alive = worker.is_alive()
+    if alive:  # clean up what the bug leaves behind: the worker, and the marcher it waits for
+        worker.kill()
+        os.kill(helper.value, signal.SIGKILL)
+    assert not alive and worker.exitcode == 0
+
+
+def _reset_a_random_env(helper) -> None:
+    layouts.FieldMarcher._executor, layouts.FieldMarcher._broken = None, False
+    env = UAVEnv("random", 4, seed=0, observation="sensor_geodesic", random={"batch": 32})
+    env.reset()
+    assert layouts.FieldMarcher._executor is not None
+    helper.value = next(iter(layouts.FieldMarcher._executor._processes))

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import math
 import multiprocessing
+import multiprocessing.util
+import signal
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
@@ -58,6 +60,11 @@ class FieldMarcher:
     run's numbers do not depend on whether (or when) it was used. Not used where ``fork`` is not available
     (spawn would re-run the user's script) or inside a daemonic process (a multi_sync worker may not have
     children), and given up, for synchronous marching, if its process dies.
+
+    The process is stopped when this one exits, however it exits: a worker process of multiprocessing (joblib's
+    loky workers, which run Hydra's joblib launcher) ends through multiprocessing's exit function, which joins its
+    non-daemonic children before the interpreter's own exit hooks (where ``concurrent.futures`` would stop the
+    pool) run, so without :meth:`shutdown` registered as its finaliser that join would wait forever.
     """
 
     _executor: ProcessPoolExecutor | None = None
@@ -75,7 +82,8 @@ class FieldMarcher:
         """Queue one field job (None if the process has died: march here instead)."""
         if cls._executor is None:
             cls._executor = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork"),
-                                                initializer=torch.set_num_threads, initargs=(1,))
+                                                initializer=_start_marcher)
+            multiprocessing.util.Finalize(None, cls.shutdown, exitpriority=100)
         c, r, g, gr, b = (t.detach().cpu().numpy() for t in (circles, rectangles, goal, goal_radius, bounds))
         centres = None if window is None else (window[0].detach().cpu().numpy(), window[1])
         try:
@@ -85,6 +93,13 @@ class FieldMarcher:
             return None
 
     @classmethod
+    def shutdown(cls) -> None:
+        """Stop the process (jobs still queued are dropped); a later :meth:`submit` starts a new one."""
+        executor, cls._executor = cls._executor, None
+        if executor is not None:
+            executor.shutdown(wait=True, cancel_futures=True)
+
+    @classmethod
     def result(cls, future: FieldJob) -> tuple[np.ndarray, np.ndarray] | None:
         """The future's (distance, origin), or None if the process died (marching goes synchronous)."""
         try:
@@ -92,6 +107,15 @@ class FieldMarcher:
         except BrokenProcessPool:
             cls._broken, cls._executor = True, None
             return None
+
+
+def _start_marcher() -> None:
+    """The background process's set-up: one torch thread, and the default signal dispositions, not the trainer's
+    (forked mid-run, it would inherit the graceful-stop handler and ignore SIGTERM). Ctrl-C is the trainer's to
+    handle: the process stops when the trainer exits."""
+    torch.set_num_threads(1)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _march(circles: np.ndarray, rectangles: np.ndarray, goal: np.ndarray, goal_radius: np.ndarray,
