@@ -119,3 +119,9 @@ def test_space_time_plans_on_the_moving_paper_maps_are_accepted_by_the_env() -> 
             result = plan(spec, initial_heading=heading)
             assert result.success, (name, heading)
             assert replay(spec, heading, result.yaw_rates)["success"], (name, heading)
+
+
+def test_the_planner_takes_the_env_config_of_a_checkpoint_with_the_cue_patch() -> None:
+    """A benchmark plans with the checkpoint's env config: a geodesic patch (sensor_geodesic only) is no error."""
+    config = EnvConfig(observation="sensor_geodesic", geodesic={"patch": 5}, curriculum={"enabled": True})
+    assert plan(load_map("simple"), initial_heading=0.0, env_config=config).success
