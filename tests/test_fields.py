@@ -209,10 +209,10 @@ def test_geodesic_config_is_validated() -> None:
     for patch in (1, 4, -3, 2.0):
         with pytest.raises(ValueError, match=rf"^geodesic.patch={patch!r}: must be 0 \(off\) or an odd integer >= 3"):
             EnvConfig(observation="sensor_geodesic", geodesic={"patch": patch})
-    with pytest.raises(ValueError, match=r"^geodesic.patch=5: the patch is part of observation='sensor_geodesic'"):
-        EnvConfig(observation="sensor", geodesic={"patch": 5})
     with pytest.raises(ValueError, match=r"^geodesic.patch_spacing=0: must be a finite number > 0"):
         EnvConfig(observation="sensor_geodesic", geodesic={"patch": 3, "patch_spacing": 0})
+    # Other observations ignore the patch (env=random sets one; env=random env.observation=sensor is the baseline).
+    assert UAVEnv("mixed", 1, observation="sensor", geodesic={"patch": 5}).observation_size == 5 + 16
 
 
 def _fly_random(steps: int = 200, kill_marcher_at: int | None = None):

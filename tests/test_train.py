@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
 from torchrl.objectives.value import GAE
 
 import torchrl_fd as fd
@@ -71,11 +72,15 @@ def test_paper_experiment_uses_paper_observation() -> None:
     assert cfg.algo.name == "fdppo" and cfg.algo.fd.weights == "uniform" and cfg.algo.epochs == 80
 
 
-def test_generalist_experiment_is_the_random_map_recipe() -> None:
+def test_generalist_experiment_is_the_shipped_generalists_recipe() -> None:
     cfg = make_config("experiment=generalist")
     assert (cfg.env.map, cfg.env.observation, cfg.env.reward.shaping) == ("random", "sensor_geodesic", "geodesic")
-    assert (cfg.env.geodesic.inflation, cfg.env.geodesic.inflation_speed) == (10.0, 0.1)
-    assert cfg.env.n_rays == 32 and list(cfg.algo.hidden_sizes) == [128, 128] and cfg.algo.name == "fdppo"
+    assert (cfg.env.geodesic.inflation, cfg.env.geodesic.inflation_speed, cfg.env.geodesic.patch) == (10.0, 0.1, 5)
+    assert cfg.env.reward.a == 0 and cfg.env.n_rays == 16 and list(cfg.algo.hidden_sizes) == [64, 64]
+    assert (cfg.seed, cfg.total_frames, cfg.algo.name) == (2, 300000, "fdppo")
+    shipped = torch.load(ROOT / "uav_rl/pretrained/generalist.pt", weights_only=True)["config"]
+    for key in ("observation", "reward", "geodesic", "random", "n_rays"):  # what it was trained with
+        assert shipped["env"][key] == OmegaConf.to_container(OmegaConf.structured(cfg))["env"][key], key
 
 
 def test_cli_tiny_run_writes_every_output(tmp_path: Path) -> None:

@@ -1,10 +1,12 @@
 # The generalist's training set (uav_rl/env/generator.py): a new random layout every episode, goals 250-450 m
 # away in any direction the bounds allow, 0-12 circles, 0-5 boxes and 0-2 concave structures (U-shapes,
 # dead-end corridors, walls with one gap). The generalist observes the sensor (body-frame goal bearing, 16 rays)
-# and the geodesic cue (distance to the goal around the obstacles and its descent direction), from a field whose
-# front slows to 0.1 within 10 m of an obstacle, and learns with geodesic potential-based shaping: the best of
-# the variants compared in docs/RESULTS.md ("The generalist"). observation=sensor, reward.shaping=none is the
-# reactive baseline.
+# and the geodesic cue (distance to the goal around the obstacles, its descent direction, and its slope on a
+# 5 x 5 body-frame patch 15 m apart), from a field whose front slows to 0.1 within 10 m of an obstacle, and learns
+# with geodesic potential-based shaping and without eq. (14)'s a / d1 (which pays every step spent near the goal:
+# policies that see the patch learn to orbit the goal for it). The best of the variants compared in
+# docs/RESULTS.md ("The generalist"). observation=sensor, reward.shaping=none, reward.a=10 is the reactive
+# baseline with the paper's reward.
 defaults:
   - base_env
   - _self_
@@ -14,9 +16,11 @@ num_envs: 128
 observation: sensor_geodesic
 reward:
   shaping: geodesic
+  a: 0.0
 geodesic:
   inflation: 10.0
   inflation_speed: 0.1
+  patch: 5
 random:
   num_circles: [0, 12]
   num_rectangles: [0, 5]

@@ -1,15 +1,12 @@
 # @package _global_
-# The generalist recipe: the env=random defaults (the geodesic cue with a 10 m margin, geodesic shaping) with
-# 32 rays and 128x128 networks, 300k frames: the best group of generalist_cue / generalist_capacity in
-# docs/RESULTS.md ("The generalist"), ~3 min on 2 cores.
+# The shipped generalist's recipe (uav_rl/pretrained/generalist.pt is this run's checkpoints/best.pt): the
+# env=random defaults (the geodesic cue with a 10 m margin and a 5 x 5 patch, geodesic shaping, no a / d1 term),
+# seed 2, 300k frames, ~80 s on 2 cores; run 7 of the generalist_orbit stage in docs/RESULTS.md.
 #   python -m uav_rl.train experiment=generalist [seed=N]
 defaults:
   - override /env: random
 
-env:
-  n_rays: 32
-algo:
-  hidden_sizes: [128, 128]
+seed: 2
 total_frames: 300000
 eval:
   episodes: 100

@@ -201,7 +201,7 @@ class GeodesicConfig:
     where obstacles are placed; ~2.5x fewer cells, the same field there, and off it the straight distance to
     its edge is added); false: on the whole bounds (ours)."""
     patch: int = 0
-    """``sensor_geodesic`` only: also observe the field on a ``patch`` x ``patch`` grid around the UAV in its body
+    """``sensor_geodesic`` only (other observations ignore it): also observe the field on a ``patch`` x ``patch`` grid around the UAV in its body
     frame (odd, >= 3; 0: off), ``patch_spacing`` apart: for each point but the centre the slope
     (field there - field here) / distance, clipped to [-1, 3] (-1: straight down the way to the goal; large:
     towards an obstacle). The cue's descent direction is one point of it; the patch shows the way ahead (ours)."""
@@ -300,9 +300,6 @@ class EnvConfig:
                              f"collision chord (dt / collision_substeps), more than the {MIN_PATROL:g} m shortest "
                              "patrol; raise collision_substeps")
         self.geodesic.validate()
-        if self.geodesic.patch and self.observation != "sensor_geodesic":
-            raise ValueError(f"geodesic.patch={self.geodesic.patch}: the patch is part of observation='sensor_geodesic', "
-                             f"not of observation={self.observation!r}")
         self.curriculum.validate()
         _positive("reward.d_obs", self.reward.d_obs)
         if self.reward.shaping not in SHAPINGS:
