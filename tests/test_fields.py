@@ -306,3 +306,16 @@ def _reset_a_random_env(helper) -> None:
     env.reset()
     assert layouts.FieldMarcher._executor is not None
     helper.value = next(iter(layouts.FieldMarcher._executor._processes))
+
+
+def test_the_cue_looked_up_with_the_shaping_reads_as_the_cue_alone() -> None:
+    """With shaping the step reads the cue's points and both ends of the step in one lookup; the observation is
+    the one the cue computes alone, to the bit."""
+    from tensordict.nn import TensorDictModule
+
+    steer = TensorDictModule(lambda s: 0.4 * torch.sin(0.3 * s.float() + torch.arange(8.0)[:, None]),
+                             in_keys=["step_count"], out_keys=["action"])
+    rollouts = [UAVEnv("random", 8, seed=3, observation="sensor_geodesic", geodesic={"patch": 5},
+                       reward={"shaping": shaping}, random={"batch": 16}).rollout(80, steer, break_when_any_done=False)
+                for shaping in ("geodesic", "none")]
+    assert torch.equal(rollouts[0]["next", "observation"], rollouts[1]["next", "observation"])

@@ -192,11 +192,11 @@ def swept_events(
 
 
 def observe(uav: UAVState, world: World, obstacles: Obstacles, params: StepParams,
-            descent: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
+            cue: CueValues | None = None) -> torch.Tensor:
     """The ``observation`` entry for ``config.observation`` (``paper``, ``sensor``, ``sensor_geodesic``): ``[N, D]``.
 
     ``obstacles`` is the world at the UAV's time (:func:`advance_world`): rays see moving obstacles where
-    they are now. ``descent``: the field's :func:`~uav_rl.env.fields.descent` at the UAV, when the caller has it.
+    they are now. ``cue``: the field's values the geodesic cue reads, when the caller has looked them up.
     """
     config = params.config
     position, heading = uav.position, uav.heading
@@ -215,7 +215,7 @@ def observe(uav: UAVState, world: World, obstacles: Obstacles, params: StepParam
         )
         sensor = [distance / scale, forward, left, cos_h, sin_h, rays / config.ray_range]
         if config.observation == "sensor_geodesic":
-            sensor.append(_geodesic_cue(position, cos_h, sin_h, params, descent))
+            sensor.append(_geodesic_cue(position, cos_h, sin_h, params, cue))
         if config.observed_moving:
             sensor.append(_nearest_moving(position, cos_h, sin_h, world, obstacles, config))
         return torch.cat(sensor, dim=-1)
@@ -279,30 +279,49 @@ def _nearest_moving(position: torch.Tensor, cos_h: torch.Tensor, sin_h: torch.Te
     return out.flatten(1)
 
 
-def _geodesic_cue(position: torch.Tensor, cos_h: torch.Tensor, sin_h: torch.Tensor, params: StepParams,
-                  descent: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
-    """Geodesic distance / position_scale and the descent direction in the body frame (forward, left)."""
-    if params.field is None:
-        raise ValueError("observation='sensor_geodesic' needs the geodesic field (params.field is None)")
-    distance, direction = descent or fields.descent(params.field, position, cap=params.config.geodesic.cap)
-    forward = direction[:, :1] * cos_h + direction[:, 1:] * sin_h
-    left = direction[:, 1:] * cos_h - direction[:, :1] * sin_h
-    cue = [distance / params.config.position_scale, forward, left]
-    if params.patch is not None:
-        cue.append(_geodesic_patch(position, distance, cos_h, sin_h, params.patch, params))
-    return torch.cat(cue, dim=-1)
+class CueValues(NamedTuple):
+    """The field's values the geodesic cue reads at the UAV: its :func:`~uav_rl.env.fields.descent`, and the
+    values at the patch points (None without a patch)."""
+
+    distance: torch.Tensor  # [N, 1], m
+    direction: torch.Tensor  # [N, 2], unit (or zero)
+    patch: torch.Tensor | None  # [N, P], m
 
 
-def _geodesic_patch(position: torch.Tensor, here: torch.Tensor, cos_h: torch.Tensor, sin_h: torch.Tensor,
-                    patch: torch.Tensor, params: StepParams) -> torch.Tensor:
-    """The field's slope from the UAV to each patch point (body frame, ``patch [P, 2]`` forward/left m): ``[N, P]``."""
+def cue_points(position: torch.Tensor, cos_h: torch.Tensor, sin_h: torch.Tensor, params: StepParams) -> torch.Tensor:
+    """Where the cue samples the field: the five descent points, then the patch's (body frame): ``[N, 5 + P, 2]``."""
     assert params.field is not None
-    ahead, aside = patch[:, 0], patch[:, 1]  # forward, left
+    points = fields.descent_points(params.field, position)
+    if params.patch is None:
+        return points
+    ahead, aside = params.patch[:, 0], params.patch[:, 1]  # forward, left
     x = position[:, :1] + ahead * cos_h - aside * sin_h  # [N, P]
     y = position[:, 1:] + ahead * sin_h + aside * cos_h
-    values = fields.sample(params.field, torch.stack([x, y], dim=-1), cap=params.config.geodesic.cap)
-    slope: torch.Tensor = (values - here) / torch.linalg.vector_norm(patch, dim=-1)
-    return slope.clamp(-1.0, 3.0)
+    return torch.cat([points, torch.stack([x, y], dim=-1)], dim=1)
+
+
+def cue_values(values: torch.Tensor, params: StepParams) -> CueValues:
+    """:class:`CueValues` from the field's values at :func:`cue_points` (``[N, 5 + P]``)."""
+    assert params.field is not None
+    distance, direction = fields.descent_of(values[:, :5], params.field.resolution)
+    return CueValues(distance, direction, values[:, 5:] if params.patch is not None else None)
+
+
+def _geodesic_cue(position: torch.Tensor, cos_h: torch.Tensor, sin_h: torch.Tensor, params: StepParams,
+                  cue: CueValues | None = None) -> torch.Tensor:
+    """Geodesic distance / position_scale, the descent direction in the body frame (forward, left), and with a
+    patch the field's slope from the UAV to each patch point, clipped to [-1, 3]."""
+    if params.field is None:
+        raise ValueError("observation='sensor_geodesic' needs the geodesic field (params.field is None)")
+    if cue is None:
+        cue = cue_values(geodesic_distance(cue_points(position, cos_h, sin_h, params), params), params)
+    forward = cue.direction[:, :1] * cos_h + cue.direction[:, 1:] * sin_h
+    left = cue.direction[:, 1:] * cos_h - cue.direction[:, :1] * sin_h
+    entries = [cue.distance / params.config.position_scale, forward, left]
+    if cue.patch is not None and params.patch is not None:
+        slope = (cue.patch - cue.distance) / torch.linalg.vector_norm(params.patch, dim=-1)
+        entries.append(slope.clamp(-1.0, 3.0))
+    return torch.cat(entries, dim=-1)
 
 
 def geodesic_distance(points: torch.Tensor, params: StepParams) -> torch.Tensor:
@@ -347,14 +366,14 @@ def transition(uav: UAVState, world: World, action: torch.Tensor, params: StepPa
         goal_radius=world.goal_radius,
         params=config.reward,
     )
-    descent = None
+    cue = None
     if config.reward.shaping == "geodesic":
-        # One lookup: both ends of the step, and with the cue the cells around the end that it observes.
+        # One lookup: both ends of the step, and with the cue every point around the end that it observes.
         if config.observation == "sensor_geodesic" and params.field is not None:
-            values = geodesic_distance(
-                torch.cat([fields.descent_points(params.field, new_position), position.unsqueeze(1)], dim=1), params)
-            descent = fields.descent_of(values[:, :5], params.field.resolution)
-            ends = torch.stack([values[:, 5], values[:, 0]], dim=1)
+            points = cue_points(new_position, torch.cos(new_heading), torch.sin(new_heading), params)
+            values = geodesic_distance(torch.cat([points, position.unsqueeze(1)], dim=1), params)
+            cue = cue_values(values[:, :-1], params)
+            ends = torch.stack([values[:, -1], values[:, 0]], dim=1)
         else:
             ends = geodesic_distance(torch.stack([position, new_position], dim=1), params)
         shaping = potential_shaping(
@@ -368,6 +387,6 @@ def transition(uav: UAVState, world: World, action: torch.Tensor, params: StepPa
     if config.reward.scale != 1.0:
         terms = RewardTerms(*(term * config.reward.scale for term in terms))
     new_uav = UAVState(new_position, new_heading, decisions)
-    observation = observe(new_uav, world, after, params, descent)
+    observation = observe(new_uav, world, after, params, cue)
     return Step(new_uav, events.success, events.collision, events.out_of_bounds, events.moving_collision,
                 events.moving_separation, terms, observation)
