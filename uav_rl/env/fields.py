@@ -156,24 +156,34 @@ def sample(field: GeodesicField, points: torch.Tensor, *, cap: float) -> torch.T
         weight = weight + torch.where(finite, w, 0.0)
     inside = total / weight.clamp(min=1e-9)
     cornered = weight <= 1e-6
-    # Rare: only those points search their 4 x 4 neighbourhood. On the CPU the test is cheap; on a GPU it would be
-    # a host sync per step, so there the search always runs (16 more gathers, no sync).
-    if not points.is_cpu or bool(cornered.any()):
+    # Rare: only those points search their 4 x 4 neighbourhood. On the CPU the test is cheap and the search runs on
+    # those points alone; on a GPU the test would be a host sync per step, so there it always runs on every point
+    # (16 more gathers, no sync). The same numbers either way.
+    if not points.is_cpu:
         inside = torch.where(cornered, _nearest_free(flat, clamped, i0, j0, nx, ny, resolution), inside)
+    elif bool(cornered.any()):
+        rows, cols = cornered.nonzero(as_tuple=True)
+        own = distance.reshape(distance.shape[0], -1)  # [B|1, X*Y]: not expanded over the points' batch
+        searched = _nearest_free(own, clamped[rows, cols], i0[rows, cols], j0[rows, cols], nx, ny, resolution,
+                                 rows=rows if own.shape[0] > 1 else torch.zeros_like(rows))
+        inside = inside.index_put((rows, cols), searched)
     result: torch.Tensor = torch.where(torch.isfinite(inside), inside.clamp(max=cap), cap) + outside
     return result
 
 
 def _nearest_free(flat: torch.Tensor, clamped: torch.Tensor, i0: torch.Tensor, j0: torch.Tensor, nx: int, ny: int,
-                  resolution: float) -> torch.Tensor:
+                  resolution: float, rows: torch.Tensor | None = None) -> torch.Tensor:
     """Four obstacle corners (a gap narrower than a cell): the best free cell of the 4 x 4 around the point,
-    plus the straight distance to it (inf if none)."""
+    plus the straight distance to it (inf if none). Points ``clamped [B, P, 2]`` (``i0``, ``j0`` ``[B, P]``)
+    on the grid rows ``flat [B, X*Y]``; or, with ``rows [K]``, points ``[K, 2]`` each on its row of ``flat``."""
     nearby = torch.full(i0.shape, math.inf, device=flat.device)
+    cells = flat.reshape(-1) if rows is not None else flat  # (flat may be an expanded view: no copy of it)
     for di in (-1, 0, 1, 2):
         for dj in (-1, 0, 1, 2):
             i, j = (i0 + di).clamp(0, nx - 1), (j0 + dj).clamp(0, ny - 1)
             offset = torch.stack([clamped[..., 0] - i, clamped[..., 1] - j], dim=-1)
-            value = flat.gather(1, i * ny + j) + torch.linalg.vector_norm(offset, dim=-1) * resolution
+            corner = flat.gather(1, i * ny + j) if rows is None else cells[rows * flat.shape[1] + i * ny + j]
+            value = corner + torch.linalg.vector_norm(offset, dim=-1) * resolution
             nearby = torch.minimum(nearby, value)
     return nearby
 
