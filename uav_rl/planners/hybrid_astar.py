@@ -79,8 +79,7 @@ def plan(
     # The planner needs no observation: the paper's is the cheapest to compute.
     # The search needs events, not observations or shaping (neither needs a geodesic field here).
     reward = dataclasses.replace(env_config.reward, shaping="none")
-    geodesic = dataclasses.replace(env_config.geodesic, patch=0)  # part of the sensor_geodesic observation only
-    step_config = EnvConfig(**{**vars(env_config), "observation": "paper", "reward": reward, "geodesic": geodesic})
+    step_config = EnvConfig(**{**vars(env_config), "observation": "paper", "reward": reward})
     params = StepParams.of(step_config)
     rates = torch.tensor(config.yaw_rates, dtype=torch.float32) * env_config.omega_max
     step_length = env_config.speed * env_config.dt
