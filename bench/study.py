@@ -87,6 +87,10 @@ STAGES: dict[str, tuple[list[str], str]] = {
                          "without eq. (14)'s a / d1, which pays every step spent near the goal: the env=random "
                          "default with env.reward.a=0, without and with the 5 x 5 patch, 5 seeds, 300k frames, "
                          "flown on the held-out suite"),
+    "generalist_wide": (["env=random", "env.n_rays=32", "algo.hidden_sizes=[128,128]", "seed=0,1,2,3,4",
+                         "total_frames=300000", "eval.episodes=100", "eval.interval_frames=32768"],
+                        "the shipped recipe (the 5 x 5 patch, a = 0) with 32 rays and 128x128 networks, 5 seeds, "
+                        "300k frames, flown on the held-out suite"),
     "paper_paths": (["env=mixed,dense", "env.observation=sensor,sensor_geodesic", "seed=0,1,2,3,4",
                      "total_frames=200000"],
                     "path optimality on the paper maps: FD-PPO per map with the paper's reward, the sensor "
@@ -134,7 +138,7 @@ REWARD_LEARNERS = ("ppo", "ppo_returns", "ppo_symlog", "ppo_popart", "fdppo", "f
 SUITE_STAGES = {"generalist_moving": ("heldout", "moving", "paper")}
 # Stages reported per variant by report_generalist (trained on random maps, flown on the held-out and paper suites).
 GENERALIST_STAGES = ("generalist", "generalist_cue", "generalist_long", "generalist_capacity", "generalist_length",
-                     "generalist_curriculum", "generalist_patch", "generalist_orbit")
+                     "generalist_curriculum", "generalist_patch", "generalist_orbit", "generalist_wide")
 # Stages of per-map runs each flown on its own map against hybrid A* by report_paper_paths.
 PAPER_PATH_STAGES = ("paper_paths", "paper_paths_shaping", "paper_paths_length", "paper_paths_length_dense")
 # Table 2 of the paper (one unpublished map; 200 test episodes).
