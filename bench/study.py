@@ -91,6 +91,11 @@ STAGES: dict[str, tuple[list[str], str]] = {
                          "total_frames=300000", "eval.episodes=100", "eval.interval_frames=32768"],
                         "the shipped recipe (the 5 x 5 patch, a = 0) with 32 rays and 128x128 networks, 5 seeds, "
                         "300k frames, flown on the held-out suite"),
+    "generalist_berth": (["env=random", "env.reward.d_obs=5", "env.geodesic.inflation=10,5", "seed=0,1,2,3,4",
+                          "total_frames=300000", "eval.episodes=100", "eval.interval_frames=32768"],
+                         "a narrower berth: the shipped recipe with eq. (11)'s near-obstacle threshold d_obs at 5 m "
+                         "(not 10), and the field's 10 m slow margin or a 5 m one, 5 seeds, 300k frames, flown on "
+                         "the held-out suite"),
     "paper_paths": (["env=mixed,dense", "env.observation=sensor,sensor_geodesic", "seed=0,1,2,3,4",
                      "total_frames=200000"],
                     "path optimality on the paper maps: FD-PPO per map with the paper's reward, the sensor "
@@ -138,7 +143,8 @@ REWARD_LEARNERS = ("ppo", "ppo_returns", "ppo_symlog", "ppo_popart", "fdppo", "f
 SUITE_STAGES = {"generalist_moving": ("heldout", "moving", "paper")}
 # Stages reported per variant by report_generalist (trained on random maps, flown on the held-out and paper suites).
 GENERALIST_STAGES = ("generalist", "generalist_cue", "generalist_long", "generalist_capacity", "generalist_length",
-                     "generalist_curriculum", "generalist_patch", "generalist_orbit", "generalist_wide")
+                     "generalist_curriculum", "generalist_patch", "generalist_orbit", "generalist_wide",
+                     "generalist_berth")
 # Stages of per-map runs each flown on its own map against hybrid A* by report_paper_paths.
 PAPER_PATH_STAGES = ("paper_paths", "paper_paths_shaping", "paper_paths_length", "paper_paths_length_dense")
 # Table 2 of the paper (one unpublished map; 200 test episodes).
