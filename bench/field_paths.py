@@ -79,7 +79,7 @@ def main() -> None:
     for text in args.fields:
         config = parse_field(text)
         ratios: dict[str, float | None] = {}
-        for spec, bound in zip(maps, bounds):
+        for spec, bound in zip(maps, bounds, strict=True):
             length = field_path(spec, config, args.step, 3 * bound)
             ratios[spec.name] = None if length is None else length / bound
         done = {name: r for name, r in ratios.items() if r is not None}

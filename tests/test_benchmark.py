@@ -139,3 +139,23 @@ def test_fly_writes_its_path_and_refuses_bad_input(run_dir: Path, tmp_path: Path
         lines = refused.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith(message), refused.stderr
         assert not (tmp_path / "bad").exists()
+
+
+def test_benchmark_and_fly_inside_the_shield(run_dir: Path, tmp_path: Path) -> None:
+    suite = tmp_path / "suite"
+    suite.mkdir()
+    shutil.copy(SUITES_DIR / "heldout" / "00_sparse.yaml", suite)
+    out = tmp_path / "out"
+    result = cli("uav_rl.benchmark", f"checkpoint={run_dir}", f"suite={suite}", "episodes=4", "planner_episodes=0",
+                 "shield=true", f"hydra.run.dir={out}")
+    assert result.returncode == 0, result.stderr[-2000:]
+    report = json.loads((out / "benchmark.json").read_text())
+    (row,) = report["checkpoints"][0]["maps"]
+    assert report["shield"] is True and set(row) == MAP_KEYS | {"shield_rate"} and 0 <= row["shield_rate"] <= 1
+    assert report["checkpoints"][0]["mean"]["shield_rate"] == row["shield_rate"]
+    assert "shielded % of decisions" in result.stdout
+    flown = cli("uav_rl.fly", "map=simple", "heading=0.5", f"checkpoint={run_dir}", "shield=true",
+                f"hydra.run.dir={tmp_path / 'fly'}")
+    assert flown.returncode == 0, flown.stderr[-2000:]
+    path = json.loads((tmp_path / "fly" / "path.json").read_text())
+    assert 0 <= path["shielded"] <= path["steps"] and "changed by the shield" in flown.stdout

@@ -92,13 +92,15 @@ def test_optimality_ratios_against_the_bound_and_the_planner() -> None:
 
 
 def test_evaluate_reports_optimality_keys(checkpoint: Path, tmp_path: Path) -> None:
-    result = evaluate(f"checkpoint={checkpoint}", "eval.episodes=4", "eval.planner=true", run_dir=tmp_path)
+    result = evaluate(f"checkpoint={checkpoint}", "eval.episodes=4", "eval.planner=true", "eval.shield=true",
+                      run_dir=tmp_path)
     assert result.returncode == 0, result.stderr[-2000:]
     metrics = json.loads((tmp_path / "evaluation.json").read_text())
     assert metrics["path_length_lower_bound"] > 341.6  # the straight line to the goal edge; simple has obstacles
     assert {"path_ratio_lower_bound", "path_ratio_planner", "planner_failures"} <= set(metrics)
     assert metrics["path_ratio_lower_bound"] is None or metrics["path_ratio_lower_bound"] >= 1
     assert "path / lower bound" in result.stdout
+    assert 0 <= metrics["shield_rate"] <= 1  # flown inside the lookahead shield
 
 
 def test_gif_render_on_a_moving_map_animates_and_reports_moving_metrics(checkpoint: Path, tmp_path: Path) -> None:

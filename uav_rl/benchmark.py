@@ -96,7 +96,8 @@ def planner_length(spec: MapSpec, heading: float, env_config: EnvConfig) -> floa
 def fly_map(state: dict[str, Any], config: TrainConfig, spec: MapSpec, cfg: BenchmarkConfig,
             device: torch.device) -> tuple[dict[str, Any], EpisodeResults]:
     """One checkpoint on one map: the per-map row of benchmark.json and the episodes."""
-    env, actor = build.policy_for(state, config, num_envs=cfg.episodes, seed=cfg.seed + SEED_OFFSET, device=device)
+    env, actor = build.policy_for(state, config, num_envs=cfg.episodes, seed=cfg.seed + SEED_OFFSET, device=device,
+                                  shield=cfg.shield)
     results = run_episodes(env, actor)
     metrics = results.metrics()
     bound = visibility_lower_bound(spec).length
@@ -116,6 +117,7 @@ def fly_map(state: dict[str, Any], config: TrainConfig, spec: MapSpec, cfg: Benc
         "path_ratio_planner": sum(ratios) / len(ratios) if ratios else None,
         "planner_episodes": len(ratios),
         "spl": spl(results, bound),
+        **({"shield_rate": metrics["shield_rate"]} if "shield_rate" in metrics else {}),
     }
     return row, results
 
@@ -155,7 +157,8 @@ def benchmark(cfg: BenchmarkConfig, run_dir: Path) -> dict[str, Any]:
     torch.set_num_threads(cfg.num_threads)
     device = build.resolve_device(cfg.device)
     maps = suite_maps(cfg.suite)
-    report: dict[str, Any] = {"suite": cfg.suite, "episodes": cfg.episodes, "seed": cfg.seed, "checkpoints": []}
+    report: dict[str, Any] = {"suite": cfg.suite, "episodes": cfg.episodes, "seed": cfg.seed, "shield": cfg.shield,
+                              "checkpoints": []}
     for index, path in enumerate(checkpoints_of(cfg.checkpoint)):
         entry, panels = benchmark_checkpoint(ckpt.resolve_checkpoint(path), maps, cfg, device)
         report["checkpoints"].append(entry)
@@ -175,6 +178,8 @@ def _mean_row(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
     keys = ("success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate", "path_length",
             "path_ratio_lower_bound", "path_ratio_planner", "spl", "moving_collision_rate")
+    if any("shield_rate" in row for row in rows):
+        keys += ("shield_rate",)
     return {**{key: mean(key) for key in keys}, "maps_at_97_5": sum(row["success_rate"] >= 0.975 for row in rows),
             "maps": len(rows)}
 
@@ -187,10 +192,12 @@ def markdown_report(report: dict[str, Any]) -> str:
     runs = report["checkpoints"]
     # On a suite with moving obstacles, the share of episodes that hit one (of all episodes) too.
     moving = any(m.get("min_separation") is not None for r in runs for m in r["maps"])
-    extra = " · moving hit %" if moving else ""
+    shielded = any("shield_rate" in m for r in runs for m in r["maps"])
+    extra = (" · moving hit %" if moving else "") + (" · shielded % of decisions" if shielded else "")
 
     def hit(m: dict[str, Any]) -> str:
-        return f" · {100 * m.get('moving_collision_rate', 0.0):.1f}" if moving else ""
+        return ((f" · {100 * m.get('moving_collision_rate', 0.0):.1f}" if moving else "")
+                + (f" · {100 * m['shield_rate']:.2f}" if shielded else ""))
 
     legend = [f"[{i + 1}] {r['checkpoint']} ({r['frames']} frames)" for i, r in enumerate(runs)]
     header = "| map | " + " | ".join(f"[{i + 1}] success % · path/bound · path/A* · SPL{extra}"

@@ -29,6 +29,7 @@ from uav_rl.collectors import WORKER_SEED_STRIDE, Rollouts
 from uav_rl.config import AlgoConfig, ConfigError, TrainConfig, upgrade_stored_config
 from uav_rl.env import UAVEnv
 from uav_rl.models import build_actor, build_critic, critic_width
+from uav_rl.planners.shield import Shield
 
 __all__ = [
     "build_actor",
@@ -75,9 +76,10 @@ def stored_config(state: dict[str, Any]) -> TrainConfig:
     return to_dataclass(merged, TrainConfig)
 
 
-def policy_for(state: dict[str, Any], config: TrainConfig, *, num_envs: int, seed: int,
-               device: torch.device) -> tuple[UAVEnv, ProbabilisticActor]:
-    """The env of ``config`` (``num_envs`` UAVs) and the checkpoint's actor, loaded into the network it fits.
+def policy_for(state: dict[str, Any], config: TrainConfig, *, num_envs: int, seed: int, device: torch.device,
+               shield: bool = False) -> tuple[UAVEnv, ProbabilisticActor | Shield]:
+    """The env of ``config`` (``num_envs`` UAVs) and the checkpoint's actor, loaded into the network it fits;
+    ``shield``: wrapped in the lookahead :class:`~uav_rl.planners.shield.Shield`.
 
     Raises:
         ConfigError: the map's observation does not fit the actor (the message names both sizes).
@@ -94,7 +96,7 @@ def policy_for(state: dict[str, Any], config: TrainConfig, *, num_envs: int, see
             f"observation entries but the checkpoint's actor takes {width}: the 'paper' observation depends on "
             "the map's obstacle count; fly it on a map with the same counts or train with env.observation=sensor"
         ) from None
-    return env, actor
+    return env, Shield(actor, env.config) if shield else actor
 
 
 def make_training_env(cfg: TrainConfig, device: torch.device) -> TransformedEnv:

@@ -162,6 +162,9 @@ class EvalConfig:
     planner: bool = False
     """evaluate only: the ratio of each successful path to the hybrid-A* path from the same start heading
     (one plan per successful episode, ~0.3-1 s each on one core; fixed maps only)."""
+    shield: bool = False
+    """evaluate only: fly the policy inside the lookahead shield (``uav_rl.planners.shield``), which replaces a
+    yaw rate that has no collision-free continuation over the next 3 decisions; reports ``shield_rate``."""
 
 
 COLLECTORS = ("single", "multi_sync", "ray")
@@ -244,6 +247,8 @@ class BenchmarkConfig:
     """Paths drawn per panel of the grid figure (the first checkpoint's)."""
     seed: int = 0
     """Seeds the initial headings (episode i of every map and checkpoint starts from the same heading)."""
+    shield: bool = False
+    """Fly each policy inside the lookahead shield (``uav_rl.planners.shield``); rows gain ``shield_rate``."""
     device: str = "cpu"
     num_threads: int = 1
 
@@ -258,6 +263,8 @@ class FlyConfig:
     """Initial heading, rad; null draws one from ``seed``."""
     checkpoint: Any = None
     """A checkpoint or run dir (its best.pt); null flies the shipped generalist."""
+    shield: bool = False
+    """Fly inside the lookahead shield (``uav_rl.planners.shield``): path.json gains ``shielded``, the decisions it changed."""
     seed: int = 0
     device: str = "cpu"
     num_threads: int = 1

@@ -61,7 +61,7 @@ def evaluate_checkpoint(cfg: EvaluateConfig, run_dir: Path) -> dict[str, Any]:
     torch.set_num_threads(config.num_threads)
     device = build.resolve_device(config.device)
     env, actor = build.policy_for(state, config, num_envs=config.eval.episodes,
-                                  seed=config.seed + config.eval.seed_offset, device=device)
+                                  seed=config.seed + config.eval.seed_offset, device=device, shield=config.eval.shield)
     results = run_episodes(env, actor)
     metrics = {"checkpoint": str(ckpt.resolve_checkpoint(cfg.checkpoint)), "algo": config.algo.name, "env": config.env.map,
                "seed": config.seed, "frames": state["frames"], **results.metrics()}

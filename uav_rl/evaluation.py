@@ -16,6 +16,7 @@ from tqdm import tqdm
 
 from uav_rl.env import UAVEnv
 from uav_rl.planners import plan, visibility_lower_bound
+from uav_rl.planners.shield import SHIELDED_KEY
 
 
 @dataclass
@@ -35,6 +36,7 @@ class EpisodeResults:
     min_separation: torch.Tensor | None = None  # [E]: least distance to a moving obstacle's surface, m (inf: none)
     trajectories: list[torch.Tensor] = field(default_factory=list)  # [T_e + 1, 2] each
     yaw_rates: list[torch.Tensor] = field(default_factory=list)  # [T_e] each, rad/s (clamped as flown)
+    shielded: torch.Tensor | None = None  # [E]: decisions the shield changed (None: flown without one)
 
     def metrics(self) -> dict[str, float | int | None]:
         """Table-2 metrics; path length and steps are means over successful episodes (None if none)."""
@@ -63,6 +65,9 @@ class EpisodeResults:
             "path_length_std": float(self.path_length[ok].std(correction=0)) if ok.any() else None,
             "steps_to_goal": over_success(self.steps),
             "mean_abs_omega": float(self.mean_abs_omega.mean()),
+            # flown with the lookahead shield: the share of decisions whose yaw rate it replaced
+            **({"shield_rate": float(self.shielded.sum() / self.steps.sum().clamp(min=1))}
+               if self.shielded is not None else {}),
         }
 
 
@@ -81,6 +86,7 @@ def run_episodes(env: UAVEnv, policy: TensorDictModuleBase, *, deterministic: bo
     separation = torch.full((n,), torch.inf, device=env.device)
     episode_reward = torch.zeros(n, device=env.device)
     abs_omega = torch.zeros(n, device=env.device)
+    shielded = None
     initial_heading = td["heading"].squeeze(-1).clone()
     positions = [td["position"].clone()]
     omegas = []
@@ -93,6 +99,9 @@ def run_episodes(env: UAVEnv, policy: TensorDictModuleBase, *, deterministic: bo
             omega = td["action"].clamp(-env.config.omega_max, env.config.omega_max).squeeze(-1)
             omegas.append(omega)
             abs_omega += torch.where(live, omega.abs(), 0.0)
+            if SHIELDED_KEY in td.keys():
+                vetoed = td[SHIELDED_KEY].squeeze(-1) & live
+                shielded = vetoed.long() if shielded is None else shielded + vetoed
             separation = torch.where(live, torch.minimum(separation, nxt["moving_separation"].squeeze(-1)), separation)
             positions.append(torch.where(live[:, None], nxt["position"], positions[-1]))
             done_now = nxt["done"].squeeze(-1) & live
@@ -121,6 +130,7 @@ def run_episodes(env: UAVEnv, policy: TensorDictModuleBase, *, deterministic: bo
         initial_heading=initial_heading.cpu(),
         trajectories=trajectories,
         yaw_rates=yaw_rates,
+        shielded=shielded.cpu() if shielded is not None else None,
     )
 
 
@@ -169,4 +179,6 @@ def markdown_metrics(metrics: dict[str, Any]) -> str:
            f"{fmt(metrics['path_ratio_lower_bound'], 3)}"] if "path_length_lower_bound" in metrics else []),
         *([f"path / hybrid A* from the same heading: {fmt(metrics['path_ratio_planner'], 3)} "
            f"({metrics['planner_failures']} plans failed)"] if "path_ratio_planner" in metrics else []),
+        *([f"inside the lookahead shield: it changed {100 * metrics['shield_rate']:.2f} % of the decisions"]
+          if "shield_rate" in metrics else []),
     ])

@@ -43,7 +43,8 @@ def fly(cfg: FlyConfig, run_dir: Path) -> dict[str, Any]:
     config = build.stored_config(state)
     config.env.map = cfg.map
     config.env.initial_heading = cfg.heading
-    env, actor = build.policy_for(state, config, num_envs=1, seed=cfg.seed, device=build.resolve_device(cfg.device))
+    env, actor = build.policy_for(state, config, num_envs=1, seed=cfg.seed, device=build.resolve_device(cfg.device),
+                                  shield=cfg.shield)
     results = run_episodes(env, actor)
     spec = load_map(cfg.map)
     assert isinstance(spec, MapSpec)
@@ -60,12 +61,15 @@ def fly(cfg: FlyConfig, run_dir: Path) -> dict[str, Any]:
         "lower_bound": round(bound, 2) if math.isfinite(bound) else None,
         "path": results.trajectories[0].tolist(),
         "yaw_rates": results.yaw_rates[0].tolist(),
+        **({"shielded": int(results.shielded[0])} if results.shielded is not None else {}),
     }
     ckpt.write_json(run_dir / "path.json", report)
     plot_map(spec, trajectories=[results.trajectories[0]], successes=[report["success"]], path=run_dir / "path.png",
              title=f"{spec.name}: {result}, {report['path_length']:.1f} m")
     ratio = f" = {report['path_length'] / bound:.3f} x the lower bound {bound:.1f} m" if math.isfinite(bound) else ""
-    print(f"{result}: {report['path_length']:.1f} m in {report['steps']} steps{ratio} -> {run_dir} (path.json, path.png)")
+    vetoed = f" ({report['shielded']} of them changed by the shield)" if "shielded" in report else ""
+    print(f"{result}: {report['path_length']:.1f} m in {report['steps']} steps{vetoed}{ratio} -> {run_dir} "
+          "(path.json, path.png)")
     return report
 
 

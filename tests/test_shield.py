@@ -1,0 +1,98 @@
+"""The lookahead shield: its viability test by hand, a right decision flown bit for bit, a wall avoided."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+
+from uav_rl.env import UAVEnv
+from uav_rl.env.step import StepParams, World
+from uav_rl.evaluation import run_episodes
+from uav_rl.planners.shield import SHIELDED_KEY, Shield, viable
+
+
+class Constant(TensorDictModuleBase):
+    """A policy that always asks for the same yaw rate."""
+
+    def __init__(self, rate: float) -> None:
+        super().__init__()
+        self.in_keys, self.out_keys, self.rate = ["observation"], ["action"], rate
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        return td.set("action", torch.full((td.batch_size[0], 1), self.rate))
+
+
+def wall_ahead(make_map) -> dict:
+    """A circle on the straight line from the start (heading 0) to the goal: flying straight hits it."""
+    return make_map(goal=[300.0, 0.0], circles=[[120.0, 0.0, 30.0]])
+
+
+def test_viability_by_hand(make_map) -> None:
+    # Heading +x at the origin, a circle of radius 12 at 40 m: its surface is 28 m ahead, inside two decisions.
+    env = UAVEnv(make_map(circles=[[40.0, 0.0, 12.0]]), num_envs=1, seed=0, initial_heading=0.0)
+    world = World.from_tensordict(env.reset()["world"])
+    params = StepParams.of(env.config)
+    here, heading, now = torch.zeros(1, 2), torch.zeros(1, 1), torch.zeros(1, 1)
+    straight_then_left = torch.tensor([[0.0, 1.0]])
+    # One decision: 15 m straight or a left arc, both clear.
+    assert viable(here, heading, now, world, straight_then_left, torch.zeros(1), 1, params).tolist() == [[True, True]]
+    # Two decisions, going straight on: straight twice reaches 30 m, into the circle; turning left first misses it
+    # (after the arc the UAV is at (12.6, 6.9) heading 1 rad, and the next 15 m end 27 m from the centre).
+    assert viable(here, heading, now, world, straight_then_left, torch.zeros(1), 2, params).tolist() == [[False, True]]
+    # Straight now, then a hard turn: still a way out.
+    assert viable(here, heading, now, world, straight_then_left, torch.tensor([-1.0, 0.0, 1.0]), 2,
+                  params).tolist() == [[True, True]]
+
+
+def test_a_right_decision_is_flown_bit_for_bit(make_map) -> None:
+    spec = make_map(goal=[300.0, 0.0])
+
+    def flown(policy_of):
+        env = UAVEnv(spec, num_envs=3, seed=0, initial_heading=0.0)
+        return run_episodes(env, policy_of(env))
+
+    plain = flown(lambda env: Constant(0.0))
+    shielded = flown(lambda env: Shield(Constant(0.0), env.config))
+    assert plain.success.all() and shielded.success.all()
+    assert torch.equal(torch.stack(plain.trajectories), torch.stack(shielded.trajectories))
+    assert shielded.shielded.tolist() == [0, 0, 0] and plain.shielded is None
+    assert shielded.metrics()["shield_rate"] == 0.0 and "shield_rate" not in plain.metrics()
+
+
+def test_it_turns_a_policy_that_flies_straight_into_a_wall(make_map) -> None:
+    spec = wall_ahead(make_map)
+    plain = run_episodes(UAVEnv(spec, num_envs=2, seed=0, initial_heading=0.0), Constant(0.0))
+    assert plain.collision.all()
+    env = UAVEnv(spec, num_envs=2, seed=0, initial_heading=0.0)
+    shielded = run_episodes(env, Shield(Constant(0.0), env.config))
+    assert not shielded.collision.any() and not shielded.out_of_bounds.any()
+    assert (shielded.shielded > 0).all()
+    # Only the decisions near the wall were changed; they are yaw rates the UAV can fly.
+    rates = torch.cat(shielded.yaw_rates)
+    assert rates.abs().max() <= env.config.omega_max and (rates != 0).sum() == shielded.shielded.sum()
+
+
+def test_the_shield_writes_the_action_and_its_flag(make_map) -> None:
+    env = UAVEnv(wall_ahead(make_map), num_envs=4, seed=0, initial_heading=0.0)
+    shield = Shield(Constant(0.0), env.config)
+    td = shield(env.reset())
+    assert td["action"].shape == (4, 1) and td[SHIELDED_KEY].shape == (4, 1) and td[SHIELDED_KEY].dtype == torch.bool
+    assert SHIELDED_KEY in shield.out_keys and "world" in shield.in_keys
+    with pytest.raises(ValueError, match="horizon"):
+        Shield(Constant(0.0), env.config, horizon=0)
+
+
+def test_it_sees_patrols_where_they_will_be(make_map) -> None:
+    # A patrol crosses the straight line to the goal at x = 90 m at t = 6 s, when a UAV flying straight gets there.
+    patrol = {"radius": 10.0, "speed": 10.0, "waypoints": [[90.0, -60.0], [90.0, 60.0]]}
+    spec = make_map(goal=[300.0, 0.0], moving=[patrol])
+
+    def flown(shield: bool):
+        env = UAVEnv(spec, num_envs=2, seed=0, initial_heading=0.0, observed_moving=1)
+        return run_episodes(env, Shield(Constant(0.0), env.config) if shield else Constant(0.0))
+
+    plain, shielded = flown(False), flown(True)
+    assert plain.moving_collision.all()
+    assert not shielded.collision.any() and (shielded.shielded > 0).all()

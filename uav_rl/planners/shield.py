@@ -1,0 +1,125 @@
+"""A lookahead shield: the policy flies, and a short search vetoes a yaw rate that cannot end well.
+
+A reactive policy fails by collision, and on the held-out maps nearly every miss is one: a turn started too
+late beside an obstacle, or a gap tried that the turning radius (15 m at 1 rad/s) cannot take. The paper's UAV
+knows every obstacle, and the transition of eq. (15) is deterministic, so each decision can be checked before
+it is flown (shielding, Alshiekh et al., AAAI 2018): the policy's yaw rate is kept when some continuation of
+it, one constant yaw rate from ``continuations`` for the next ``horizon - 1`` decisions, stays clear of every
+obstacle and bound (or reaches the goal) for ``horizon`` decisions, the swept test of the env itself
+(:func:`uav_rl.env.step.swept_events`, patrols where they will be). Otherwise the nearest yaw rate of a fan of
+``fan`` over ``[-omega_max, omega_max]`` that passes the same test is flown instead; with none, the policy's.
+A decision the policy gets right is flown bit for bit as without the shield.
+
+The search runs only where the policy's own yaw rate fails the test: ``continuations`` rollouts per UAV per
+decision, ``fan x continuations`` more on the few decisions it vetoes.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+
+from uav_rl.env.config import EnvConfig
+from uav_rl.env.dynamics import integrate
+from uav_rl.env.moving import MovingTensors
+from uav_rl.env.step import StepParams, World, swept_events
+
+SHIELDED_KEY = "shielded"  # [N, 1] bool: the shield replaced the policy's yaw rate this decision
+
+
+def _repeat_world(world: World, n: int, repeats: int) -> World:
+    """``world`` for ``n * repeats`` rollouts: row i of the batch serves rollouts i * repeats ... (i + 1) * repeats - 1."""
+    def grow(x: torch.Tensor) -> torch.Tensor:
+        return x.expand(n, *x.shape[1:]).repeat_interleave(repeats, dim=0)
+
+    static = (grow(t) for t in (world.circles, world.rectangles, world.bounds, world.goal, world.goal_radius))
+    return World(*static, MovingTensors(*(grow(t) for t in world.moving)))
+
+
+def viable(position: torch.Tensor, heading: torch.Tensor, start_time: torch.Tensor, world: World,
+           first: torch.Tensor, continuations: torch.Tensor, horizon: int, params: StepParams) -> torch.Tensor:
+    """Whether each candidate first yaw rate has a safe continuation: ``[N, K]`` bool for ``first [N, K]``.
+
+    A rollout flies ``first`` for one decision, then one yaw rate of ``continuations [C]`` for ``horizon - 1``;
+    it is safe if it reaches the goal, or ends ``horizon`` decisions later, before touching an obstacle or a
+    bound. ``position [N, 2]``, ``heading [N, 1]``, ``start_time [N, 1]`` s: the UAVs now; ``world``: theirs.
+    """
+    config = params.config
+    n, k = first.shape
+    c = continuations.shape[0]
+    rollouts = k * c
+    position = position.repeat_interleave(rollouts, dim=0)
+    heading = heading.repeat_interleave(rollouts, dim=0)
+    time = start_time.repeat_interleave(rollouts, dim=0)
+    world = _repeat_world(world, n, rollouts)
+    rates = [first.unsqueeze(-1).expand(n, k, c).reshape(-1, 1),
+             continuations.expand(n, k, c).reshape(-1, 1)]
+    alive = torch.ones_like(heading, dtype=torch.bool)
+    arrived = torch.zeros_like(alive)
+    for decision in range(horizon):
+        omega = rates[min(decision, 1)]
+        new_position, new_heading = integrate(position, heading, omega, speed=config.speed, dt=config.dt,
+                                              integrator=config.integrator)
+        events = swept_events(position, heading, omega, new_position, time, world, speed=config.speed,
+                              substep_times=params.substep_times, chord=config.dt / config.collision_substeps)
+        alive &= arrived | ~(events.collision | events.out_of_bounds)
+        arrived |= events.success & alive
+        position, heading, time = new_position, new_heading, time + config.dt
+    return alive.reshape(n, k, c).any(-1)
+
+
+class Shield(TensorDictModuleBase):
+    """``policy`` with a lookahead veto (see the module docstring); writes ``action`` and ``shielded``.
+
+    Args:
+        policy: writes ``action`` (the yaw rate) from the env's tensordict.
+        config: the env's config (kinematics, collision substeps, ``omega_max``).
+        horizon: decisions each rollout flies (3: 45 m at 15 m/s, more than a half turn at 1 rad/s).
+        fan: yaw rates tried when the policy's fails, evenly over ``[-omega_max, omega_max]``.
+        continuations: constant yaw rates a rollout may continue with, evenly over the same range.
+    """
+
+    def __init__(self, policy: TensorDictModuleBase, config: EnvConfig, *, horizon: int = 3, fan: int = 9,
+                 continuations: int = 5) -> None:
+        super().__init__()
+        if horizon < 1 or fan < 2 or continuations < 1:
+            raise ValueError(f"Shield(horizon={horizon}, fan={fan}, continuations={continuations}): "
+                             "needs horizon >= 1, fan >= 2, continuations >= 1")
+        self.policy, self.config, self.horizon = policy, config, horizon
+        self.in_keys = [*policy.in_keys, "position", "heading", "step_count", "world"]
+        self.out_keys = [*policy.out_keys, SHIELDED_KEY]
+        self.fan_size, self.continuation_count = fan, continuations
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        td = self.policy(td)
+        config = self.config
+        action = td.get("action")
+        wanted = action.clamp(-config.omega_max, config.omega_max)
+        device = action.device
+        params = StepParams.of(config, device)
+        rates = torch.linspace(-config.omega_max, config.omega_max, self.continuation_count, device=device)
+        if self.continuation_count == 1:
+            rates = torch.zeros(1, device=device)  # straight on
+        position, heading = td.get("position"), td.get("heading")
+        start_time = td.get("step_count").to(position.dtype) * config.dt
+        world = World.from_tensordict(td.get("world"))
+        ok = viable(position, heading, start_time, world, wanted, rates, self.horizon, params).squeeze(-1)
+        shielded = torch.zeros_like(ok)
+        rows = (~ok).nonzero().squeeze(-1)
+        if rows.numel():
+            fan = torch.linspace(-config.omega_max, config.omega_max, self.fan_size, device=device)
+            candidates = fan.expand(rows.numel(), -1)
+            sub_world = World(*(t[rows] if t.shape[0] > 1 else t for t in world[:5]),
+                              MovingTensors(*(t[rows] if t.shape[0] > 1 else t for t in world.moving)))
+            safe = viable(position[rows], heading[rows], start_time[rows], sub_world, candidates, rates,
+                          self.horizon, params)
+            distance = (candidates - wanted[rows]).abs().masked_fill(~safe, torch.inf)
+            chosen = candidates.gather(1, distance.argmin(1, keepdim=True))
+            fixable = safe.any(1)
+            action = action.clone()
+            action[rows[fixable]] = chosen[fixable].to(action.dtype)
+            shielded[rows[fixable]] = True
+        td.set("action", action)
+        td.set(SHIELDED_KEY, shielded.unsqueeze(-1))
+        return td
