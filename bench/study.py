@@ -96,12 +96,10 @@ STAGES: dict[str, tuple[list[str], str]] = {
                          "a narrower berth: the shipped recipe with eq. (11)'s near-obstacle threshold d_obs at 5 m "
                          "(not 10), and the field's 10 m slow margin or a 5 m one, 5 seeds, 300k frames, flown on "
                          "the held-out suite"),
-    "generalist_fine": (["env=random", "env.reward.d_obs=5", "env.geodesic.resolution=10,5", "env.geodesic.inflation=5",
-                         "env.geodesic.inflation_speed=0.25", "seed=0,1,2,3,4", "total_frames=300000",
+    "generalist_near": (["env=random", "env.reward.d_obs=2.5,1", "seed=0,1,2,3,4", "total_frames=300000",
                          "eval.episodes=100", "eval.interval_frames=32768"],
-                        "a field that draws shorter paths: the shipped recipe with d_obs at 5 m and the field's margin "
-                        "at 5 m with front speed 0.25 (not 10 m at 0.1), on 10 m or 5 m cells, 5 seeds, 300k frames, "
-                        "flown on the held-out suite"),
+                        "closer still: the shipped recipe with eq. (11)'s near-obstacle threshold d_obs at 2.5 m or 1 m, "
+                        "5 seeds, 300k frames, flown on the held-out suite"),
     "paper_paths": (["env=mixed,dense", "env.observation=sensor,sensor_geodesic", "seed=0,1,2,3,4",
                      "total_frames=200000"],
                     "path optimality on the paper maps: FD-PPO per map with the paper's reward, the sensor "
@@ -150,7 +148,7 @@ SUITE_STAGES = {"generalist_moving": ("heldout", "moving", "paper")}
 # Stages reported per variant by report_generalist (trained on random maps, flown on the held-out and paper suites).
 GENERALIST_STAGES = ("generalist", "generalist_cue", "generalist_long", "generalist_capacity", "generalist_length",
                      "generalist_curriculum", "generalist_patch", "generalist_orbit", "generalist_wide",
-                     "generalist_berth", "generalist_fine")
+                     "generalist_berth", "generalist_near")
 # Stages of per-map runs each flown on its own map against hybrid A* by report_paper_paths.
 PAPER_PATH_STAGES = ("paper_paths", "paper_paths_shaping", "paper_paths_length", "paper_paths_length_dense")
 # Table 2 of the paper (one unpublished map; 200 test episodes).
