@@ -48,46 +48,46 @@ STAGES: dict[str, tuple[list[str], str]] = {
     "ablation": (["env=mixed", "algo=fdppo", "algo.fd.k=2,3,4", "algo.fd.weights=geometric,uniform,sqrt",
                   "algo.fd.critic_heads=shared,per_segment", "seed=0,1,2", "total_frames=65536"],
                  "FD-PPO on mixed: k x segment weights x critic, 3 seeds, 65k frames"),
-    "generalist": (["env=random", "env.geodesic.patch=0", "env.reward.a=10", "env.observation=sensor,sensor_geodesic", "env.reward.shaping=none,geodesic",
+    "generalist": (["env=random", "env.geodesic.patch=0", "env.reward.a=10", "env.reward.d_obs=10", "env.observation=sensor,sensor_geodesic", "env.reward.shaping=none,geodesic",
                     "env.geodesic.inflation=5", "env.geodesic.inflation_speed=0.25",
                     "seed=0,1,2", "total_frames=300000", "eval.episodes=100", "eval.interval_frames=32768"],
                    "the generalist: FD-PPO on random maps (sensor vs + geodesic cue x geodesic shaping), 3 seeds, "
                    "300k frames, flown on the held-out suite"),
-    "generalist_cue": (["env=random", "env.geodesic.patch=0", "env.reward.a=10", "env.observation=sensor_geodesic", "env.geodesic.inflation=10,15",
+    "generalist_cue": (["env=random", "env.geodesic.patch=0", "env.reward.a=10", "env.reward.d_obs=10", "env.observation=sensor_geodesic", "env.geodesic.inflation=10,15",
                         "env.geodesic.inflation_speed=0.1", "env.reward.shaping=none,geodesic", "seed=0,1,2,3,4",
                         "total_frames=300000", "eval.episodes=100", "eval.interval_frames=32768"],
                        "the geodesic cue with a 10-15 m no-go margin: FD-PPO on random maps (sensor_geodesic, "
                        "inflation 10 / 15 m at front speed 0.1 x geodesic shaping), 5 seeds, 300k frames, flown on "
                        "the held-out suite"),
-    "generalist_long": (["env=random", "env.geodesic.patch=0", "env.reward.a=10", "seed=0,1,2,3,4", "total_frames=1000000", "eval.episodes=200",
+    "generalist_long": (["env=random", "env.geodesic.patch=0", "env.reward.a=10", "env.reward.d_obs=10", "seed=0,1,2,3,4", "total_frames=1000000", "eval.episodes=200",
                          "eval.interval_frames=65536"],
                         "the generalist default (sensor_geodesic, 10 m margin, geodesic shaping) trained longer: "
                         "FD-PPO on random maps, 5 seeds, 1M frames, flown on the held-out suite"),
-    "generalist_capacity": (["env=random", "env.geodesic.patch=0", "env.reward.a=10", "env.n_rays=16,32", "algo.hidden_sizes=[64,64],[128,128]",
+    "generalist_capacity": (["env=random", "env.geodesic.patch=0", "env.reward.a=10", "env.reward.d_obs=10", "env.n_rays=16,32", "algo.hidden_sizes=[64,64],[128,128]",
                              "seed=0,1,2,3,4", "total_frames=300000", "eval.episodes=100",
                              "eval.interval_frames=32768"],
                             "what the generalist sees and holds: the env=random default with 16 or 32 rays x "
                             "64x64 or 128x128 networks, 5 seeds, 300k frames, flown on the held-out suite"),
-    "generalist_length": (["env=random", "env.geodesic.patch=0", "env.reward.a=10", "env.reward.step_cost=0,-0.25,-1", "seed=0,1,2,3,4", "total_frames=300000",
+    "generalist_length": (["env=random", "env.geodesic.patch=0", "env.reward.a=10", "env.reward.d_obs=10", "env.reward.step_cost=0,-0.25,-1", "seed=0,1,2,3,4", "total_frames=300000",
                            "eval.episodes=100", "eval.interval_frames=32768"],
                           "a charge per decision (path length, not in the paper): the env=random default with "
                           "reward.step_cost 0 / -0.25 / -1, 5 seeds, 300k frames, flown on the held-out suite"),
-    "generalist_curriculum": (["env=random", "env.geodesic.patch=0", "env.reward.a=10", "env.curriculum.enabled=false,true", "seed=0,1,2,3,4",
+    "generalist_curriculum": (["env=random", "env.geodesic.patch=0", "env.reward.a=10", "env.reward.d_obs=10", "env.curriculum.enabled=false,true", "seed=0,1,2,3,4",
                                "total_frames=300000", "eval.episodes=100", "eval.interval_frames=32768"],
                               "a curriculum on obstacle count: the env=random default without and with "
                               "env.curriculum (counts from a quarter of each range, up a quarter whenever 90 % of "
                               "512 training episodes succeed), 5 seeds, 300k frames, flown on the held-out suite"),
-    "generalist_patch": (["env=random", "env.reward.a=10", "env.geodesic.patch=0,5,7", "seed=0,1,2,3,4", "total_frames=300000",
+    "generalist_patch": (["env=random", "env.reward.a=10", "env.reward.d_obs=10", "env.geodesic.patch=0,5,7", "seed=0,1,2,3,4", "total_frames=300000",
                           "eval.episodes=100", "eval.interval_frames=32768"],
                          "the way ahead: the env=random default observing the field's slope on a 5 x 5 or 7 x 7 "
                          "patch around the UAV (15 m apart, body frame) or not, 5 seeds, 300k frames, flown on the "
                          "held-out suite"),
-    "generalist_orbit": (["env=random", "env.reward.a=0", "env.geodesic.patch=0,5", "seed=0,1,2,3,4",
+    "generalist_orbit": (["env=random", "env.reward.a=0", "env.reward.d_obs=10", "env.geodesic.patch=0,5", "seed=0,1,2,3,4",
                           "total_frames=300000", "eval.episodes=100", "eval.interval_frames=32768"],
                          "without eq. (14)'s a / d1, which pays every step spent near the goal: the env=random "
                          "default with env.reward.a=0, without and with the 5 x 5 patch, 5 seeds, 300k frames, "
                          "flown on the held-out suite"),
-    "generalist_wide": (["env=random", "env.n_rays=32", "algo.hidden_sizes=[128,128]", "seed=0,1,2,3,4",
+    "generalist_wide": (["env=random", "env.reward.d_obs=10", "env.n_rays=32", "algo.hidden_sizes=[128,128]", "seed=0,1,2,3,4",
                          "total_frames=300000", "eval.episodes=100", "eval.interval_frames=32768"],
                         "the shipped recipe (the 5 x 5 patch, a = 0) with 32 rays and 128x128 networks, 5 seeds, "
                         "300k frames, flown on the held-out suite"),
@@ -127,7 +127,7 @@ STAGES: dict[str, tuple[list[str], str]] = {
     "moving": (["env=mixed_moving,dense_moving", "algo=ppo,fdppo", "seed=0,1,2,3,4"],
                "PPO and FD-PPO on the paper maps with four patrols each (sensor + the 4 nearest patrols), 5 seeds, "
                "100k frames"),
-    "generalist_moving": (["env=random", "env.geodesic.patch=0", "env.reward.a=10", "env.observation=sensor", "env.random.num_moving=[0,4]",
+    "generalist_moving": (["env=random", "env.geodesic.patch=0", "env.reward.a=10", "env.reward.d_obs=10", "env.observation=sensor", "env.random.num_moving=[0,4]",
                            "env.observed_moving=4", "env.reward.shaping=geodesic", "env.geodesic.inflation=5",
                            "env.geodesic.inflation_speed=0.25", "seed=0,1,2", "total_frames=300000", "eval.episodes=100",
                            "eval.interval_frames=32768"],

@@ -76,8 +76,9 @@ def test_generalist_experiment_is_the_shipped_generalists_recipe() -> None:
     cfg = make_config("experiment=generalist")
     assert (cfg.env.map, cfg.env.observation, cfg.env.reward.shaping) == ("random", "sensor_geodesic", "geodesic")
     assert (cfg.env.geodesic.inflation, cfg.env.geodesic.inflation_speed, cfg.env.geodesic.patch) == (10.0, 0.1, 5)
-    assert cfg.env.reward.a == 0 and cfg.env.n_rays == 16 and list(cfg.algo.hidden_sizes) == [64, 64]
-    assert (cfg.seed, cfg.total_frames, cfg.algo.name) == (2, 300000, "fdppo")
+    assert cfg.env.reward.a == 0 and cfg.env.reward.d_obs == 5 and cfg.env.n_rays == 16
+    assert list(cfg.algo.hidden_sizes) == [64, 64]
+    assert (cfg.seed, cfg.total_frames, cfg.algo.name) == (0, 300000, "fdppo")
     shipped = torch.load(ROOT / "uav_rl/pretrained/generalist.pt", weights_only=True)["config"]
     for key in ("observation", "reward", "geodesic", "random", "n_rays"):  # what it was trained with
         assert shipped["env"][key] == OmegaConf.to_container(OmegaConf.structured(cfg))["env"][key], key
