@@ -6,9 +6,11 @@ The generalist observes the field's descent direction (``env.observation=sensor_
 exactly from the start, ``--step`` metres at a time, gives the path the cue suggests; its length against the
 visibility-graph lower bound (``uav_rl.planners.visibility``, the bound ``benchmark`` reports) separates what the
 cue costs from what the policy adds. A field is ``resolution:inflation:inflation_speed`` (``env.geodesic.*``;
-the first is the generalist's default). A trace that has not reached the goal circle after 3 x the bound's
-length is counted as stalled: it found a spurious minimum of the sampled field, or a ridge it cannot leave
-(where the UAV's own cue reads zero or flips). Writes docs/RESULTS.md section field-paths-<suite>.
+the first is the generalist's default). Where the direction flips across a ridge of the sampled field (the UAV's
+own cue flips there too) the trace follows the mean of the two directions, as a UAV with momentum would; it stalls
+where the direction vanishes or after 3 x the bound's length, and the means are over the maps that every field's
+trace brought to the goal. Writes docs/RESULTS.md section
+field-paths-<suite>.
 """
 
 from __future__ import annotations
@@ -29,8 +31,6 @@ from uav_rl.env.fields import descent, geodesic_field
 from uav_rl.env.maps import MapSpec, load_map
 from uav_rl.planners.visibility import visibility_lower_bound
 
-CAP = 3000.0  # env.geodesic.cap's default
-
 
 def parse_field(text: str) -> GeodesicConfig:
     try:
@@ -43,7 +43,9 @@ def parse_field(text: str) -> GeodesicConfig:
 
 
 def field_path(spec: MapSpec, config: GeodesicConfig, step: float, limit: float) -> float | None:
-    """Length of the descent path from the start to the goal circle, or None if it stalls before ``limit`` m."""
+    """Length of the descent path from the start to the goal circle; None if it stalls (the direction vanishes,
+    or flips straight back) or runs past ``limit`` m. Where the direction flips by more than 90 degrees (a ridge of
+    the sampled field), the trace follows the mean of the new and the previous direction."""
     circles = torch.tensor(spec.circles or [(1e6, 1e6, 0.0)], dtype=torch.float32)[None]
     boxes = torch.tensor(spec.rectangles or [(1e6, 1e6, 1e6, 1e6)], dtype=torch.float32)[None]
     goal = torch.tensor([spec.goal], dtype=torch.float32)
@@ -51,14 +53,26 @@ def field_path(spec: MapSpec, config: GeodesicConfig, step: float, limit: float)
     bounds = torch.tensor([[x_lo, y_lo, x_hi, y_hi]], dtype=torch.float32)
     field = geodesic_field(circles, boxes, goal, torch.tensor([[spec.goal_radius]]), bounds, config)
     point, length = torch.tensor([spec.start], dtype=torch.float32), 0.0
+    previous = torch.zeros(1, 2)
     while length < limit:
         if torch.linalg.vector_norm(point - goal) <= spec.goal_radius:
             return length
-        _, direction = descent(field, point, cap=CAP)
-        if not direction.any():
+        _, direction = descent(field, point, cap=config.cap)
+        if (direction * previous).sum() < 0:
+            # The cue flipped: the trace crossed a ridge of the sampled field. Walk along it, as a UAV with
+            # momentum would: the mean of the two directions keeps the component they share.
+            direction = direction + previous
+            direction = direction / torch.linalg.vector_norm(direction).clamp(min=1e-6)
+        if torch.linalg.vector_norm(direction) < 0.5:
             return None
-        point, length = point + step * direction, length + step
+        point, length, previous = point + step * direction, length + step, direction
     return None
+
+
+def tier_of(name: str) -> str:
+    """``07_medium`` -> ``medium``; a map without a numbered tier (``mixed``) is its own."""
+    head, _, tail = name.partition("_")
+    return tail if head.isdigit() and tail else name
 
 
 def main() -> None:
@@ -70,30 +84,40 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     maps = [load_map(path) for path in suite_maps(args.suite)]
-    bounds = [visibility_lower_bound(spec).length for spec in maps]
-    tiers = sorted({spec.name.split("_", 1)[-1] for spec in maps})
-    lines = [f"### The field's own descent path on `{args.suite}` ({len(maps)} maps): length / visibility lower bound",
-             "",
-             "| field (resolution : margin : front speed) | mean | " + " | ".join(tiers) + " | worst | stalled |",
-             "|---|---|" + "---|" * len(tiers) + "---|---|"]
+    bounds = {spec.name: visibility_lower_bound(spec).length for spec in maps}
+    ratios: dict[str, dict[str, float | None]] = {}
     for text in args.fields:
         config = parse_field(text)
-        ratios: dict[str, float | None] = {}
-        for spec, bound in zip(maps, bounds, strict=True):
-            length = field_path(spec, config, args.step, 3 * bound)
-            ratios[spec.name] = None if length is None else length / bound
-        done = {name: r for name, r in ratios.items() if r is not None}
-        stalled = sorted(name for name, r in ratios.items() if r is None)
-        per_tier = []
-        for tier in tiers:
-            values = [r for name, r in done.items() if name.endswith(tier)]
-            per_tier.append(f"{statistics.fmean(values):.3f}" if values else "-")
-        worst = max(done, key=done.get)
-        lines.append(f"| {text} | {statistics.fmean(done.values()):.3f} | " + " | ".join(per_tier)
-                     + f" | {done[worst]:.3f} ({worst}) | {len(stalled)}{': ' + ', '.join(stalled) if stalled else ''} |")
-        print(lines[-1], flush=True)
-    lines += ["", f"Means over the maps whose trace reached the goal; {args.step:g} m tracing steps, the descent of "
-              "`uav_rl.env.fields.descent` (what the UAV observes), from the start, heading ignored (so is it in the bound)."]
+        ratios[text] = {}
+        for spec in maps:
+            length = field_path(spec, config, args.step, 3 * bounds[spec.name])
+            ratios[text][spec.name] = None if length is None else length / bounds[spec.name]
+        print(text, {name: None if r is None else round(r, 3) for name, r in ratios[text].items()}, flush=True)
+    # Every mean over the same maps: those that every field's trace brought to the goal.
+    common = [spec.name for spec in maps if all(ratios[text][spec.name] is not None for text in args.fields)]
+    tiers = sorted({tier_of(name) for name in common})
+    counts = {tier: sum(tier_of(name) == tier for name in common) for tier in tiers}
+    lines = [f"### The field's own descent path on `{args.suite}`: length / visibility lower bound, over the "
+             f"{len(common)} of {len(maps)} maps that every field's trace brought to the goal",
+             "",
+             "| field (resolution : margin : front speed) | mean | "
+             + " | ".join(f"{tier} ({counts[tier]})" for tier in tiers) + " | worst | stalled |",
+             "|---|---|" + "---|" * len(tiers) + "---|---|"]
+    for text in args.fields:
+        row = {name: ratios[text][name] for name in common}
+        stalled = sorted(name for name, r in ratios[text].items() if r is None)
+        if not row:
+            lines.append(f"| {text} | - |" + " - |" * len(tiers) + f" - | {len(stalled)} |")
+            continue
+        per_tier = [statistics.fmean(r for name, r in row.items() if tier_of(name) == tier) for tier in tiers]
+        worst = max(row, key=lambda name: row[name])
+        lines.append(f"| {text} | {statistics.fmean(row.values()):.3f} | " + " | ".join(f"{v:.3f}" for v in per_tier)
+                     + f" | {row[worst]:.3f} ({worst}) | {len(stalled)}{': ' + ', '.join(stalled) if stalled else ''} |")
+    lines += ["", f"{args.step:g} m tracing steps along the descent of `uav_rl.env.fields.descent` (what the UAV "
+              "observes), from the start, heading ignored (so is it in the bound); across a ridge of the sampled "
+              "field, where the direction flips, along the mean of the two directions. A trace stalls where the "
+              "direction vanishes, or after 3x the bound."]
+    print("\n".join(lines))
     if not args.no_write:
         write_section(f"field-paths-{Path(args.suite).name}", "\n".join(lines), path=DOCS / "RESULTS.md")
 

@@ -92,7 +92,7 @@ def test_optimality_ratios_against_the_bound_and_the_planner() -> None:
 
 
 def test_evaluate_reports_optimality_keys(checkpoint: Path, tmp_path: Path) -> None:
-    result = evaluate(f"checkpoint={checkpoint}", "eval.episodes=4", "eval.planner=true", "eval.shield=true",
+    result = evaluate(f"checkpoint={checkpoint}", "eval.episodes=4", "eval.planner=true", "shield=true",
                       run_dir=tmp_path)
     assert result.returncode == 0, result.stderr[-2000:]
     metrics = json.loads((tmp_path / "evaluation.json").read_text())

@@ -96,3 +96,27 @@ def test_it_sees_patrols_where_they_will_be(make_map) -> None:
     plain, shielded = flown(False), flown(True)
     assert plain.moving_collision.all()
     assert not shielded.collision.any() and (shielded.shielded > 0).all()
+
+
+def test_kept_rows_are_the_policys_and_changed_rows_pass_the_test() -> None:
+    # Random layouts, random headings, a policy that turns a little: some rows are vetoed, most are not.
+    env = UAVEnv("random", num_envs=64, seed=5, observation="sensor")
+    policy = Constant(0.3)
+    shield = Shield(policy, env.config)
+    td = env.reset()
+    params = StepParams.of(env.config)
+    rates = torch.linspace(-env.config.omega_max, env.config.omega_max, 5)
+    vetoed = 0
+    for _ in range(12):
+        bare = policy(td.clone())["action"]
+        out = shield(td.clone())
+        flagged = out[SHIELDED_KEY].squeeze(-1)
+        assert torch.equal(out["action"][~flagged], bare[~flagged])
+        if flagged.any():
+            world = World.from_tensordict(out["world"])
+            args = (out["position"], out["heading"], out["step_count"].float() * env.config.dt, world)
+            assert viable(*args, out["action"], rates, 3, params)[flagged].all()
+            assert not viable(*args, bare, rates, 3, params)[flagged].any()
+        vetoed += int(flagged.sum())
+        td = env.step(out)["next"]
+    assert vetoed > 0

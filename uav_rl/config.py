@@ -162,9 +162,6 @@ class EvalConfig:
     planner: bool = False
     """evaluate only: the ratio of each successful path to the hybrid-A* path from the same start heading
     (one plan per successful episode, ~0.3-1 s each on one core; fixed maps only)."""
-    shield: bool = False
-    """evaluate only: fly the policy inside the lookahead shield (``uav_rl.planners.shield``), which replaces a
-    yaw rate that has no collision-free continuation over the next 3 decisions; reports ``shield_rate``."""
 
 
 COLLECTORS = ("single", "multi_sync", "ray")
@@ -225,6 +222,9 @@ class EvaluateConfig:
     generalist."""
     env: TrainEnvConfig = field(default_factory=TrainEnvConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
+    shield: bool = False
+    """Fly the policy inside the lookahead shield (``uav_rl.planners.shield``), which replaces a yaw rate that has
+    no collision-free continuation over the next 3 decisions; evaluation.json gains ``shield_rate``."""
     seed: int = 0
     device: str = "auto"
     num_threads: int = 1

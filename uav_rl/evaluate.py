@@ -36,7 +36,7 @@ from uav_rl.plotting import animate_episodes, plot_episodes
 register_configs()
 
 # The command line may override these parts of the checkpoint's config (EvaluateConfig's fields).
-EVALUATE_KEYS = tuple(f.name for f in fields(EvaluateConfig) if f.name != "checkpoint")
+EVALUATE_KEYS = tuple(f.name for f in fields(EvaluateConfig) if f.name not in ("checkpoint", "shield"))
 
 
 def merged_config(stored: dict[str, Any], cli: EvaluateConfig, overrides: list[str]) -> TrainConfig:
@@ -61,7 +61,7 @@ def evaluate_checkpoint(cfg: EvaluateConfig, run_dir: Path) -> dict[str, Any]:
     torch.set_num_threads(config.num_threads)
     device = build.resolve_device(config.device)
     env, actor = build.policy_for(state, config, num_envs=config.eval.episodes,
-                                  seed=config.seed + config.eval.seed_offset, device=device, shield=config.eval.shield)
+                                  seed=config.seed + config.eval.seed_offset, device=device, shield=cfg.shield)
     results = run_episodes(env, actor)
     metrics = {"checkpoint": str(ckpt.resolve_checkpoint(cfg.checkpoint)), "algo": config.algo.name, "env": config.env.map,
                "seed": config.seed, "frames": state["frames"], **results.metrics()}

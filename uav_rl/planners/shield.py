@@ -10,8 +10,10 @@ obstacle and bound (or reaches the goal) for ``horizon`` decisions, the swept te
 ``fan`` over ``[-omega_max, omega_max]`` that passes the same test is flown instead; with none, the policy's.
 A decision the policy gets right is flown bit for bit as without the shield.
 
-The search runs only where the policy's own yaw rate fails the test: ``continuations`` rollouts per UAV per
-decision, ``fan x continuations`` more on the few decisions it vetoes.
+Each decision of each UAV whose episode is running costs ``continuations`` rollouts; only the few whose yaw rate
+fails the test cost ``fan x continuations`` more. Ties between two passing yaw rates go to the lower (rightward)
+one. Rollouts ignore the step limit: in the last decisions before a timeout a rate can be vetoed that the env
+would not have punished.
 """
 
 from __future__ import annotations
@@ -75,7 +77,7 @@ class Shield(TensorDictModuleBase):
     Args:
         policy: writes ``action`` (the yaw rate) from the env's tensordict.
         config: the env's config (kinematics, collision substeps, ``omega_max``).
-        horizon: decisions each rollout flies (3: 45 m at 15 m/s, more than a half turn at 1 rad/s).
+        horizon: decisions each rollout flies (3: 45 m at 15 m/s, almost a half turn at 1 rad/s).
         fan: yaw rates tried when the policy's fails, evenly over ``[-omega_max, omega_max]``.
         continuations: constant yaw rates a rollout may continue with, evenly over the same range.
     """
@@ -105,6 +107,9 @@ class Shield(TensorDictModuleBase):
         start_time = td.get("step_count").to(position.dtype) * config.dt
         world = World.from_tensordict(td.get("world"))
         ok = viable(position, heading, start_time, world, wanted, rates, self.horizon, params).squeeze(-1)
+        done = td.get("done", None)
+        if done is not None:  # a finished episode's decisions are not flown: nothing to check
+            ok |= done.squeeze(-1)
         shielded = torch.zeros_like(ok)
         rows = (~ok).nonzero().squeeze(-1)
         if rows.numel():
