@@ -63,7 +63,7 @@ def main() -> None:
                          f"{100 * changed:.2f} % |")
             print(lines[-1], flush=True)
     body = "\n".join(lines) + ("\n\nA decision is one env step of the whole batch with its policy forward; the "
-                               "shield checks every running UAV's yaw rate with 5 rollouts of 3 decisions, and "
+                               "shield checks every running UAV's yaw rate with 5 rollouts of 4 decisions, and "
                                "searches 9 x 5 more only for the UAVs whose own yaw rate fails.")
     if not args.no_write:
         write_section("shield-cost", body)

@@ -115,8 +115,8 @@ def test_kept_rows_are_the_policys_and_changed_rows_pass_the_test() -> None:
         if flagged.any():
             world = World.from_tensordict(out["world"])
             args = (out["position"], out["heading"], out["step_count"].float() * env.config.dt, world)
-            assert viable(*args, out["action"], rates, 3, params)[flagged].all()
-            assert not viable(*args, bare, rates, 3, params)[flagged].any()
+            assert viable(*args, out["action"], rates, shield.horizon, params)[flagged].all()
+            assert not viable(*args, bare, rates, shield.horizon, params)[flagged].any()
         vetoed += int(flagged.sum())
         td = env.step(out)["next"]
     assert vetoed > 0

@@ -224,7 +224,7 @@ class EvaluateConfig:
     eval: EvalConfig = field(default_factory=EvalConfig)
     shield: bool = False
     """Fly the policy inside the lookahead shield (``uav_rl.planners.shield``), which replaces a yaw rate that has
-    no collision-free continuation over the next 3 decisions; evaluation.json gains ``shield_rate``."""
+    no collision-free continuation over the next 4 decisions; evaluation.json gains ``shield_rate``."""
     seed: int = 0
     device: str = "auto"
     num_threads: int = 1

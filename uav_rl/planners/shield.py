@@ -77,12 +77,13 @@ class Shield(TensorDictModuleBase):
     Args:
         policy: writes ``action`` (the yaw rate) from the env's tensordict.
         config: the env's config (kinematics, collision substeps, ``omega_max``).
-        horizon: decisions each rollout flies (3: 45 m at 15 m/s, almost a half turn at 1 rad/s).
+        horizon: decisions each rollout flies (4: 60 m at 15 m/s, more than a half turn at 1 rad/s, so a UAV
+            heading into a pocket can be shown a way out; 3 misses some, e.g. 2 % of the episodes on one trap map).
         fan: yaw rates tried when the policy's fails, evenly over ``[-omega_max, omega_max]``.
         continuations: constant yaw rates a rollout may continue with, evenly over the same range.
     """
 
-    def __init__(self, policy: TensorDictModuleBase, config: EnvConfig, *, horizon: int = 3, fan: int = 9,
+    def __init__(self, policy: TensorDictModuleBase, config: EnvConfig, *, horizon: int = 4, fan: int = 9,
                  continuations: int = 5) -> None:
         super().__init__()
         if horizon < 1 or fan < 2 or continuations < 1:
