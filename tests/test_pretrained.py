@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 
 from uav_rl import build
-from uav_rl.checkpoint import PRETRAINED, load_checkpoint, resolve_checkpoint
+from uav_rl.checkpoint import PRETRAINED, PRETRAINED_DIR, load_checkpoint, resolve_checkpoint
 from uav_rl.evaluation import run_episodes
 
 
@@ -23,3 +23,11 @@ def test_it_flies_a_paper_map_it_never_trained_on() -> None:
     env, actor = build.policy_for(state, config, num_envs=8, seed=1, device=torch.device("cpu"))
     results = run_episodes(env, actor)
     assert results.success.all()  # 8 seeded headings (the benchmark measures the rate: 100 % on mixed)
+
+
+def test_the_short_path_generalist_is_shipped_by_name() -> None:
+    path = resolve_checkpoint("generalist_charge")
+    assert path == PRETRAINED_DIR / "generalist_charge.pt" and path.stat().st_size < 2_000_000
+    assert resolve_checkpoint("generalist") == PRETRAINED
+    state = load_checkpoint("generalist_charge")
+    assert state["config"]["env"]["map"] == "random" and state["config"]["env"]["reward"]["step_cost"] == -1.0

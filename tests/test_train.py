@@ -84,6 +84,14 @@ def test_generalist_experiment_is_the_shipped_generalists_recipe() -> None:
         assert shipped["env"][key] == OmegaConf.to_container(OmegaConf.structured(cfg))["env"][key], key
 
 
+def test_generalist_charge_experiment_is_its_shipped_policys_recipe() -> None:
+    cfg = make_config("experiment=generalist_charge")
+    assert cfg.env.reward.step_cost == -1 and cfg.seed == 0 and cfg.env.reward.d_obs == 5
+    shipped = torch.load(ROOT / "uav_rl/pretrained/generalist_charge.pt", weights_only=True)["config"]
+    mine = OmegaConf.to_container(OmegaConf.structured(cfg))
+    assert shipped["env"] == mine["env"] and shipped["algo"] == mine["algo"] and shipped["seed"] == mine["seed"]
+
+
 def test_cli_tiny_run_writes_every_output(tmp_path: Path) -> None:
     run_dir = tmp_path / "run"
     result = subprocess.run(

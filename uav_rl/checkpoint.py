@@ -14,7 +14,9 @@ from typing import Any
 import torch
 
 FORMAT = "uav-rl-checkpoint-v1"
-PRETRAINED = Path(__file__).resolve().parent / "pretrained" / "generalist.pt"
+PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
+"""The shipped policies, each ``<name>.pt``: ``checkpoint=<name>`` names one (``generalist``, ``generalist_charge``)."""
+PRETRAINED = PRETRAINED_DIR / "generalist.pt"
 """The shipped generalist policy: evaluate, benchmark and fly use it when no checkpoint is given."""
 
 
@@ -61,12 +63,16 @@ def save_checkpoint(path: str | Path, state: dict[str, Any]) -> None:
 
 def resolve_checkpoint(path: str | Path | None, *, prefer: tuple[str, ...] = ("best.pt", "last.pt")) -> Path:
     """A checkpoint file; for a run dir the first of ``prefer`` in its ``checkpoints/`` (a policy: best.pt,
-    else last.pt; a resume passes ``("last.pt",)``); None: the shipped generalist."""
+    else last.pt; a resume passes ``("last.pt",)``); None: the shipped generalist; the bare name of a shipped
+    policy (``generalist_charge``) that is not a path here: its file in ``uav_rl/pretrained``."""
     if path is None or str(path) in ("", "None", "null"):
         if not PRETRAINED.is_file():
             raise CheckpointError(f"checkpoint=null: no checkpoint given and the shipped generalist {PRETRAINED} "
                                   "is missing; pass checkpoint=PATH")
         return PRETRAINED
+    shipped = PRETRAINED_DIR / f"{path}.pt"
+    if not Path(path).exists() and Path(str(path)).name == str(path) and shipped.is_file():
+        return shipped
     path = Path(path)
     if path.is_dir():
         for name in prefer:
@@ -87,7 +93,8 @@ def load_checkpoint(path: str | Path | None) -> dict[str, Any]:
     """
     path = resolve_checkpoint(path)
     if not path.is_file():
-        raise CheckpointError(f"checkpoint={str(path)!r}: file not found")
+        shipped = ", ".join(sorted(p.stem for p in PRETRAINED_DIR.glob("*.pt")))
+        raise CheckpointError(f"checkpoint={str(path)!r}: file not found (shipped policies, by name: {shipped})")
     try:
         # weights_only: tensors and plain containers only, so loading a shared checkpoint never runs code
         # (a pickle can name any callable; torch's restricted unpickler refuses them).
