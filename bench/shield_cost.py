@@ -1,6 +1,6 @@
 """What the lookahead shield costs per decision: the shipped generalist flown with and without it.
 
-    python bench/shield_cost.py [--maps 35_dense 00_sparse] [--sizes 1 100] [--repeats 3] [--no-write]
+    python bench/shield_cost.py [--maps 14_dense 19_trap 00_sparse] [--sizes 1 100] [--repeats 3] [--no-write]
 
 Times ``run_episodes`` (one deterministic episode per UAV, ``--sizes`` UAVs at once) on held-out maps, with the
 plain policy and inside ``uav_rl.planners.shield.Shield``, interleaved, best of ``--repeats``; reports ms per
@@ -28,7 +28,7 @@ from uav_rl.evaluation import run_episodes
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--maps", nargs="+", default=["35_dense", "13_dense", "00_sparse"],
+    parser.add_argument("--maps", nargs="+", default=["14_dense", "19_trap", "00_sparse"],
                         help="maps of the held-out suite")
     parser.add_argument("--sizes", nargs="+", type=int, default=[1, 100])
     parser.add_argument("--repeats", type=int, default=3)
