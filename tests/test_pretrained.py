@@ -30,4 +30,4 @@ def test_the_short_path_generalist_is_shipped_by_name() -> None:
     assert path == PRETRAINED_DIR / "generalist_charge.pt" and path.stat().st_size < 2_000_000
     assert resolve_checkpoint("generalist") == PRETRAINED
     state = load_checkpoint("generalist_charge")
-    assert state["config"]["env"]["map"] == "random" and state["config"]["env"]["reward"]["step_cost"] == -1.0
+    assert state["config"]["env"]["map"] == "random" and state["config"]["env"]["reward"]["step_cost"] == -2.0

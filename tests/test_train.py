@@ -86,7 +86,7 @@ def test_generalist_experiment_is_the_shipped_generalists_recipe() -> None:
 
 def test_generalist_charge_experiment_is_its_shipped_policys_recipe() -> None:
     cfg = make_config("experiment=generalist_charge")
-    assert cfg.env.reward.step_cost == -1 and cfg.seed == 0 and cfg.env.reward.d_obs == 5
+    assert cfg.env.reward.step_cost == -2 and cfg.seed == 0 and cfg.env.reward.d_obs == 5
     shipped = torch.load(ROOT / "uav_rl/pretrained/generalist_charge.pt", weights_only=True)["config"]
     mine = OmegaConf.to_container(OmegaConf.structured(cfg))
     assert shipped["env"] == mine["env"] and shipped["algo"] == mine["algo"] and shipped["seed"] == mine["seed"]
