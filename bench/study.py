@@ -112,6 +112,10 @@ STAGES: dict[str, tuple[list[str], str]] = {
                                 "total_frames=300000", "eval.episodes=100", "eval.interval_frames=32768"],
                                "a larger charge per decision on top of the 5 m berth: the shipped recipe with "
                                "reward.step_cost -2 or -3, 5 seeds, 300k frames, flown on the held-out suite"),
+    "generalist_eval": (["env=random", "env.reward.d_obs=5", "eval.episodes=400", "seed=0,1,2,3,4",
+                         "total_frames=300000", "eval.interval_frames=32768"],
+                        "a harder choice of best.pt: the shipped recipe with 400 evaluation episodes (not 100) at "
+                        "each evaluation, 5 seeds, 300k frames, flown on the held-out suite"),
     "paper_paths": (["env=mixed,dense", "env.observation=sensor,sensor_geodesic", "seed=0,1,2,3,4",
                      "total_frames=200000"],
                     "path optimality on the paper maps: FD-PPO per map with the paper's reward, the sensor "
@@ -162,7 +166,7 @@ GENERALIST_STAGES = ("generalist", "generalist_cue", "generalist_long", "general
                      "generalist_curriculum", "generalist_patch", "generalist_orbit", "generalist_wide",
                      "generalist_berth", "generalist_near",
                      "generalist_berth_long", "generalist_charge",
-                     "generalist_charge_more")
+                     "generalist_charge_more", "generalist_eval")
 # Stages of per-map runs each flown on its own map against hybrid A* by report_paper_paths.
 PAPER_PATH_STAGES = ("paper_paths", "paper_paths_shaping", "paper_paths_length", "paper_paths_length_dense")
 # Table 2 of the paper (one unpublished map; 200 test episodes).
