@@ -18,6 +18,8 @@ would not have punished.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
@@ -30,13 +32,16 @@ from uav_rl.env.step import StepParams, World, swept_events
 SHIELDED_KEY = "shielded"  # [N, 1] bool: the shield replaced the policy's yaw rate this decision
 
 
+def _map_world(world: World, fn: Callable[[torch.Tensor], torch.Tensor]) -> World:
+    """``fn`` applied to every tensor of ``world``, the patrols' included."""
+    return World(circles=fn(world.circles), rectangles=fn(world.rectangles), bounds=fn(world.bounds),
+                 goal=fn(world.goal), goal_radius=fn(world.goal_radius),
+                 moving=MovingTensors(*(fn(t) for t in world.moving)))
+
+
 def _repeat_world(world: World, n: int, repeats: int) -> World:
     """``world`` for ``n * repeats`` rollouts: row i of the batch serves rollouts i * repeats ... (i + 1) * repeats - 1."""
-    def grow(x: torch.Tensor) -> torch.Tensor:
-        return x.expand(n, *x.shape[1:]).repeat_interleave(repeats, dim=0)
-
-    static = (grow(t) for t in (world.circles, world.rectangles, world.bounds, world.goal, world.goal_radius))
-    return World(*static, MovingTensors(*(grow(t) for t in world.moving)))
+    return _map_world(world, lambda t: t.expand(n, *t.shape[1:]).repeat_interleave(repeats, dim=0))
 
 
 def viable(position: torch.Tensor, heading: torch.Tensor, start_time: torch.Tensor, world: World,
@@ -93,17 +98,24 @@ class Shield(TensorDictModuleBase):
         self.in_keys = [*policy.in_keys, "position", "heading", "step_count", "world"]
         self.out_keys = [*policy.out_keys, SHIELDED_KEY]
         self.fan_size, self.continuation_count = fan, continuations
+        self._constants: dict[torch.device, tuple[StepParams, torch.Tensor, torch.Tensor]] = {}
+
+    def constants(self, device: torch.device) -> tuple[StepParams, torch.Tensor, torch.Tensor]:
+        """The env's step constants, the continuation rates and the fan on ``device`` (made once per device)."""
+        if device not in self._constants:
+            w = self.config.omega_max
+            rates = (torch.linspace(-w, w, self.continuation_count, device=device) if self.continuation_count > 1
+                     else torch.zeros(1, device=device))  # one continuation: straight on
+            fan = torch.linspace(-w, w, self.fan_size, device=device)
+            self._constants[device] = (StepParams.of(self.config, device), rates, fan)
+        return self._constants[device]
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         td = self.policy(td)
         config = self.config
         action = td.get("action")
         wanted = action.clamp(-config.omega_max, config.omega_max)
-        device = action.device
-        params = StepParams.of(config, device)
-        rates = torch.linspace(-config.omega_max, config.omega_max, self.continuation_count, device=device)
-        if self.continuation_count == 1:
-            rates = torch.zeros(1, device=device)  # straight on
+        params, rates, fan = self.constants(action.device)
         position, heading = td.get("position"), td.get("heading")
         start_time = td.get("step_count").to(position.dtype) * config.dt
         world = World.from_tensordict(td.get("world"))
@@ -114,10 +126,8 @@ class Shield(TensorDictModuleBase):
         shielded = torch.zeros_like(ok)
         rows = (~ok).nonzero().squeeze(-1)
         if rows.numel():
-            fan = torch.linspace(-config.omega_max, config.omega_max, self.fan_size, device=device)
             candidates = fan.expand(rows.numel(), -1)
-            sub_world = World(*(t[rows] if t.shape[0] > 1 else t for t in world[:5]),
-                              MovingTensors(*(t[rows] if t.shape[0] > 1 else t for t in world.moving)))
+            sub_world = _map_world(world, lambda t: t[rows] if t.shape[0] > 1 else t)
             safe = viable(position[rows], heading[rows], start_time[rows], sub_world, candidates, rates,
                           self.horizon, params)
             distance = (candidates - wanted[rows]).abs().masked_fill(~safe, torch.inf)
