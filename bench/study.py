@@ -116,6 +116,12 @@ STAGES: dict[str, tuple[list[str], str]] = {
                          "total_frames=300000", "eval.interval_frames=32768"],
                         "a harder choice of best.pt: the shipped recipe with 400 evaluation episodes (not 100) at "
                         "each evaluation, 5 seeds, 300k frames, flown on the held-out suite"),
+    "generalist_shielded": (["env=random", "env.reward.d_obs=5", "shield=true", "env.reward.step_cost=-2,-4",
+                             "seed=0,1,2,3,4", "total_frames=300000", "eval.episodes=100",
+                             "eval.interval_frames=32768"],
+                            "trained inside the shield: the shipped recipe with a charge of 2 or 4 per decision, "
+                            "the training env flying the lookahead shield's yaw rate (shield=true), 5 seeds, 300k "
+                            "frames, flown inside the shield on the held-out suite"),
     "paper_paths": (["env=mixed,dense", "env.observation=sensor,sensor_geodesic", "seed=0,1,2,3,4",
                      "total_frames=200000"],
                     "path optimality on the paper maps: FD-PPO per map with the paper's reward, the sensor "
@@ -166,7 +172,7 @@ GENERALIST_STAGES = ("generalist", "generalist_cue", "generalist_long", "general
                      "generalist_curriculum", "generalist_patch", "generalist_orbit", "generalist_wide",
                      "generalist_berth", "generalist_near",
                      "generalist_berth_long", "generalist_charge",
-                     "generalist_charge_more", "generalist_eval")
+                     "generalist_charge_more", "generalist_eval", "generalist_shielded")
 # Stages of per-map runs each flown on its own map against hybrid A* by report_paper_paths.
 PAPER_PATH_STAGES = ("paper_paths", "paper_paths_shaping", "paper_paths_length", "paper_paths_length_dense")
 # Table 2 of the paper (one unpublished map; 200 test episodes).
@@ -337,8 +343,10 @@ def report_generalist(stage: str, jobs: int) -> None:
     _, title = STAGES[stage]
     runs = sorted(find_runs([sweep_dir(stage)]), key=lambda r: (r.group, r.summary["seed"]))
     keys = varied(stage)
-    settings = {"heldout": BenchmarkConfig(episodes=GENERALIST_EPISODES, planner_episodes=GENERALIST_PLANNER_EPISODES),
-                "paper": BenchmarkConfig(planner_episodes=0)}
+    shield = "shield=true" in STAGES[stage][0]  # trained inside the shield: flown inside it
+    settings = {"heldout": BenchmarkConfig(episodes=GENERALIST_EPISODES, planner_episodes=GENERALIST_PLANNER_EPISODES,
+                                           shield=shield),
+                "paper": BenchmarkConfig(planner_episodes=0, shield=shield)}
     flown = fly_runs(runs, stage, settings, jobs)
     per_group: dict[str, list[tuple[dict, dict, Path]]] = {}
     seconds_by_group: dict[str, list[float]] = {}
@@ -385,7 +393,7 @@ def report_generalist(stage: str, jobs: int) -> None:
     body = (f"### {title}\n\nSweep: `{command}` ({len(runs)} runs, `multirun/study/{stage}`, made at revision "
             f"{revision}); each run's `checkpoints/best.pt` flown with `python -m uav_rl.benchmark "
             f"checkpoint=RUN suite=heldout episodes={GENERALIST_EPISODES} "
-            f"planner_episodes={GENERALIST_PLANNER_EPISODES}` and `suite=paper` (100 episodes per map, headings "
+            f"planner_episodes={GENERALIST_PLANNER_EPISODES}{' shield=true' if shield else ''}` and `suite=paper` (100 episodes per map, headings "
             "from seed 0 + 20 000, never the training or training-evaluation ones).\n\n" + "\n".join(lines))
     if best is not None:
         _, source, group, heldout, paper = best

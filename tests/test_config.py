@@ -33,6 +33,8 @@ RULES = [
     ("algo.adam_eps=0", "algo.adam_eps"),
     ("algo.name=ppo", "algo.name"),
     ("algo.minibatch_size=100000", "algo.minibatch_size"),
+    ("shield_penalty=-1", "shield_penalty"),
+    ("shield=true shield_penalty=1", "shield_penalty"),
 ]
 
 

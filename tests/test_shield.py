@@ -6,11 +6,12 @@ import pytest
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
+from torchrl.envs import TransformedEnv
 
 from uav_rl.env import UAVEnv
 from uav_rl.env.step import StepParams, World
 from uav_rl.evaluation import run_episodes
-from uav_rl.planners.shield import SHIELDED_KEY, Shield, viable
+from uav_rl.planners.shield import SHIELDED_KEY, Lookahead, Shield, ShieldedActions, viable
 
 
 class Constant(TensorDictModuleBase):
@@ -115,8 +116,32 @@ def test_kept_rows_are_the_policys_and_changed_rows_pass_the_test() -> None:
         if flagged.any():
             world = World.from_tensordict(out["world"])
             args = (out["position"], out["heading"], out["step_count"].float() * env.config.dt, world)
-            assert viable(*args, out["action"], rates, shield.horizon, params)[flagged].all()
-            assert not viable(*args, bare, rates, shield.horizon, params)[flagged].any()
+            assert viable(*args, out["action"], rates, shield.lookahead.horizon, params)[flagged].all()
+            assert not viable(*args, bare, rates, shield.lookahead.horizon, params)[flagged].any()
         vetoed += int(flagged.sum())
         td = env.step(out)["next"]
+    assert vetoed > 0
+
+
+def test_inside_the_env_the_shields_rate_is_flown_and_the_policys_is_kept() -> None:
+    # Training inside the shield: the base env flies the shield's yaw rate, the collected tensordict keeps the
+    # policy's action (what PPO's log-prob is of), next gains the flag and the reward pays the penalty.
+    base, policy = UAVEnv("random", num_envs=64, seed=5, observation="sensor"), Constant(0.3)
+    env = TransformedEnv(base, ShieldedActions(base.config, penalty=-2.0))
+    twin = UAVEnv("random", num_envs=64, seed=5, observation="sensor")  # the same layouts, stepped by hand
+    lookahead = Lookahead(base.config)
+    td, twin_td = env.reset(), twin.reset()
+    assert not td[SHIELDED_KEY].any() and env.observation_spec[SHIELDED_KEY].dtype == torch.bool
+    vetoed = 0
+    for _ in range(12):
+        td, twin_td = policy(td), policy(twin_td)
+        flown, flagged = lookahead(twin_td)
+        out = env.step(td)
+        assert torch.equal(out["action"], torch.full_like(out["action"], 0.3))
+        assert torch.equal(out["next", SHIELDED_KEY], flagged)
+        twin_out = twin.step(twin_td.set("action", flown))
+        assert torch.equal(out["next", "position"], twin_out["next", "position"])
+        torch.testing.assert_close(out["next", "reward"], twin_out["next", "reward"] - 2.0 * flagged)
+        vetoed += int(flagged.sum())
+        td, twin_td = env.step_mdp(out), twin.step_mdp(twin_out)
     assert vetoed > 0

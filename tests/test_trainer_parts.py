@@ -197,3 +197,13 @@ def test_a_resumed_run_writes_the_best_checkpoint_it_resumed_with(tmp_path: Path
     assert after["frames"] == before["frames"] and after["evaluation"] == before["evaluation"]
     for name, tensor in before["actor"].items():
         assert torch.equal(tensor, after["actor"][name]), name
+
+
+def test_training_inside_the_shield_logs_its_rate_and_evaluates_inside_it(tmp_path: Path) -> None:
+    cfg = make_config(*TINY, "env=random", "shield=true", "shield_penalty=-1", "total_frames=512",
+                      "eval.interval_frames=256", "logger=csv")
+    train(cfg, tmp_path)
+    history = json.loads((tmp_path / "evaluations.json").read_text())["evaluations"]
+    assert all(0 <= e["shield_rate"] <= 1 for e in history)
+    assert "shield_rate" in load_checkpoint(tmp_path / "checkpoints/best.pt")["evaluation"]
+    assert list(tmp_path.glob("logs/*/scalars/train/shield_rate.csv"))

@@ -16,7 +16,7 @@ from omegaconf import OmegaConf
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torchrl.collectors import Collector, MultiSyncCollector, RayWeightUpdater
-from torchrl.envs import EnvBase, RewardSum, TransformedEnv
+from torchrl.envs import Compose, EnvBase, RewardSum, TransformedEnv
 from torchrl.modules import ProbabilisticActor, ValueOperator
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
@@ -29,7 +29,7 @@ from uav_rl.collectors import WORKER_SEED_STRIDE, Rollouts
 from uav_rl.config import AlgoConfig, ConfigError, TrainConfig, upgrade_stored_config
 from uav_rl.env import UAVEnv
 from uav_rl.models import build_actor, build_critic, critic_width
-from uav_rl.planners.shield import Shield
+from uav_rl.planners.shield import Shield, ShieldedActions
 
 __all__ = [
     "build_actor",
@@ -101,9 +101,11 @@ def policy_for(state: dict[str, Any], config: TrainConfig, *, num_envs: int, see
 
 def make_training_env(cfg: TrainConfig, device: torch.device) -> TransformedEnv:
     """``env.num_envs`` UAVs seeded with ``seed``, writing each reward term and the running episode reward
-    (``env.compile``: the step compiled by ``torch.compile``, TorchRL's ``EnvBase.compile``)."""
+    (``shield``: flying inside the lookahead shield; ``env.compile``: the step compiled by ``torch.compile``, TorchRL's ``EnvBase.compile``)."""
     env = make_env(cfg, num_envs=cfg.env.num_envs, seed=cfg.seed, device=device, reward_terms=True, training=True)
-    transformed = TransformedEnv(env, RewardSum(in_keys=["reward"], out_keys=["episode_reward"]))
+    episode_reward = RewardSum(in_keys=["reward"], out_keys=["episode_reward"])
+    transformed = TransformedEnv(env, Compose(ShieldedActions(env.config, penalty=cfg.shield_penalty), episode_reward)
+                                 if cfg.shield else episode_reward)
     if cfg.env.compile:
         # The collector steps the transformed env: compiling the base env alone would never be called.
         transformed.compile(warmup=2)

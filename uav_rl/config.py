@@ -210,6 +210,13 @@ class TrainConfig:
     """torch intra-op threads; 1 is fastest on small machines (contended threads collapse throughput)."""
     progress: bool = True
     """Show a tqdm progress bar."""
+    shield: bool = False
+    """Train inside the lookahead shield (``uav_rl.planners.shield.ShieldedActions``): the training env flies the
+    shield's yaw rate where the policy's has no collision-free continuation, PPO learns from the policy's own
+    action, and every evaluation (and so best.pt) flies the policy inside the shield. Fly the result with
+    ``shield=true``."""
+    shield_penalty: float = 0.0
+    """With ``shield``: added to the reward of each decision the shield replaced (<= 0; 0: none)."""
 
 
 @dataclass
@@ -332,6 +339,10 @@ def validate(cfg: Any) -> None:
     if algo.fd is not None:
         _validate_fd(algo.fd, algo)
     _check(cfg.total_frames >= 1, "total_frames", cfg.total_frames, "an integer >= 1")
+    _check(math.isfinite(cfg.shield_penalty) and cfg.shield_penalty <= 0, "shield_penalty", cfg.shield_penalty,
+           "a finite number <= 0")
+    _check(cfg.shield or cfg.shield_penalty == 0, "shield_penalty", cfg.shield_penalty,
+           "0 without shield=true (the penalty is paid only for decisions the shield replaced)")
     _check(cfg.num_threads >= 1, "num_threads", cfg.num_threads, "an integer >= 1")
     _check(cfg.device in ("auto", "cpu", "cuda") or cfg.device.startswith("cuda:"), "device", cfg.device,
            "auto, cpu or cuda")

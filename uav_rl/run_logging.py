@@ -15,6 +15,7 @@ from torchrl.record.loggers.csv import CSVLogger
 
 import torchrl_fd as fd
 from uav_rl.env.uav_env import REWARD_TERM_KEYS
+from uav_rl.planners.shield import SHIELDED_KEY
 
 
 def batch_metrics(batch: TensorDictBase, cfg: Any, losses: dict[str, float]) -> dict[str, float]:
@@ -36,6 +37,8 @@ def batch_metrics(batch: TensorDictBase, cfg: Any, losses: dict[str, float]) -> 
     for key in REWARD_TERM_KEYS:
         if ("reward_terms", key) in nxt.keys(include_nested=True):
             metrics[f"reward/{key}"] = float(nxt["reward_terms", key].mean())
+    if SHIELDED_KEY in nxt.keys():  # trained inside the shield: the share of decisions it replaced
+        metrics["train/shield_rate"] = float(nxt[SHIELDED_KEY].float().mean())
     reward = nxt["reward"]
     metrics["reward/total"] = float(reward.mean())
     metrics["reward/abs_max"] = float(reward.abs().max())

@@ -39,6 +39,7 @@ from uav_rl.env.maps import load_map
 from uav_rl.evaluation import run_episodes
 from uav_rl.interrupt import GracefulStop
 from uav_rl.models import policy_scale
+from uav_rl.planners.shield import Shield
 from uav_rl.plotting import plot_episodes, plot_learning_curve
 from uav_rl.run_logging import RunLogger, batch_metrics, tensorboard_missing
 
@@ -221,7 +222,8 @@ class Trainer:
         # Re-seeded every time: each evaluation flies the same initial headings (and random layouts), so
         # evaluations are comparable over training and a resumed run evaluates as the uninterrupted one.
         self.eval_env.set_seed(self.cfg.seed + self.cfg.eval.seed_offset)
-        results = run_episodes(self.eval_env, self.actor)
+        policy = Shield(self.actor, self.eval_env.config) if self.cfg.shield else self.actor
+        results = run_episodes(self.eval_env, policy)
         self.final_episodes = results
         metrics = results.metrics()
         self.history.append({"frames": self.frames, "wall_time_s": round(self.elapsed(), 2), **metrics})

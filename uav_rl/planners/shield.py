@@ -23,6 +23,8 @@ from collections.abc import Callable
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
+from torchrl.data import Composite, Unbounded
+from torchrl.envs import Transform
 
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.dynamics import integrate
@@ -76,11 +78,10 @@ def viable(position: torch.Tensor, heading: torch.Tensor, start_time: torch.Tens
     return alive.reshape(n, k, c).any(-1)
 
 
-class Shield(TensorDictModuleBase):
-    """``policy`` with a lookahead veto (see the module docstring); writes ``action`` and ``shielded``.
+class Lookahead:
+    """The veto itself, for a tensordict that already holds ``action`` (see the module docstring).
 
     Args:
-        policy: writes ``action`` (the yaw rate) from the env's tensordict.
         config: the env's config (kinematics, collision substeps, ``omega_max``).
         horizon: decisions each rollout flies (4: 60 m at 15 m/s, more than a half turn at 1 rad/s, so a UAV
             heading into a pocket can be shown a way out; 3 misses some, e.g. 2 % of the episodes on one trap map).
@@ -88,15 +89,13 @@ class Shield(TensorDictModuleBase):
         continuations: constant yaw rates a rollout may continue with, evenly over the same range.
     """
 
-    def __init__(self, policy: TensorDictModuleBase, config: EnvConfig, *, horizon: int = 4, fan: int = 9,
-                 continuations: int = 5) -> None:
-        super().__init__()
+    in_keys = ("action", "position", "heading", "step_count", "world")
+
+    def __init__(self, config: EnvConfig, *, horizon: int = 4, fan: int = 9, continuations: int = 5) -> None:
         if horizon < 1 or fan < 2 or continuations < 1:
             raise ValueError(f"Shield(horizon={horizon}, fan={fan}, continuations={continuations}): "
                              "needs horizon >= 1, fan >= 2, continuations >= 1")
-        self.policy, self.config, self.horizon = policy, config, horizon
-        self.in_keys = [*policy.in_keys, "position", "heading", "step_count", "world"]
-        self.out_keys = [*policy.out_keys, SHIELDED_KEY]
+        self.config, self.horizon = config, horizon
         self.fan_size, self.continuation_count = fan, continuations
         self._constants: dict[torch.device, tuple[StepParams, torch.Tensor, torch.Tensor]] = {}
 
@@ -110,8 +109,8 @@ class Shield(TensorDictModuleBase):
             self._constants[device] = (StepParams.of(self.config, device), rates, fan)
         return self._constants[device]
 
-    def forward(self, td: TensorDictBase) -> TensorDictBase:
-        td = self.policy(td)
+    def __call__(self, td: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
+        """The yaw rate to fly ``[N, 1]`` and whether it replaced ``td["action"]`` ``[N, 1]`` bool."""
         config = self.config
         action = td.get("action")
         wanted = action.clamp(-config.omega_max, config.omega_max)
@@ -136,6 +135,68 @@ class Shield(TensorDictModuleBase):
             action = action.clone()
             action[rows[fixable]] = chosen[fixable].to(action.dtype)
             shielded[rows[fixable]] = True
+        return action, shielded.unsqueeze(-1)
+
+
+class Shield(TensorDictModuleBase):
+    """``policy`` with a lookahead veto (see the module docstring); writes ``action`` and ``shielded``.
+
+    Args:
+        policy: writes ``action`` (the yaw rate) from the env's tensordict.
+        config, horizon, fan, continuations: those of :class:`Lookahead`.
+    """
+
+    def __init__(self, policy: TensorDictModuleBase, config: EnvConfig, *, horizon: int = 4, fan: int = 9,
+                 continuations: int = 5) -> None:
+        super().__init__()
+        self.lookahead = Lookahead(config, horizon=horizon, fan=fan, continuations=continuations)
+        self.policy, self.config = policy, config
+        self.in_keys = [*policy.in_keys, *Lookahead.in_keys[1:]]
+        self.out_keys = [*policy.out_keys, SHIELDED_KEY]
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        td = self.policy(td)
+        action, shielded = self.lookahead(td)
         td.set("action", action)
-        td.set(SHIELDED_KEY, shielded.unsqueeze(-1))
+        td.set(SHIELDED_KEY, shielded)
         return td
+
+
+class ShieldedActions(Transform):
+    """The shield inside the env, for training: the base env flies the shield's yaw rate, while the tensordict
+    the collector keeps holds the policy's own ``action`` (and its log-prob), so PPO learns the policy of an MDP
+    whose transition includes the shield (Alshiekh et al. 2018, shielding during learning).
+
+    ``next`` gains ``shielded`` (the base env flew another yaw rate than the policy's), and ``penalty`` is added
+    to the reward of each such decision (0: none; < 0 teaches the policy to need the shield less).
+    """
+
+    def __init__(self, config: EnvConfig, *, penalty: float = 0.0, horizon: int = 4, fan: int = 9,
+                 continuations: int = 5) -> None:
+        super().__init__(in_keys=[], out_keys=[])
+        self.lookahead = Lookahead(config, horizon=horizon, fan=fan, continuations=continuations)
+        self.penalty = penalty
+
+    def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
+        # ``tensordict`` is TransformedEnv's shallow copy: the collector's tensordict keeps the policy's action.
+        action, shielded = self.lookahead(tensordict)
+        tensordict.set("action", action)
+        tensordict.set(SHIELDED_KEY, shielded)
+        return tensordict
+
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        shielded = tensordict.get(SHIELDED_KEY)
+        next_tensordict.set(SHIELDED_KEY, shielded)
+        if self.penalty:
+            next_tensordict.set("reward", next_tensordict.get("reward") + self.penalty * shielded)
+        return next_tensordict
+
+    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+        tensordict_reset.set(SHIELDED_KEY, torch.zeros(*tensordict_reset.batch_size, 1, dtype=torch.bool,
+                                                      device=tensordict_reset.device))
+        return tensordict_reset
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        observation_spec[SHIELDED_KEY] = Unbounded((*observation_spec.shape, 1), dtype=torch.bool,
+                                                   device=observation_spec.device)
+        return observation_spec
