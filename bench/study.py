@@ -142,6 +142,12 @@ STAGES: dict[str, tuple[list[str], str]] = {
                                  "a larger charge per decision on dense: FD-PPO with the geodesic cue, geodesic shaping "
                                  "and reward.step_cost -1.5, -2 or -2.5, 5 seeds, 200k frames, flown against hybrid A* "
                                  "from the same headings"),
+    "paper_paths_shielded": (["env=mixed,dense", "env.observation=sensor_geodesic", "shield=true", "seed=0,1,2,3,4",
+                              "total_frames=200000"],
+                             "path optimality on the paper maps, trained inside the shield: FD-PPO per map with the "
+                             "paper's reward and the geodesic cue, the training env flying the lookahead shield's "
+                             "yaw rate (shield=true), 5 seeds, 200k frames, flown inside the shield against hybrid A* "
+                             "from the same headings"),
     "moving": (["env=mixed_moving,dense_moving", "algo=ppo,fdppo", "seed=0,1,2,3,4"],
                "PPO and FD-PPO on the paper maps with four patrols each (sensor + the 4 nearest patrols), 5 seeds, "
                "100k frames"),
@@ -174,7 +180,8 @@ GENERALIST_STAGES = ("generalist", "generalist_cue", "generalist_long", "general
                      "generalist_berth_long", "generalist_charge",
                      "generalist_charge_more", "generalist_eval", "generalist_shielded")
 # Stages of per-map runs each flown on its own map against hybrid A* by report_paper_paths.
-PAPER_PATH_STAGES = ("paper_paths", "paper_paths_shaping", "paper_paths_length", "paper_paths_length_dense")
+PAPER_PATH_STAGES = ("paper_paths", "paper_paths_shaping", "paper_paths_length", "paper_paths_length_dense",
+                     "paper_paths_shielded")
 # Table 2 of the paper (one unpublished map; 200 test episodes).
 PAPER_TABLE2 = {"fdppo": (29.59, 377.75, 97.5), "ppo": (18.36, 431.82, 91.9)}
 
@@ -309,6 +316,11 @@ def varied(stage: str) -> list[str]:
             if not o.startswith("seed=") and expected_runs([o]) > 1]
 
 
+def shielded(stage: str) -> bool:
+    """Whether the stage trains inside the lookahead shield (``shield=true``): its policies are flown inside it."""
+    return "shield=true" in STAGES[stage][0]
+
+
 def variant_label(run, keys: list[str]) -> str:
     """``inflation=10, shaping=geodesic``: a run's values of the swept ``keys`` (last part of each key)."""
     values = dict(o.split("=", 1) for o in run.overrides)
@@ -343,7 +355,7 @@ def report_generalist(stage: str, jobs: int) -> None:
     _, title = STAGES[stage]
     runs = sorted(find_runs([sweep_dir(stage)]), key=lambda r: (r.group, r.summary["seed"]))
     keys = varied(stage)
-    shield = "shield=true" in STAGES[stage][0]  # trained inside the shield: flown inside it
+    shield = shielded(stage)
     settings = {"heldout": BenchmarkConfig(episodes=GENERALIST_EPISODES, planner_episodes=GENERALIST_PLANNER_EPISODES,
                                            shield=shield),
                 "paper": BenchmarkConfig(planner_episodes=0, shield=shield)}
@@ -418,7 +430,8 @@ def report_paper_paths(stage: str, jobs: int) -> None:
     _, title = STAGES[stage]
     runs = sorted(find_runs([sweep_dir(stage)]), key=lambda r: (r.group, r.summary["seed"]))
     keys = [key for key in varied(stage) if key != "env"]
-    settings = {"paper": BenchmarkConfig(planner_episodes=PAPER_PATH_PLANNER_EPISODES)}
+    shield = shielded(stage)
+    settings = {"paper": BenchmarkConfig(planner_episodes=PAPER_PATH_PLANNER_EPISODES, shield=shield)}
     flown = fly_runs(runs, stage, settings, jobs)
     cells: dict[tuple[str, str], list[dict]] = {}
     for run in runs:
@@ -440,7 +453,8 @@ def report_paper_paths(stage: str, jobs: int) -> None:
     command, revision = provenance(stage, jobs)
     body = (f"### {title}\n\nSweep: `{command}` ({len(runs)} runs, `multirun/study/{stage}`, made at revision "
             f"{revision}); each run's `checkpoints/best.pt` flown on its own map with `python -m uav_rl.benchmark "
-            f"checkpoint=RUN suite=paper episodes=100 planner_episodes={PAPER_PATH_PLANNER_EPISODES}` (headings from "
+            f"checkpoint=RUN suite=paper episodes=100 planner_episodes={PAPER_PATH_PLANNER_EPISODES}"
+            f"{' shield=true' if shield else ''}` (headings from "
             "seed 0 + 20 000; path / hybrid A* over the first successful episodes, each against the search from its "
             "heading).\n\n" + "\n".join(lines))
     write_section(f"study-{stage}", body, path=RESULTS)
