@@ -3,8 +3,8 @@
     python bench/update_levers.py [--repeats 5] [--minibatch 256]
 
 From the update as it was (a ReplayBuffer over every entry of the batch, ClipPPOLoss with functional=True
-and its Monte-Carlo entropy, Adam's for-loop kernel, every step's outputs kept as a TensorDict) to the one
-the trainer runs now, adding one lever per row; then bench/bare_ppo.py's plain-torch step of the same networks
+and its Monte-Carlo entropy, the explained variance in every step, TorchRL's TanhNormal, Adam's for-loop
+kernel, every step's outputs kept as a TensorDict) to the one the trainer runs now, adding one lever per row; then bench/bare_ppo.py's plain-torch step of the same networks
 and minibatch as the yardstick. Rows interleave over ``--repeats`` rounds; the best round of each is reported.
 Writes docs/PERFORMANCE.md (section update-levers).
 """
@@ -20,6 +20,7 @@ from pathlib import Path
 
 import torch
 from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
+from torchrl.modules import ProbabilisticActor, TanhNormal
 from torchrl.objectives import ClipPPOLoss
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -49,8 +50,14 @@ def main() -> None:
     every_entry = batch.exclude("world", ("next", "world")).reshape(-1)
     needed = batch.select(*loss_input_keys(trainer.loss)).reshape(-1)
 
+    # The same networks behind TorchRL's own TanhNormal, as the actor was before BoundedTanhNormal.
+    head = actor.module[-1]
+    plain_actor = ProbabilisticActor(actor.module[0], in_keys=["loc", "scale"], spec=trainer.env.action_spec,
+                                     distribution_class=TanhNormal, distribution_kwargs=head.distribution_kwargs,
+                                     return_log_prob=True)
+
     def loss(**kwargs) -> ClipPPOLoss:
-        return ClipPPOLoss(actor, critic, clip_epsilon=algo.clip_epsilon, entropy_coeff=algo.entropy_coeff,
+        return ClipPPOLoss(plain_actor, critic, clip_epsilon=algo.clip_epsilon, entropy_coeff=algo.entropy_coeff,
                            critic_coeff=algo.critic_coeff, loss_critic_type=algo.critic_loss,
                            normalize_advantage=algo.normalize_advantage, **kwargs)
 
@@ -107,7 +114,12 @@ def main() -> None:
         "+ step scalars as one tensor, one host sync per update":
             update(loss(), adam(fused=True), buffer=False, data=needed, lean=True),
         "+ functional=False": update(loss(functional=False), adam(fused=True), buffer=False, data=needed, lean=True),
-        "+ no Monte-Carlo entropy when entropy_coeff = 0 (now: the trainer's update)":
+        "+ no Monte-Carlo entropy when entropy_coeff = 0":
+            update(loss(functional=False, entropy_bonus=False), adam(fused=True), buffer=False, data=needed, lean=True),
+        "+ explained variance once per batch, not in every step":
+            update(loss(functional=False, entropy_bonus=False, log_explained_variance=False), adam(fused=True),
+                   buffer=False, data=needed, lean=True),
+        "+ BoundedTanhNormal: the bounds' checks and transforms made once (now: the trainer's update)":
             lambda: trainer.update(batch),
         "bare torch (bench/bare_ppo.py), same networks and minibatch": lambda: bare.update(bare_batch),
     }

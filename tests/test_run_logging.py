@@ -5,11 +5,14 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+import torch
 import wandb
+from tensordict import TensorDict
 from torchrl.record.loggers.wandb import WandbLogger
 
 from tests.test_train import TINY, make_config
 from uav_rl.checkpoint import load_checkpoint
+from uav_rl.run_logging import explained_variance
 from uav_rl.train import train
 
 WANDB = [*[o for o in TINY if not o.startswith("logger")], "logger=wandb"]
@@ -76,3 +79,15 @@ def test_a_failing_csv_logger_is_not_hidden(tmp_path: Path, monkeypatch: pytest.
     monkeypatch.setattr(CSVLogger, "log_scalar", broken)
     with pytest.raises(OSError, match="No space left"):
         train(make_config(*[o for o in TINY if not o.startswith("logger")], "logger=csv"), tmp_path)
+
+
+def test_explained_variance_is_one_for_exact_values_and_zero_for_the_mean() -> None:
+    target = torch.randn(8, 16, 1)
+    exact = TensorDict({"value_target": target, "state_value": target.clone()}, batch_size=[8, 16])
+    mean = TensorDict({"value_target": target, "state_value": target.mean().expand_as(target)}, batch_size=[8, 16])
+    assert float(explained_variance(exact)) == pytest.approx(1.0)
+    assert float(explained_variance(mean)) == pytest.approx(0.0, abs=1e-6)
+    # A per-segment critic: the mean over its heads (one exact, one at the mean).
+    heads = TensorDict({"value_target": target.expand(8, 16, 2),
+                        "state_value": torch.cat([target, target.mean().expand_as(target)], -1)}, batch_size=[8, 16])
+    assert float(explained_variance(heads)) == pytest.approx(0.5)

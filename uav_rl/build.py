@@ -175,6 +175,8 @@ def build_loss(algo: AlgoConfig, actor: ProbabilisticActor, critic: ValueOperato
         # TanhNormal is a Monte-Carlo estimate (one rsample per step): computed only when it enters the loss.
         functional=False,
         entropy_bonus=algo.entropy_coeff > 0,
+        # Logged once per batch by the trainer (uav_rl.run_logging.explained_variance), not in every step.
+        log_explained_variance=False,
     )
     # The loss would call this estimator itself on a batch without advantages; the trainer calls it first,
     # on the whole [N, T] batch (never on flattened minibatches, which GAE would read as one trajectory).

@@ -36,6 +36,31 @@ class StateIndependentScale(nn.Module):
             self.log_std.fill_(float(torch.tensor(std).log()))
 
 
+# (id(low), id(high)) -> the bound tensors (kept alive, so the ids stay theirs) and a TanhNormal built with them.
+_BOUNDS: dict[tuple[int, int], tuple[torch.Tensor, torch.Tensor, TanhNormal]] = {}
+
+
+class BoundedTanhNormal(TanhNormal):
+    """TorchRL's ``TanhNormal`` for fixed action bounds: the same distribution, sample for sample and log-prob for
+    log-prob, without redoing per call what depends on the bounds only.
+
+    ``TanhNormal.__init__`` checks ``high > low``, tests whether the bounds are (-1, 1) and builds the tanh and
+    affine transforms every time a distribution is made, which is every minibatch step of the update and every
+    collector step. Here that is done once per pair of bound tensors (the actor passes the same two every call)
+    and the transform, stateless with no cache, is shared.
+    """
+
+    def __init__(self, loc: torch.Tensor, scale: torch.Tensor, low: torch.Tensor, high: torch.Tensor) -> None:
+        key = (id(low), id(high))
+        if key not in _BOUNDS or loc.device != _BOUNDS[key][2].device:
+            _BOUNDS[key] = (low, high, TanhNormal(loc.detach(), scale.detach(), low=low, high=high))
+        template = _BOUNDS[key][2]
+        self.tanh_loc, self._event_dims, self.device, self.upscale = False, template._event_dims, loc.device, 5.0
+        self.non_trivial_max, self.non_trivial_min = template.non_trivial_max, template.non_trivial_min
+        self.low, self.high, self._t = template.low, template.high, template._t
+        self.update(loc, scale)
+
+
 def _mlp(in_features: int, out_features: int, cfg: AlgoConfig, *, out_gain: float) -> nn.Module:
     net = MLP(
         in_features=in_features,
@@ -63,7 +88,7 @@ def build_actor(env: EnvBase, cfg: AlgoConfig) -> ProbabilisticActor:
     scale = StateIndependentScale(action_dim, init_std=cfg.action_std_init, learned=learned)
     module = TensorDictModule(nn.Sequential(loc_net, scale), in_keys=["observation"], out_keys=["loc", "scale"])
     if learned:
-        distribution_class, kwargs = TanhNormal, {"low": action_spec.space.low, "high": action_spec.space.high}
+        distribution_class, kwargs = BoundedTanhNormal, {"low": action_spec.space.low, "high": action_spec.space.high}
     else:
         # The template samples an unbounded Gaussian and the env clamps the action.
         distribution_class, kwargs = IndependentNormal, {}
@@ -94,4 +119,4 @@ def policy_scale(actor: ProbabilisticActor) -> StateIndependentScale:
     return next(m for m in actor.modules() if isinstance(m, StateIndependentScale))
 
 
-__all__ = ["StateIndependentScale", "build_actor", "build_critic", "critic_width", "policy_scale"]
+__all__ = ["BoundedTanhNormal", "StateIndependentScale", "build_actor", "build_critic", "critic_width", "policy_scale"]

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import torch
 from omegaconf import OmegaConf
 from tensordict import TensorDictBase
 from torchrl.record.loggers import Logger
@@ -56,6 +57,16 @@ def batch_metrics(batch: TensorDictBase, cfg: Any, losses: dict[str, float]) -> 
             metrics[f"fd/segment_{j}_full"] = full[j]  # the fraction of rewards that fill segment j
         metrics["fd/saturation"] = fd.saturation_fraction(reward, k=k, num_segments=segments)
     return metrics
+
+
+def explained_variance(batch: TensorDictBase) -> torch.Tensor:
+    """1 - Var[target - value] / Var[target] of the critic's values before the update, in reward units, over the
+    batch (as Stable-Baselines3 logs it; the mean over the heads of a per-segment critic). A scalar tensor."""
+    target, value = batch.get("value_target"), batch.get("state_value")
+    target, value = target.reshape(-1, target.shape[-1]), value.reshape(-1, value.shape[-1])
+    residual = torch.var(target - value, correction=0, dim=0)
+    total = torch.var(target, correction=0, dim=0)
+    return (1.0 - residual / (total + torch.finfo(target.dtype).eps)).mean()
 
 
 class RunLogger:

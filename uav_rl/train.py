@@ -41,15 +41,14 @@ from uav_rl.interrupt import GracefulStop
 from uav_rl.models import policy_scale
 from uav_rl.planners.shield import Shield
 from uav_rl.plotting import plot_episodes, plot_learning_curve
-from uav_rl.run_logging import RunLogger, batch_metrics, tensorboard_missing
+from uav_rl.run_logging import RunLogger, batch_metrics, explained_variance, tensorboard_missing
 
 register_configs()
 
 # Phases of the loop timed into summary.json's phase_time_s (wall seconds; the final save is not included).
 PHASES = ("collect", "advantage", "update", "eval", "log", "checkpoint")
 # ClipPPOLoss outputs averaged over a batch's minibatches into the train/* metrics.
-LOSS_KEYS = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx", "clip_fraction",
-             "explained_variance")
+LOSS_KEYS = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx", "clip_fraction")
 
 
 class CollectorFailed(RuntimeError):
@@ -135,9 +134,11 @@ class Trainer:
                 self.frames += batch.numel()
                 with self.timer.phase("advantage"), torch.no_grad():
                     self.advantage(batch)
+                    explained = explained_variance(batch)
                     self.encode_targets(batch)
                 with self.timer.phase("update"):
                     losses = self.update(batch)
+                    losses["train/explained_variance"] = float(explained)
                     self.collector.update_policy_weights_(self.actor)
                 self.schedule()
                 evaluation = {}
