@@ -207,3 +207,27 @@ def test_training_inside_the_shield_logs_its_rate_and_evaluates_inside_it(tmp_pa
     assert all(0 <= e["shield_rate"] <= 1 for e in history)
     assert "shield_rate" in load_checkpoint(tmp_path / "checkpoints/best.pt")["evaluation"]
     assert list(tmp_path.glob("logs/*/scalars/train/shield_rate.csv"))
+
+
+@pytest.mark.parametrize("bound", [1.0, 2.5])
+def test_bounded_tanh_normal_is_torchrls_tanh_normal_bit_for_bit(bound: float) -> None:
+    from torchrl.modules import TanhNormal
+
+    from uav_rl.models import BoundedTanhNormal
+
+    low, high = torch.tensor([-bound]), torch.tensor([bound])
+    torch.manual_seed(0)
+    for n in (1, 256):
+        loc, scale = torch.randn(n, 1, requires_grad=True), torch.rand(n, 1) + 0.1
+        ours, theirs = BoundedTanhNormal(loc, scale, low, high), TanhNormal(loc, scale, low=low, high=high)
+        value = (torch.rand(n, 1) * 2 - 1) * 0.999 * bound
+        assert torch.equal(ours.log_prob(value), theirs.log_prob(value))
+        grad_ours, = torch.autograd.grad(ours.log_prob(value).sum(), loc)
+        grad_theirs, = torch.autograd.grad(theirs.log_prob(value).sum(), loc)
+        assert torch.equal(grad_ours, grad_theirs)
+        samples = []
+        for dist in (ours, theirs):
+            torch.manual_seed(3)
+            samples.append(dist.rsample())
+        assert torch.equal(*samples)
+        assert torch.equal(ours.deterministic_sample, theirs.deterministic_sample)
