@@ -112,3 +112,20 @@ def test_ray_without_ray_is_one_line_naming_the_install(monkeypatch: pytest.Monk
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "ray" else find_spec(name, *a))
     with pytest.raises(ConfigError, match=r"^collector=ray needs ray: pip install 'uav-rl\[cluster\]'$"):
         validate(make_config(*TINY, "collector=ray"))
+
+
+def test_two_workers_fly_inside_the_shield_and_keep_the_policys_actions(tmp_path: Path) -> None:
+    trainer = Trainer(make_config(*TINY, "env=random", "shield=true", "shield_penalty=-1", "collector=multi_sync",
+                                  "collector.num_workers=2"), tmp_path)
+    try:
+        batch = trainer.collector.next_batch().clone()
+        with torch.no_grad():
+            log_prob = trainer.actor.get_dist(batch).log_prob(batch["action"])
+    finally:
+        trainer.collector.shutdown()
+    # The stored action is the policy's: its log-prob under the (unchanged) policy is the stored one.
+    torch.testing.assert_close(log_prob, batch["action_log_prob"], rtol=1e-4, atol=1e-4)
+    flags = batch["next", "shielded"]
+    assert flags.dtype == torch.bool and flags.shape == batch["next", "reward"].shape
+    terms = sum(batch["next", "reward_terms", key] for key in batch["next", "reward_terms"].keys())
+    torch.testing.assert_close(batch["next", "reward"] - terms, -flags.float())

@@ -17,6 +17,7 @@ from tests.test_train import TINY, make_config
 from uav_rl import build
 from uav_rl.checkpoint import load_checkpoint, save_checkpoint
 from uav_rl.config import ConfigError, upgrade_stored_config
+from uav_rl.planners.shield import Shield
 from uav_rl.run_logging import tensorboard_missing
 from uav_rl.train import LOSS_KEYS, PhaseTimer, Trainer, check_train, train
 
@@ -207,6 +208,19 @@ def test_training_inside_the_shield_logs_its_rate_and_evaluates_inside_it(tmp_pa
     assert all(0 <= e["shield_rate"] <= 1 for e in history)
     assert "shield_rate" in load_checkpoint(tmp_path / "checkpoints/best.pt")["evaluation"]
     assert list(tmp_path.glob("logs/*/scalars/train/shield_rate.csv"))
+    assert list(tmp_path.glob("logs/*/scalars/train/explained_variance.csv"))
+    # Flown as it was trained unless told otherwise.
+    state = load_checkpoint(tmp_path / "checkpoints/best.pt")
+    stored = build.stored_config(state)
+    as_trained = build.policy_for(state, stored, num_envs=2, seed=0, device=torch.device("cpu"))[1]
+    plain = build.policy_for(state, stored, num_envs=2, seed=0, device=torch.device("cpu"), shield=False)[1]
+    assert isinstance(as_trained, Shield) and not isinstance(plain, Shield)
+
+
+def test_an_actor_with_other_yaw_bounds_acts_on_any_batch_size(tmp_path: Path) -> None:
+    # The distribution's bounds are per action, not per UAV: minibatches and evaluation envs of other sizes work.
+    summary = train(make_config(*TINY, "env.omega_max=0.8", "total_frames=256", "eval.interval_frames=256"), tmp_path)
+    assert summary["frames"] == 256
 
 
 @pytest.mark.parametrize("bound", [1.0, 2.5])

@@ -77,9 +77,10 @@ def stored_config(state: dict[str, Any]) -> TrainConfig:
 
 
 def policy_for(state: dict[str, Any], config: TrainConfig, *, num_envs: int, seed: int, device: torch.device,
-               shield: bool = False) -> tuple[UAVEnv, ProbabilisticActor | Shield]:
+               shield: bool | None = None) -> tuple[UAVEnv, ProbabilisticActor | Shield]:
     """The env of ``config`` (``num_envs`` UAVs) and the checkpoint's actor, loaded into the network it fits;
-    ``shield``: wrapped in the lookahead :class:`~uav_rl.planners.shield.Shield`.
+    ``shield``: wrapped in the lookahead :class:`~uav_rl.planners.shield.Shield` (None: if it was trained inside
+    one, ``config.shield``).
 
     Raises:
         ConfigError: the map's observation does not fit the actor (the message names both sizes).
@@ -96,7 +97,7 @@ def policy_for(state: dict[str, Any], config: TrainConfig, *, num_envs: int, see
             f"observation entries but the checkpoint's actor takes {width}: the 'paper' observation depends on "
             "the map's obstacle count; fly it on a map with the same counts or train with env.observation=sensor"
         ) from None
-    return env, Shield(actor, env.config) if shield else actor
+    return env, Shield(actor, env.config) if (config.shield if shield is None else shield) else actor
 
 
 def make_training_env(cfg: TrainConfig, device: torch.device) -> TransformedEnv:

@@ -229,9 +229,10 @@ class EvaluateConfig:
     generalist."""
     env: TrainEnvConfig = field(default_factory=TrainEnvConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
-    shield: bool = False
+    shield: bool | None = None
     """Fly the policy inside the lookahead shield (``uav_rl.planners.shield``), which replaces a yaw rate that has
-    no collision-free continuation over the next 4 decisions; evaluation.json gains ``shield_rate``."""
+    no collision-free continuation over the next 4 decisions; evaluation.json gains ``shield_rate``. null: as the
+    checkpoint was trained (inside the shield if its training config has ``shield=true``)."""
     seed: int = 0
     device: str = "auto"
     num_threads: int = 1
@@ -254,8 +255,9 @@ class BenchmarkConfig:
     """Paths drawn per panel of the grid figure (the first checkpoint's)."""
     seed: int = 0
     """Seeds the initial headings (episode i of every map and checkpoint starts from the same heading)."""
-    shield: bool = False
-    """Fly each policy inside the lookahead shield (``uav_rl.planners.shield``); rows gain ``shield_rate``."""
+    shield: bool | None = None
+    """Fly each policy inside the lookahead shield (``uav_rl.planners.shield``); rows gain ``shield_rate``. null: each
+    as it was trained (inside the shield if its training config has ``shield=true``)."""
     device: str = "cpu"
     num_threads: int = 1
 
@@ -270,8 +272,9 @@ class FlyConfig:
     """Initial heading, rad; null draws one from ``seed``."""
     checkpoint: Any = None
     """A checkpoint or run dir (its best.pt); null flies the shipped generalist."""
-    shield: bool = False
-    """Fly inside the lookahead shield (``uav_rl.planners.shield``): path.json gains ``shielded``, the decisions it changed."""
+    shield: bool | None = None
+    """Fly inside the lookahead shield (``uav_rl.planners.shield``): path.json gains ``shielded``, the decisions it
+    changed. null: as the checkpoint was trained (inside the shield if its training config has ``shield=true``)."""
     seed: int = 0
     device: str = "cpu"
     num_threads: int = 1

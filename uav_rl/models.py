@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch
 from tensordict.nn import TensorDictModule
 from torch import nn
@@ -38,6 +40,7 @@ class StateIndependentScale(nn.Module):
 
 # (id(low), id(high)) -> the bound tensors (kept alive, so the ids stay theirs) and a TanhNormal built with them.
 _BOUNDS: dict[tuple[int, int], tuple[torch.Tensor, torch.Tensor, TanhNormal]] = {}
+_BOUNDS_KEPT = 64  # pairs of bounds remembered (one per actor built); beyond that the memory starts over
 
 
 class BoundedTanhNormal(TanhNormal):
@@ -46,16 +49,23 @@ class BoundedTanhNormal(TanhNormal):
 
     ``TanhNormal.__init__`` checks ``high > low``, tests whether the bounds are (-1, 1) and builds the tanh and
     affine transforms every time a distribution is made, which is every minibatch step of the update and every
-    collector step. Here that is done once per pair of bound tensors (the actor passes the same two every call)
-    and the transform, stateless with no cache, is shared.
+    collector step. Here that is done once per pair of bound tensors (the actor passes the same two every call;
+    change them in place and the memory is stale) and the transform, stateless with no cache, is shared. Any
+    other ``TanhNormal`` argument falls back to ``TanhNormal`` itself.
     """
 
-    def __init__(self, loc: torch.Tensor, scale: torch.Tensor, low: torch.Tensor, high: torch.Tensor) -> None:
+    def __init__(self, loc: torch.Tensor, scale: torch.Tensor, low: torch.Tensor, high: torch.Tensor,
+                 **kwargs: Any) -> None:
+        if kwargs:
+            super().__init__(loc, scale, low=low, high=high, **kwargs)
+            return
         key = (id(low), id(high))
         if key not in _BOUNDS or loc.device != _BOUNDS[key][2].device:
+            if len(_BOUNDS) >= _BOUNDS_KEPT:
+                _BOUNDS.clear()
             _BOUNDS[key] = (low, high, TanhNormal(loc.detach(), scale.detach(), low=low, high=high))
         template = _BOUNDS[key][2]
-        self.tanh_loc, self._event_dims, self.device, self.upscale = False, template._event_dims, loc.device, 5.0
+        self.tanh_loc, self._event_dims, self.device, self.upscale = False, min(1, loc.ndim), loc.device, 5.0
         self.non_trivial_max, self.non_trivial_min = template.non_trivial_max, template.non_trivial_min
         self.low, self.high, self._t = template.low, template.high, template._t
         self.update(loc, scale)
@@ -88,7 +98,9 @@ def build_actor(env: EnvBase, cfg: AlgoConfig) -> ProbabilisticActor:
     scale = StateIndependentScale(action_dim, init_std=cfg.action_std_init, learned=learned)
     module = TensorDictModule(nn.Sequential(loc_net, scale), in_keys=["observation"], out_keys=["loc", "scale"])
     if learned:
-        distribution_class, kwargs = BoundedTanhNormal, {"low": action_spec.space.low, "high": action_spec.space.high}
+        # One bound per action dimension (the spec's are per UAV): any batch of observations can be acted on.
+        bounds = {key: getattr(action_spec.space, key).reshape(-1, action_dim)[0] for key in ("low", "high")}
+        distribution_class, kwargs = BoundedTanhNormal, bounds
     else:
         # The template samples an unbounded Gaussian and the env clamps the action.
         distribution_class, kwargs = IndependentNormal, {}

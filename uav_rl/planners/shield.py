@@ -23,7 +23,7 @@ from collections.abc import Callable
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
-from torchrl.data import Composite, Unbounded
+from torchrl.data import Categorical, Composite
 from torchrl.envs import Transform
 
 from uav_rl.env.config import EnvConfig
@@ -168,7 +168,9 @@ class ShieldedActions(Transform):
     whose transition includes the shield (Alshiekh et al. 2018, shielding during learning).
 
     ``next`` gains ``shielded`` (the base env flew another yaw rate than the policy's), and ``penalty`` is added
-    to the reward of each such decision (0: none; < 0 teaches the policy to need the shield less).
+    to the reward of each such decision (0: none; < 0 teaches the policy to need the shield less; it is in
+    ``reward``, not in ``reward_terms``). Only ``("next", "shielded")`` flags decision t: like every observation
+    the flag moves to the root with ``step_mdp``, where it tells about the decision before.
     """
 
     def __init__(self, config: EnvConfig, *, penalty: float = 0.0, horizon: int = 4, fan: int = 9,
@@ -197,6 +199,6 @@ class ShieldedActions(Transform):
         return tensordict_reset
 
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
-        observation_spec[SHIELDED_KEY] = Unbounded((*observation_spec.shape, 1), dtype=torch.bool,
-                                                   device=observation_spec.device)
+        observation_spec[SHIELDED_KEY] = Categorical(2, (*observation_spec.shape, 1), dtype=torch.bool,
+                                                     device=observation_spec.device)
         return observation_spec
