@@ -7,6 +7,7 @@ import torch
 from uav_rl import build
 from uav_rl.checkpoint import PRETRAINED, PRETRAINED_DIR, load_checkpoint, resolve_checkpoint
 from uav_rl.evaluation import run_episodes
+from uav_rl.planners.shield import Shield
 
 
 def test_the_shipped_generalist_is_small_and_is_the_default() -> None:
@@ -31,3 +32,13 @@ def test_the_short_path_generalist_is_shipped_by_name() -> None:
     assert resolve_checkpoint("generalist") == PRETRAINED
     state = load_checkpoint("generalist_charge")
     assert state["config"]["env"]["map"] == "random" and state["config"]["env"]["reward"]["step_cost"] == -2.0
+
+
+def test_the_shield_trained_generalist_is_shipped_and_flies_inside_the_shield() -> None:
+    path = resolve_checkpoint("generalist_shielded")
+    assert path == PRETRAINED_DIR / "generalist_shielded.pt" and path.stat().st_size < 2_000_000
+    state = load_checkpoint("generalist_shielded")
+    assert state["config"]["shield"] is True and state["config"]["env"]["geodesic"]["inflation"] == 7.5
+    config = build.stored_config(state)
+    _, policy = build.policy_for(state, config, num_envs=2, seed=0, device=torch.device("cpu"))
+    assert isinstance(policy, Shield)  # flown as it was trained

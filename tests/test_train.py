@@ -92,6 +92,15 @@ def test_generalist_charge_experiment_is_its_shipped_policys_recipe() -> None:
     assert shipped["env"] == mine["env"] and shipped["algo"] == mine["algo"] and shipped["seed"] == mine["seed"]
 
 
+def test_generalist_shielded_experiment_is_its_shipped_policys_recipe() -> None:
+    cfg = make_config("experiment=generalist_shielded")
+    assert cfg.shield and cfg.env.reward.step_cost == -2 and cfg.env.geodesic.inflation == 7.5 and cfg.seed == 3
+    shipped = torch.load(ROOT / "uav_rl/pretrained/generalist_shielded.pt", weights_only=True)["config"]
+    mine = OmegaConf.to_container(OmegaConf.structured(cfg))
+    for key in ("env", "algo", "seed", "shield", "shield_penalty", "total_frames", "eval"):
+        assert shipped[key] == mine[key], key
+
+
 def test_cli_tiny_run_writes_every_output(tmp_path: Path) -> None:
     run_dir = tmp_path / "run"
     result = subprocess.run(

@@ -15,7 +15,8 @@ import torch
 
 FORMAT = "uav-rl-checkpoint-v1"
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
-"""The shipped policies, each ``<name>.pt``: ``checkpoint=<name>`` names one (``generalist``, ``generalist_charge``)."""
+"""The shipped policies, each ``<name>.pt``: ``checkpoint=<name>`` names one (``generalist``, ``generalist_charge``,
+``generalist_shielded``)."""
 PRETRAINED = PRETRAINED_DIR / "generalist.pt"
 """The shipped generalist policy: evaluate, benchmark and fly use it when no checkpoint is given."""
 
