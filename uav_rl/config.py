@@ -213,8 +213,8 @@ class TrainConfig:
     shield: bool = False
     """Train inside the lookahead shield (``uav_rl.planners.shield.ShieldedActions``): the training env flies the
     shield's yaw rate where the policy's has no collision-free continuation, PPO learns from the policy's own
-    action, and every evaluation (and so best.pt) flies the policy inside the shield. Fly the result with
-    ``shield=true``."""
+    action, and every evaluation (and so best.pt) flies the policy inside the shield; ``fly``, ``benchmark`` and
+    ``evaluate`` then fly its checkpoints inside the shield too, unless given ``shield=false``."""
     shield_penalty: float = 0.0
     """With ``shield``: added to the reward of each decision the shield replaced (<= 0; 0: none)."""
 

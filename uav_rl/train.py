@@ -96,6 +96,8 @@ class Trainer:
         self.eval_env = build.make_env(cfg, num_envs=cfg.eval.episodes, seed=cfg.seed + cfg.eval.seed_offset,
                                        device=device)
         self.actor = build.build_actor(self.env, algo).to(device)
+        # What evaluations fly (and so what best.pt is chosen by): the actor, inside the shield if it trains in one.
+        self.eval_policy = Shield(self.actor, self.eval_env.config) if cfg.shield else self.actor
         self.critic = build.build_critic(self.env, algo).to(device)
         self.value_transform = build.build_value_transform(algo, self.critic, cfg.env.max_steps)
         if self.value_transform is not None:
@@ -223,8 +225,7 @@ class Trainer:
         # Re-seeded every time: each evaluation flies the same initial headings (and random layouts), so
         # evaluations are comparable over training and a resumed run evaluates as the uninterrupted one.
         self.eval_env.set_seed(self.cfg.seed + self.cfg.eval.seed_offset)
-        policy = Shield(self.actor, self.eval_env.config) if self.cfg.shield else self.actor
-        results = run_episodes(self.eval_env, policy)
+        results = run_episodes(self.eval_env, self.eval_policy)
         self.final_episodes = results
         metrics = results.metrics()
         self.history.append({"frames": self.frames, "wall_time_s": round(self.elapsed(), 2), **metrics})
