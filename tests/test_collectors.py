@@ -13,7 +13,7 @@ import torch
 
 from tests.test_train import TINY, make_config
 from uav_rl.checkpoint import load_checkpoint
-from uav_rl.collectors import WorkerDied
+from uav_rl.collectors import Rollouts, WorkerDied
 from uav_rl.config import ConfigError, validate
 from uav_rl.models import policy_scale
 from uav_rl.train import CollectorFailed, Trainer, check_train
@@ -129,3 +129,31 @@ def test_two_workers_fly_inside_the_shield_and_keep_the_policys_actions(tmp_path
     assert flags.dtype == torch.bool and flags.shape == batch["next", "reward"].shape
     terms = sum(batch["next", "reward_terms", key] for key in batch["next", "reward_terms"].keys())
     torch.testing.assert_close(batch["next", "reward"] - terms, -flags.float())
+
+
+class _Process:
+    def __init__(self, exitcode: int | None) -> None:
+        self.exitcode, self._closed = exitcode, False
+
+    def is_alive(self) -> bool:
+        return self.exitcode is None
+
+
+class _BrokenPipes:
+    """A multi_sync collector whose next batch fails on a pipe, as when a message reaches a dead worker first."""
+
+    def __init__(self, *exitcodes: int | None) -> None:
+        self.procs = [_Process(code) for code in exitcodes]
+
+    def __iter__(self) -> _BrokenPipes:
+        return self
+
+    def __next__(self) -> None:
+        raise BrokenPipeError(32, "Broken pipe")
+
+
+def test_a_broken_pipe_to_a_dead_worker_names_the_worker() -> None:
+    with pytest.raises(WorkerDied, match=r"^collector worker 1 \(exit code -9\) ended during collection$"):
+        Rollouts(_BrokenPipes(None, -9), "multi_sync").next_batch()
+    with pytest.raises(BrokenPipeError):  # every worker alive: not a death, the error itself
+        Rollouts(_BrokenPipes(None, None), "multi_sync").next_batch()

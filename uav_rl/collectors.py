@@ -65,12 +65,22 @@ class Rollouts:
             return self._next_ray_batch()
         try:
             return next(self._batches)
-        except RuntimeError as error:
-            # torchrl 0.15 reports "At least one process failed: worker 1 (exit code -9)" (and closes the processes).
-            dead = re.findall(r"worker \d+ \(exit code -?\d+\)", str(error))
-            if self.kind == "single" or not dead:
+        except (RuntimeError, OSError, EOFError) as error:
+            if self.kind == "single":
+                raise
+            # torchrl 0.15 reports "At least one process failed: worker 1 (exit code -9)" (and closes the processes)
+            # when its health check sees the death first; a message sent to the dead worker's pipe before that
+            # fails as a BrokenPipeError (an OSError) instead, so the processes are asked too.
+            dead = re.findall(r"worker \d+ \(exit code -?\d+\)", str(error)) or self._dead_workers()
+            if not dead:
                 raise
             raise WorkerDied(f"collector {', '.join(dead)} ended during collection") from error
+
+    def _dead_workers(self) -> list[str]:
+        """``worker i (exit code c)`` for each worker process of ``multi_sync`` that has ended."""
+        procs = getattr(self.collector, "procs", [])
+        return [f"worker {i} (exit code {p.exitcode})" for i, p in enumerate(procs)
+                if not getattr(p, "_closed", False) and not p.is_alive()]
 
     def _next_ray_batch(self) -> TensorDictBase:
         """RayCollector stacks its actors' ``[N / W, T]`` batches to ``[W, N / W, T]``: flattened to ``[N, T]``."""
