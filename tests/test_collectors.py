@@ -139,21 +139,52 @@ class _Process:
         return self.exitcode is None
 
 
-class _BrokenPipes:
-    """A multi_sync collector whose next batch fails on a pipe, as when a message reaches a dead worker first."""
+class _Failing:
+    """A multi_sync collector whose next batch fails as torchrl's can when a worker dies: on a pipe to the dead
+    worker, or in torchrl's own check, which closes the workers it terminated before they have exited."""
 
-    def __init__(self, *exitcodes: int | None) -> None:
-        self.procs = [_Process(code) for code in exitcodes]
+    def __init__(self, error: Exception, *exitcodes: int | None) -> None:
+        self.error, self.procs = error, [_Process(code) for code in exitcodes]
 
-    def __iter__(self) -> _BrokenPipes:
+    def __iter__(self) -> _Failing:
         return self
 
     def __next__(self) -> None:
-        raise BrokenPipeError(32, "Broken pipe")
+        raise self.error
 
 
-def test_a_broken_pipe_to_a_dead_worker_names_the_worker() -> None:
+@pytest.mark.parametrize("error", [BrokenPipeError(32, "Broken pipe"),
+                                   ValueError("Cannot close a process while it is still running.")])
+def test_a_worker_death_torchrl_does_not_name_is_named(error: Exception) -> None:
+    # Worker 0 was terminated by torchrl (SIGTERM) after worker 1 was killed: worker 1 is the one named.
     with pytest.raises(WorkerDied, match=r"^collector worker 1 \(exit code -9\) ended during collection$"):
-        Rollouts(_BrokenPipes(None, -9), "multi_sync").next_batch()
-    with pytest.raises(BrokenPipeError):  # every worker alive: not a death, the error itself
-        Rollouts(_BrokenPipes(None, None), "multi_sync").next_batch()
+        Rollouts(_Failing(error, -signal.SIGTERM, -9), "multi_sync").next_batch()
+    with pytest.raises(type(error)):  # every worker alive: not a death, the error itself
+        Rollouts(_Failing(error, None, None), "multi_sync").next_batch()
+
+
+def test_a_dead_worker_is_named_when_torchrls_own_check_fails_first(tmp_path: Path,
+                                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    """The race a slow machine hit: torchrl terminates the live workers and closes them 0.1 s later, before they
+    have exited. Without that wait it happens every time."""
+    import time
+
+    import torchrl._utils
+
+    class NoWait:
+        def __getattr__(self, name: str):
+            return getattr(time, name)
+
+        def sleep(self, seconds: float) -> None:
+            pass
+
+    monkeypatch.setattr(torchrl._utils, "time", NoWait())
+    trainer = Trainer(make_config(*TINY, "collector=multi_sync", "collector.num_workers=2", "total_frames=1024"),
+                      tmp_path)
+    trainer.collector.next_batch()
+    kill_worker(trainer, 1)
+    try:
+        with pytest.raises(CollectorFailed, match=r"^collector worker 1 \(exit code -9\) ended during collection"):
+            trainer.run()
+    finally:
+        trainer.collector.shutdown()

@@ -23,6 +23,7 @@ What a resume restores:
 from __future__ import annotations
 
 import re
+import signal
 from collections.abc import Iterator
 from typing import Any
 
@@ -65,22 +66,26 @@ class Rollouts:
             return self._next_ray_batch()
         try:
             return next(self._batches)
-        except (RuntimeError, OSError, EOFError) as error:
+        except (RuntimeError, OSError, EOFError, ValueError) as error:
             if self.kind == "single":
                 raise
-            # torchrl 0.15 reports "At least one process failed: worker 1 (exit code -9)" (and closes the processes)
-            # when its health check sees the death first; a message sent to the dead worker's pipe before that
-            # fails as a BrokenPipeError (an OSError) instead, so the processes are asked too.
+            # torchrl 0.15 reports "At least one process failed: worker 1 (exit code -9)" once its health check sees
+            # the death, after terminating the other workers. On a slow machine that check itself can fail first
+            # (it closes a terminated worker 0.1 s later: ValueError "Cannot close a process while it is still
+            # running"), and a message to the dead worker's pipe can fail as a BrokenPipeError: then the processes
+            # are asked.
             dead = re.findall(r"worker \d+ \(exit code -?\d+\)", str(error)) or self._dead_workers()
             if not dead:
                 raise
             raise WorkerDied(f"collector {', '.join(dead)} ended during collection") from error
 
     def _dead_workers(self) -> list[str]:
-        """``worker i (exit code c)`` for each worker process of ``multi_sync`` that has ended."""
+        """``worker i (exit code c)`` for each worker process of ``multi_sync`` that has ended, leaving out those
+        torchrl terminated (SIGTERM) because another one had (unless all were)."""
         procs = getattr(self.collector, "procs", [])
-        return [f"worker {i} (exit code {p.exitcode})" for i, p in enumerate(procs)
-                if not getattr(p, "_closed", False) and not p.is_alive()]
+        ended = [(i, p.exitcode) for i, p in enumerate(procs) if not getattr(p, "_closed", False) and not p.is_alive()]
+        causes = [(i, code) for i, code in ended if code != -signal.SIGTERM] or ended
+        return [f"worker {i} (exit code {code})" for i, code in causes]
 
     def _next_ray_batch(self) -> TensorDictBase:
         """RayCollector stacks its actors' ``[N / W, T]`` batches to ``[W, N / W, T]``: flattened to ``[N, T]``."""
