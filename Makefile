@@ -20,7 +20,7 @@ endif
 PYTHON := $(ENV_DIR)/bin/python
 STAMP := $(ENV_DIR)/.uav-rl-installed
 
-.PHONY: train test test-all bench lint install dist test-wheel test-newest
+.PHONY: train test test-slow test-all bench lint install dist test-wheel test-newest
 
 $(PYTHON):
 	$(PYTHON_BOOTSTRAP) -m venv $(ENV_DIR)
@@ -35,11 +35,20 @@ install: $(STAMP)
 train: $(STAMP)
 	$(PYTHON) -m uav_rl.train $(ARGS)
 
+# The suite runs in TEST_JOBS pytest-xdist workers (2: one per core of the CI machine; 0 runs it in this process,
+# e.g. for pdb). Each test file stays in one worker (--dist loadfile), so module fixtures are built once.
+TEST_JOBS ?= 2
+PYTEST := $(PYTHON) -m pytest -n $(TEST_JOBS) --dist loadfile
+
 test: $(STAMP)
-	$(PYTHON) -m pytest $(ARGS)
+	$(PYTEST) $(ARGS)
+
+# The tests marked slow only (real launchers, Ray, study stages, learning checks): CI runs them after `make test`.
+test-slow: $(STAMP)
+	$(PYTEST) -m slow $(ARGS)
 
 test-all: $(STAMP)
-	$(PYTHON) -m pytest -m "" $(ARGS)
+	$(PYTEST) -m "" $(ARGS)
 
 bench: $(STAMP)
 	$(PYTHON) bench/env_throughput.py $(ARGS)

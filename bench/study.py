@@ -134,6 +134,14 @@ STAGES: dict[str, tuple[list[str], str]] = {
                                  "a finer field inside the shield: trained inside the shield with a charge of 2 per "
                                  "decision and the field marched on 5 m cells (not 10) with its slow margin at 5 or "
                                  "7.5 m, 5 seeds, 300k frames, flown inside the shield on the held-out suite"),
+    "generalist_shielded_finer": (["env=random", "env.reward.d_obs=5", "shield=true", "env.reward.step_cost=-2",
+                                   "env.geodesic.resolution=5", "env.geodesic.inflation=2.5,5",
+                                   "env.geodesic.inflation_speed=0.25", "seed=0,1,2,3,4", "total_frames=300000",
+                                   "eval.episodes=100", "eval.interval_frames=32768"],
+                                  "a finer field, a lighter margin: trained inside the shield with a charge of 2 per "
+                                  "decision and the field on 5 m cells with its front slowing to 0.25 (not 0.1) "
+                                  "within 2.5 or 5 m of an obstacle, 5 seeds, 300k frames, flown inside the shield "
+                                  "on the held-out suite"),
     "paper_paths": (["env=mixed,dense", "env.observation=sensor,sensor_geodesic", "seed=0,1,2,3,4",
                      "total_frames=200000"],
                     "path optimality on the paper maps: FD-PPO per map with the paper's reward, the sensor "
@@ -191,7 +199,8 @@ GENERALIST_STAGES = ("generalist", "generalist_cue", "generalist_long", "general
                      "generalist_berth", "generalist_near",
                      "generalist_berth_long", "generalist_charge",
                      "generalist_charge_more", "generalist_eval", "generalist_shielded",
-                     "generalist_shielded_berth", "generalist_shielded_fine")
+                     "generalist_shielded_berth", "generalist_shielded_fine",
+                     "generalist_shielded_finer")
 # Stages of per-map runs each flown on its own map against hybrid A* by report_paper_paths.
 PAPER_PATH_STAGES = ("paper_paths", "paper_paths_shaping", "paper_paths_length", "paper_paths_length_dense",
                      "paper_paths_shielded")

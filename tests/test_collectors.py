@@ -20,8 +20,9 @@ from uav_rl.train import CollectorFailed, Trainer, check_train
 
 MULTI = [*TINY, "collector=multi_sync"]
 HAS_RAY = importlib.util.find_spec("ray") is not None
-WORKER_KINDS = ["multi_sync", pytest.param("ray", marks=pytest.mark.skipif(
-    not HAS_RAY, reason="the cluster extra is not installed (pip install 'uav-rl[cluster]')"))]
+# Ray's workers start a local Ray instance (30-70 s a test on 2 cores): slow, run by CI's `make test-slow`.
+WORKER_KINDS = ["multi_sync", pytest.param("ray", marks=[pytest.mark.slow, pytest.mark.skipif(
+    not HAS_RAY, reason="the cluster extra is not installed (pip install 'uav-rl[cluster]')")])]
 
 
 def kill_worker(trainer: Trainer, worker: int) -> None:

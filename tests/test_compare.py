@@ -14,6 +14,11 @@ from rliable import metrics
 from uav_rl import compare, statistics
 
 
+REPS = 300
+"""Bootstrap resamples where a test checks the estimates, not the intervals' width (the default 2000 costs
+~10 s a call on 2 cores)."""
+
+
 def write_run(root: Path, name: str, *, seed: int, success: float, overrides: list[str], target: int | None,
               env: str = "mixed") -> None:
     run = root / name
@@ -88,19 +93,19 @@ def _improvement_runs(tmp_path: Path, fdppo: list[float], ppo: list[float], env:
 
 def test_probability_of_improvement_by_hand(tmp_path: Path) -> None:
     runs = _improvement_runs(tmp_path / "beats", [0.9, 0.95, 1.0], [0.5, 0.6, 0.8, 0.85])
-    better = compare.probability_of_improvement(runs, "fdppo on mixed", "ppo on mixed")
+    better = compare.probability_of_improvement(runs, "fdppo on mixed", "ppo on mixed", reps=REPS)
     assert (better.probability, better.ci, better.x_runs, better.y_runs) == (1.0, (1.0, 1.0), 3, 4)
-    worse = compare.probability_of_improvement(runs, "ppo on mixed", "fdppo on mixed")
+    worse = compare.probability_of_improvement(runs, "ppo on mixed", "fdppo on mixed", reps=REPS)
     assert (worse.probability, worse.ci) == (0.0, (0.0, 0.0))
     same = _improvement_runs(tmp_path / "same", [0.5, 0.7, 0.9], [0.5, 0.7, 0.9])
-    assert compare.probability_of_improvement(same, "fdppo on mixed", "ppo on mixed").probability == 0.5
+    assert compare.probability_of_improvement(same, "fdppo on mixed", "ppo on mixed", reps=REPS).probability == 0.5
     # Pairs (x, y): 30 beats 20 twice, 40 beats 20 twice, 10 beats neither -> 4 of 6; ties count 1/2.
     mixed = _improvement_runs(tmp_path / "mixed", [0.3, 0.4, 0.1], [0.2, 0.2])
-    estimate = compare.probability_of_improvement(mixed, "fdppo on mixed", "ppo on mixed")
+    estimate = compare.probability_of_improvement(mixed, "fdppo on mixed", "ppo on mixed", reps=REPS)
     assert estimate.probability == pytest.approx(4 / 6)
     assert estimate.ci[0] <= 4 / 6 <= estimate.ci[1] and estimate.ci[0] < estimate.ci[1]
     ties = _improvement_runs(tmp_path / "ties", [0.2, 0.3], [0.2, 0.2])  # (1/2 + 1/2 + 1 + 1) / 4
-    assert compare.probability_of_improvement(ties, "fdppo on mixed", "ppo on mixed").probability == 0.75
+    assert compare.probability_of_improvement(ties, "fdppo on mixed", "ppo on mixed", reps=REPS).probability == 0.75
     with pytest.raises(KeyError, match="no runs in group"):
         compare.probability_of_improvement(runs, "fdppo on mixed", "ppo on dense")
 
@@ -108,14 +113,14 @@ def test_probability_of_improvement_by_hand(tmp_path: Path) -> None:
 def test_cli_prints_the_probability_of_improvement_per_map(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     _improvement_runs(tmp_path, [0.9, 1.0, 0.95], [0.5, 0.6, 0.7], env="mixed")
     _improvement_runs(tmp_path, [0.4, 0.5], [0.4, 0.5], env="dense")
-    assert compare.main([str(tmp_path)]) == 0
+    assert compare.main([str(tmp_path), "--reps", str(REPS)]) == 0
     out = capsys.readouterr().out
     assert "P(fdppo > ppo) per map" in out
     assert "| mixed | fdppo on mixed | ppo on mixed | 3 / 3 | 1.00 [1.00, 1.00] |" in out
     assert "| dense | fdppo on dense | ppo on dense | 2 / 2 | 0.50 [" in out
     assert "stratified-bootstrap" in out.splitlines()[0]  # the group table's header says which CI
     # The tables are the same on a second invocation.
-    assert compare.main([str(tmp_path)]) == 0
+    assert compare.main([str(tmp_path), "--reps", str(REPS)]) == 0
     assert capsys.readouterr().out == out
     # Reversed, and a pair that is not in the runs prints no improvement table.
     assert compare.main([str(tmp_path), "--improvement", "ppo", "fdppo", "--reps", "200"]) == 0
@@ -127,12 +132,13 @@ def test_cli_prints_the_probability_of_improvement_per_map(tmp_path: Path, capsy
 def test_profile_writes_a_png_of_the_asked_size(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     _improvement_runs(tmp_path / "runs", [0.9, 1.0, 0.95], [0.5, 0.6, 0.7])
     profile = tmp_path / "profile.png"
-    assert compare.main([str(tmp_path / "runs"), "--profile", str(profile), "--profile-size", "777x333"]) == 0
+    assert compare.main([str(tmp_path / "runs"), "--profile", str(profile), "--profile-size", "777x333",
+                         "--reps", str(REPS)]) == 0
     assert f"wrote {profile}" in capsys.readouterr().out
     pixels = matplotlib.image.imread(profile)
     assert pixels.shape[:2] == (333, 777)
     assert pixels[..., :3].var() > 0  # not blank
-    compare.write_profile(compare.find_runs([tmp_path / "runs"]), profile, size_px=(640, 480))
+    compare.write_profile(compare.find_runs([tmp_path / "runs"]), profile, size_px=(640, 480), reps=REPS)
     assert matplotlib.image.imread(profile).shape[:2] == (480, 640)
 
 

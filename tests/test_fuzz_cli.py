@@ -1,8 +1,8 @@
 """Fuzzed bad input through the real command line: exit code, one message, no traceback, no run dir.
 
 Each example calls ``uav_rl.train.main`` (the ``@hydra.main`` entry point) in-process with a drawn
-``sys.argv``, the way ``python -m uav_rl.train ...`` would run it, so hundreds of cases cost seconds
-instead of a subprocess start each. tests/test_config.py runs the same checks through real subprocesses.
+``sys.argv``, the way ``python -m uav_rl.train ...`` would run it: ~1-2 s a case on 2 cores (Hydra composes
+the config twice), against 8-15 s for a subprocess start. tests/test_config.py runs the same checks through real subprocesses.
 """
 
 from __future__ import annotations
@@ -56,7 +56,7 @@ def assert_refused(code: int, stderr: str, run_dir: Path) -> None:
     assert not run_dir.exists(), sorted(p.name for p in run_dir.iterdir())
 
 
-@settings(max_examples=50, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=30, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(
     bad=st.lists(st.sampled_from(sorted(INVALID)), min_size=1, max_size=3, unique=True).flatmap(
         lambda keys: st.tuples(*[INVALID[k].map(lambda v, k=k: f"{k}={v}") for k in keys])),

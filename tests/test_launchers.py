@@ -26,6 +26,7 @@ def test_a_launcher_whose_plugin_is_missing_is_one_line_naming_the_install(monke
     assert study.launcher_overrides("joblib", 3) == ["hydra/launcher=joblib", "hydra.launcher.n_jobs=3"]
 
 
+@pytest.mark.slow  # a real launcher (1-6 min on 2 cores): CI runs it in `make test-slow`
 @pytest.mark.skipif(importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is None,
                     reason="the cluster extra is not installed (pip install 'uav-rl[cluster]')")
 def test_two_jobs_through_submitit_local(tmp_path: Path) -> None:
@@ -75,6 +76,7 @@ def test_a_failed_job_leaves_the_others_and_compare_lists_it(tmp_path: Path) -> 
     assert "| 2 | env.num_envs=16 | – | no summary.json or failed.json |" in tail
 
 
+@pytest.mark.slow  # a real launcher (1-6 min on 2 cores): CI runs it in `make test-slow`
 @pytest.mark.skipif(importlib.util.find_spec("hydra_plugins.hydra_ray_launcher") is None,
                     reason="the cluster extra is not installed (pip install 'uav-rl[cluster]')")
 def test_two_jobs_through_a_local_ray_instance_and_a_failed_one_loses_nothing(tmp_path: Path) -> None:
@@ -84,6 +86,7 @@ def test_two_jobs_through_a_local_ray_instance_and_a_failed_one_loses_nothing(tm
     sweep_with_a_failed_job(tmp_path, study.launcher_overrides("ray", 2))
 
 
+@pytest.mark.slow  # a real launcher (1-6 min on 2 cores): CI runs it in `make test-slow`
 @pytest.mark.skipif(importlib.util.find_spec("hydra_plugins.hydra_optuna_sweeper") is None,
                     reason="the search extra is not installed (pip install 'uav-rl[search]')")
 def test_two_optuna_trials_write_their_results_and_a_study_that_resumes(tmp_path: Path) -> None:

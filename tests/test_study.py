@@ -41,6 +41,7 @@ def study(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
     return module
 
 
+@pytest.mark.slow  # 5 tiny training runs and their report (~1-2 min on 2 cores): CI runs it in `make test-slow`
 def test_reward_stages_run_and_write_their_section(study, tmp_path: Path) -> None:
     for stage in ("reward_scale", "reward_bonus"):
         study.run_stage(stage, jobs=2, force=False)
