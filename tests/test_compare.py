@@ -13,7 +13,6 @@ from rliable import metrics
 
 from uav_rl import compare, statistics
 
-
 REPS = 300
 """Bootstrap resamples where a test checks the estimates, not the intervals' width (the default 2000 costs
 ~10 s a call on 2 cores)."""
