@@ -39,7 +39,8 @@ def test_the_shield_trained_generalist_is_shipped_and_flies_inside_the_shield() 
     assert path == PRETRAINED_DIR / "generalist_shielded.pt" and path.stat().st_size < 2_000_000
     state = load_checkpoint("generalist_shielded")
     geodesic = state["config"]["env"]["geodesic"]
-    assert state["config"]["shield"] is True and (geodesic["resolution"], geodesic["inflation"]) == (5.0, 5.0)
+    assert state["config"]["shield"] is True
+    assert (geodesic["resolution"], geodesic["inflation"], geodesic["inflation_speed"]) == (5.0, 2.5, 0.25)
     config = build.stored_config(state)
     _, policy = build.policy_for(state, config, num_envs=2, seed=0, device=torch.device("cpu"))
     assert isinstance(policy, Shield)  # flown as it was trained

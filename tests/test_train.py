@@ -94,8 +94,9 @@ def test_generalist_charge_experiment_is_its_shipped_policys_recipe() -> None:
 
 def test_generalist_shielded_experiment_is_its_shipped_policys_recipe() -> None:
     cfg = make_config("experiment=generalist_shielded")
-    assert cfg.shield and cfg.env.reward.step_cost == -2 and cfg.seed == 2
-    assert (cfg.env.geodesic.resolution, cfg.env.geodesic.inflation) == (5, 5)
+    assert cfg.shield and cfg.env.reward.step_cost == -2 and cfg.seed == 0
+    geodesic = cfg.env.geodesic
+    assert (geodesic.resolution, geodesic.inflation, geodesic.inflation_speed) == (5, 2.5, 0.25)
     shipped = torch.load(ROOT / "uav_rl/pretrained/generalist_shielded.pt", weights_only=True)["config"]
     mine = OmegaConf.to_container(OmegaConf.structured(cfg))
     for key in ("env", "algo", "seed", "shield", "shield_penalty", "total_frames", "eval"):
