@@ -14,8 +14,8 @@ from rliable import metrics
 from uav_rl import compare, statistics
 
 REPS = 300
-"""Bootstrap resamples where a test checks the estimates, not the intervals' width (the default 2000 costs
-~10 s a call on 2 cores)."""
+"""Bootstrap resamples where a test checks the estimates, not the intervals' width (with the default 2,000 these
+tests were among the slowest of the suite)."""
 
 
 def write_run(root: Path, name: str, *, seed: int, success: float, overrides: list[str], target: int | None,

@@ -2,7 +2,8 @@
 
 Each example calls ``uav_rl.train.main`` (the ``@hydra.main`` entry point) in-process with a drawn
 ``sys.argv``, the way ``python -m uav_rl.train ...`` would run it: ~1-2 s a case on 2 cores (Hydra composes
-the config twice), against 8-15 s for a subprocess start. tests/test_config.py runs the same checks through real subprocesses.
+the config twice), without the 6-16 s a subprocess spends importing torch and the app first.
+tests/test_config.py runs the same checks through real subprocesses.
 """
 
 from __future__ import annotations
