@@ -2,7 +2,8 @@
 
 Each example calls ``uav_rl.train.main`` (the ``@hydra.main`` entry point) in-process with a drawn
 ``sys.argv``, the way ``python -m uav_rl.train ...`` would run it: ~1-2 s a case on 2 cores (Hydra composes
-the config twice), without the 6-16 s a subprocess spends importing torch and the app first.
+the config twice), without the import of torch and the app a subprocess pays first (16 s measured with the
+machine loaded).
 tests/test_config.py runs the same checks through real subprocesses.
 """
 
