@@ -4,8 +4,8 @@
 
 One default batch (mixed, fdppo) is collected, then the same Adam step of ClipPPOLoss on a 256-frame
 minibatch is timed (a) eager, (b) with the actor and critic MLPs compiled, and (c) with the whole loss module
-compiled (reported as failed when dynamo cannot trace it). Alternating repeats, best of each; writes
-docs/PERFORMANCE.md (section compile-update).
+compiled, as ``algo.compile=true`` does (reported as failed when dynamo cannot trace it). Alternating repeats,
+best of each; writes docs/PERFORMANCE.md (section compile-update).
 """
 
 from __future__ import annotations

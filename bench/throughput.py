@@ -10,7 +10,9 @@ them): our trainer (``uav_rl.train.Trainer``, PPO and FD-PPO), Stable-Baselines3
 the same batched env (bench/sb3_peer.py's adapter), and bench/bare_ppo.py (plain torch, the ceiling). Our
 PPO also runs on ``random`` maps (the generalist's training set: with the sensor observation, and with the
 ``env=random`` defaults, the geodesic cue and shaping) and, with ``--compiled``, with the
-compiled env step (``env.compile=true``). Runners interleave over ``--rounds`` rounds; the best round of
+compiled env step (``env.compile=true``), the compiled loss (``algo.compile=true``) and both. Frames/s leave
+out ``algo.compile``'s compilation before the first update (its own column); the compiled env's compilation
+is inside its collection. Runners interleave over ``--rounds`` rounds; the best round of
 each is reported. Writes docs/PERFORMANCE.md (section throughput-<env>).
 """
 
@@ -34,7 +36,7 @@ from sb3_peer import batched_vec_env
 from uav_rl.config import TrainConfig
 from uav_rl.train import Trainer
 
-PHASES = ("collect", "advantage", "update")
+PHASES = ("collect", "advantage", "update")  # a runner's frames/s counts these and "other"
 
 
 def ours(cfg: TrainConfig) -> dict[str, float]:
@@ -43,11 +45,11 @@ def ours(cfg: TrainConfig) -> dict[str, float]:
         trainer.run()
     seconds = trainer.timer.total
     return {**{p: seconds[p] for p in PHASES}, "other": seconds["log"] + seconds["checkpoint"],
-            "frames": trainer.frames}
+            "compile": seconds["compile"], "frames": trainer.frames}
 
 
 def bare(cfg: TrainConfig) -> dict[str, float]:
-    return {**BarePPO(cfg).train(cfg.total_frames), "other": 0.0}
+    return {**BarePPO(cfg).train(cfg.total_frames), "other": 0.0, "compile": 0.0}
 
 
 def sb3(cfg: TrainConfig) -> dict[str, float]:
@@ -92,7 +94,8 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=65_536)
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--env", default="mixed")
-    parser.add_argument("--compiled", action="store_true", help="also our PPO with env.compile=true")
+    parser.add_argument("--compiled", action="store_true",
+                        help="also our PPO with env.compile=true, algo.compile=true and both")
     parser.add_argument("--no-sb3", action="store_true")
     parser.add_argument("--section", help="docs/PERFORMANCE.md section name (default: throughput-<env>)")
     parser.add_argument("--no-write", action="store_true")
@@ -110,6 +113,10 @@ def main() -> None:
         runners["sb3 ppo"] = (sb3, bench_config("algo=ppo", *common))
     if args.compiled:
         runners["uav-rl ppo, compiled env"] = (ours, bench_config("algo=ppo", *common, "env.compile=true"))
+        runners["uav-rl ppo, compiled loss"] = (ours, bench_config("algo=ppo", *common, "algo.compile=true"))
+        runners["uav-rl fdppo, compiled loss"] = (ours, bench_config("algo=fdppo", *common, "algo.compile=true"))
+        runners["uav-rl ppo, compiled env + loss"] = (ours, bench_config("algo=ppo", *common, "env.compile=true",
+                                                                         "algo.compile=true"))
     # random maps: the layouts alone (sensor observation), and the generalist default (+ the geodesic field)
     runners["uav-rl ppo, random maps"] = (ours, bench_config("algo=ppo", *common, "env=random", "env.observation=sensor",
                                                              "env.reward.shaping=none"))
@@ -130,13 +137,13 @@ def main() -> None:
     algo = cfg.algo
     steps_per_batch = algo.epochs * (algo.frames_per_batch // algo.minibatch_size)
     lines = ["| runner | frames/s | collect ms/frame | advantage ms/frame | update ms/frame | other ms/frame | "
-             "update ms per minibatch step |", "|---|---|---|---|---|---|---|"]
+             "update ms per minibatch step | compile s (not in frames/s) |", "|---|---|---|---|---|---|---|---|"]
     fps = {}
     for name, r in best.items():
         fps[name] = r["frames"] / r["total"]
         per_frame = " | ".join(f"{1e3 * r[p] / r['frames']:.3f}" for p in (*PHASES, "other"))
         step = 1e3 * r["update"] / (r["frames"] / algo.frames_per_batch * steps_per_batch)
-        lines.append(f"| {name} | {fps[name]:,.0f} | {per_frame} | {step:.2f} |")
+        lines.append(f"| {name} | {fps[name]:,.0f} | {per_frame} | {step:.2f} | {r.get('compile', 0.0):.1f} |")
     step_ms = {n: best[n]["update"] / best[n]["frames"] for n in best}
     ratios = [f"uav-rl ppo / bare torch: {fps['uav-rl ppo'] / fps['bare torch ppo']:.2f}x frames/s (target >= 0.7x), "
               f"update step {step_ms['uav-rl ppo'] / step_ms['bare torch ppo']:.2f}x bare torch's (target <= 1.3x)",
@@ -155,6 +162,15 @@ def main() -> None:
         ratios.append(f"compiled env / eager: {fps['uav-rl ppo, compiled env'] / fps['uav-rl ppo']:.2f}x in its best "
                       f"round (a later round finds inductor's on-disk cache warm); its first round, compiling cold, "
                       f"ran at {cold['frames'] / cold['total']:,.0f} frames/s ({cold['collect']:.0f} s collecting)")
+        for algo_name in ("ppo", "fdppo"):
+            name = f"uav-rl {algo_name}, compiled loss"
+            ratios.append(f"{name} / eager: {fps[name] / fps[f'uav-rl {algo_name}']:.2f}x frames/s, update step "
+                          f"{step_ms[name] / step_ms[f'uav-rl {algo_name}']:.2f}x eager's and "
+                          f"{step_ms[name] / step_ms['bare torch ppo']:.2f}x bare torch's, after "
+                          f"{best[name]['compile']:.0f} s of compilation (first round: {first[name]['compile']:.0f} s)")
+        both = "uav-rl ppo, compiled env + loss"
+        ratios.append(f"{both} / bare torch: {fps[both] / fps['bare torch ppo']:.2f}x"
+                      + (f", / sb3: {fps[both] / fps['sb3 ppo']:.2f}x" if "sb3 ppo" in fps else ""))
     body = (f"### Training throughput on `{args.env}`: N = {cfg.env.num_envs}, T = {algo.frames_per_batch // cfg.env.num_envs}, "
             f"minibatch {algo.minibatch_size}, {algo.epochs} epochs, {args.frames:,} frames, no evaluations "
             f"(best of {args.rounds} interleaved rounds)\n\n" + "\n".join(lines) + "\n\nRatios: " + "; ".join(ratios)

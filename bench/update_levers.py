@@ -4,8 +4,9 @@
 
 From the update as it was (a ReplayBuffer over every entry of the batch, ClipPPOLoss with functional=True
 and its Monte-Carlo entropy, the explained variance in every step, TorchRL's TanhNormal, Adam's for-loop
-kernel, every step's outputs kept as a TensorDict) to the one the trainer runs now, adding one lever per row; then bench/bare_ppo.py's plain-torch step of the same networks
-and minibatch as the yardstick. Rows interleave over ``--repeats`` rounds; the best round of each is reported.
+kernel, every step's outputs kept as a TensorDict) to the one the trainer runs now, adding one lever per row; then
+the same update with ``algo.compile=true`` (the loss under torch.compile; compiled first, its seconds in the
+section's last line), and bench/bare_ppo.py's plain-torch step of the same networks and minibatch as the yardstick. Rows interleave over ``--repeats`` rounds; the best round of each is reported.
 Writes docs/PERFORMANCE.md (section update-levers).
 """
 
@@ -102,6 +103,11 @@ def main() -> None:
                 torch.stack([v.mean() for v in means.values()]).tolist()
         return run
 
+    compiled = Trainer(bench_config("algo=ppo", f"algo.minibatch_size={args.minibatch}", "algo.compile=true"),
+                       Path(tempfile.mkdtemp()))
+    start = time.perf_counter()
+    compiled.compile_loss(batch)
+    compile_seconds = time.perf_counter() - start
     bare = BarePPO(cfg)
     bare_batch = bare.collect()
     bare.advantages(bare_batch)
@@ -121,6 +127,7 @@ def main() -> None:
                    buffer=False, data=needed, lean=True),
         "+ BoundedTanhNormal: the bounds' checks and transforms made once (now: the trainer's update)":
             lambda: trainer.update(batch),
+        "+ torch.compile of the loss (algo.compile=true)": lambda: compiled.update(batch),
         "bare torch (bench/bare_ppo.py), same networks and minibatch": lambda: bare.update(bare_batch),
     }
     best = dict.fromkeys(rows, float("inf"))
@@ -136,7 +143,8 @@ def main() -> None:
              "ms per step | / bare torch |", "|---|---|---|"]
     lines += [f"| {name} | {ms:.2f} | {ms / yardstick:.2f}x |" for name, ms in best.items()]
     body = (f"### The PPO update, lever by lever (ppo on mixed, 64x64 tanh MLPs, best of {args.repeats} "
-            "interleaved rounds)\n\n" + "\n".join(lines))
+            "interleaved rounds)\n\n" + "\n".join(lines)
+            + f"\n\nalgo.compile's compilation before the first update: {compile_seconds:.1f} s.")
     print(body)
     if not args.no_write:
         write_section(f"update-levers-mb{algo.minibatch_size}", body)

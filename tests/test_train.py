@@ -14,7 +14,7 @@ from omegaconf import OmegaConf
 from torchrl.objectives.value import GAE
 
 import torchrl_fd as fd
-from uav_rl.build import build_value_estimator
+from uav_rl.build import build_value_estimator, stored_config
 from uav_rl.cli import to_dataclass
 from uav_rl.config import TrainConfig, validate
 from uav_rl.train import Trainer, check_train, train
@@ -33,7 +33,7 @@ TINY = [
     "progress=false",
     "device=cpu",
 ]
-PHASES = ("collect", "advantage", "update", "eval", "log", "checkpoint")  # summary.json's phase_time_s, in order
+PHASES = ("collect", "advantage", "compile", "update", "eval", "log", "checkpoint")  # summary.json's phase_time_s
 SUMMARY_KEYS = {
     "algo", "env", "seed", "frames", "wall_time_s", "success_rate", "collision_rate", "out_of_bounds_rate",
     "timeout_rate", "average_reward", "path_length", "episodes", "frames_to_target", "phase_time_s",
@@ -84,10 +84,16 @@ def test_generalist_experiment_is_the_shipped_generalists_recipe() -> None:
         assert shipped["env"][key] == OmegaConf.to_container(OmegaConf.structured(cfg))["env"][key], key
 
 
+def shipped_config(name: str) -> dict:
+    """A shipped policy's training config in today's schema (a field newer than it reads as its default)."""
+    state = torch.load(ROOT / "uav_rl/pretrained" / name, weights_only=True)
+    return OmegaConf.to_container(OmegaConf.structured(stored_config(state)))
+
+
 def test_generalist_charge_experiment_is_its_shipped_policys_recipe() -> None:
     cfg = make_config("experiment=generalist_charge")
     assert cfg.env.reward.step_cost == -2 and cfg.seed == 0 and cfg.env.reward.d_obs == 5
-    shipped = torch.load(ROOT / "uav_rl/pretrained/generalist_charge.pt", weights_only=True)["config"]
+    shipped = shipped_config("generalist_charge.pt")
     mine = OmegaConf.to_container(OmegaConf.structured(cfg))
     assert shipped["env"] == mine["env"] and shipped["algo"] == mine["algo"] and shipped["seed"] == mine["seed"]
 
@@ -97,7 +103,7 @@ def test_generalist_shielded_experiment_is_its_shipped_policys_recipe() -> None:
     assert cfg.shield and cfg.env.reward.step_cost == -2 and cfg.seed == 0
     geodesic = cfg.env.geodesic
     assert (geodesic.resolution, geodesic.inflation, geodesic.inflation_speed) == (5, 2.5, 0.25)
-    shipped = torch.load(ROOT / "uav_rl/pretrained/generalist_shielded.pt", weights_only=True)["config"]
+    shipped = shipped_config("generalist_shielded.pt")
     mine = OmegaConf.to_container(OmegaConf.structured(cfg))
     for key in ("env", "algo", "seed", "shield", "shield_penalty", "total_frames", "eval"):
         assert shipped[key] == mine[key], key
@@ -126,6 +132,7 @@ def test_cli_tiny_run_writes_every_output(tmp_path: Path) -> None:
     assert tuple(phases) == PHASES
     assert all(phases[k] > 0 for k in ("collect", "advantage", "update", "eval", "log"))
     assert phases["checkpoint"] == 0  # the 65536-frame default interval is not reached; the final save is no phase
+    assert phases["compile"] == 0  # algo.compile is off
     assert sum(phases.values()) <= summary["wall_time_s"] + 0.01  # the phases partition the loop's time
     for name in ("checkpoints/last.pt", "trajectories.png", "learning_curve.png", ".hydra/config.yaml"):
         assert (run_dir / name).is_file(), name
@@ -137,7 +144,8 @@ def test_phase_times_count_the_phases_that_ran_and_survive_a_resume(tmp_path: Pa
     every_batch = [*TINY, "checkpoint.interval_frames=256"]
     first = train(make_config(*every_batch), tmp_path / "first")
     phases = first["phase_time_s"]
-    assert tuple(phases) == PHASES and all(phases[k] > 0 for k in PHASES)
+    ran = [k for k in PHASES if k != "compile"]  # algo.compile is off
+    assert tuple(phases) == PHASES and all(phases[k] > 0 for k in ran) and phases["compile"] == 0
     assert sum(phases.values()) <= first["wall_time_s"] + 0.01
     stored = torch.load(tmp_path / "first/checkpoints/last.pt", weights_only=True)
     assert {k: round(v, 3) for k, v in stored["phase_time_s"].items()} == phases  # the final save holds them
@@ -234,3 +242,19 @@ def test_same_seed_same_summary_other_seed_differs(tmp_path: Path) -> None:
     weights = [torch.load(tmp_path / f"run{i}/checkpoints/last.pt", weights_only=True)["actor"] for i in range(3)]
     assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
     assert not all(torch.equal(weights[0][k], weights[2][k]) for k in weights[0])
+
+
+@pytest.mark.slow
+def test_compiled_update_is_the_eager_update_up_to_rounding_and_reproduces(tmp_path: Path) -> None:
+    # algo.compile: the same ClipPPOLoss under torch.compile. Two batches of 4 minibatch steps each.
+    actors, summaries = {}, {}
+    for name, extra in (("eager", []), ("compiled", ["algo.compile=true"]), ("again", ["algo.compile=true"])):
+        summaries[name] = train(make_config(*TINY, *extra), tmp_path / name)
+        actors[name] = torch.load(tmp_path / name / "checkpoints/last.pt", weights_only=True)["actor"]
+    assert summaries["eager"]["phase_time_s"]["compile"] == 0
+    assert summaries["compiled"]["phase_time_s"]["compile"] > 0  # compiled before the first update, timed apart
+    assert summaries["compiled"]["frames"] == summaries["eager"]["frames"] == 512
+    for name, tensor in actors["compiled"].items():
+        assert torch.equal(tensor, actors["again"][name]), name  # the same seed reproduces, compiled
+        # Against eager: the same updates up to float rounding (the warm-up step changed no weight or RNG).
+        torch.testing.assert_close(tensor, actors["eager"][name], rtol=1e-4, atol=1e-5)

@@ -79,14 +79,14 @@ def ppo_with_a_batch(run_dir: Path) -> tuple[Trainer, TensorDictBase]:
 def test_update_returns_the_mean_of_each_minibatch_loss(tmp_path: Path) -> None:
     trainer, batch = ppo_with_a_batch(tmp_path)
     seen: list[dict[str, float]] = []
-    loss = trainer.loss
+    loss = trainer.loss_step
 
     def recording(minibatch):  # the real loss, each output recorded
         out = loss(minibatch)
         seen.append({k: float(out[k].detach().float().mean()) for k in LOSS_KEYS if k in out.keys()})
         return out
 
-    trainer.loss = recording  # type: ignore[assignment]
+    trainer.loss_step = recording  # type: ignore[assignment]
     metrics = trainer.update(batch)
     algo = trainer.cfg.algo
     steps = algo.epochs * algo.frames_per_batch // algo.minibatch_size
@@ -99,13 +99,13 @@ def test_update_returns_the_mean_of_each_minibatch_loss(tmp_path: Path) -> None:
 def test_each_epoch_visits_every_frame_once(tmp_path: Path) -> None:
     trainer, batch = ppo_with_a_batch(tmp_path)
     seen: list[torch.Tensor] = []
-    loss = trainer.loss
+    loss = trainer.loss_step
 
     def recording(minibatch):
         seen.append(minibatch["observation"].clone())
         return loss(minibatch)
 
-    trainer.loss = recording  # type: ignore[assignment]
+    trainer.loss_step = recording  # type: ignore[assignment]
     trainer.update(batch)
     algo = trainer.cfg.algo
     per_epoch = algo.frames_per_batch // algo.minibatch_size
@@ -132,7 +132,8 @@ def test_stored_configs_from_before_algo_fd_are_upgraded(tmp_path: Path) -> None
     fd_config = algo.pop("fd")
     algo.update(k=fd_config["k"], num_segments=fd_config["num_segments"], weights=fd_config["weights"],
                 critic=fd_config["critic_heads"])
-    del algo["value_norm"], state["config"]["env"]["reward"]["scale"], state["config"]["env"]["compile"]  # newer fields
+    del algo["value_norm"], algo["compile"], state["config"]["env"]["reward"]["scale"]  # newer fields
+    del state["config"]["env"]["compile"]
     save_checkpoint(path, {k: v for k, v in state.items() if k != "format"})
     upgraded = upgrade_stored_config(load_checkpoint(path)["config"])
     legacy = ("k", "num_segments", "weights", "critic_heads")
@@ -245,3 +246,19 @@ def test_bounded_tanh_normal_is_torchrls_tanh_normal_bit_for_bit(bound: float) -
             samples.append(dist.rsample())
         assert torch.equal(*samples)
         assert torch.equal(ours.deterministic_sample, theirs.deterministic_sample)
+
+
+def test_bounded_tanh_normal_keeps_its_inverse_transforms_alive() -> None:
+    """torch.compile (algo.compile) guards on a transform's weakly held inverse; one that the garbage collector
+    takes between two updates would recompile the loss. The shared transform's inverses are pinned."""
+    import gc
+
+    from uav_rl.models import BoundedTanhNormal
+
+    low, high = torch.tensor([-0.5]), torch.tensor([0.5])
+    dist = BoundedTanhNormal(torch.zeros(4, 1), torch.ones(4, 1), low, high)
+    dist.log_prob(torch.full((4, 1), 0.1))
+    gc.collect()
+    for part in [dist._t, *getattr(dist._t, "parts", ())]:
+        assert part._inv is not None and part._inv() is not None
+        assert part.inv is part.inv  # the same inverse every time, never a fresh one

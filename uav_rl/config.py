@@ -126,6 +126,11 @@ class AlgoConfig:
     (DreamerV3); see uav_rl.value_norm."""
     fd: FDConfig | None = None
     """FD-PPO's frequency decomposition; absent (null) for PPO, which runs GAE on the raw reward."""
+    compile: bool = False
+    """torch.compile the ClipPPOLoss of the update (its forward and, through AOTAutograd, its backward; inductor):
+    faster minibatch steps once compiled, after tens of seconds of compilation before the first update, so it
+    pays on long runs only (docs/PERFORMANCE.md, compile-update). Float rounding differs from eager (~1e-7);
+    same-seed runs with it reproduce each other."""
 
 
 @dataclass

@@ -39,8 +39,20 @@ class StateIndependentScale(nn.Module):
 
 
 # (id(low), id(high)) -> the bound tensors (kept alive, so the ids stay theirs) and a TanhNormal built with them.
-_BOUNDS: dict[tuple[int, int], tuple[torch.Tensor, torch.Tensor, TanhNormal]] = {}
+_BOUNDS: dict[tuple[int, int], tuple[torch.Tensor, torch.Tensor, TanhNormal, list[Any]]] = {}
 _BOUNDS_KEPT = 64  # pairs of bounds remembered (one per actor built); beyond that the memory starts over
+
+
+def _pin_inverses(transform: Any) -> list[Any]:
+    """Build the inverse of ``transform`` (and of its parts) now and return strong references to them.
+
+    A torch ``Transform`` makes its inverse on first use and keeps only a weak reference, so whether
+    ``transform._inv`` is set depends on when the garbage collector last ran. torch.compile guards on it
+    (algo.compile): a shared transform whose inverse comes and goes would recompile the loss. The inverses are
+    stateless; pinned, ``_inv`` is always set and the guard always holds.
+    """
+    parts = [transform, *getattr(transform, "parts", ())]
+    return [part.inv for part in parts]
 
 
 class BoundedTanhNormal(TanhNormal):
@@ -63,7 +75,8 @@ class BoundedTanhNormal(TanhNormal):
         if key not in _BOUNDS or loc.device != _BOUNDS[key][2].device:
             if len(_BOUNDS) >= _BOUNDS_KEPT:
                 _BOUNDS.clear()
-            _BOUNDS[key] = (low, high, TanhNormal(loc.detach(), scale.detach(), low=low, high=high))
+            template = TanhNormal(loc.detach(), scale.detach(), low=low, high=high)
+            _BOUNDS[key] = (low, high, template, _pin_inverses(template._t))
         template = _BOUNDS[key][2]
         self.tanh_loc, self._event_dims, self.device, self.upscale = False, min(1, loc.ndim), loc.device, 5.0
         self.non_trivial_max, self.non_trivial_min = template.non_trivial_max, template.non_trivial_min

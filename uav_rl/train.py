@@ -46,7 +46,8 @@ from uav_rl.run_logging import RunLogger, batch_metrics, explained_variance, ten
 register_configs()
 
 # Phases of the loop timed into summary.json's phase_time_s (wall seconds; the final save is not included).
-PHASES = ("collect", "advantage", "update", "eval", "log", "checkpoint")
+# ``compile`` is algo.compile's compilation of the loss, before the first update.
+PHASES = ("collect", "advantage", "compile", "update", "eval", "log", "checkpoint")
 # ClipPPOLoss outputs averaged over a batch's minibatches into the train/* metrics.
 LOSS_KEYS = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx", "clip_fraction")
 
@@ -104,6 +105,10 @@ class Trainer:
             self.value_transform.to(device)
         self.advantage = build.build_value_estimator(algo, self.critic, self.value_transform)
         self.loss = build.build_loss(algo, self.actor, self.critic, self.advantage)
+        # What the update calls: the loss itself, or (algo.compile) the same module under torch.compile, compiled
+        # by compile_loss before the first update.
+        self.loss_step = torch.compile(self.loss) if algo.compile else self.loss
+        self.compiled = not algo.compile
         self.optimizer = build.build_optimizer(algo, self.actor, self.critic)
         self.update_keys = build.loss_input_keys(self.loss)
         self.collector = build.build_collector(cfg, self.env, self.actor, device)
@@ -138,6 +143,9 @@ class Trainer:
                     self.advantage(batch)
                     explained = explained_variance(batch)
                     self.encode_targets(batch)
+                if not self.compiled:
+                    with self.timer.phase("compile"):
+                        self.compile_loss(batch)
                 with self.timer.phase("update"):
                     losses = self.update(batch)
                     losses["train/explained_variance"] = float(explained)
@@ -185,7 +193,7 @@ class Trainer:
         steps: list[torch.Tensor] = []
         for _ in range(algo.epochs):
             for index in torch.randperm(data.shape[0], device=data.device).split(algo.minibatch_size):
-                out = self.loss(data[index])
+                out = self.loss_step(data[index])
                 loss = out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
@@ -202,6 +210,25 @@ class Trainer:
                 f"{self.run_dir / 'checkpoints' / 'last.pt'}"
             )
         return {f"train/{key}": value for key, value in values.items()}
+
+    def compile_loss(self, batch: TensorDictBase) -> None:
+        """algo.compile: compile the loss's forward and backward on one minibatch of ``batch``, then drop the
+        gradients; no weight, optimiser state or random number changes, so the update that follows is the one an
+        eager run would make, up to float rounding. A platform where inductor cannot build is one clear error."""
+        data = batch.select(*self.update_keys).reshape(-1)
+        index = torch.arange(self.cfg.algo.minibatch_size, device=data.device)
+        rng = torch.get_rng_state()
+        try:
+            out = self.loss_step(data[index])
+            (out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)).backward()
+        except Exception as error:  # inductor has no C++ compiler, an unsupported op, ...
+            message = str(error).strip().splitlines()[0] if str(error).strip() else ""
+            raise RuntimeError(f"algo.compile=true: torch.compile of the loss failed ({type(error).__name__}: "
+                               f"{message[:200]}); train with algo.compile=false") from error
+        finally:
+            torch.set_rng_state(rng)
+            self.optimizer.zero_grad(set_to_none=True)
+        self.compiled = True
 
     def encode_targets(self, batch: TensorDictBase) -> None:
         """With a value transform: fold the batch's returns into its statistics, then train on encoded targets."""
