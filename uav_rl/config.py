@@ -128,9 +128,10 @@ class AlgoConfig:
     """FD-PPO's frequency decomposition; absent (null) for PPO, which runs GAE on the raw reward."""
     compile: bool = False
     """torch.compile the ClipPPOLoss of the update (its forward and, through AOTAutograd, its backward; inductor):
-    faster minibatch steps once compiled, after tens of seconds of compilation before the first update, so it
-    pays on long runs only (docs/PERFORMANCE.md, compile-update). Float rounding differs from eager (~1e-7);
-    same-seed runs with it reproduce each other."""
+    a minibatch step in ~0.6x eager's time on CPU, after 4-8 s of compilation before the first update once
+    inductor's on-disk cache is warm (30-45 s the first time on a machine), so it pays on long runs only
+    (docs/PERFORMANCE.md, update-levers). Float rounding differs from eager (~1e-7); same-seed runs with it
+    reproduce each other."""
 
 
 @dataclass
