@@ -116,6 +116,25 @@ def test_each_epoch_visits_every_frame_once(tmp_path: Path) -> None:
     assert not torch.equal(seen[0], seen[per_epoch])  # a fresh order each epoch
 
 
+def test_a_loss_that_will_not_compile_is_one_line_naming_the_way_out(tmp_path: Path) -> None:
+    from uav_rl.train import CompileFailed
+
+    trainer, batch = ppo_with_a_batch(tmp_path)
+    weights = {k: v.clone() for k, v in trainer.actor.state_dict().items()}
+    rng = torch.get_rng_state()
+
+    def no_compiler(minibatch):  # what inductor raises on a machine without a C++ compiler, in short
+        raise RuntimeError("InvalidCxxCompiler: No working C++ compiler found\n(traceback ...)")
+
+    trainer.loss_step = no_compiler  # type: ignore[assignment]
+    with pytest.raises(CompileFailed, match=r"^algo.compile=true: torch.compile of the loss failed \(RuntimeError: "
+                                            r"InvalidCxxCompiler: No working C\+\+ compiler found\); train with "
+                                            r"algo.compile=false$"):
+        trainer.compile_loss(batch)
+    assert all(torch.equal(v, weights[k]) for k, v in trainer.actor.state_dict().items())
+    assert torch.equal(torch.get_rng_state(), rng)
+
+
 def test_a_non_finite_loss_stops_with_the_last_good_checkpoint_named(tmp_path: Path) -> None:
     trainer, batch = ppo_with_a_batch(tmp_path)
     batch["advantage"][3] = float("nan")

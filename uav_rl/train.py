@@ -56,6 +56,10 @@ class CollectorFailed(RuntimeError):
     """A collector worker died; the message names it and the last checkpoint (untouched)."""
 
 
+class CompileFailed(RuntimeError):
+    """algo.compile: torch.compile could not build the loss (the message says how to train without it)."""
+
+
 class Interrupted(Exception):
     """Training stopped by a signal after writing its checkpoint."""
 
@@ -218,15 +222,18 @@ class Trainer:
         data = batch.select(*self.update_keys).reshape(-1)
         index = torch.arange(self.cfg.algo.minibatch_size, device=data.device)
         rng = torch.get_rng_state()
+        cuda_rng = torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None
         try:
             out = self.loss_step(data[index])
             (out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)).backward()
         except Exception as error:  # inductor has no C++ compiler, an unsupported op, ...
             message = str(error).strip().splitlines()[0] if str(error).strip() else ""
-            raise RuntimeError(f"algo.compile=true: torch.compile of the loss failed ({type(error).__name__}: "
-                               f"{message[:200]}); train with algo.compile=false") from error
+            raise CompileFailed(f"algo.compile=true: torch.compile of the loss failed ({type(error).__name__}: "
+                                f"{message[:200]}); train with algo.compile=false") from error
         finally:
             torch.set_rng_state(rng)
+            if cuda_rng is not None:
+                torch.cuda.set_rng_state_all(cuda_rng)
             self.optimizer.zero_grad(set_to_none=True)
         self.compiled = True
 
@@ -481,7 +488,7 @@ def main(cfg: DictConfig) -> float | None:
         code = 128 + stop.signum  # the shell's convention for "ended by this signal"
         record_failure(Path(HydraConfig.get().runtime.output_dir), code, str(stop))
         sys.exit(code)  # a signal stops the whole sweep, not one job
-    except CollectorFailed as failure:
+    except (CollectorFailed, CompileFailed) as failure:
         print(f"error: {failure}", file=sys.stderr)
         code = EXIT_FAILED
         record_failure(Path(HydraConfig.get().runtime.output_dir), code, str(failure))
