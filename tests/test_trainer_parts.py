@@ -123,16 +123,20 @@ def test_a_loss_that_will_not_compile_is_one_line_naming_the_way_out(tmp_path: P
     weights = {k: v.clone() for k, v in trainer.actor.state_dict().items()}
     rng = torch.get_rng_state()
 
-    def no_compiler(minibatch):  # what inductor raises on a machine without a C++ compiler, in short
+    def no_compiler(minibatch):  # draws a random number and leaves gradients, then fails as inductor would
+        torch.rand(1)
+        sum(p.sum() for p in trainer.actor.parameters()).backward()
         raise RuntimeError("InvalidCxxCompiler: No working C++ compiler found\n(traceback ...)")
 
     trainer.loss_step = no_compiler  # type: ignore[assignment]
-    with pytest.raises(CompileFailed, match=r"^algo.compile=true: torch.compile of the loss failed \(RuntimeError: "
-                                            r"InvalidCxxCompiler: No working C\+\+ compiler found\); train with "
-                                            r"algo.compile=false$"):
+    with pytest.raises(CompileFailed, match=r"^algo.compile=true: the compiled loss failed on its first minibatch "
+                                            r"\(RuntimeError: InvalidCxxCompiler: No working C\+\+ compiler found\); "
+                                            r"train with algo.compile=false \(an error that stays then is not the "
+                                            r"compiler's\)$"):
         trainer.compile_loss(batch)
     assert all(torch.equal(v, weights[k]) for k, v in trainer.actor.state_dict().items())
-    assert torch.equal(torch.get_rng_state(), rng)
+    assert torch.equal(torch.get_rng_state(), rng)  # the draw was undone
+    assert all(p.grad is None for p in trainer.actor.parameters())  # and the gradients dropped
 
 
 def test_a_non_finite_loss_stops_with_the_last_good_checkpoint_named(tmp_path: Path) -> None:

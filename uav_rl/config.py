@@ -128,10 +128,10 @@ class AlgoConfig:
     """FD-PPO's frequency decomposition; absent (null) for PPO, which runs GAE on the raw reward."""
     compile: bool = False
     """torch.compile the ClipPPOLoss of the update (its forward and, through AOTAutograd, its backward; inductor):
-    a minibatch step in ~0.6x eager's time on CPU, after 4-8 s of compilation before the first update once
-    inductor's on-disk cache is warm (30-45 s the first time on a machine), so it pays on long runs only
-    (docs/PERFORMANCE.md, update-levers). Float rounding differs from eager (~1e-7); same-seed runs with it
-    reproduce each other."""
+    a minibatch step in ~0.6x eager's time on CPU, after seconds of compilation before the first update (2-18 s
+    measured with inductor's on-disk cache warm; more the first time on a machine), so it pays on long runs only
+    (docs/PERFORMANCE.md, update-levers). Float rounding differs from eager (~1e-7; with entropy_coeff > 0 the
+    entropy's random sample differs too); same-seed runs with it reproduce each other."""
 
 
 @dataclass

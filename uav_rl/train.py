@@ -48,6 +48,8 @@ register_configs()
 # Phases of the loop timed into summary.json's phase_time_s (wall seconds; the final save is not included).
 # ``compile`` is algo.compile's compilation of the loss, before the first update.
 PHASES = ("collect", "advantage", "compile", "update", "eval", "log", "checkpoint")
+# algo.compile: how many trainers one process may compile the loss for (dynamo's recompile limit is raised to it).
+COMPILED_TRAINERS_PER_PROCESS = 64
 # ClipPPOLoss outputs averaged over a batch's minibatches into the train/* metrics.
 LOSS_KEYS = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx", "clip_fraction")
 
@@ -113,6 +115,11 @@ class Trainer:
         # by compile_loss before the first update.
         self.loss_step = torch.compile(self.loss) if algo.compile else self.loss
         self.compiled = not algo.compile
+        if algo.compile:
+            # Every trainer's loss compiles once more (dynamo guards on its actor's bound tensors); past dynamo's
+            # recompile limit (8) the loss of the next trainer in this process would run eagerly without a word.
+            dynamo = torch._dynamo.config
+            dynamo.recompile_limit = max(dynamo.recompile_limit, COMPILED_TRAINERS_PER_PROCESS)
         self.optimizer = build.build_optimizer(algo, self.actor, self.critic)
         self.update_keys = build.loss_input_keys(self.loss)
         self.collector = build.build_collector(cfg, self.env, self.actor, device)
@@ -149,7 +156,12 @@ class Trainer:
                     self.encode_targets(batch)
                 if not self.compiled:
                     with self.timer.phase("compile"):
-                        self.compile_loss(batch)
+                        try:
+                            self.compile_loss(batch)
+                        except CompileFailed:
+                            bar.close()
+                            self.collector.shutdown()  # multi_sync / ray workers do not outlive the error
+                            raise
                 with self.timer.phase("update"):
                     losses = self.update(batch)
                     losses["train/explained_variance"] = float(explained)
@@ -228,8 +240,9 @@ class Trainer:
             (out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)).backward()
         except Exception as error:  # inductor has no C++ compiler, an unsupported op, ...
             message = str(error).strip().splitlines()[0] if str(error).strip() else ""
-            raise CompileFailed(f"algo.compile=true: torch.compile of the loss failed ({type(error).__name__}: "
-                                f"{message[:200]}); train with algo.compile=false") from error
+            raise CompileFailed(f"algo.compile=true: the compiled loss failed on its first minibatch "
+                                f"({type(error).__name__}: {message[:200]}); train with algo.compile=false (an "
+                                f"error that stays then is not the compiler's)") from error
         finally:
             torch.set_rng_state(rng)
             if cuda_rng is not None:
