@@ -39,6 +39,7 @@ __all__ = [
     "build_optimizer",
     "build_value_estimator",
     "build_value_transform",
+    "compiled",
     "loss_input_keys",
     "make_env",
     "make_training_env",
@@ -183,6 +184,23 @@ def build_loss(algo: AlgoConfig, actor: ProbabilisticActor, critic: ValueOperato
     # on the whole [N, T] batch (never on flattened minibatches, which GAE would read as one trajectory).
     loss.make_value_estimator(estimator)
     return loss
+
+
+# algo.compile: how many trainers one process may compile the loss for (dynamo's recompile limit is raised to it).
+COMPILED_TRAINERS_PER_PROCESS = 64
+
+
+def compiled(loss: ClipPPOLoss) -> ClipPPOLoss:
+    """algo.compile: ``loss`` under torch.compile, compiled on its first call.
+
+    Every trainer's loss compiles once more (dynamo guards on its actor's bound tensors); past dynamo's recompile
+    limit (8) the loss of the next trainer in the process would run eagerly without a word, so it is raised. (Here,
+    not in uav_rl.train: a launcher that pickles ``python -m uav_rl.train``'s functions by value cannot pickle the
+    dynamo config module they would reference.)
+    """
+    config = torch._dynamo.config
+    config.recompile_limit = max(config.recompile_limit, COMPILED_TRAINERS_PER_PROCESS)
+    return torch.compile(loss)  # type: ignore[return-value]
 
 
 def loss_input_keys(loss: ClipPPOLoss) -> list[Any]:

@@ -48,8 +48,6 @@ register_configs()
 # Phases of the loop timed into summary.json's phase_time_s (wall seconds; the final save is not included).
 # ``compile`` is algo.compile's compilation of the loss, before the first update.
 PHASES = ("collect", "advantage", "compile", "update", "eval", "log", "checkpoint")
-# algo.compile: how many trainers one process may compile the loss for (dynamo's recompile limit is raised to it).
-COMPILED_TRAINERS_PER_PROCESS = 64
 # ClipPPOLoss outputs averaged over a batch's minibatches into the train/* metrics.
 LOSS_KEYS = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx", "clip_fraction")
 
@@ -113,13 +111,8 @@ class Trainer:
         self.loss = build.build_loss(algo, self.actor, self.critic, self.advantage)
         # What the update calls: the loss itself, or (algo.compile) the same module under torch.compile, compiled
         # by compile_loss before the first update.
-        self.loss_step = torch.compile(self.loss) if algo.compile else self.loss
+        self.loss_step = build.compiled(self.loss) if algo.compile else self.loss
         self.compiled = not algo.compile
-        if algo.compile:
-            # Every trainer's loss compiles once more (dynamo guards on its actor's bound tensors); past dynamo's
-            # recompile limit (8) the loss of the next trainer in this process would run eagerly without a word.
-            dynamo = torch._dynamo.config
-            dynamo.recompile_limit = max(dynamo.recompile_limit, COMPILED_TRAINERS_PER_PROCESS)
         self.optimizer = build.build_optimizer(algo, self.actor, self.critic)
         self.update_keys = build.loss_input_keys(self.loss)
         self.collector = build.build_collector(cfg, self.env, self.actor, device)
