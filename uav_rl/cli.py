@@ -118,7 +118,7 @@ def run_app(cfg: DictConfig, schema: type, main: Callable[[Any, Path], Any], *, 
         if not in_multirun():
             _remove_empty_run_dir(run_dir)
         ours = isinstance(error, (ConfigError, MapError, CheckpointError))
-        return _fail(run_dir, EXIT_BAD_INPUT, str(error) if ours else _first_line(error))
+        return _fail(run_dir, EXIT_BAD_INPUT, str(error) if ours else first_line(error))
     try:
         main(config, run_dir)
     except (ConfigError, MapError) as error:  # found once the run had its inputs (e.g. a checkpoint's shapes)
@@ -126,7 +126,7 @@ def run_app(cfg: DictConfig, schema: type, main: Callable[[Any, Path], Any], *, 
     except (FloatingPointError, CheckpointError) as error:
         return _fail(run_dir, EXIT_FAILED, str(error))
     except Exception as error:  # a bug or an unexpected failure: recorded, then the traceback as usual
-        record_failure(run_dir, EXIT_FAILED, f"{type(error).__name__}: {_first_line(error)}")
+        record_failure(run_dir, EXIT_FAILED, f"{type(error).__name__}: {first_line(error)}")
         raise
     return 0
 
@@ -147,7 +147,8 @@ def first_difference(old: Any, new: Any, ignored: tuple[str, ...], prefix: str =
     return None
 
 
-def _first_line(error: BaseException) -> str:
+def first_line(error: BaseException) -> str:
+    """The first line of ``error``'s message (of its cause's, for an OmegaConf error), or its type's name."""
     text = str(error).strip()
     cause = error.__cause__ or error.__context__
     if isinstance(error, OmegaConfBaseException) and cause is not None and str(cause):

@@ -24,7 +24,7 @@ from tqdm import tqdm
 
 from uav_rl import build
 from uav_rl import checkpoint as ckpt
-from uav_rl.cli import EXIT_FAILED, exit_on_failure, first_difference, record_failure, run_app
+from uav_rl.cli import EXIT_FAILED, exit_on_failure, first_difference, first_line, record_failure, run_app
 from uav_rl.collectors import WorkerDied
 from uav_rl.config import (
     BOOKKEEPING_FIELDS,
@@ -232,9 +232,8 @@ class Trainer:
             out = self.loss_step(data[index])
             (out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)).backward()
         except Exception as error:  # inductor has no C++ compiler, an unsupported op, ...
-            message = str(error).strip().splitlines()[0] if str(error).strip() else ""
             raise CompileFailed(f"algo.compile=true: the compiled loss failed on its first minibatch "
-                                f"({type(error).__name__}: {message[:200]}); train with algo.compile=false (an "
+                                f"({type(error).__name__}: {first_line(error)[:200]}); train with algo.compile=false (an "
                                 f"error that stays then is not the compiler's)") from error
         finally:
             torch.set_rng_state(rng)
