@@ -158,6 +158,14 @@ STAGES: dict[str, tuple[list[str], str]] = {
                                  "the field on 5 m cells, front 0.25 within 2.5 m) trained for 600k frames, 3 seeds "
                                  "(a first look, not a 5-seed comparison), flown inside the shield on the held-out "
                                  "suite"),
+    "generalist_shielded_finest": (["env=random", "env.reward.d_obs=5", "shield=true", "env.reward.step_cost=-2",
+                                    "env.geodesic.resolution=2.5", "env.geodesic.inflation=2.5",
+                                    "env.geodesic.inflation_speed=0.25", "seed=0,1,2,3,4", "total_frames=300000",
+                                    "eval.episodes=100", "eval.interval_frames=32768"],
+                                   "the finest field: the shipped recipe (inside the shield, a charge of 2 per "
+                                   "decision, front 0.25 within 2.5 m of an obstacle) with the field marched on "
+                                   "2.5 m cells (not 5), 5 seeds, 300k frames, flown inside the shield on the "
+                                   "held-out suite"),
     "paper_paths": (["env=mixed,dense", "env.observation=sensor,sensor_geodesic", "seed=0,1,2,3,4",
                      "total_frames=200000"],
                     "path optimality on the paper maps: FD-PPO per map with the paper's reward, the sensor "
@@ -217,7 +225,7 @@ GENERALIST_STAGES = ("generalist", "generalist_cue", "generalist_long", "general
                      "generalist_charge_more", "generalist_eval", "generalist_shielded",
                      "generalist_shielded_berth", "generalist_shielded_fine",
                      "generalist_shielded_finer", "generalist_shielded_lightest",
-                     "generalist_shielded_long")
+                     "generalist_shielded_long", "generalist_shielded_finest")
 # Stages of per-map runs each flown on its own map against hybrid A* by report_paper_paths.
 PAPER_PATH_STAGES = ("paper_paths", "paper_paths_shaping", "paper_paths_length", "paper_paths_length_dense",
                      "paper_paths_shielded")
