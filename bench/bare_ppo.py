@@ -4,7 +4,9 @@ No TensorDict modules, no collector, no replay buffer, no ClipPPOLoss: plain ``n
 (the sizes, activation and orthogonal init of :mod:`uav_rl.models`), a tanh-squashed Gaussian with a
 state-independent learned std, GAE over ``[T, N]`` tensors and minibatch Adam steps. The env is stepped
 through ``UAVEnv.step_and_maybe_reset`` (the one TorchRL call left; any loop on this env pays it).
-``bench/throughput.py`` times it beside our trainer and SB3; it is a yardstick, not a second trainer.
+``bench/throughput.py`` times it beside our trainer and SB3; it is a yardstick, not a second trainer. With
+``compile=True`` its minibatch loss (forward, and backward through AOTAutograd) runs under torch.compile, compiled
+before the first batch and timed apart: with ``env.compile=true`` that is the compiled ceiling of a PyTorch loop.
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ def mlp(in_features: int, out_features: int, hidden: list[int], activation: type
 class BarePPO:
     """PPO with ``cfg.algo``'s hyper-parameters on ``cfg.env``; :meth:`train` returns seconds per phase."""
 
-    def __init__(self, cfg: TrainConfig) -> None:
+    def __init__(self, cfg: TrainConfig, compile: bool = False) -> None:
         torch.manual_seed(cfg.seed)
         algo = self.algo = cfg.algo
         self.env = make_env(cfg, num_envs=cfg.env.num_envs, seed=cfg.seed, device=torch.device("cpu"))
@@ -50,6 +52,17 @@ class BarePPO:
              {"params": list(self.critic.parameters()), "lr": algo.lr_critic}], eps=algo.adam_eps)
         self.steps = algo.frames_per_batch // cfg.env.num_envs
         self.td = self.env.reset()
+        self.loss = torch.compile(self.minibatch_loss) if compile else self.minibatch_loss
+        self.compile_seconds = self.compile_loss() if compile else 0.0
+
+    def compile_loss(self) -> float:
+        """Compile the loss's forward and backward on a minibatch of zeros; the gradients are dropped."""
+        start = time.perf_counter()
+        size, obs = self.algo.minibatch_size, self.env.observation_size
+        # Distinct tensors: dynamo guards on which inputs alias, and the update's never do.
+        self.loss(torch.zeros(size, obs), torch.zeros(size, 1), *(torch.zeros(size) for _ in range(3))).backward()
+        self.optimizer.zero_grad(set_to_none=True)
+        return time.perf_counter() - start
 
     def log_prob(self, obs: torch.Tensor, raw: torch.Tensor) -> torch.Tensor:
         """log pi(a | s) of the squashed action a = omega tanh(raw), tanh's Jacobian included."""
@@ -85,6 +98,17 @@ class BarePPO:
             advantage[t] = running
         batch["advantage"], batch["target"] = advantage, advantage + value
 
+    def minibatch_loss(self, obs: torch.Tensor, raw: torch.Tensor, logp: torch.Tensor, advantage: torch.Tensor,
+                       target: torch.Tensor) -> torch.Tensor:
+        """The clipped surrogate plus the weighted value loss of one minibatch (advantages normalised in it)."""
+        algo = self.algo
+        advantage = (advantage - advantage.mean()) / (advantage.std() + 1e-8)
+        ratio = (self.log_prob(obs, raw) - logp).exp()
+        clipped = ratio.clamp(1 - algo.clip_epsilon, 1 + algo.clip_epsilon)
+        policy_loss = -torch.min(ratio * advantage, clipped * advantage).mean()
+        value_loss = (self.critic(obs).squeeze(-1) - target).pow(2).mean()
+        return policy_loss + algo.critic_coeff * value_loss
+
     def update(self, batch: dict[str, torch.Tensor]) -> float:
         algo = self.algo
         flat = {k: v.flatten(0, 1) for k, v in batch.items()}
@@ -92,13 +116,7 @@ class BarePPO:
         total = torch.zeros(())
         for _ in range(algo.epochs):
             for index in torch.randperm(algo.frames_per_batch).split(algo.minibatch_size):
-                advantage = flat["advantage"][index]
-                advantage = (advantage - advantage.mean()) / (advantage.std() + 1e-8)
-                ratio = (self.log_prob(flat["obs"][index], flat["raw"][index]) - flat["logp"][index]).exp()
-                clipped = ratio.clamp(1 - algo.clip_epsilon, 1 + algo.clip_epsilon)
-                policy_loss = -torch.min(ratio * advantage, clipped * advantage).mean()
-                value_loss = (self.critic(flat["obs"][index]).squeeze(-1) - flat["target"][index]).pow(2).mean()
-                loss = policy_loss + algo.critic_coeff * value_loss
+                loss = self.loss(*(flat[key][index] for key in ("obs", "raw", "logp", "advantage", "target")))
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 nn.utils.clip_grad_norm_(parameters, algo.max_grad_norm)

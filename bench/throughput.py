@@ -10,7 +10,8 @@ them): our trainer (``uav_rl.train.Trainer``, PPO and FD-PPO), Stable-Baselines3
 the same batched env (bench/sb3_peer.py's adapter), and bench/bare_ppo.py (plain torch, the ceiling). Our
 PPO also runs on ``random`` maps (the generalist's training set: with the sensor observation, and with the
 ``env=random`` defaults, the geodesic cue and shaping) and, with ``--compiled``, with the
-compiled env step (``env.compile=true``), the compiled loss (``algo.compile=true``) and both. Frames/s leave
+compiled env step (``env.compile=true``), the compiled loss (``algo.compile=true``) and both, beside the bare-torch
+loop with both compiled (the ceiling of a compiled PyTorch loop on this env). Frames/s leave
 out ``algo.compile``'s compilation before the first update (its own column); the compiled env's compilation
 is inside its collection. Runners interleave over ``--rounds`` rounds; the best round of
 each is reported. Writes docs/PERFORMANCE.md (section throughput-<env>).
@@ -52,6 +53,12 @@ def bare(cfg: TrainConfig) -> dict[str, float]:
     return {**BarePPO(cfg).train(cfg.total_frames), "other": 0.0, "compile": 0.0}
 
 
+def bare_compiled(cfg: TrainConfig) -> dict[str, float]:
+    """bench/bare_ppo.py with its loss under torch.compile (its compilation apart, as our compiled loss's)."""
+    loop = BarePPO(cfg, compile=True)
+    return {**loop.train(cfg.total_frames), "other": 0.0, "compile": loop.compile_seconds}
+
+
 def sb3(cfg: TrainConfig) -> dict[str, float]:
     """SB3 PPO with ``cfg``'s hyper-parameters; its rollout and train phases timed by wrapping them."""
     from stable_baselines3 import PPO
@@ -85,6 +92,8 @@ def sb3(cfg: TrainConfig) -> dict[str, float]:
             "frames": model.num_timesteps}
 
 
+CEILING = "bare torch ppo, compiled env + loss"
+"""bench/bare_ppo.py with the compiled env step and its loss compiled: what a PyTorch loop reaches here."""
 IN_PROCESS = "the same, fields marched in the env's process"
 """The generalist-default runner with ``env.geodesic.background=false``."""
 
@@ -117,6 +126,7 @@ def main() -> None:
         runners["uav-rl fdppo, compiled loss"] = (ours, bench_config("algo=fdppo", *common, "algo.compile=true"))
         runners["uav-rl ppo, compiled env + loss"] = (ours, bench_config("algo=ppo", *common, "env.compile=true",
                                                                          "algo.compile=true"))
+        runners[CEILING] = (bare_compiled, bench_config("algo=ppo", *common, "env.compile=true"))
     # random maps: the layouts alone (sensor observation), and the generalist default (+ the geodesic field)
     runners["uav-rl ppo, random maps"] = (ours, bench_config("algo=ppo", *common, "env=random", "env.observation=sensor",
                                                              "env.reward.shaping=none"))
@@ -170,7 +180,11 @@ def main() -> None:
                           f"{best[name]['compile']:.0f} s of compilation (first round: {first[name]['compile']:.0f} s)")
         both = "uav-rl ppo, compiled env + loss"
         ratios.append(f"{both} / bare torch: {fps[both] / fps['bare torch ppo']:.2f}x"
-                      + (f", / sb3: {fps[both] / fps['sb3 ppo']:.2f}x" if "sb3 ppo" in fps else ""))
+                      + (f", / sb3: {fps[both] / fps['sb3 ppo']:.2f}x" if "sb3 ppo" in fps else "")
+                      + f", / {CEILING}: {fps[both] / fps[CEILING]:.2f}x")
+        if "sb3 ppo" in fps:
+            ratios.append(f"{CEILING} / sb3: {fps[CEILING] / fps['sb3 ppo']:.2f}x (3x sb3 is "
+                          f"{3 * fps['sb3 ppo']:,.0f} frames/s, {3 * fps['sb3 ppo'] / fps[CEILING]:.2f}x this ceiling)")
     body = (f"### Training throughput on `{args.env}`: N = {cfg.env.num_envs}, T = {algo.frames_per_batch // cfg.env.num_envs}, "
             f"minibatch {algo.minibatch_size}, {algo.epochs} epochs, {args.frames:,} frames, no evaluations "
             f"(best of {args.rounds} interleaved rounds)\n\n" + "\n".join(lines) + "\n\nRatios: " + "; ".join(ratios)
