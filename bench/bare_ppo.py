@@ -41,11 +41,12 @@ class BarePPO:
     def __init__(self, cfg: TrainConfig, compile: bool = False) -> None:
         torch.manual_seed(cfg.seed)
         algo = self.algo = cfg.algo
-        self.env = make_env(cfg, num_envs=cfg.env.num_envs, seed=cfg.seed, device=torch.device("cpu"))
+        self.device = device = torch.device(cfg.device)
+        self.env = make_env(cfg, num_envs=cfg.env.num_envs, seed=cfg.seed, device=device)
         obs, activation = self.env.observation_size, {"tanh": nn.Tanh, "relu": nn.ReLU}[algo.activation]
-        self.actor = mlp(obs, 1, list(algo.hidden_sizes), activation, 0.01)
-        self.critic = mlp(obs, 1, list(algo.hidden_sizes), activation, 1.0)
-        self.log_std = nn.Parameter(torch.full((1,), math.log(algo.action_std_init)))
+        self.actor = mlp(obs, 1, list(algo.hidden_sizes), activation, 0.01).to(device)
+        self.critic = mlp(obs, 1, list(algo.hidden_sizes), activation, 1.0).to(device)
+        self.log_std = nn.Parameter(torch.full((1,), math.log(algo.action_std_init), device=device))
         self.omega = self.env.config.omega_max
         self.optimizer = torch.optim.Adam(
             [{"params": [*self.actor.parameters(), self.log_std], "lr": algo.lr_actor},
@@ -55,14 +56,21 @@ class BarePPO:
         self.loss = torch.compile(self.minibatch_loss) if compile else self.minibatch_loss
         self.compile_seconds = self.compile_loss() if compile else 0.0
 
+    def clock(self) -> float:
+        """perf_counter once the device's queued work is done (a phase's time is its kernels', not their launch)."""
+        if self.device.type == "cuda":
+            torch.cuda.synchronize(self.device)
+        return time.perf_counter()
+
     def compile_loss(self) -> float:
         """Compile the loss's forward and backward on a minibatch of zeros; the gradients are dropped."""
-        start = time.perf_counter()
+        start = self.clock()
         size, obs = self.algo.minibatch_size, self.env.observation_size
         # Distinct tensors: dynamo guards on which inputs alias, and the update's never do.
-        self.loss(torch.zeros(size, obs), torch.zeros(size, 1), *(torch.zeros(size) for _ in range(3))).backward()
+        zeros = [torch.zeros(shape, device=self.device) for shape in ((size, obs), (size, 1), size, size, size)]
+        self.loss(*zeros).backward()
         self.optimizer.zero_grad(set_to_none=True)
-        return time.perf_counter() - start
+        return self.clock() - start
 
     def log_prob(self, obs: torch.Tensor, raw: torch.Tensor) -> torch.Tensor:
         """log pi(a | s) of the squashed action a = omega tanh(raw), tanh's Jacobian included."""
@@ -113,9 +121,9 @@ class BarePPO:
         algo = self.algo
         flat = {k: v.flatten(0, 1) for k, v in batch.items()}
         parameters = [p for group in self.optimizer.param_groups for p in group["params"]]
-        total = torch.zeros(())
+        total = torch.zeros((), device=self.device)
         for _ in range(algo.epochs):
-            for index in torch.randperm(algo.frames_per_batch).split(algo.minibatch_size):
+            for index in torch.randperm(algo.frames_per_batch, device=self.device).split(algo.minibatch_size):
                 loss = self.loss(*(flat[key][index] for key in ("obs", "raw", "logp", "advantage", "target")))
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
@@ -129,14 +137,14 @@ class BarePPO:
         seconds = dict.fromkeys(("collect", "advantage", "update"), 0.0)
         frames = 0
         while frames < total_frames:
-            start = time.perf_counter()
+            start = self.clock()
             batch = self.collect()
-            middle = time.perf_counter()
+            middle = self.clock()
             self.advantages(batch)
-            after = time.perf_counter()
+            after = self.clock()
             self.update(batch)
             seconds["collect"] += middle - start
             seconds["advantage"] += after - middle
-            seconds["update"] += time.perf_counter() - after
+            seconds["update"] += self.clock() - after
             frames += self.algo.frames_per_batch
         return {**seconds, "frames": frames}

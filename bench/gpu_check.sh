@@ -4,7 +4,9 @@
 # 1. env steps/s at N = 4096 / 65536 / 262144 (mixed and random, sensor; section env-throughput-cuda-eager);
 # 2. host syncs per env step, per collector batch and per update (section gpu-host-syncs);
 # 3. training on mixed with the defaults on cuda and on cpu, 3 seeds each: wall s and frames to 97.5 % and the
-#    total wall s of 100k frames, i.e. end-to-end frames/s (section time-to-solve-mixed-gpu).
+#    total wall s of 100k frames, i.e. end-to-end frames/s (section time-to-solve-mixed-gpu);
+# 4. training throughput on cuda against SB3 and the bare-torch loops, compiled too (section throughput-mixed-gpu:
+#    the #17 target of >= 3x SB3, out of reach on the 2-core CPU, measured where it may not be).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [[ -z "${PYTHON:-}" && -x .venv/bin/python ]]; then PYTHON=.venv/bin/python; fi  # make install's env
@@ -15,4 +17,5 @@ PY=${PYTHON:-python}
 "$PY" bench/gpu_sync.py
 "$PY" bench/time_to_solve.py --algos ppo fdppo --env mixed --seeds 0 1 2 --variant cuda device=cuda \
     --variant cpu device=cpu --section time-to-solve-mixed-gpu
-echo "wrote docs/PERFORMANCE.md: env-throughput-cuda-eager, gpu-host-syncs, time-to-solve-mixed-gpu"
+"$PY" bench/throughput.py --device cuda --compiled --rounds 2 --section throughput-mixed-gpu
+echo "wrote docs/PERFORMANCE.md: env-throughput-cuda-eager, gpu-host-syncs, time-to-solve-mixed-gpu, throughput-mixed-gpu"

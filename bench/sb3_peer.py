@@ -35,13 +35,15 @@ from uav_rl.evaluation import run_episodes
 from uav_rl.gym import UAVGymEnv
 
 
-def batched_vec_env(n: int, map_name: str, params: dict, seed: int):
+def batched_vec_env(n: int, map_name: str, params: dict, seed: int, device: str = "cpu"):
     """SB3's VecEnv interface over one batched ``UAVEnv(num_envs=n)``: one tensor step moves all n UAVs.
 
     Stepping n gym envs one by one costs n transitions of a few ms each (tensor-op overhead, not physics);
     this adapter gives SB3 the batching our own trainer has, so the comparison is of the algorithms' code
     paths rather than of a per-UAV Python loop. Episode ends follow SB3's convention: the returned
     observation is already the reset one, ``terminal_observation`` and ``TimeLimit.truncated`` in the info.
+    On ``device="cuda"`` the env steps on the GPU and every step crosses to the host and back, as SB3's numpy
+    interface asks.
     """
     import numpy as np
     from gymnasium import spaces
@@ -51,7 +53,7 @@ def batched_vec_env(n: int, map_name: str, params: dict, seed: int):
 
     class UAVVecEnv(VecEnv):
         def __init__(self) -> None:
-            self.env = UAVEnv(map_name, num_envs=n, seed=seed, device="cpu", **params)
+            self.env = UAVEnv(map_name, num_envs=n, seed=seed, device=device, **params)
             omega = self.env.config.omega_max
             super().__init__(n, spaces.Box(-np.inf, np.inf, (self.env.observation_size,), np.float32),
                              spaces.Box(-omega, omega, (1,), np.float32))
@@ -63,21 +65,22 @@ def batched_vec_env(n: int, map_name: str, params: dict, seed: int):
                 self.env.set_seed(self._seeds[0])
             self._reset_seeds()
             self._td = self.env.reset()
-            return self._td["observation"].numpy().copy()
+            return self._td["observation"].cpu().numpy().copy()
 
         def step_async(self, actions) -> None:
-            self._actions = torch.as_tensor(np.asarray(actions, dtype=np.float32).reshape(n, 1))
+            self._actions = torch.as_tensor(np.asarray(actions, dtype=np.float32).reshape(n, 1), device=device)
 
         def step_wait(self):
             out, self._td = self.env.step_and_maybe_reset(self._td.set("action", self._actions))
             nxt = out["next"]
+            nxt = nxt.cpu()  # one copy to the host a step (a no-op on cpu)
             done = nxt["done"].squeeze(-1)
             infos: list[dict] = [{} for _ in range(n)]
             for i in torch.nonzero(done).flatten().tolist():
                 infos[i] = {"terminal_observation": nxt["observation"][i].numpy().copy(),
                             "TimeLimit.truncated": bool(nxt["truncated"][i]) and not bool(nxt["terminated"][i]),
                             "is_success": bool(nxt["success"][i])}
-            return (self._td["observation"].numpy().copy(), nxt["reward"].squeeze(-1).numpy().copy(),
+            return (self._td["observation"].cpu().numpy().copy(), nxt["reward"].squeeze(-1).numpy().copy(),
                     done.numpy().copy(), infos)
 
         def close(self) -> None:

@@ -1,7 +1,7 @@
 """Training throughput side by side: our PPO / FD-PPO, SB3 PPO and a bare-torch PPO loop on the same env.
 
     pip install -e ".[bench]"
-    python bench/throughput.py [--frames 65536] [--rounds 2] [--env mixed] [--compiled] [OVERRIDE ...]
+    python bench/throughput.py [--frames 65536] [--rounds 2] [--env mixed] [--compiled] [--device cuda] [OVERRIDE ...]
 
 Every runner trains on the same batched env (``UAVEnv`` of ``env.num_envs`` UAVs on ``--env``) with the same
 hyper-parameters (the defaults plus the Hydra OVERRIDEs: N x T frames per batch, minibatch, epochs, lr,
@@ -64,8 +64,8 @@ def sb3(cfg: TrainConfig) -> dict[str, float]:
     from stable_baselines3 import PPO
 
     algo, n = cfg.algo, cfg.env.num_envs
-    env = batched_vec_env(n, cfg.env.map, cfg.env.env_fields(), cfg.seed)
-    model = PPO("MlpPolicy", env, seed=cfg.seed, device="cpu", verbose=0, n_steps=algo.frames_per_batch // n,
+    env = batched_vec_env(n, cfg.env.map, cfg.env.env_fields(), cfg.seed, device=cfg.device)
+    model = PPO("MlpPolicy", env, seed=cfg.seed, device=cfg.device, verbose=0, n_steps=algo.frames_per_batch // n,
                 batch_size=algo.minibatch_size, n_epochs=algo.epochs, learning_rate=algo.lr_actor,
                 gamma=algo.gamma, gae_lambda=algo.lmbda, clip_range=algo.clip_epsilon, ent_coef=algo.entropy_coeff,
                 vf_coef=algo.critic_coeff, max_grad_norm=algo.max_grad_norm,
@@ -105,6 +105,8 @@ def main() -> None:
     parser.add_argument("--env", default="mixed")
     parser.add_argument("--compiled", action="store_true",
                         help="also our PPO with env.compile=true, algo.compile=true and both")
+    parser.add_argument("--device", default="cpu", help="where every runner's env and networks live (cuda: the "
+                        "GPU; SB3's env then crosses to the host every step, as its numpy interface asks)")
     parser.add_argument("--no-sb3", action="store_true")
     parser.add_argument("--section", help="docs/PERFORMANCE.md section name (default: throughput-<env>)")
     parser.add_argument("--no-write", action="store_true")
@@ -112,7 +114,7 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     common = (f"env={args.env}", f"total_frames={args.frames}", "eval.interval_frames=1000000000", "eval.episodes=1",
-              "checkpoint.interval_frames=1000000000", *args.overrides)
+              "checkpoint.interval_frames=1000000000", f"device={args.device}", *args.overrides)
     runners: dict[str, tuple[Callable, TrainConfig]] = {
         "uav-rl ppo": (ours, bench_config("algo=ppo", *common)),
         "uav-rl fdppo": (ours, bench_config("algo=fdppo", *common)),
@@ -185,7 +187,8 @@ def main() -> None:
         if "sb3 ppo" in fps:
             ratios.append(f"{CEILING} / sb3: {fps[CEILING] / fps['sb3 ppo']:.2f}x (3x sb3 is "
                           f"{3 * fps['sb3 ppo']:,.0f} frames/s, {3 * fps['sb3 ppo'] / fps[CEILING]:.2f}x this ceiling)")
-    body = (f"### Training throughput on `{args.env}`: N = {cfg.env.num_envs}, T = {algo.frames_per_batch // cfg.env.num_envs}, "
+    where = "" if args.device == "cpu" else f", on {args.device}"
+    body = (f"### Training throughput on `{args.env}`{where}: N = {cfg.env.num_envs}, T = {algo.frames_per_batch // cfg.env.num_envs}, "
             f"minibatch {algo.minibatch_size}, {algo.epochs} epochs, {args.frames:,} frames, no evaluations "
             f"(best of {args.rounds} interleaved rounds)\n\n" + "\n".join(lines) + "\n\nRatios: " + "; ".join(ratios)
             + "." + (f" Overrides: `{' '.join(args.overrides)}`." if args.overrides else ""))
