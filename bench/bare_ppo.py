@@ -6,7 +6,8 @@ state-independent learned std, GAE over ``[T, N]`` tensors and minibatch Adam st
 through ``UAVEnv.step_and_maybe_reset`` (the one TorchRL call left; any loop on this env pays it).
 ``bench/throughput.py`` times it beside our trainer and SB3; it is a yardstick, not a second trainer. With
 ``compile=True`` its minibatch loss (forward, and backward through AOTAutograd) runs under torch.compile, compiled
-before the first batch and timed apart: with ``env.compile=true`` that is the compiled ceiling of a PyTorch loop.
+before the first batch and timed apart, and Adam is fused: with ``env.compile=true`` that is the compiled ceiling of
+a PyTorch loop.
 """
 
 from __future__ import annotations
@@ -50,7 +51,8 @@ class BarePPO:
         self.omega = self.env.config.omega_max
         self.optimizer = torch.optim.Adam(
             [{"params": [*self.actor.parameters(), self.log_std], "lr": algo.lr_actor},
-             {"params": list(self.critic.parameters()), "lr": algo.lr_critic}], eps=algo.adam_eps)
+             {"params": list(self.critic.parameters()), "lr": algo.lr_critic}], eps=algo.adam_eps,
+            fused=compile or None)  # the compiled ceiling takes every lever: Adam as one kernel, as our trainer's
         self.steps = algo.frames_per_batch // cfg.env.num_envs
         self.td = self.env.reset()
         self.loss = torch.compile(self.minibatch_loss) if compile else self.minibatch_loss
