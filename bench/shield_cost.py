@@ -1,4 +1,4 @@
-"""What the lookahead shield costs per decision: the shipped generalist flown with and without it.
+"""What the lookahead shield costs per decision: the shipped generalist (``generalist``) flown with and without it.
 
     python bench/shield_cost.py [--maps 14_dense 19_trap 00_sparse] [--sizes 1 100] [--repeats 3] [--no-write]
 
@@ -22,7 +22,7 @@ from common import write_section
 
 from uav_rl import build
 from uav_rl.benchmark import SUITES_DIR
-from uav_rl.checkpoint import PRETRAINED, load_checkpoint
+from uav_rl.checkpoint import load_checkpoint, resolve_checkpoint
 from uav_rl.evaluation import run_episodes
 
 
@@ -35,7 +35,7 @@ def main() -> None:
     parser.add_argument("--no-write", action="store_true")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    state = load_checkpoint(PRETRAINED)
+    state = load_checkpoint(resolve_checkpoint("generalist"))  # the section's subject since it was first measured
     lines = ["### The lookahead shield's cost (the shipped generalist, one deterministic episode per UAV, "
              f"best of {args.repeats})", "",
              "| map | UAVs | plain ms / decision | shielded ms / decision | ratio | decisions changed |",

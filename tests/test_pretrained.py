@@ -1,4 +1,4 @@
-"""The shipped generalist: small, safe to load, and it flies a paper map it never trained on."""
+"""The shipped generalists: small, safe to load, the default flies a paper map it never trained on."""
 
 from __future__ import annotations
 
@@ -10,26 +10,28 @@ from uav_rl.evaluation import run_episodes
 from uav_rl.planners.shield import Shield
 
 
-def test_the_shipped_generalist_is_small_and_is_the_default() -> None:
+def test_the_shield_trained_generalist_is_small_and_is_the_default() -> None:
+    assert PRETRAINED == PRETRAINED_DIR / "generalist_shielded.pt"
     assert PRETRAINED.is_file() and PRETRAINED.stat().st_size < 2_000_000
     assert resolve_checkpoint(None) == PRETRAINED
     state = load_checkpoint(None)  # weights_only: it holds tensors and plain containers only
-    assert state["config"]["env"]["map"] == "random"
+    assert state["config"]["env"]["map"] == "random" and state["config"]["shield"] is True
 
 
 def test_it_flies_a_paper_map_it_never_trained_on() -> None:
     state = load_checkpoint(PRETRAINED)
     config = build.stored_config(state)
     config.env.map = "mixed"
-    env, actor = build.policy_for(state, config, num_envs=8, seed=1, device=torch.device("cpu"))
-    results = run_episodes(env, actor)
+    env, policy = build.policy_for(state, config, num_envs=8, seed=1, device=torch.device("cpu"))
+    assert isinstance(policy, Shield)  # flown inside the shield, as it was trained
+    results = run_episodes(env, policy)
     assert results.success.all()  # 8 seeded headings (the benchmark measures the rate: 100 % on mixed)
 
 
 def test_the_short_path_generalist_is_shipped_by_name() -> None:
     path = resolve_checkpoint("generalist_charge")
     assert path == PRETRAINED_DIR / "generalist_charge.pt" and path.stat().st_size < 2_000_000
-    assert resolve_checkpoint("generalist") == PRETRAINED
+    assert resolve_checkpoint("generalist") == PRETRAINED_DIR / "generalist.pt"
     state = load_checkpoint("generalist_charge")
     assert state["config"]["env"]["map"] == "random" and state["config"]["env"]["reward"]["step_cost"] == -2.0
 

@@ -17,8 +17,9 @@ FORMAT = "uav-rl-checkpoint-v1"
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
 """The shipped policies, each ``<name>.pt``: ``checkpoint=<name>`` names one (``generalist``, ``generalist_charge``,
 ``generalist_shielded``)."""
-PRETRAINED = PRETRAINED_DIR / "generalist.pt"
-"""The shipped generalist policy: evaluate, benchmark and fly use it when no checkpoint is given."""
+PRETRAINED = PRETRAINED_DIR / "generalist_shielded.pt"
+"""The default shipped policy, the shield-trained generalist (flown inside the lookahead shield, as it was trained):
+evaluate, benchmark and fly use it when no checkpoint is given."""
 
 
 class CheckpointError(RuntimeError):

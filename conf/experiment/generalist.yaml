@@ -1,5 +1,5 @@
 # @package _global_
-# The shipped generalist's recipe (uav_rl/pretrained/generalist.pt is this run's checkpoints/best.pt): the
+# The first shipped generalist's recipe (uav_rl/pretrained/generalist.pt is this run's checkpoints/best.pt): the
 # env=random defaults (the geodesic cue with a 10 m margin and a 5 x 5 patch, geodesic shaping, no a / d1 term,
 # the near-obstacle charge within 5 m), seed 0, 300k frames, ~90 s on 2 cores; run 0 of the generalist_berth
 # stage in docs/RESULTS.md.
