@@ -44,6 +44,8 @@ class BarePPO:
         algo = self.algo = cfg.algo
         self.device = device = torch.device(cfg.device)
         self.env = make_env(cfg, num_envs=cfg.env.num_envs, seed=cfg.seed, device=device)
+        if cfg.env.compile:  # as the trainer's env (uav_rl.build.make_training_env), compiled on first steps
+            self.env.compile(warmup=2)
         obs, activation = self.env.observation_size, {"tanh": nn.Tanh, "relu": nn.ReLU}[algo.activation]
         self.actor = mlp(obs, 1, list(algo.hidden_sizes), activation, 0.01).to(device)
         self.critic = mlp(obs, 1, list(algo.hidden_sizes), activation, 1.0).to(device)
