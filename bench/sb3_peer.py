@@ -72,8 +72,7 @@ def batched_vec_env(n: int, map_name: str, params: dict, seed: int, device: str 
 
         def step_wait(self):
             out, self._td = self.env.step_and_maybe_reset(self._td.set("action", self._actions))
-            nxt = out["next"]
-            nxt = nxt.cpu()  # one copy to the host a step (a no-op on cpu)
+            nxt = out["next"].cpu()  # one copy to the host a step (a no-op on cpu)
             done = nxt["done"].squeeze(-1)
             infos: list[dict] = [{} for _ in range(n)]
             for i in torch.nonzero(done).flatten().tolist():
