@@ -28,6 +28,7 @@ from uav_rl.config import (
     BenchmarkConfig,
     ConfigError,
     TrainConfig,
+    check_refine,
     register_configs,
 )
 from uav_rl.env.config import EnvConfig
@@ -97,7 +98,7 @@ def fly_map(state: dict[str, Any], config: TrainConfig, spec: MapSpec, cfg: Benc
             device: torch.device) -> tuple[dict[str, Any], EpisodeResults]:
     """One checkpoint on one map: the per-map row of benchmark.json and the episodes."""
     env, actor = build.policy_for(state, config, num_envs=cfg.episodes, seed=cfg.seed + SEED_OFFSET, device=device,
-                                  shield=cfg.shield)
+                                  shield=cfg.shield, refine=cfg.refine, refine_slack=cfg.refine_slack)
     results = run_episodes(env, actor)
     metrics = results.metrics()
     bound = visibility_lower_bound(spec).length
@@ -158,6 +159,7 @@ def benchmark(cfg: BenchmarkConfig, run_dir: Path) -> dict[str, Any]:
     device = build.resolve_device(cfg.device)
     maps = suite_maps(cfg.suite)
     report: dict[str, Any] = {"suite": cfg.suite, "episodes": cfg.episodes, "seed": cfg.seed, "shield": cfg.shield,
+                              "refine": cfg.refine, "refine_slack": cfg.refine_slack,
                               "checkpoints": []}
     for index, path in enumerate(checkpoints_of(cfg.checkpoint)):
         entry, panels = benchmark_checkpoint(ckpt.resolve_checkpoint(path), maps, cfg, device)
@@ -219,6 +221,7 @@ def markdown_report(report: dict[str, Any]) -> str:
 
 
 def check_benchmark(cfg: BenchmarkConfig) -> None:
+    check_refine(cfg)
     for name in ("episodes", "paths_per_map"):
         if getattr(cfg, name) < 1:
             raise ConfigError(f"{name}={getattr(cfg, name)!r}: must be an integer >= 1")

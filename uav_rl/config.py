@@ -239,6 +239,14 @@ class EvaluateConfig:
     """Fly the policy inside the lookahead shield (``uav_rl.planners.shield``), which replaces a yaw rate that has
     no collision-free continuation over the next 4 decisions; evaluation.json gains ``shield_rate``. null: as the
     checkpoint was trained (inside the shield if its training config has ``shield=true``)."""
+    refine: bool = False
+    """Fly inside the lookahead as a local planner (``uav_rl.planners.shield.Refiner``): each decision the policy's
+    yaw rate and 17 others are flown ahead 4 decisions, and the one whose safe continuation ends nearest the goal on
+    the geodesic field is flown (the policy's, unless another is ``refine_slack`` m better). Keeps the shield's
+    safety; ~20x its rollouts. Not learned: off by default, and policies are compared without it."""
+    refine_slack: float = 3.0
+    """With ``refine``: metres by which another yaw rate's lookahead must beat the policy's to replace it (0: the
+    planner alone decides; larger: the policy flies more of its own decisions)."""
     seed: int = 0
     device: str = "auto"
     num_threads: int = 1
@@ -264,6 +272,14 @@ class BenchmarkConfig:
     shield: bool | None = None
     """Fly each policy inside the lookahead shield (``uav_rl.planners.shield``); rows gain ``shield_rate``. null: each
     as it was trained (inside the shield if its training config has ``shield=true``)."""
+    refine: bool = False
+    """Fly inside the lookahead as a local planner (``uav_rl.planners.shield.Refiner``): each decision the policy's
+    yaw rate and 17 others are flown ahead 4 decisions, and the one whose safe continuation ends nearest the goal on
+    the geodesic field is flown (the policy's, unless another is ``refine_slack`` m better). Keeps the shield's
+    safety; ~20x its rollouts. Not learned: off by default, and policies are compared without it."""
+    refine_slack: float = 3.0
+    """With ``refine``: metres by which another yaw rate's lookahead must beat the policy's to replace it (0: the
+    planner alone decides; larger: the policy flies more of its own decisions)."""
     device: str = "cpu"
     num_threads: int = 1
 
@@ -281,6 +297,14 @@ class FlyConfig:
     shield: bool | None = None
     """Fly inside the lookahead shield (``uav_rl.planners.shield``): path.json gains ``shielded``, the decisions it
     changed. null: as the checkpoint was trained (inside the shield if its training config has ``shield=true``)."""
+    refine: bool = False
+    """Fly inside the lookahead as a local planner (``uav_rl.planners.shield.Refiner``): each decision the policy's
+    yaw rate and 17 others are flown ahead 4 decisions, and the one whose safe continuation ends nearest the goal on
+    the geodesic field is flown (the policy's, unless another is ``refine_slack`` m better). Keeps the shield's
+    safety; ~20x its rollouts. Not learned: off by default, and policies are compared without it."""
+    refine_slack: float = 3.0
+    """With ``refine``: metres by which another yaw rate's lookahead must beat the policy's to replace it (0: the
+    planner alone decides; larger: the policy flies more of its own decisions)."""
     seed: int = 0
     device: str = "cpu"
     num_threads: int = 1
@@ -417,6 +441,14 @@ def render_mode(render: str | bool) -> str:
     """``eval.render`` as none, png or gif (``true`` / ``false`` from older command lines mean png / none)."""
     mode = str(render).lower()
     return {"true": "png", "false": "none"}.get(mode, mode)
+
+
+def check_refine(cfg: EvaluateConfig | BenchmarkConfig | FlyConfig) -> None:
+    """The refiner's fields of a flying app (``refine``, ``refine_slack``, and ``shield`` beside them)."""
+    _check(math.isfinite(cfg.refine_slack) and cfg.refine_slack >= 0, "refine_slack", cfg.refine_slack,
+           "a finite number of metres >= 0")
+    _check(not (cfg.refine and cfg.shield is False), "shield", False,
+           "true or null with refine=true (the refiner keeps the shield's safety test)")
 
 
 def _check(ok: bool, name: str, value: Any, allowed: str) -> None:

@@ -25,6 +25,7 @@ from uav_rl.config import (
     ConfigError,
     EvaluateConfig,
     TrainConfig,
+    check_refine,
     register_configs,
     render_mode,
     upgrade_stored_config,
@@ -36,7 +37,7 @@ from uav_rl.plotting import animate_episodes, plot_episodes
 register_configs()
 
 # The command line may override these parts of the checkpoint's config (EvaluateConfig's fields).
-EVALUATE_KEYS = tuple(f.name for f in fields(EvaluateConfig) if f.name not in ("checkpoint", "shield"))
+EVALUATE_KEYS = tuple(f.name for f in fields(EvaluateConfig) if f.name not in ("checkpoint", "shield", "refine", "refine_slack"))
 
 
 def merged_config(stored: dict[str, Any], cli: EvaluateConfig, overrides: list[str]) -> TrainConfig:
@@ -61,7 +62,8 @@ def evaluate_checkpoint(cfg: EvaluateConfig, run_dir: Path) -> dict[str, Any]:
     torch.set_num_threads(config.num_threads)
     device = build.resolve_device(config.device)
     env, actor = build.policy_for(state, config, num_envs=config.eval.episodes,
-                                  seed=config.seed + config.eval.seed_offset, device=device, shield=cfg.shield)
+                                  seed=config.seed + config.eval.seed_offset, device=device, shield=cfg.shield,
+                                  refine=cfg.refine, refine_slack=cfg.refine_slack)
     results = run_episodes(env, actor)
     metrics = {"checkpoint": str(ckpt.resolve_checkpoint(cfg.checkpoint)), "algo": config.algo.name, "env": config.env.map,
                "seed": config.seed, "frames": state["frames"], **results.metrics()}
@@ -84,6 +86,7 @@ def evaluate_checkpoint(cfg: EvaluateConfig, run_dir: Path) -> dict[str, Any]:
 
 
 def check_evaluate(config: EvaluateConfig) -> None:
+    check_refine(config)
     if config.eval.episodes < 1:
         raise ConfigError(f"eval.episodes={config.eval.episodes!r}: must be an integer >= 1")
     if str(config.eval.render).lower() not in RENDER_MODES:

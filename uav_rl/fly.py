@@ -23,6 +23,7 @@ from uav_rl.config import (
     CONF_DIR,
     ConfigError,
     FlyConfig,
+    check_refine,
     register_configs,
 )
 from uav_rl.env.maps import MapSpec, load_map
@@ -45,7 +46,7 @@ def fly(cfg: FlyConfig, run_dir: Path) -> dict[str, Any]:
     config.env.map = cfg.map
     config.env.initial_heading = cfg.heading
     env, actor = build.policy_for(state, config, num_envs=1, seed=cfg.seed, device=build.resolve_device(cfg.device),
-                                  shield=cfg.shield)
+                                  shield=cfg.shield, refine=cfg.refine, refine_slack=cfg.refine_slack)
     results = run_episodes(env, actor)
     spec = load_map(cfg.map)
     assert isinstance(spec, MapSpec)
@@ -68,13 +69,15 @@ def fly(cfg: FlyConfig, run_dir: Path) -> dict[str, Any]:
     plot_map(spec, trajectories=[results.trajectories[0]], successes=[report["success"]], path=run_dir / "path.png",
              title=f"{spec.name}: {result}, {report['path_length']:.1f} m")
     ratio = f" = {report['path_length'] / bound:.3f} x the lower bound {bound:.1f} m" if math.isfinite(bound) else ""
-    vetoed = f" ({report['shielded']} of them changed by the shield)" if "shielded" in report else ""
+    by = "the refiner" if cfg.refine else "the shield"
+    vetoed = f" ({report['shielded']} of them changed by {by})" if "shielded" in report else ""
     print(f"{result}: {report['path_length']:.1f} m in {report['steps']} steps{vetoed}{ratio} -> {run_dir} "
           "(path.json, path.png)")
     return report
 
 
 def check_fly(cfg: FlyConfig) -> None:
+    check_refine(cfg)
     if cfg.map == "random":
         raise ConfigError("map='random': fly needs a fixed layout (a YAML file or simple, mixed, dense)")
     load_map(cfg.map)

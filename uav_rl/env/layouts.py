@@ -160,6 +160,18 @@ class LayoutSource:
     def reseed(self) -> None:
         """Forget what the previous seed generated (a new seed draws a new sequence of worlds)."""
 
+    def require_field(self) -> GeodesicField:
+        """The geodesic field of the worlds flown now, for a planner that needs one (``field`` stays current).
+
+        Raises:
+            ValueError: the source marches no field and cannot make one.
+        """
+        if self.field is None:
+            raise ValueError(f"map {self.spec.name!r} has no geodesic field: its random layouts are marched only "
+                             "for a policy that uses the field (env.observation=sensor_geodesic or "
+                             "env.reward.shaping=geodesic)")
+        return self.field
+
     def state_dict(self) -> dict[str, Any]:
         return {}
 
@@ -197,6 +209,13 @@ class FixedLayout(LayoutSource):
 
     def layout(self, index: int) -> MapSpec:
         return self.spec
+
+    def require_field(self) -> GeodesicField:
+        """The field (marched now, with the env's ``geodesic`` settings, if the policy does not use one)."""
+        if self.field is None:
+            world = World.from_tensordict(self._world)
+            self.field = self._field_of(world.goal, world.circles, world.rectangles)
+        return self.field
 
 
 class Curriculum:

@@ -19,6 +19,7 @@ would not have punished.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import NamedTuple
 
 import torch
 from tensordict import TensorDictBase
@@ -26,8 +27,10 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.data import Categorical, Composite
 from torchrl.envs import Transform
 
+from uav_rl.env import fields
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.dynamics import integrate
+from uav_rl.env.fields import GeodesicField
 from uav_rl.env.moving import MovingTensors
 from uav_rl.env.step import StepParams, World, swept_events
 
@@ -46,26 +49,34 @@ def _repeat_world(world: World, n: int, repeats: int) -> World:
     return _map_world(world, lambda t: t.expand(n, *t.shape[1:]).repeat_interleave(repeats, dim=0))
 
 
-def viable(position: torch.Tensor, heading: torch.Tensor, start_time: torch.Tensor, world: World,
-           first: torch.Tensor, continuations: torch.Tensor, horizon: int, params: StepParams) -> torch.Tensor:
-    """Whether each candidate first yaw rate has a safe continuation: ``[N, K]`` bool for ``first [N, K]``.
+class Rollouts(NamedTuple):
+    """Where each rollout of :func:`rollouts` ends: ``[N, K, C]`` per candidate and continuation."""
 
-    A rollout flies ``first`` for one decision, then one yaw rate of ``continuations [C]`` for ``horizon - 1``;
-    it is safe if it reaches the goal, or ends ``horizon`` decisions later, before touching an obstacle or a
-    bound. ``position [N, 2]``, ``heading [N, 1]``, ``start_time [N, 1]`` s: the UAVs now; ``world``: theirs.
+    safe: torch.Tensor  # bool: reached the goal, or flew every decision clear of obstacles and bounds
+    arrived: torch.Tensor  # int64: the decision (1 ... horizon) that reached the goal; 0 if none did
+    position: torch.Tensor  # [N, K, C, 2] m: where it is after ``horizon`` decisions (or when it arrived)
+
+
+def rollouts(position: torch.Tensor, heading: torch.Tensor, start_time: torch.Tensor, world: World,
+             first: torch.Tensor, continuations: torch.Tensor, horizon: int, params: StepParams) -> Rollouts:
+    """Fly each candidate first yaw rate ``first [N, K]`` for one decision, then each constant yaw rate of
+    ``continuations [C]`` for ``horizon - 1``, with the env's own swept test.
+
+    ``position [N, 2]``, ``heading [N, 1]``, ``start_time [N, 1]`` s: the UAVs now; ``world``: theirs.
     """
     config = params.config
     n, k = first.shape
     c = continuations.shape[0]
-    rollouts = k * c
-    position = position.repeat_interleave(rollouts, dim=0)
-    heading = heading.repeat_interleave(rollouts, dim=0)
-    time = start_time.repeat_interleave(rollouts, dim=0)
-    world = _repeat_world(world, n, rollouts)
+    count = k * c
+    position = position.repeat_interleave(count, dim=0)
+    heading = heading.repeat_interleave(count, dim=0)
+    time = start_time.repeat_interleave(count, dim=0)
+    world = _repeat_world(world, n, count)
     rates = [first.unsqueeze(-1).expand(n, k, c).reshape(-1, 1),
              continuations.expand(n, k, c).reshape(-1, 1)]
     alive = torch.ones_like(heading, dtype=torch.bool)
     arrived = torch.zeros_like(alive)
+    arrival = torch.zeros_like(heading, dtype=torch.int64)
     for decision in range(horizon):
         omega = rates[min(decision, 1)]
         new_position, new_heading = integrate(position, heading, omega, speed=config.speed, dt=config.dt,
@@ -73,9 +84,20 @@ def viable(position: torch.Tensor, heading: torch.Tensor, start_time: torch.Tens
         events = swept_events(position, heading, omega, new_position, time, world, speed=config.speed,
                               substep_times=params.substep_times, chord=config.dt / config.collision_substeps)
         alive &= arrived | ~(events.collision | events.out_of_bounds)
-        arrived |= events.success & alive
-        position, heading, time = new_position, new_heading, time + config.dt
-    return alive.reshape(n, k, c).any(-1)
+        reached = events.success & alive & ~arrived
+        arrival = torch.where(reached, decision + 1, arrival)
+        arrived |= reached
+        moving = ~arrived | reached  # an arrived rollout stays where it reached the goal
+        position = torch.where(moving, new_position, position)
+        heading, time = new_heading, time + config.dt
+    return Rollouts(alive.reshape(n, k, c), arrival.reshape(n, k, c), position.reshape(n, k, c, 2))
+
+
+def viable(position: torch.Tensor, heading: torch.Tensor, start_time: torch.Tensor, world: World,
+           first: torch.Tensor, continuations: torch.Tensor, horizon: int, params: StepParams) -> torch.Tensor:
+    """Whether each candidate first yaw rate has a safe continuation: ``[N, K]`` bool for ``first [N, K]``
+    (arguments: those of :func:`rollouts`)."""
+    return rollouts(position, heading, start_time, world, first, continuations, horizon, params).safe.any(-1)
 
 
 class Lookahead:
@@ -138,6 +160,58 @@ class Lookahead:
         return action, shielded.unsqueeze(-1)
 
 
+class Refiner(Lookahead):
+    """The lookahead as a local planner over the policy (receding-horizon refinement, MPC-style).
+
+    Each decision, the policy's yaw rate and every rate of the fan are flown with each continuation for
+    ``horizon`` decisions (the rollouts of :func:`rollouts`); a rollout costs the path it flew to the goal if it
+    arrived, else ``horizon`` decisions' flight plus the geodesic distance left from where it ends (the field,
+    inflation included), and an unsafe one costs infinity. The rate with the cheapest continuation is flown; the
+    policy's own is kept when it is within ``slack`` metres of that, and when nothing is safe.
+
+    Args:
+        config: the env's config.
+        field: returns the geodesic field of the worlds flown now (``[N|1, X, Y]``, rows as the tensordict's).
+        horizon, fan, continuations: those of :class:`Lookahead` (``fan``: the candidates besides the policy's).
+        slack: metres by which another rate must beat the policy's to replace it.
+    """
+
+    def __init__(self, config: EnvConfig, field: Callable[[], GeodesicField | None], *, horizon: int = 4,
+                 fan: int = 17, continuations: int = 5, slack: float = 0.0) -> None:
+        super().__init__(config, horizon=horizon, fan=fan, continuations=continuations)
+        if not slack >= 0:
+            raise ValueError(f"Refiner(slack={slack}): must be >= 0 m")
+        self.field, self.slack = field, slack
+
+    def __call__(self, td: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
+        """The yaw rate to fly ``[N, 1]`` and whether it replaced ``td["action"]`` ``[N, 1]`` bool."""
+        config = self.config
+        field = self.field()
+        if field is None:
+            raise ValueError("Refiner: the env has no geodesic field to refine on")
+        action = td.get("action")
+        wanted = action.clamp(-config.omega_max, config.omega_max)
+        params, rates, fan = self.constants(action.device)
+        n = wanted.shape[0]
+        candidates = torch.cat([wanted, fan.expand(n, -1).to(wanted.dtype)], dim=1)  # [N, 1 + F]: the policy's first
+        position, heading = td.get("position"), td.get("heading")
+        start_time = td.get("step_count").to(position.dtype) * config.dt
+        world = World.from_tensordict(td.get("world"))
+        flown = rollouts(position, heading, start_time, world, candidates, rates, self.horizon, params)
+        k, c = flown.safe.shape[1:]
+        left = fields.sample(field, flown.position.reshape(n, k * c, 2), cap=config.geodesic.cap).reshape(n, k, c)
+        step = config.speed * config.dt
+        cost = torch.where(flown.arrived > 0, flown.arrived * step, self.horizon * step + left)
+        cost = cost.masked_fill(~flown.safe, torch.inf).amin(-1)  # [N, 1 + F]
+        best = cost.argmin(1, keepdim=True)
+        keep = cost[:, :1] <= cost.gather(1, best) + self.slack  # (all unsafe: inf <= inf, kept)
+        done = td.get("done", None)
+        if done is not None:  # a finished episode's decisions are not flown: nothing to change
+            keep |= done
+        refined = torch.where(keep, action, candidates.gather(1, best).to(action.dtype))
+        return refined, ~keep
+
+
 class Shield(TensorDictModuleBase):
     """``policy`` with a lookahead veto (see the module docstring); writes ``action`` and ``shielded``.
 
@@ -147,9 +221,9 @@ class Shield(TensorDictModuleBase):
     """
 
     def __init__(self, policy: TensorDictModuleBase, config: EnvConfig, *, horizon: int = 4, fan: int = 9,
-                 continuations: int = 5) -> None:
+                 continuations: int = 5, lookahead: Lookahead | None = None) -> None:
         super().__init__()
-        self.lookahead = Lookahead(config, horizon=horizon, fan=fan, continuations=continuations)
+        self.lookahead = lookahead or Lookahead(config, horizon=horizon, fan=fan, continuations=continuations)
         self.policy, self.config = policy, config
         self.in_keys = [*policy.in_keys, *Lookahead.in_keys[1:]]
         self.out_keys = [*policy.out_keys, SHIELDED_KEY]
