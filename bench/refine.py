@@ -92,7 +92,7 @@ def main() -> None:
     parser.add_argument("--no-write", action="store_true")
     args = parser.parse_args()
     settings = modes(args.slacks)
-    runs = sorted(Path(p) for pattern in args.runs for p in glob.glob(pattern))
+    runs = sorted(Path(p) for pattern in args.runs for p in glob.glob(pattern) if Path(p).is_dir())
     if args.runs and not runs:
         raise SystemExit(f"--runs {args.runs}: no run dirs match")
     with tempfile.TemporaryDirectory() as scratch:

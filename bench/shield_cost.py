@@ -1,10 +1,12 @@
-"""What the lookahead shield costs per decision: the shipped generalist (``generalist``) flown with and without it.
+"""What the lookahead shield and the refiner cost per decision: the shipped generalist (``generalist``) flown plain,
+in the shield and in the refiner.
 
     python bench/shield_cost.py [--maps 14_dense 19_trap 00_sparse] [--sizes 1 100] [--repeats 3] [--no-write]
 
 Times ``run_episodes`` (one deterministic episode per UAV, ``--sizes`` UAVs at once) on held-out maps, with the
-plain policy and inside ``uav_rl.planners.shield.Shield``, interleaved, best of ``--repeats``; reports ms per
-decision (the env step included) and the share of decisions the shield changed. Writes docs/PERFORMANCE.md
+plain policy, inside ``uav_rl.planners.shield.Shield`` and inside it with the ``Refiner`` (``refine=true``, its
+default slack), interleaved, best of ``--repeats``; reports ms per decision (the env step included) and the share
+of decisions the shield and the refiner changed. Writes docs/PERFORMANCE.md
 section shield-cost.
 """
 
@@ -36,10 +38,12 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     state = load_checkpoint(resolve_checkpoint("generalist"))  # the section's subject since it was first measured
-    lines = ["### The lookahead shield's cost (the shipped generalist, one deterministic episode per UAV, "
-             f"best of {args.repeats})", "",
-             "| map | UAVs | plain ms / decision | shielded ms / decision | ratio | decisions changed |",
-             "|---|---|---|---|---|---|"]
+    lines = ["### The lookahead shield's and the refiner's cost (the shipped generalist, one deterministic episode per "
+             f"UAV, best of {args.repeats})", "",
+             "| map | UAVs | plain ms / decision | shielded ms / decision | ratio | decisions changed | "
+             "refined ms / decision | ratio | decisions changed |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    ways = {"plain": {"shield": False}, "shielded": {"shield": True}, "refined": {"refine": True}}
     for name in args.maps:
         path = SUITES_DIR / "heldout" / f"{name}.yaml"
         if not path.is_file():
@@ -47,24 +51,27 @@ def main() -> None:
         for size in args.sizes:
             config = build.stored_config(state)
             config.env.map = str(path)
-            best, changed = {False: float("inf"), True: float("inf")}, 0.0
+            best, changed = dict.fromkeys(ways, float("inf")), dict.fromkeys(ways, 0.0)
             for _ in range(args.repeats):
-                for shield in (False, True):
+                for way, flags in ways.items():
                     env, policy = build.policy_for(state, config, num_envs=size, seed=20_000, device=torch.device("cpu"),
-                                                   shield=shield)
+                                                   **flags)
                     start = time.perf_counter()
                     results = run_episodes(env, policy)
                     elapsed = time.perf_counter() - start
                     decisions = max(int(results.steps.max()), 1)  # the batch steps until its slowest UAV is done
-                    best[shield] = min(best[shield], elapsed / decisions * 1e3)
-                    if shield:
-                        changed = results.metrics()["shield_rate"]
-            lines.append(f"| {name} | {size} | {best[False]:.2f} | {best[True]:.2f} | {best[True] / best[False]:.2f}x | "
-                         f"{100 * changed:.2f} % |")
+                    best[way] = min(best[way], elapsed / decisions * 1e3)
+                    changed[way] = results.metrics().get("shield_rate", 0.0)
+            plain = best["plain"]
+            lines.append(f"| {name} | {size} | {plain:.2f} | "
+                         + " | ".join(f"{best[way]:.2f} | {best[way] / plain:.2f}x | {100 * changed[way]:.2f} %"
+                                      for way in ("shielded", "refined")) + " |")
             print(lines[-1], flush=True)
     body = "\n".join(lines) + ("\n\nA decision is one env step of the whole batch with its policy forward; the "
                                "shield checks every running UAV's yaw rate with 5 rollouts of 4 decisions, and "
-                               "searches 9 x 5 more only for the UAVs whose own yaw rate fails.")
+                               "searches 9 x 5 more only for the UAVs whose own yaw rate fails; the refiner flies "
+                               "18 x 5 rollouts of 4 decisions for every running UAV and samples the field where "
+                               "each ends.")
     if not args.no_write:
         write_section("shield-cost", body)
 

@@ -159,3 +159,37 @@ def test_benchmark_and_fly_inside_the_shield(run_dir: Path, tmp_path: Path) -> N
     assert flown.returncode == 0, flown.stderr[-2000:]
     path = json.loads((tmp_path / "fly" / "path.json").read_text())
     assert 0 <= path["shielded"] <= path["steps"] and "changed by the shield" in flown.stdout
+
+
+def test_benchmark_fly_and_evaluate_inside_the_refiner(run_dir: Path, tmp_path: Path) -> None:
+    # The tiny policy observes no field: the refiner marches the fixed map's own.
+    suite = tmp_path / "suite"
+    suite.mkdir()
+    shutil.copy(SUITES_DIR / "heldout" / "00_sparse.yaml", suite)
+    out = tmp_path / "out"
+    result = cli("uav_rl.benchmark", f"checkpoint={run_dir}", f"suite={suite}", "episodes=4", "planner_episodes=0",
+                 "refine=true", "refine_slack=0", f"hydra.run.dir={out}")
+    assert result.returncode == 0, result.stderr[-2000:]
+    report = json.loads((out / "benchmark.json").read_text())
+    (row,) = report["checkpoints"][0]["maps"]
+    assert report["refine"] is True and report["refine_slack"] == 0 and 0 < row["shield_rate"] <= 1
+    flown = cli("uav_rl.fly", "map=simple", "heading=0.5", f"checkpoint={run_dir}", "refine=true",
+                f"hydra.run.dir={tmp_path / 'fly'}")
+    assert flown.returncode == 0, flown.stderr[-2000:]
+    path = json.loads((tmp_path / "fly" / "path.json").read_text())
+    assert 0 <= path["shielded"] <= path["steps"] and "changed by the refiner" in flown.stdout
+    evaluated = cli("uav_rl.evaluate", f"checkpoint={run_dir}", "eval.episodes=2", "refine=true",
+                    f"hydra.run.dir={tmp_path / 'evaluate'}")
+    assert evaluated.returncode == 0, evaluated.stderr[-2000:]
+    metrics = json.loads((tmp_path / "evaluate" / "evaluation.json").read_text())
+    assert metrics["refine_slack"] == 3.0 and "inside the refiner (slack 3 m)" in evaluated.stdout
+    for app, args, message in (
+            ("uav_rl.fly", ["map=simple", "refine=true", "refine_slack=-1"], "error: refine_slack=-1.0: must be"),
+            ("uav_rl.fly", ["map=simple", "refine=true", "shield=false"], "error: shield=False: must be true or null"),
+            ("uav_rl.benchmark", [f"suite={suite}", "refine_slack=nan"], "error: refine_slack=nan: must be"),
+            ("uav_rl.evaluate", ["env=random", "refine=true"], "error: refine=true: map 'random' has no geodesic field")):
+        refused = cli(app, f"checkpoint={run_dir}", *args, f"hydra.run.dir={tmp_path / 'bad'}")
+        assert refused.returncode == 2, refused.stderr
+        lines = refused.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith(message), refused.stderr
+        assert not (tmp_path / "bad" / "evaluation.json").exists()

@@ -1,4 +1,5 @@
-"""The lookahead shield: its viability test by hand, a right decision flown bit for bit, a wall avoided."""
+"""The lookahead shield: its viability test by hand, a right decision flown bit for bit, a wall avoided; the
+refiner: it turns towards the goal, keeps the shield's safety, and replaces only rates it can beat by its slack."""
 
 from __future__ import annotations
 
@@ -8,10 +9,10 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import TransformedEnv
 
-from uav_rl.env import UAVEnv
+from uav_rl.env import UAVEnv, fields
 from uav_rl.env.step import StepParams, World
 from uav_rl.evaluation import run_episodes
-from uav_rl.planners.shield import SHIELDED_KEY, Lookahead, Shield, ShieldedActions, viable
+from uav_rl.planners.shield import SHIELDED_KEY, Lookahead, Refiner, Shield, ShieldedActions, rollouts, viable
 
 
 class Constant(TensorDictModuleBase):
@@ -145,3 +146,78 @@ def test_inside_the_env_the_shields_rate_is_flown_and_the_policys_is_kept() -> N
         vetoed += int(flagged.sum())
         td, twin_td = env.step_mdp(out), twin.step_mdp(twin_out)
     assert vetoed > 0
+
+
+def open_field_env(make_map, heading: float, num_envs: int = 2) -> UAVEnv:
+    """A goal 300 m along +x, no obstacles, the UAV starting at ``heading``; the field marched for the refiner."""
+    env = UAVEnv(make_map(goal=[300.0, 0.0]), num_envs=num_envs, seed=0, initial_heading=heading,
+                 observation="sensor")
+    assert env.layout_source.field is None  # a sensor policy's env marches none...
+    env.layout_source.require_field()  # ...until a planner asks for it
+    return env
+
+
+def test_the_refiner_turns_a_policy_that_flies_away_from_the_goal(make_map) -> None:
+    # Heading +y with the goal along +x: flying straight leaves the bounds; the refiner turns right, to the goal.
+    plain = run_episodes(open_field_env(make_map, heading=1.5708), Constant(0.0))
+    assert not plain.success.any()
+    env = open_field_env(make_map, heading=1.5708)
+    refiner = Refiner(env.config, lambda: env.layout_source.field, slack=0.0)
+    refined = run_episodes(env, Shield(Constant(0.0), env.config, lookahead=refiner))
+    assert refined.success.all()
+    first = torch.stack([rates[0] for rates in refined.yaw_rates])
+    assert (first < 0).all()  # a right (clockwise) turn first
+    # About the bound (300 m) plus the quarter turn it has to fly: far from a detour.
+    assert (refined.path_length < 360).all() and (refined.shielded > 0).all()
+
+
+def test_with_a_large_slack_the_refiner_flies_a_safe_policy_bit_for_bit(make_map) -> None:
+    plain = run_episodes(open_field_env(make_map, heading=0.0), Constant(0.0))
+    env = open_field_env(make_map, heading=0.0)
+    refiner = Refiner(env.config, lambda: env.layout_source.field, slack=1e6)
+    kept = run_episodes(env, Shield(Constant(0.0), env.config, lookahead=refiner))
+    assert plain.success.all() and kept.shielded.tolist() == [0, 0]
+    assert torch.equal(torch.stack(plain.trajectories), torch.stack(kept.trajectories))
+
+
+def test_the_refiner_keeps_the_shields_safety(make_map) -> None:
+    # Even a slack that keeps every safe policy decision cannot keep one that has no way out of the wall.
+    env = UAVEnv(wall_ahead(make_map), num_envs=2, seed=0, initial_heading=0.0, observation="sensor_geodesic")
+    refiner = Refiner(env.config, lambda: env.layout_source.field, slack=1e6)
+    refined = run_episodes(env, Shield(Constant(0.0), env.config, lookahead=refiner))
+    assert not refined.collision.any() and not refined.out_of_bounds.any() and (refined.shielded > 0).all()
+
+
+def test_refined_rates_end_nearer_the_goal_than_the_policys() -> None:
+    # Random layouts with their fields: wherever the refiner replaces a rate, the replacement's best safe
+    # continuation ends at least `slack` m nearer the goal (flight plus the field left) than the policy's.
+    env = UAVEnv("random", num_envs=32, seed=3, observation="sensor_geodesic")
+    policy, slack = Constant(0.3), 3.0
+    refiner = Refiner(env.config, lambda: env.layout_source.field, slack=slack)
+    params, rates, _ = refiner.constants(torch.device("cpu"))
+    td, changed = env.reset(), 0
+    for _ in range(6):
+        td = policy(td)
+        flown, flagged = refiner(td)
+        rows = flagged.squeeze(-1)
+        if rows.any():
+            candidates = torch.cat([td["action"], flown], dim=1)[rows]
+            ahead = rollouts(td["position"][rows], td["heading"][rows], td["step_count"][rows].float() * env.config.dt,
+                             World.from_tensordict(td["world"][rows]), candidates, rates, refiner.horizon, params)
+            field = env.layout_source.field
+            rows_field = field._replace(distance=field.distance[rows], origin=field.origin[rows])
+            left = fields.sample(rows_field, ahead.position.flatten(1, 2), cap=env.config.geodesic.cap).view_as(ahead.safe)
+            step = env.config.speed * env.config.dt
+            cost = torch.where(ahead.arrived > 0, ahead.arrived * step, refiner.horizon * step + left)
+            cost = cost.masked_fill(~ahead.safe, torch.inf).amin(-1)
+            assert (cost[:, 1] + slack < cost[:, 0]).all()
+            changed += int(rows.sum())
+        td = env.step(td.set("action", flown))["next"]
+    assert changed > 0
+    with pytest.raises(ValueError, match="slack"):
+        Refiner(env.config, lambda: None, slack=-1.0)
+
+
+def test_a_random_map_without_a_field_cannot_be_refined() -> None:
+    with pytest.raises(ValueError, match="no geodesic field"):
+        UAVEnv("random", num_envs=2, seed=0, observation="sensor").layout_source.require_field()

@@ -66,7 +66,8 @@ def evaluate_checkpoint(cfg: EvaluateConfig, run_dir: Path) -> dict[str, Any]:
                                   refine=cfg.refine, refine_slack=cfg.refine_slack)
     results = run_episodes(env, actor)
     metrics = {"checkpoint": str(ckpt.resolve_checkpoint(cfg.checkpoint)), "algo": config.algo.name, "env": config.env.map,
-               "seed": config.seed, "frames": state["frames"], **results.metrics()}
+               "seed": config.seed, "frames": state["frames"], **results.metrics(),
+               **({"refine_slack": cfg.refine_slack} if cfg.refine else {})}
     if not env.is_random:
         metrics.update(optimality(env, results, planner=config.eval.planner))
     ckpt.write_json(run_dir / "evaluation.json", metrics)

@@ -159,6 +159,13 @@ def optimality(env: UAVEnv, results: EpisodeResults, *, planner: bool) -> dict[s
     return out
 
 
+def flown_inside(metrics: dict[str, Any]) -> str:
+    """What the policy of ``metrics`` was flown inside: the lookahead shield, or the refiner (with its slack)."""
+    if "refine_slack" in metrics:
+        return f"refiner (slack {metrics['refine_slack']:g} m)"
+    return "lookahead shield"
+
+
 def markdown_metrics(metrics: dict[str, Any]) -> str:
     """A Table-2-style markdown table of one evaluation."""
     def fmt(value: Any, digits: int = 2) -> str:
@@ -179,6 +186,6 @@ def markdown_metrics(metrics: dict[str, Any]) -> str:
            f"{fmt(metrics['path_ratio_lower_bound'], 3)}"] if "path_length_lower_bound" in metrics else []),
         *([f"path / hybrid A* from the same heading: {fmt(metrics['path_ratio_planner'], 3)} "
            f"({metrics['planner_failures']} plans failed)"] if "path_ratio_planner" in metrics else []),
-        *([f"inside the lookahead shield: it changed {100 * metrics['shield_rate']:.2f} % of the decisions"]
+        *([f"inside the {flown_inside(metrics)}: it changed {100 * metrics['shield_rate']:.2f} % of the decisions"]
           if "shield_rate" in metrics else []),
     ])
