@@ -91,6 +91,7 @@ def main() -> None:
     parser.add_argument("--section", default="refine")
     parser.add_argument("--no-write", action="store_true")
     args = parser.parse_args()
+    torch.set_num_threads(1)  # (each flying process sets its own too)
     settings = modes(args.slacks)
     runs = sorted(Path(p) for pattern in args.runs for p in glob.glob(pattern) if Path(p).is_dir())
     if args.runs and not runs:

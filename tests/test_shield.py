@@ -12,7 +12,7 @@ from torchrl.envs import TransformedEnv
 from uav_rl.env import UAVEnv, fields
 from uav_rl.env.step import StepParams, World
 from uav_rl.evaluation import run_episodes
-from uav_rl.planners.shield import SHIELDED_KEY, Lookahead, Refiner, Shield, ShieldedActions, rollouts, viable
+from uav_rl.planners.shield import REFINE_FIELD, SHIELDED_KEY, Lookahead, Refiner, Shield, ShieldedActions, rollouts, viable
 
 
 class Constant(TensorDictModuleBase):
@@ -149,12 +149,18 @@ def test_inside_the_env_the_shields_rate_is_flown_and_the_policys_is_kept() -> N
 
 
 def open_field_env(make_map, heading: float, num_envs: int = 2) -> UAVEnv:
-    """A goal 300 m along +x, no obstacles, the UAV starting at ``heading``; the field marched for the refiner."""
+    """A goal 300 m along +x, no obstacles, the UAV starting at ``heading``; a sensor policy's env (no field)."""
     env = UAVEnv(make_map(goal=[300.0, 0.0]), num_envs=num_envs, seed=0, initial_heading=heading,
                  observation="sensor")
-    assert env.layout_source.field is None  # a sensor policy's env marches none...
-    env.layout_source.require_field()  # ...until a planner asks for it
+    assert env.layout_source.field is None
     return env
+
+
+def refiner_of(env: UAVEnv, slack: float) -> Refiner:
+    """The refiner over the fixed map of ``env``, on the field it plans on (as ``fly refine=true`` builds it)."""
+    field = env.layout_source.planning_field(REFINE_FIELD)
+    assert field.resolution == REFINE_FIELD.resolution
+    return Refiner(env.config, lambda: field, slack=slack)
 
 
 def test_the_refiner_turns_a_policy_that_flies_away_from_the_goal(make_map) -> None:
@@ -162,8 +168,7 @@ def test_the_refiner_turns_a_policy_that_flies_away_from_the_goal(make_map) -> N
     plain = run_episodes(open_field_env(make_map, heading=1.5708), Constant(0.0))
     assert not plain.success.any()
     env = open_field_env(make_map, heading=1.5708)
-    refiner = Refiner(env.config, lambda: env.layout_source.field, slack=0.0)
-    refined = run_episodes(env, Shield(Constant(0.0), env.config, lookahead=refiner))
+    refined = run_episodes(env, Shield(Constant(0.0), env.config, lookahead=refiner_of(env, slack=0.0)))
     assert refined.success.all()
     first = torch.stack([rates[0] for rates in refined.yaw_rates])
     assert (first < 0).all()  # a right (clockwise) turn first
@@ -174,17 +179,15 @@ def test_the_refiner_turns_a_policy_that_flies_away_from_the_goal(make_map) -> N
 def test_with_a_large_slack_the_refiner_flies_a_safe_policy_bit_for_bit(make_map) -> None:
     plain = run_episodes(open_field_env(make_map, heading=0.0), Constant(0.0))
     env = open_field_env(make_map, heading=0.0)
-    refiner = Refiner(env.config, lambda: env.layout_source.field, slack=1e6)
-    kept = run_episodes(env, Shield(Constant(0.0), env.config, lookahead=refiner))
+    kept = run_episodes(env, Shield(Constant(0.0), env.config, lookahead=refiner_of(env, slack=1e6)))
     assert plain.success.all() and kept.shielded.tolist() == [0, 0]
     assert torch.equal(torch.stack(plain.trajectories), torch.stack(kept.trajectories))
 
 
 def test_the_refiner_keeps_the_shields_safety(make_map) -> None:
     # Even a slack that keeps every safe policy decision cannot keep one that has no way out of the wall.
-    env = UAVEnv(wall_ahead(make_map), num_envs=2, seed=0, initial_heading=0.0, observation="sensor_geodesic")
-    refiner = Refiner(env.config, lambda: env.layout_source.field, slack=1e6)
-    refined = run_episodes(env, Shield(Constant(0.0), env.config, lookahead=refiner))
+    env = UAVEnv(wall_ahead(make_map), num_envs=2, seed=0, initial_heading=0.0, observation="sensor")
+    refined = run_episodes(env, Shield(Constant(0.0), env.config, lookahead=refiner_of(env, slack=1e6)))
     assert not refined.collision.any() and not refined.out_of_bounds.any() and (refined.shielded > 0).all()
 
 
@@ -220,4 +223,6 @@ def test_refined_rates_end_nearer_the_goal_than_the_policys() -> None:
 
 def test_a_random_map_without_a_field_cannot_be_refined() -> None:
     with pytest.raises(ValueError, match="no geodesic field"):
-        UAVEnv("random", num_envs=2, seed=0, observation="sensor").layout_source.require_field()
+        UAVEnv("random", num_envs=2, seed=0, observation="sensor").layout_source.planning_field(REFINE_FIELD)
+    pool = UAVEnv("random", num_envs=2, seed=0, observation="sensor_geodesic").layout_source
+    assert pool.planning_field(REFINE_FIELD) is pool.field  # a pool plans on its own, kept current

@@ -29,7 +29,7 @@ from uav_rl.collectors import WORKER_SEED_STRIDE, Rollouts
 from uav_rl.config import AlgoConfig, ConfigError, TrainConfig, upgrade_stored_config
 from uav_rl.env import UAVEnv
 from uav_rl.models import build_actor, build_critic, critic_width
-from uav_rl.planners.shield import Refiner, Shield, ShieldedActions
+from uav_rl.planners.shield import REFINE_FIELD, Refiner, Shield, ShieldedActions
 
 __all__ = [
     "build_actor",
@@ -83,7 +83,7 @@ def policy_for(state: dict[str, Any], config: TrainConfig, *, num_envs: int, see
     """The env of ``config`` (``num_envs`` UAVs) and the checkpoint's actor, loaded into the network it fits;
     ``shield``: wrapped in the lookahead :class:`~uav_rl.planners.shield.Shield` (None: if it was trained inside
     one, ``config.shield``); ``refine``: in the :class:`~uav_rl.planners.shield.Refiner` instead, with its
-    ``slack`` (m), on the env's geodesic field (a fixed map's is marched if the policy does not observe one).
+    ``slack`` (m), on a fixed map's field marched with ``REFINE_FIELD``, or a random pool's own.
 
     Raises:
         ConfigError: the map's observation does not fit the actor (the message names both sizes).
@@ -101,12 +101,13 @@ def policy_for(state: dict[str, Any], config: TrainConfig, *, num_envs: int, see
             "the map's obstacle count; fly it on a map with the same counts or train with env.observation=sensor"
         ) from None
     if refine:
+        source = env.layout_source
         try:
-            env.layout_source.require_field()
+            planned = source.planning_field(REFINE_FIELD)
         except ValueError as error:
             raise ConfigError(f"refine=true: {error}") from None
-        source = env.layout_source
-        return env, Shield(actor, env.config, lookahead=Refiner(env.config, lambda: source.field, slack=refine_slack))
+        field = (lambda: source.field) if source.is_random else (lambda: planned)  # a pool's field changes in place
+        return env, Shield(actor, env.config, lookahead=Refiner(env.config, field, slack=refine_slack))
     return env, Shield(actor, env.config) if (config.shield if shield is None else shield) else actor
 
 

@@ -242,8 +242,9 @@ class EvaluateConfig:
     refine: bool = False
     """Fly inside the lookahead as a local planner (``uav_rl.planners.shield.Refiner``): each decision the policy's
     yaw rate and 17 others are flown ahead 4 decisions, and the one whose safe continuation ends nearest the goal on
-    the geodesic field is flown (the policy's, unless another is ``refine_slack`` m better). Keeps the shield's
-    safety; ~20x its rollouts. Not learned: off by default, and policies are compared without it."""
+    a geodesic field (a fixed map's on 2.5 m cells; a random pool's own) is flown: the policy's, unless another is
+    ``refine_slack`` m better. Keeps the shield's safety; ~20x its rollouts. Not learned: off by default, and
+    policies are compared without it."""
     refine_slack: float = 3.0
     """With ``refine``: metres by which another yaw rate's lookahead must beat the policy's to replace it (0: the
     planner alone decides; larger: the policy flies more of its own decisions)."""
@@ -275,8 +276,9 @@ class BenchmarkConfig:
     refine: bool = False
     """Fly inside the lookahead as a local planner (``uav_rl.planners.shield.Refiner``): each decision the policy's
     yaw rate and 17 others are flown ahead 4 decisions, and the one whose safe continuation ends nearest the goal on
-    the geodesic field is flown (the policy's, unless another is ``refine_slack`` m better). Keeps the shield's
-    safety; ~20x its rollouts. Not learned: off by default, and policies are compared without it."""
+    a geodesic field (a fixed map's on 2.5 m cells; a random pool's own) is flown: the policy's, unless another is
+    ``refine_slack`` m better. Keeps the shield's safety; ~20x its rollouts. Not learned: off by default, and
+    policies are compared without it."""
     refine_slack: float = 3.0
     """With ``refine``: metres by which another yaw rate's lookahead must beat the policy's to replace it (0: the
     planner alone decides; larger: the policy flies more of its own decisions)."""
@@ -300,8 +302,9 @@ class FlyConfig:
     refine: bool = False
     """Fly inside the lookahead as a local planner (``uav_rl.planners.shield.Refiner``): each decision the policy's
     yaw rate and 17 others are flown ahead 4 decisions, and the one whose safe continuation ends nearest the goal on
-    the geodesic field is flown (the policy's, unless another is ``refine_slack`` m better). Keeps the shield's
-    safety; ~20x its rollouts. Not learned: off by default, and policies are compared without it."""
+    a geodesic field (a fixed map's on 2.5 m cells; a random pool's own) is flown: the policy's, unless another is
+    ``refine_slack`` m better. Keeps the shield's safety; ~20x its rollouts. Not learned: off by default, and
+    policies are compared without it."""
     refine_slack: float = 3.0
     """With ``refine``: metres by which another yaw rate's lookahead must beat the policy's to replace it (0: the
     planner alone decides; larger: the policy flies more of its own decisions)."""

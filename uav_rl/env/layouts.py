@@ -160,11 +160,13 @@ class LayoutSource:
     def reseed(self) -> None:
         """Forget what the previous seed generated (a new seed draws a new sequence of worlds)."""
 
-    def require_field(self) -> GeodesicField:
-        """The geodesic field of the worlds flown now, for a planner that needs one (``field`` stays current).
+    def planning_field(self, geodesic: GeodesicConfig) -> GeodesicField:
+        """A geodesic field of the worlds flown now for a planner (the refiner): random maps give their own
+        (``field``, kept current as layouts change, whatever its settings); a fixed map marches one with
+        ``geodesic`` (see :class:`FixedLayout`).
 
         Raises:
-            ValueError: the source marches no field and cannot make one.
+            ValueError: random layouts whose fields are not marched.
         """
         if self.field is None:
             raise ValueError(f"map {self.spec.name!r} has no geodesic field: its random layouts are marched only "
@@ -210,12 +212,10 @@ class FixedLayout(LayoutSource):
     def layout(self, index: int) -> MapSpec:
         return self.spec
 
-    def require_field(self) -> GeodesicField:
-        """The field (marched now, with the env's ``geodesic`` settings, if the policy does not use one)."""
-        if self.field is None:
-            world = World.from_tensordict(self._world)
-            self.field = self._field_of(world.goal, world.circles, world.rectangles)
-        return self.field
+    def planning_field(self, geodesic: GeodesicConfig) -> GeodesicField:
+        """The map's field marched with ``geodesic`` (the planner's settings, not necessarily the policy's)."""
+        world = World.from_tensordict(self._world)
+        return geodesic_field(world.circles, world.rectangles, world.goal, self.goal_radius, self.bounds, geodesic)
 
 
 class Curriculum:

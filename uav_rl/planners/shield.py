@@ -14,6 +14,9 @@ Each decision of each UAV whose episode is running costs ``continuations`` rollo
 fails the test cost ``fan x continuations`` more. Ties between two passing yaw rates go to the lower (rightward)
 one. Rollouts ignore the step limit: in the last decisions before a timeout a rate can be vetoed that the env
 would not have punished.
+
+:class:`Refiner` uses the same rollouts as a local planner over the policy (``refine=true``): it flies the rate
+whose safe continuation ends nearest the goal on a geodesic field, unless the policy's own is within a slack of it.
 """
 
 from __future__ import annotations
@@ -28,13 +31,16 @@ from torchrl.data import Categorical, Composite
 from torchrl.envs import Transform
 
 from uav_rl.env import fields
-from uav_rl.env.config import EnvConfig
+from uav_rl.env.config import EnvConfig, GeodesicConfig
 from uav_rl.env.dynamics import integrate
 from uav_rl.env.fields import GeodesicField
 from uav_rl.env.moving import MovingTensors
 from uav_rl.env.step import StepParams, World, swept_events
 
 SHIELDED_KEY = "shielded"  # [N, 1] bool: the shield replaced the policy's yaw rate this decision
+# The field the refiner plans on over a fixed map, whatever field (if any) the policy observes: 2.5 m cells and a
+# light margin, the front at a quarter speed within 2.5 m of an obstacle (docs/RESULTS.md, "The refiner").
+REFINE_FIELD = GeodesicConfig(resolution=2.5, inflation=2.5, inflation_speed=0.25)
 
 
 def _map_world(world: World, fn: Callable[[torch.Tensor], torch.Tensor]) -> World:
@@ -171,13 +177,14 @@ class Refiner(Lookahead):
 
     Args:
         config: the env's config.
-        field: returns the geodesic field of the worlds flown now (``[N|1, X, Y]``, rows as the tensordict's).
+        field: returns the geodesic field of the worlds flown now (``[N|1, X, Y]``, rows as the tensordict's;
+            ``uav_rl.build.policy_for`` gives a fixed map's marched with :data:`REFINE_FIELD`, or a pool's own).
         horizon, fan, continuations: those of :class:`Lookahead` (``fan``: the candidates besides the policy's).
         slack: metres by which another rate must beat the policy's to replace it.
     """
 
     def __init__(self, config: EnvConfig, field: Callable[[], GeodesicField | None], *, horizon: int = 4,
-                 fan: int = 17, continuations: int = 5, slack: float = 0.0) -> None:
+                 fan: int = 17, continuations: int = 5, slack: float = 3.0) -> None:
         super().__init__(config, horizon=horizon, fan=fan, continuations=continuations)
         if not slack >= 0:
             raise ValueError(f"Refiner(slack={slack}): must be >= 0 m")
