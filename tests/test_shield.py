@@ -12,7 +12,16 @@ from torchrl.envs import TransformedEnv
 from uav_rl.env import UAVEnv, fields
 from uav_rl.env.step import StepParams, World
 from uav_rl.evaluation import run_episodes
-from uav_rl.planners.shield import REFINE_FIELD, SHIELDED_KEY, Lookahead, Refiner, Shield, ShieldedActions, rollouts, viable
+from uav_rl.planners.shield import (
+    REFINE_FIELD,
+    SHIELDED_KEY,
+    Lookahead,
+    Refiner,
+    Shield,
+    ShieldedActions,
+    rollouts,
+    viable,
+)
 
 
 class Constant(TensorDictModuleBase):
