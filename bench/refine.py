@@ -124,7 +124,8 @@ def main() -> None:
         for run in runs:
             for label, mean in results[(str(run), run_suites[run])]:
                 by_map[(Path(run_suites[run]).name, label)].append(mean)
-        for (name, label), means in sorted(by_map.items(), key=lambda item: (item[0][0], [m for m, _ in settings].index(item[0][1]))):
+        order = [label for label, _ in settings]
+        for (name, label), means in sorted(by_map.items(), key=lambda item: (item[0][0], order.index(item[0][1]))):
             average = {key: _mean([m[key] for m in means]) for key in ("success_rate", "path_ratio_lower_bound",
                                                                       "path_ratio_planner", "spl", "shield_rate")}
             ratios = [m["path_ratio_planner"] for m in means if m["path_ratio_planner"] is not None]

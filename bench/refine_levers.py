@@ -5,7 +5,8 @@
                                   [--jobs 2] [--section refine-levers] [--no-write]
 
 Each variant is the default refiner (``uav_rl.planners.shield.Refiner`` on ``REFINE_FIELD``) with one argument
-changed: ``horizon``, ``fan`` or ``continuations`` (its constructor's), or ``field=resolution:inflation:speed``
+changed: ``horizon``, ``margin``, ``fan`` or ``continuations`` (its constructor's), or
+``field=resolution:inflation:speed``
 (the field it plans on over a fixed map, ``env.geodesic.*`` meaning). ``default`` is the refiner as shipped and
 ``policy_field`` plans on the field the policy's env marches (its ``env.geodesic``). Flights are
 ``uav_rl.benchmark``'s (100 episodes per map, the first 4 successful ones against hybrid A*). Writes
@@ -34,18 +35,18 @@ from uav_rl.config import BenchmarkConfig
 from uav_rl.env import layouts
 from uav_rl.planners import shield
 
-DEFAULT_VARIANTS = ["default", "horizon=3", "horizon=5", "horizon=6", "fan=33", "continuations=9",
-                    "field=5:5:0.25", "policy_field"]
+DEFAULT_VARIANTS = ["default", "margin=0", "horizon=3", "horizon=5", "fan=33", "continuations=9", "field=5:5:0.25",
+                    "policy_field"]
 
 
 def parse_variant(variant: str) -> tuple[str, str]:
     """``variant`` as (key, value); refused with one line unless it is one the module docstring names."""
     key, _, value = variant.partition("=")
-    ok = (variant in ("default", "policy_field") or (key in ("horizon", "fan", "continuations") and value.isdigit())
-          or key == "field")
+    ok = (variant in ("default", "policy_field") or key == "field"
+          or (key in ("horizon", "margin", "fan", "continuations") and value.isdigit()))
     if not ok:
-        raise SystemExit(f"--variants {variant!r}: expected default, policy_field, horizon=N, fan=N, continuations=N "
-                         "or field=resolution:inflation:speed")
+        raise SystemExit(f"--variants {variant!r}: expected default, policy_field, horizon=N, margin=N, fan=N, "
+                         "continuations=N or field=resolution:inflation:speed")
     if key == "field":
         parse_field(value)
     return key, value
@@ -100,8 +101,8 @@ def main() -> None:
         lines.append(f"| {variant} | {100 * m['success_rate']:.2f} | {m['maps_at_97_5']} / {m['maps']} | "
                      f"{m['path_ratio_lower_bound']:.3f} | {m['path_ratio_planner']:.3f} | {m['spl']:.3f} | "
                      f"{100 * m['shield_rate']:.1f} % |")
-    lines += ["", "default: horizon 4, fan 17 (+ the policy's rate), continuations 5, the field on 2.5 m cells with a "
-              "2.5 m margin at front speed 0.25 (`REFINE_FIELD`); policy_field: the field of the policy's own env "
+    lines += ["", "default: horizon 4 (+ a margin of 1 decision for safety), fan 17 (+ the policy's rate), "
+              "continuations 5, the field on 2.5 m cells with a 2.5 m margin at front speed 0.25 (`REFINE_FIELD`); policy_field: the field of the policy's own env "
               "settings; path / hybrid A* over the first 4 successful episodes of each map."]
     body = "\n".join(lines)
     print(body)

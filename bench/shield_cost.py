@@ -70,8 +70,8 @@ def main() -> None:
     body = "\n".join(lines) + ("\n\nA decision is one env step of the whole batch with its policy forward; the "
                                "shield checks every running UAV's yaw rate with 5 rollouts of 4 decisions, and "
                                "searches 9 x 5 more only for the UAVs whose own yaw rate fails; the refiner flies "
-                               "18 x 5 rollouts of 4 decisions for every running UAV and samples the field where "
-                               "each ends.")
+                               "18 x 5 rollouts of 5 decisions for every running UAV and samples the field after "
+                               "4 of them.")
     if not args.no_write:
         write_section("shield-cost", body)
 

@@ -187,7 +187,8 @@ def test_benchmark_fly_and_evaluate_inside_the_refiner(run_dir: Path, tmp_path: 
             ("uav_rl.fly", ["map=simple", "refine=true", "refine_slack=-1"], "error: refine_slack=-1.0: must be"),
             ("uav_rl.fly", ["map=simple", "refine=true", "shield=false"], "error: shield=False: must be true or null"),
             ("uav_rl.benchmark", [f"suite={suite}", "refine_slack=nan"], "error: refine_slack=nan: must be"),
-            ("uav_rl.evaluate", ["env=random", "refine=true"], "error: refine=true: map 'random' has no geodesic field")):
+            ("uav_rl.evaluate", ["env=random", "refine=true"],
+             "error: refine=true: map 'random' has no geodesic field")):
         refused = cli(app, f"checkpoint={run_dir}", *args, f"hydra.run.dir={tmp_path / 'bad'}")
         assert refused.returncode == 2, refused.stderr
         lines = refused.stderr.strip().splitlines()

@@ -202,7 +202,8 @@ def test_the_refiner_keeps_the_shields_safety(make_map) -> None:
 
 def test_refined_rates_end_nearer_the_goal_than_the_policys() -> None:
     # Random layouts with their fields: wherever the refiner replaces a rate, the replacement's best safe
-    # continuation ends at least `slack` m nearer the goal (flight plus the field left) than the policy's.
+    # continuation ends at least `slack` m nearer the goal (flight plus the field left) than the policy's
+    # (safe: over horizon + margin decisions; the cost: after horizon).
     env = UAVEnv("random", num_envs=32, seed=3, observation="sensor_geodesic")
     policy, slack = Constant(0.3), 3.0
     refiner = Refiner(env.config, lambda: env.layout_source.field, slack=slack)
@@ -215,12 +216,15 @@ def test_refined_rates_end_nearer_the_goal_than_the_policys() -> None:
         if rows.any():
             candidates = torch.cat([td["action"], flown], dim=1)[rows]
             ahead = rollouts(td["position"][rows], td["heading"][rows], td["step_count"][rows].float() * env.config.dt,
-                             World.from_tensordict(td["world"][rows]), candidates, rates, refiner.horizon, params)
+                             World.from_tensordict(td["world"][rows]), candidates, rates,
+                             refiner.horizon + refiner.margin, params, record=refiner.horizon)
             field = env.layout_source.field
             rows_field = field._replace(distance=field.distance[rows], origin=field.origin[rows])
-            left = fields.sample(rows_field, ahead.position.flatten(1, 2), cap=env.config.geodesic.cap).view_as(ahead.safe)
+            cap = env.config.geodesic.cap
+            left = fields.sample(rows_field, ahead.position.flatten(1, 2), cap=cap).view_as(ahead.safe)
             step = env.config.speed * env.config.dt
-            cost = torch.where(ahead.arrived > 0, ahead.arrived * step, refiner.horizon * step + left)
+            in_time = (ahead.arrived > 0) & (ahead.arrived <= refiner.horizon)
+            cost = torch.where(in_time, ahead.arrived * step, refiner.horizon * step + left)
             cost = cost.masked_fill(~ahead.safe, torch.inf).amin(-1)
             assert (cost[:, 1] + slack < cost[:, 0]).all()
             changed += int(rows.sum())

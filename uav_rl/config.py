@@ -241,10 +241,10 @@ class EvaluateConfig:
     checkpoint was trained (inside the shield if its training config has ``shield=true``)."""
     refine: bool = False
     """Fly inside the lookahead as a local planner (``uav_rl.planners.shield.Refiner``): each decision the policy's
-    yaw rate and 17 others are flown ahead 4 decisions, and the one whose safe continuation ends nearest the goal on
-    a geodesic field (a fixed map's on 2.5 m cells; a random pool's own) is flown: the policy's, unless another is
-    ``refine_slack`` m better. Keeps the shield's safety; ~20x its rollouts. Not learned: off by default, and
-    policies are compared without it."""
+    yaw rate and 17 others are flown ahead (5 decisions for safety), and the one whose safe continuation is nearest
+    the goal after 4 on a geodesic field (a fixed map's on 2.5 m cells; a random pool's own) is flown: the
+    policy's, unless another is ``refine_slack`` m better; where none is safe, the shield decides. Not learned: off
+    by default, and policies are compared without it."""
     refine_slack: float = 3.0
     """With ``refine``: metres by which another yaw rate's lookahead must beat the policy's to replace it (0: the
     planner alone decides; larger: the policy flies more of its own decisions)."""
@@ -275,10 +275,10 @@ class BenchmarkConfig:
     as it was trained (inside the shield if its training config has ``shield=true``)."""
     refine: bool = False
     """Fly inside the lookahead as a local planner (``uav_rl.planners.shield.Refiner``): each decision the policy's
-    yaw rate and 17 others are flown ahead 4 decisions, and the one whose safe continuation ends nearest the goal on
-    a geodesic field (a fixed map's on 2.5 m cells; a random pool's own) is flown: the policy's, unless another is
-    ``refine_slack`` m better. Keeps the shield's safety; ~20x its rollouts. Not learned: off by default, and
-    policies are compared without it."""
+    yaw rate and 17 others are flown ahead (5 decisions for safety), and the one whose safe continuation is nearest
+    the goal after 4 on a geodesic field (a fixed map's on 2.5 m cells; a random pool's own) is flown: the
+    policy's, unless another is ``refine_slack`` m better; where none is safe, the shield decides. Not learned: off
+    by default, and policies are compared without it."""
     refine_slack: float = 3.0
     """With ``refine``: metres by which another yaw rate's lookahead must beat the policy's to replace it (0: the
     planner alone decides; larger: the policy flies more of its own decisions)."""
@@ -301,10 +301,10 @@ class FlyConfig:
     changed. null: as the checkpoint was trained (inside the shield if its training config has ``shield=true``)."""
     refine: bool = False
     """Fly inside the lookahead as a local planner (``uav_rl.planners.shield.Refiner``): each decision the policy's
-    yaw rate and 17 others are flown ahead 4 decisions, and the one whose safe continuation ends nearest the goal on
-    a geodesic field (a fixed map's on 2.5 m cells; a random pool's own) is flown: the policy's, unless another is
-    ``refine_slack`` m better. Keeps the shield's safety; ~20x its rollouts. Not learned: off by default, and
-    policies are compared without it."""
+    yaw rate and 17 others are flown ahead (5 decisions for safety), and the one whose safe continuation is nearest
+    the goal after 4 on a geodesic field (a fixed map's on 2.5 m cells; a random pool's own) is flown: the
+    policy's, unless another is ``refine_slack`` m better; where none is safe, the shield decides. Not learned: off
+    by default, and policies are compared without it."""
     refine_slack: float = 3.0
     """With ``refine``: metres by which another yaw rate's lookahead must beat the policy's to replace it (0: the
     planner alone decides; larger: the policy flies more of its own decisions)."""

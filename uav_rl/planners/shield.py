@@ -64,12 +64,16 @@ class Rollouts(NamedTuple):
 
 
 def rollouts(position: torch.Tensor, heading: torch.Tensor, start_time: torch.Tensor, world: World,
-             first: torch.Tensor, continuations: torch.Tensor, horizon: int, params: StepParams) -> Rollouts:
+             first: torch.Tensor, continuations: torch.Tensor, horizon: int, params: StepParams, *,
+             record: int | None = None) -> Rollouts:
     """Fly each candidate first yaw rate ``first [N, K]`` for one decision, then each constant yaw rate of
     ``continuations [C]`` for ``horizon - 1``, with the env's own swept test.
 
     ``position [N, 2]``, ``heading [N, 1]``, ``start_time [N, 1]`` s: the UAVs now; ``world``: theirs.
+    ``record``: the decision after which ``Rollouts.position`` is taken (default ``horizon``; safety is always
+    over all ``horizon``).
     """
+    record = horizon if record is None else record
     config = params.config
     n, k = first.shape
     c = continuations.shape[0]
@@ -96,7 +100,9 @@ def rollouts(position: torch.Tensor, heading: torch.Tensor, start_time: torch.Te
         moving = ~arrived | reached  # an arrived rollout stays where it reached the goal
         position = torch.where(moving, new_position, position)
         heading, time = new_heading, time + config.dt
-    return Rollouts(alive.reshape(n, k, c), arrival.reshape(n, k, c), position.reshape(n, k, c, 2))
+        if decision + 1 == record:
+            recorded = position
+    return Rollouts(alive.reshape(n, k, c), arrival.reshape(n, k, c), recorded.reshape(n, k, c, 2))
 
 
 def viable(position: torch.Tensor, heading: torch.Tensor, start_time: torch.Tensor, world: World,
@@ -170,10 +176,13 @@ class Refiner(Lookahead):
     """The lookahead as a local planner over the policy (receding-horizon refinement, MPC-style).
 
     Each decision, the policy's yaw rate and every rate of the fan are flown with each continuation for
-    ``horizon`` decisions (the rollouts of :func:`rollouts`); a rollout costs the path it flew to the goal if it
-    arrived, else ``horizon`` decisions' flight plus the geodesic distance left from where it ends (the field,
-    inflation included), and an unsafe one costs infinity. The rate with the cheapest continuation is flown; the
-    policy's own is kept when it is within ``slack`` metres of that, and when nothing is safe.
+    ``horizon + margin`` decisions (the rollouts of :func:`rollouts`); a rollout costs the path it flew to the goal
+    if it arrived within ``horizon`` decisions, else ``horizon`` decisions' flight plus the geodesic distance left
+    from where it was then (the field, inflation included), and one that hits anything before its last decision
+    costs infinity. The rate with the cheapest continuation is flown; the policy's own is kept when it is within
+    ``slack`` metres of that. The ``margin`` decisions flown beyond the cost keep the refiner from choosing a rate
+    whose safe continuation ends where the next decision has none (it flies closer to obstacles than a policy does);
+    where no rate passes, the shield (:class:`Lookahead`) decides.
 
     Args:
         config: the env's config.
@@ -181,14 +190,15 @@ class Refiner(Lookahead):
             ``uav_rl.build.policy_for`` gives a fixed map's marched with :data:`REFINE_FIELD`, or a pool's own).
         horizon, fan, continuations: those of :class:`Lookahead` (``fan``: the candidates besides the policy's).
         slack: metres by which another rate must beat the policy's to replace it.
+        margin: decisions flown beyond ``horizon`` for the safety test only.
     """
 
     def __init__(self, config: EnvConfig, field: Callable[[], GeodesicField | None], *, horizon: int = 4,
-                 fan: int = 17, continuations: int = 5, slack: float = 3.0) -> None:
+                 fan: int = 17, continuations: int = 5, slack: float = 3.0, margin: int = 1) -> None:
         super().__init__(config, horizon=horizon, fan=fan, continuations=continuations)
-        if not slack >= 0:
-            raise ValueError(f"Refiner(slack={slack}): must be >= 0 m")
-        self.field, self.slack = field, slack
+        if not slack >= 0 or margin < 0:
+            raise ValueError(f"Refiner(slack={slack}, margin={margin}): needs slack >= 0 m and margin >= 0")
+        self.field, self.slack, self.margin = field, slack, margin
 
     def __call__(self, td: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
         """The yaw rate to fly ``[N, 1]`` and whether it replaced ``td["action"]`` ``[N, 1]`` bool."""
@@ -204,11 +214,13 @@ class Refiner(Lookahead):
         position, heading = td.get("position"), td.get("heading")
         start_time = td.get("step_count").to(position.dtype) * config.dt
         world = World.from_tensordict(td.get("world"))
-        flown = rollouts(position, heading, start_time, world, candidates, rates, self.horizon, params)
+        flown = rollouts(position, heading, start_time, world, candidates, rates, self.horizon + self.margin, params,
+                         record=self.horizon)
         k, c = flown.safe.shape[1:]
         left = fields.sample(field, flown.position.reshape(n, k * c, 2), cap=config.geodesic.cap).reshape(n, k, c)
         step = config.speed * config.dt
-        cost = torch.where(flown.arrived > 0, flown.arrived * step, self.horizon * step + left)
+        arrived = (flown.arrived > 0) & (flown.arrived <= self.horizon)
+        cost = torch.where(arrived, flown.arrived * step, self.horizon * step + left)
         cost = cost.masked_fill(~flown.safe, torch.inf).amin(-1)  # [N, 1 + F]
         best = cost.argmin(1, keepdim=True)
         keep = cost[:, :1] <= cost.gather(1, best) + self.slack  # (all unsafe: inf <= inf, kept)
@@ -216,6 +228,13 @@ class Refiner(Lookahead):
         if done is not None:  # a finished episode's decisions are not flown: nothing to change
             keep |= done
         refined = torch.where(keep, action, candidates.gather(1, best).to(action.dtype))
+        stuck = torch.isinf(cost).all(1, keepdim=True)
+        if done is not None:
+            stuck &= ~done
+        if bool(stuck.any()):  # nothing passes the longer test: the shield's own, over ``horizon`` decisions
+            shielded, vetoed = super().__call__(td)
+            refined = torch.where(stuck, shielded, refined)
+            keep = torch.where(stuck, ~vetoed, keep)
         return refined, ~keep
 
 
