@@ -141,10 +141,16 @@ def test_fly_writes_its_path_and_refuses_bad_input(run_dir: Path, tmp_path: Path
         assert not (tmp_path / "bad").exists()
 
 
-def test_benchmark_and_fly_inside_the_shield(run_dir: Path, tmp_path: Path) -> None:
+def one_map_suite(tmp_path: Path) -> Path:
+    """A suite folder holding the held-out suite's 00_sparse alone."""
     suite = tmp_path / "suite"
     suite.mkdir()
     shutil.copy(SUITES_DIR / "heldout" / "00_sparse.yaml", suite)
+    return suite
+
+
+def test_benchmark_and_fly_inside_the_shield(run_dir: Path, tmp_path: Path) -> None:
+    suite = one_map_suite(tmp_path)
     out = tmp_path / "out"
     result = cli("uav_rl.benchmark", f"checkpoint={run_dir}", f"suite={suite}", "episodes=4", "planner_episodes=0",
                  "shield=true", f"hydra.run.dir={out}")
@@ -163,9 +169,7 @@ def test_benchmark_and_fly_inside_the_shield(run_dir: Path, tmp_path: Path) -> N
 
 def test_benchmark_fly_and_evaluate_inside_the_refiner(run_dir: Path, tmp_path: Path) -> None:
     # The tiny policy observes no field: the refiner marches the fixed map's own.
-    suite = tmp_path / "suite"
-    suite.mkdir()
-    shutil.copy(SUITES_DIR / "heldout" / "00_sparse.yaml", suite)
+    suite = one_map_suite(tmp_path)
     out = tmp_path / "out"
     result = cli("uav_rl.benchmark", f"checkpoint={run_dir}", f"suite={suite}", "episodes=4", "planner_episodes=0",
                  "refine=true", "refine_slack=0", f"hydra.run.dir={out}")

@@ -226,7 +226,22 @@ class TrainConfig:
 
 
 @dataclass
-class EvaluateConfig:
+class RefineFields:
+    """The refiner's fields of ``evaluate``, ``benchmark`` and ``fly`` (checked by :func:`check_refine`)."""
+
+    refine: bool = False
+    """Fly inside the lookahead as a local planner (``uav_rl.planners.shield.Refiner``): each decision the policy's
+    yaw rate and 17 others are flown ahead (5 decisions for safety), and the one whose safe continuation is nearest
+    the goal after 4 on a geodesic field (a fixed map's on 2.5 m cells; a random pool's own) is flown: the
+    policy's, unless another is ``refine_slack`` m better; where none is safe, the shield decides. Not learned: off
+    by default, and policies are compared without it."""
+    refine_slack: float = 3.0
+    """With ``refine``: metres by which another yaw rate's lookahead must beat the policy's to replace it (0: the
+    planner alone decides; larger: the policy flies more of its own decisions)."""
+
+
+@dataclass
+class EvaluateConfig(RefineFields):
     """Top level of ``python -m uav_rl.evaluate``: the checkpoint's stored config is the default; the
     overrides given on the command line (``env=...``, ``env.*``, ``eval.*``, ``seed``) replace its values."""
 
@@ -239,22 +254,13 @@ class EvaluateConfig:
     """Fly the policy inside the lookahead shield (``uav_rl.planners.shield``), which replaces a yaw rate that has
     no collision-free continuation over the next 4 decisions; evaluation.json gains ``shield_rate``. null: as the
     checkpoint was trained (inside the shield if its training config has ``shield=true``)."""
-    refine: bool = False
-    """Fly inside the lookahead as a local planner (``uav_rl.planners.shield.Refiner``): each decision the policy's
-    yaw rate and 17 others are flown ahead (5 decisions for safety), and the one whose safe continuation is nearest
-    the goal after 4 on a geodesic field (a fixed map's on 2.5 m cells; a random pool's own) is flown: the
-    policy's, unless another is ``refine_slack`` m better; where none is safe, the shield decides. Not learned: off
-    by default, and policies are compared without it."""
-    refine_slack: float = 3.0
-    """With ``refine``: metres by which another yaw rate's lookahead must beat the policy's to replace it (0: the
-    planner alone decides; larger: the policy flies more of its own decisions)."""
     seed: int = 0
     device: str = "auto"
     num_threads: int = 1
 
 
 @dataclass
-class BenchmarkConfig:
+class BenchmarkConfig(RefineFields):
     """Top level of ``python -m uav_rl.benchmark``: checkpoints flown on every map of a suite."""
 
     checkpoint: Any = None
@@ -273,21 +279,12 @@ class BenchmarkConfig:
     shield: bool | None = None
     """Fly each policy inside the lookahead shield (``uav_rl.planners.shield``); rows gain ``shield_rate``. null: each
     as it was trained (inside the shield if its training config has ``shield=true``)."""
-    refine: bool = False
-    """Fly inside the lookahead as a local planner (``uav_rl.planners.shield.Refiner``): each decision the policy's
-    yaw rate and 17 others are flown ahead (5 decisions for safety), and the one whose safe continuation is nearest
-    the goal after 4 on a geodesic field (a fixed map's on 2.5 m cells; a random pool's own) is flown: the
-    policy's, unless another is ``refine_slack`` m better; where none is safe, the shield decides. Not learned: off
-    by default, and policies are compared without it."""
-    refine_slack: float = 3.0
-    """With ``refine``: metres by which another yaw rate's lookahead must beat the policy's to replace it (0: the
-    planner alone decides; larger: the policy flies more of its own decisions)."""
     device: str = "cpu"
     num_threads: int = 1
 
 
 @dataclass
-class FlyConfig:
+class FlyConfig(RefineFields):
     """Top level of ``python -m uav_rl.fly``: one episode of a policy on one map."""
 
     map: str = "???"
@@ -299,15 +296,6 @@ class FlyConfig:
     shield: bool | None = None
     """Fly inside the lookahead shield (``uav_rl.planners.shield``): path.json gains ``shielded``, the decisions it
     changed. null: as the checkpoint was trained (inside the shield if its training config has ``shield=true``)."""
-    refine: bool = False
-    """Fly inside the lookahead as a local planner (``uav_rl.planners.shield.Refiner``): each decision the policy's
-    yaw rate and 17 others are flown ahead (5 decisions for safety), and the one whose safe continuation is nearest
-    the goal after 4 on a geodesic field (a fixed map's on 2.5 m cells; a random pool's own) is flown: the
-    policy's, unless another is ``refine_slack`` m better; where none is safe, the shield decides. Not learned: off
-    by default, and policies are compared without it."""
-    refine_slack: float = 3.0
-    """With ``refine``: metres by which another yaw rate's lookahead must beat the policy's to replace it (0: the
-    planner alone decides; larger: the policy flies more of its own decisions)."""
     seed: int = 0
     device: str = "cpu"
     num_threads: int = 1

@@ -24,6 +24,7 @@ from uav_rl.config import (
     RENDER_MODES,
     ConfigError,
     EvaluateConfig,
+    RefineFields,
     TrainConfig,
     check_refine,
     register_configs,
@@ -37,7 +38,8 @@ from uav_rl.plotting import animate_episodes, plot_episodes
 register_configs()
 
 # The command line may override these parts of the checkpoint's config (EvaluateConfig's fields).
-EVALUATE_KEYS = tuple(f.name for f in fields(EvaluateConfig) if f.name not in ("checkpoint", "shield", "refine", "refine_slack"))
+_FLIGHT_ONLY = ("checkpoint", "shield", *(f.name for f in fields(RefineFields)))  # not in a training config
+EVALUATE_KEYS = tuple(f.name for f in fields(EvaluateConfig) if f.name not in _FLIGHT_ONLY)
 
 
 def merged_config(stored: dict[str, Any], cli: EvaluateConfig, overrides: list[str]) -> TrainConfig:

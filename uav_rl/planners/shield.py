@@ -60,7 +60,7 @@ class Rollouts(NamedTuple):
 
     safe: torch.Tensor  # bool: reached the goal, or flew every decision clear of obstacles and bounds
     arrived: torch.Tensor  # int64: the decision (1 ... horizon) that reached the goal; 0 if none did
-    position: torch.Tensor  # [N, K, C, 2] m: where it is after ``horizon`` decisions (or when it arrived)
+    position: torch.Tensor  # [N, K, C, 2] m: where it is after ``record`` decisions (or where it arrived before)
 
 
 def rollouts(position: torch.Tensor, heading: torch.Tensor, start_time: torch.Tensor, world: World,
@@ -74,6 +74,8 @@ def rollouts(position: torch.Tensor, heading: torch.Tensor, start_time: torch.Te
     over all ``horizon``).
     """
     record = horizon if record is None else record
+    if not 1 <= record <= horizon:
+        raise ValueError(f"rollouts(record={record}): must be in [1, horizon={horizon}]")
     config = params.config
     n, k = first.shape
     c = continuations.shape[0]
