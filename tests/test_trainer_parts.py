@@ -185,15 +185,15 @@ def test_tensorboard_missing_is_one_line_naming_the_install(monkeypatch: pytest.
 
 
 def test_best_is_higher_success_then_shorter_path() -> None:
-    from uav_rl.train import _better
+    from uav_rl.evaluation import better
 
     best = {"success_rate": 0.9, "path_length": 400.0}
-    assert _better({"success_rate": 0.95, "path_length": 500.0}, best)
-    assert _better({"success_rate": 0.9, "path_length": 390.0}, best)
-    assert not _better({"success_rate": 0.9, "path_length": 410.0}, best)
-    assert not _better({"success_rate": 0.85, "path_length": 300.0}, best)
-    assert not _better({"success_rate": 0.0, "path_length": None}, {"success_rate": 0.0, "path_length": None})
-    assert _better({"success_rate": 0.0, "path_length": None}, None)
+    assert better({"success_rate": 0.95, "path_length": 500.0}, best)
+    assert better({"success_rate": 0.9, "path_length": 390.0}, best)
+    assert not better({"success_rate": 0.9, "path_length": 410.0}, best)
+    assert not better({"success_rate": 0.85, "path_length": 300.0}, best)
+    assert not better({"success_rate": 0.0, "path_length": None}, {"success_rate": 0.0, "path_length": None})
+    assert better({"success_rate": 0.0, "path_length": None}, None)
 
 
 def test_best_checkpoint_holds_the_best_evaluation_and_run_dirs_resolve_to_it(tmp_path: Path) -> None:

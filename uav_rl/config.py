@@ -302,6 +302,45 @@ class FlyConfig(RefineFields):
 
 
 @dataclass
+class DistilConfig:
+    """Top level of ``python -m uav_rl.distil``: the refiner distilled into a policy by DAgger (Ross et al. 2011).
+
+    Each iteration flies ``num_envs`` UAVs for ``steps`` decisions on the checkpoint's training map, each decision
+    flown by the refiner (the teacher) with probability ``teacher_share * teacher_decay ** iteration`` and by the
+    policy otherwise; every state visited is labelled with the refiner's yaw rate, kept (up to ``buffer``), and the
+    policy's deterministic yaw rate is regressed on all the labels kept for ``epochs`` passes."""
+
+    checkpoint: Any = None
+    """The policy to start from, whose training config (env, observation, network, shield) the distilled one keeps:
+    a checkpoint, a run dir (its best.pt) or a shipped name; null: the shipped default."""
+    iterations: int = 10
+    steps: int = 300
+    """Decisions per UAV per iteration (episodes run on over iterations; a finished one restarts)."""
+    num_envs: int = 64
+    teacher_share: float = 1.0
+    """The share of decisions the refiner flies in the first iteration (1: only the refiner's states)."""
+    teacher_decay: float = 0.5
+    """That share's factor per iteration (DAgger's beta_i = teacher_share * teacher_decay ** i)."""
+    epochs: int = 16
+    """Passes over the labels kept, per iteration."""
+    minibatch_size: int = 512
+    lr: float = 3e-4
+    """Adam's learning rate on the actor's weights (the critic is kept as it was)."""
+    buffer: int = 1_000_000
+    """Labelled decisions kept, the oldest dropped first."""
+    refine_slack: float = 3.0
+    """The teacher's slack (``uav_rl.planners.shield.Refiner``): a label keeps the policy's own yaw rate unless
+    another's lookahead is this many metres better."""
+    eval_episodes: int = 100
+    """Evaluation episodes after each iteration, flown as the policy is flown (inside the shield if it was trained
+    in one) on the checkpoint's evaluation env; ``checkpoints/best.pt``: the best of them, the start included."""
+    seed: int = 0
+    device: str = "cpu"
+    num_threads: int = 1
+    progress: bool = True
+
+
+@dataclass
 class PlanConfig:
     """Top level of ``python -m uav_rl.plan``: the env (map, kinematics, initial_heading) and the search."""
 
@@ -318,6 +357,7 @@ def register_configs() -> None:
     store.store(name="base_plan", node=PlanConfig)
     store.store(name="base_benchmark", node=BenchmarkConfig)
     store.store(name="base_fly", node=FlyConfig)
+    store.store(name="base_distil", node=DistilConfig)
     store.store(group="env", name="base_env", node=TrainEnvConfig)
     store.store(group="algo", name="base_algo", node=AlgoConfig)
     store.store(group="logger", name="base_logger", node=LoggerConfig)
@@ -440,6 +480,17 @@ def check_refine(cfg: EvaluateConfig | BenchmarkConfig | FlyConfig) -> None:
            "a finite number of metres >= 0")
     _check(not (cfg.refine and cfg.shield is False), "shield", False,
            "true or null with refine=true (the refiner keeps the shield's safety test)")
+
+
+def check_distil(cfg: DistilConfig) -> None:
+    """The ranges of ``python -m uav_rl.distil``'s fields."""
+    for name in ("iterations", "steps", "num_envs", "epochs", "minibatch_size", "buffer", "eval_episodes"):
+        _check(getattr(cfg, name) >= 1, name, getattr(cfg, name), "an integer >= 1")
+    _check(0 <= cfg.teacher_share <= 1, "teacher_share", cfg.teacher_share, "in [0, 1]")
+    _check(0 <= cfg.teacher_decay <= 1, "teacher_decay", cfg.teacher_decay, "in [0, 1]")
+    _check(math.isfinite(cfg.lr) and cfg.lr > 0, "lr", cfg.lr, "a finite number > 0")
+    _check(math.isfinite(cfg.refine_slack) and cfg.refine_slack >= 0, "refine_slack", cfg.refine_slack,
+           "a finite number of metres >= 0")
 
 
 def _check(ok: bool, name: str, value: Any, allowed: str) -> None:

@@ -71,6 +71,16 @@ class EpisodeResults:
         }
 
 
+def better(metrics: dict[str, Any], best: dict[str, Any] | None) -> bool:
+    """Whether evaluation ``metrics`` beat ``best`` (None: nothing yet): higher success wins; at equal success, the
+    shorter mean path (RL Zoo's EvalCallback keeps the best too). What ``checkpoints/best.pt`` is chosen by."""
+    if best is None or metrics["success_rate"] > best["success_rate"]:
+        return True
+    if metrics["success_rate"] < best["success_rate"] or metrics["path_length"] is None:
+        return False
+    return best["path_length"] is None or metrics["path_length"] < best["path_length"]
+
+
 @torch.no_grad()
 def run_episodes(env: UAVEnv, policy: TensorDictModuleBase, *, deterministic: bool = True) -> EpisodeResults:
     """Fly one episode in each of ``env.num_envs`` envs (from a fresh reset) and gather the outcomes.

@@ -242,6 +242,45 @@ def plot_learning_curve(
     return figure
 
 
+def plot_distillation(
+    history: Sequence[dict[str, Any]],
+    *,
+    teacher: dict[str, Any] | None = None,
+    path: str | Path | None = None,
+    title: str | None = None,
+) -> Figure:
+    """A distillation's evaluations (``python -m uav_rl.distil``): mean path of the successful episodes (left) and
+    success rate (right) per iteration (0: the policy it started from), the teacher's as dashed lines.
+
+    Args:
+        history: one dict per evaluation with ``iteration``, ``success_rate`` and ``path_length`` (m or None).
+        teacher: the refiner's evaluation over the starting policy (same keys but ``iteration``), or None.
+        path: save the figure there as PNG.
+        title: figure title.
+    """
+    iterations = [h["iteration"] for h in history]
+    figure = Figure(figsize=(8.0, 3.4))
+    FigureCanvasAgg(figure)
+    length, success = figure.subplots(1, 2)
+    panels = ((length, "path_length", 1.0, "mean path of the successes (m)"),
+              (success, "success_rate", 100.0, "success (%)"))
+    for ax, key, scale, label in panels:
+        values = [np.nan if h[key] is None else scale * h[key] for h in history]
+        ax.plot(iterations, values, "o-", color="tab:blue", label="policy")
+        if teacher is not None and teacher.get(key) is not None:
+            ax.axhline(scale * teacher[key], color="tab:orange", ls="--", lw=1.0, label="refiner over the start")
+        ax.set_xlabel("DAgger iteration")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    length.legend(fontsize=8)
+    if title:
+        figure.suptitle(title, fontsize=10)
+    figure.tight_layout()
+    if path is not None:
+        save_png(figure, path)
+    return figure
+
+
 def save_png(figure: Figure, path: str | Path) -> None:
     """Write ``figure`` to ``path`` as PNG atomically: a temporary file in the same folder, then a rename."""
     target = Path(path)

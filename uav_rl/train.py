@@ -36,7 +36,7 @@ from uav_rl.config import (
     validate,
 )
 from uav_rl.env.maps import load_map
-from uav_rl.evaluation import run_episodes
+from uav_rl.evaluation import better, run_episodes
 from uav_rl.interrupt import GracefulStop
 from uav_rl.models import policy_scale
 from uav_rl.planners.shield import Shield
@@ -270,7 +270,7 @@ class Trainer:
         self.history.append({"frames": self.frames, "wall_time_s": round(self.elapsed(), 2), **metrics})
         if self.frames_to_target is None and metrics["success_rate"] >= self.cfg.eval.target_success:
             self.frames_to_target = self.frames
-        if _better(metrics, self.best):
+        if better(metrics, self.best):
             self.best = {"frames": self.frames, **metrics}
             self.best_policy = self.policy_state()
             ckpt.save_checkpoint(self.run_dir / "checkpoints" / "best.pt", self.best_policy)
@@ -394,15 +394,6 @@ class Trainer:
             self.value_transform.load_state_dict(state["value_transform"])
         self.logger.load_state_dict(state.get("logger", {}))
         self.schedule()
-
-
-def _better(metrics: dict[str, Any], best: dict[str, Any] | None) -> bool:
-    """Higher success wins; equal success, the shorter mean path (RL Zoo's EvalCallback keeps the best too)."""
-    if best is None or metrics["success_rate"] > best["success_rate"]:
-        return True
-    if metrics["success_rate"] < best["success_rate"] or metrics["path_length"] is None:
-        return False
-    return best["path_length"] is None or metrics["path_length"] < best["path_length"]
 
 
 def _next_multiple(scheduled: int, frames: int, interval: int) -> int:

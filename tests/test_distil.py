@@ -1,0 +1,118 @@
+"""``python -m uav_rl.distil``: DAgger of the refiner into a policy, its labels, its checkpoints and its CLI."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from tests.test_benchmark import cli
+from tests.test_train import TINY, make_config
+from uav_rl import build
+from uav_rl import checkpoint as ckpt
+from uav_rl.config import DistilConfig
+from uav_rl.distil import Distiller, Labels
+from uav_rl.evaluation import better
+from uav_rl.train import train
+
+SMALL = {"iterations": 2, "steps": 12, "num_envs": 4, "eval_episodes": 4, "progress": False}
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("tiny")
+    train(make_config(*TINY, "env=simple"), folder)
+    return folder
+
+
+def test_labels_keep_the_newest_and_visit_each_once_per_pass() -> None:
+    labels = Labels(capacity=5)
+    labels.add(torch.arange(3.0)[:, None], -torch.arange(3.0)[:, None])
+    labels.add(torch.arange(3.0, 7.0)[:, None], -torch.arange(3.0, 7.0)[:, None])
+    assert labels.size == 5
+    batches = labels.batches(2, torch.Generator().manual_seed(0))
+    observations = torch.cat([o for o, _ in batches]).squeeze(-1)
+    actions = torch.cat([a for _, a in batches]).squeeze(-1)
+    assert [len(o) for o, _ in batches] == [2, 2, 1]
+    assert sorted(observations.tolist()) == [2.0, 3.0, 4.0, 5.0, 6.0]  # 0 and 1, the oldest, were dropped
+    assert sorted(labels.kept()[0].squeeze(-1).tolist()) == [2.0, 3.0, 4.0, 5.0, 6.0]
+    assert torch.equal(actions, -observations)  # each label stays with its observation
+
+
+def distiller(run_dir: Path, out: Path, **overrides: object) -> Distiller:
+    return Distiller(DistilConfig(checkpoint=str(run_dir), **{**SMALL, **overrides}), out)
+
+
+def test_the_teacher_flies_what_it_labels_when_its_share_is_one(run_dir: Path, tmp_path: Path) -> None:
+    parts = distiller(run_dir, tmp_path, teacher_share=1.0, teacher_decay=1.0)
+    flown: list[torch.Tensor] = []
+    step = parts.env.step_and_maybe_reset
+
+    def spy(td):  # type: ignore[no-untyped-def]
+        flown.append(td.get("action").clone())
+        return step(td)
+
+    parts.env.step_and_maybe_reset = spy  # type: ignore[method-assign]
+    _, relabelled = parts.collect(parts.env.reset(), 1.0, bar=_NoBar())
+    assert parts.labels.size == SMALL["steps"] * SMALL["num_envs"]
+    assert torch.equal(torch.cat(flown), parts.labels.kept()[1])
+    assert 0.0 < relabelled <= 1.0  # a policy of two tiny updates is corrected somewhere
+    assert parts.share(0) == 1.0 and distiller(run_dir, tmp_path, teacher_decay=0.5).share(2) == 0.25
+
+
+def test_distillation_fits_the_labels_and_keeps_the_best_evaluation(run_dir: Path, tmp_path: Path) -> None:
+    parts = distiller(run_dir, tmp_path, epochs=50, minibatch_size=32, lr=1e-3)
+    start = {k: v.clone() for k, v in parts.actor.state_dict().items()}
+    summary = parts.run()
+    observations, labels = parts.labels.kept()
+
+    def error(weights: dict[str, torch.Tensor]) -> float:
+        parts.actor.load_state_dict(weights)
+        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+            flown = parts.actor(TensorDict({"observation": observations}, batch_size=[len(labels)]))["action"]
+        return float(((flown - labels) ** 2).mean())
+
+    last = ckpt.load_checkpoint(tmp_path / "checkpoints" / "last.pt")
+    assert error(last["actor"]) < 0.5 * error(start)
+    history = summary["iterations"]
+    assert [h["iteration"] for h in history] == [0, 1, 2] and history[0]["labels"] == 0
+    assert [h["teacher_share"] for h in history[1:]] == [1.0, 0.5]
+    assert history[-1]["labels"] == SMALL["iterations"] * SMALL["steps"] * SMALL["num_envs"]
+    best = None
+    for entry in history:
+        best = entry if better(entry, best) else best
+    assert summary["best"] == best
+    stored = ckpt.load_checkpoint(tmp_path / "checkpoints" / "best.pt")
+    assert stored["evaluation"] == best and stored["distil"]["source"] == str(ckpt.resolve_checkpoint(run_dir))
+    assert build.stored_config(stored) == build.stored_config(ckpt.load_checkpoint(run_dir))  # flown as the start
+    written = json.loads((tmp_path / "distil.json").read_text())
+    assert written["best"] == best and set(written["teacher"]) >= {"success_rate", "path_length", "shield_rate"}
+    assert (tmp_path / "distil.png").stat().st_size > 0
+
+
+def test_distil_cli_writes_a_checkpoint_the_other_apps_fly(run_dir: Path, tmp_path: Path) -> None:
+    out = tmp_path / "distil"
+    result = cli("uav_rl.distil", f"checkpoint={run_dir}", "iterations=1", "steps=6", "num_envs=2", "eval_episodes=2",
+                 "progress=false", f"hydra.run.dir={out}")
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.startswith("distilled best.pt in ") and "(the refiner over the start: " in result.stdout
+    flown = cli("uav_rl.fly", "map=simple", "heading=0.5", f"checkpoint={out}", f"hydra.run.dir={tmp_path / 'fly'}")
+    assert flown.returncode == 0, flown.stderr[-2000:]
+    for args, message in ((["iterations=0"], "error: iterations=0: must be an integer >= 1"),
+                          (["teacher_share=2"], "error: teacher_share=2.0: must be in [0, 1]"),
+                          (["lr=0"], "error: lr=0.0: must be a finite number > 0"),
+                          (["refine_slack=-1"], "error: refine_slack=-1.0: must be a finite number of metres >= 0")):
+        refused = cli("uav_rl.distil", f"checkpoint={run_dir}", *args, f"hydra.run.dir={tmp_path / 'bad'}")
+        assert refused.returncode == 2, refused.stderr
+        lines = refused.stderr.strip().splitlines()
+        assert lines == [message], refused.stderr
+        assert not (tmp_path / "bad").exists()
+
+
+class _NoBar:
+    def update(self, n: int) -> None:
+        pass
