@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -14,7 +15,7 @@ from tests.test_benchmark import cli
 from tests.test_train import TINY, make_config
 from uav_rl import build
 from uav_rl import checkpoint as ckpt
-from uav_rl.config import DistilConfig
+from uav_rl.config import ConfigError, DistilConfig, check_distil
 from uav_rl.distil import Distiller, Labels
 from uav_rl.evaluation import better
 from uav_rl.train import train
@@ -102,15 +103,22 @@ def test_distil_cli_writes_a_checkpoint_the_other_apps_fly(run_dir: Path, tmp_pa
     assert result.stdout.startswith("distilled best.pt in ") and "(the refiner over the start: " in result.stdout
     flown = cli("uav_rl.fly", "map=simple", "heading=0.5", f"checkpoint={out}", f"hydra.run.dir={tmp_path / 'fly'}")
     assert flown.returncode == 0, flown.stderr[-2000:]
-    for args, message in ((["iterations=0"], "error: iterations=0: must be an integer >= 1"),
-                          (["teacher_share=2"], "error: teacher_share=2.0: must be in [0, 1]"),
-                          (["lr=0"], "error: lr=0.0: must be a finite number > 0"),
-                          (["refine_slack=-1"], "error: refine_slack=-1.0: must be a finite number of metres >= 0")):
-        refused = cli("uav_rl.distil", f"checkpoint={run_dir}", *args, f"hydra.run.dir={tmp_path / 'bad'}")
-        assert refused.returncode == 2, refused.stderr
-        lines = refused.stderr.strip().splitlines()
-        assert lines == [message], refused.stderr
-        assert not (tmp_path / "bad").exists()
+    refused = cli("uav_rl.distil", f"checkpoint={run_dir}", "iterations=0", f"hydra.run.dir={tmp_path / 'bad'}")
+    assert refused.returncode == 2 and refused.stderr.strip().splitlines() == [
+        "error: iterations=0: must be an integer >= 1"], refused.stderr
+    assert not (tmp_path / "bad").exists()
+
+
+@pytest.mark.parametrize(("field", "value", "message"), [
+    ("steps", 0, "steps=0: must be an integer >= 1"),
+    ("teacher_share", 2.0, "teacher_share=2.0: must be in [0, 1]"),
+    ("teacher_decay", -0.5, "teacher_decay=-0.5: must be in [0, 1]"),
+    ("lr", 0.0, "lr=0.0: must be a finite number > 0"),
+    ("refine_slack", float("nan"), "refine_slack=nan: must be a finite number of metres >= 0"),
+])
+def test_bad_distil_settings_are_refused_by_name(field: str, value: object, message: str) -> None:
+    with pytest.raises(ConfigError, match=f"^{re.escape(message)}$"):
+        check_distil(DistilConfig(**{field: value}))  # type: ignore[arg-type]
 
 
 class _NoBar:

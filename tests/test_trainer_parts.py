@@ -18,8 +18,8 @@ from uav_rl import build
 from uav_rl.checkpoint import load_checkpoint, save_checkpoint
 from uav_rl.config import ConfigError, upgrade_stored_config
 from uav_rl.planners.shield import Shield
-from uav_rl.run_logging import tensorboard_missing
-from uav_rl.train import LOSS_KEYS, PhaseTimer, Trainer, check_train, train
+from uav_rl.run_logging import PhaseTimer, tensorboard_missing
+from uav_rl.train import LOSS_KEYS, Trainer, check_train, train
 
 
 def test_ppo_builds_gae_and_fdppo_the_fd_estimator_with_its_config() -> None:

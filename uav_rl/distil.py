@@ -40,9 +40,11 @@ from uav_rl.config import CONF_DIR, DistilConfig, check_distil, register_configs
 from uav_rl.evaluation import better, run_episodes
 from uav_rl.planners.shield import Shield
 from uav_rl.plotting import plot_distillation
+from uav_rl.run_logging import PhaseTimer
 
 register_configs()
 
+PHASES = ("collect", "fit", "eval")  # timed into distil.json's phase_time_s (wall seconds)
 EVALUATION_KEYS = ("success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate", "path_length",
                    "shield_rate")
 
@@ -164,30 +166,32 @@ class Distiller:
         }
 
     def run(self) -> dict[str, Any]:
-        cfg, start = self.cfg, time.perf_counter()
-        teacher = self.evaluate(self.refined_start)
-        self.record({"iteration": 0, "labels": 0, **self.evaluate(self.eval_policy)})
+        cfg, start, timer = self.cfg, time.perf_counter(), PhaseTimer(PHASES)
+        with timer.phase("eval"):
+            teacher = self.evaluate(self.refined_start)
+            self.record({"iteration": 0, "labels": 0, **self.evaluate(self.eval_policy)})
         td = self.env.reset()
         bar = tqdm(total=cfg.iterations * cfg.steps, unit="step", disable=not cfg.progress, dynamic_ncols=True,
                    desc=f"distil {self.source.stem}")
         for iteration in range(cfg.iterations):
             share = self.share(iteration)
-            clock = time.perf_counter()
-            td, relabelled = self.collect(td, share, bar)
-            collect_s = time.perf_counter() - clock
-            clock = time.perf_counter()
-            loss = self.fit()
-            fit_s = time.perf_counter() - clock
-            entry = {"iteration": iteration + 1, "teacher_share": share, "labels": self.labels.size,
-                     "relabelled": relabelled, "loss": loss, "collect_s": round(collect_s, 2),
-                     "fit_s": round(fit_s, 2), **self.evaluate(self.eval_policy)}
-            self.record(entry)
-            path = "-" if entry["path_length"] is None else f"{entry['path_length']:.1f}"
-            bar.set_postfix(success=f"{entry['success_rate']:.2f}", path=path, loss=f"{loss:.4f}")
+            with timer.phase("collect"):
+                td, relabelled = self.collect(td, share, bar)
+            with timer.phase("fit"):
+                loss = self.fit()
+            with timer.phase("eval"):
+                evaluation = self.evaluate(self.eval_policy)
+            self.record({"iteration": iteration + 1, "teacher_share": share, "labels": self.labels.size,
+                         "relabelled": relabelled, "loss": loss, "collect_s": round(timer.last["collect"], 2),
+                         "fit_s": round(timer.last["fit"], 2), **evaluation})
+            path = "-" if evaluation["path_length"] is None else f"{evaluation['path_length']:.1f}"
+            bar.set_postfix(success=f"{evaluation['success_rate']:.2f}", path=path, loss=f"{loss:.4f}")
         bar.close()
         assert self.best is not None
         ckpt.save_checkpoint(self.run_dir / "checkpoints" / "last.pt", self.policy_state(self.history[-1]))
-        summary = {"checkpoint": str(self.source), "config": asdict(cfg), "wall_time_s": round(time.perf_counter() - start, 1),
+        summary = {"checkpoint": str(self.source), "config": asdict(cfg),
+                   "wall_time_s": round(time.perf_counter() - start, 1),
+                   "phase_time_s": {k: round(v, 2) for k, v in timer.total.items()},
                    "teacher": teacher, "best": self.best, "iterations": self.history}
         ckpt.write_json(self.run_dir / "distil.json", summary)
         plot_distillation(self.history, teacher=teacher, path=self.run_dir / "distil.png",

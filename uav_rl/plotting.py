@@ -271,6 +271,8 @@ def plot_distillation(
             ax.axhline(scale * teacher[key], color="tab:orange", ls="--", lw=1.0, label="refiner over the start")
         ax.set_xlabel("DAgger iteration")
         ax.set_ylabel(label)
+        if key == "success_rate":  # 100 % flat is a line at the top, not the middle of an empty axis
+            ax.set_ylim(min(95.0, np.nanmin(values) - 2.0), 100.5)
         ax.grid(alpha=0.3)
     length.legend(fontsize=8)
     if title:

@@ -5,6 +5,9 @@ from __future__ import annotations
 
 import importlib.util
 import sys
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -161,3 +164,20 @@ def tensorboard_missing() -> str | None:
 
 def _plain_config(cfg: Any) -> dict[str, Any]:
     return OmegaConf.to_container(OmegaConf.structured(cfg))  # type: ignore[return-value]
+
+
+class PhaseTimer:
+    """Wall seconds per named phase: ``with timer.phase("update"): ...``; ``last`` holds the latest."""
+
+    def __init__(self, names: tuple[str, ...]) -> None:
+        self.total = dict.fromkeys(names, 0.0)
+        self.last = dict.fromkeys(names, 0.0)
+
+    @contextmanager
+    def phase(self, name: str) -> Iterator[None]:
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.last[name] = time.perf_counter() - start
+            self.total[name] += self.last[name]

@@ -10,8 +10,6 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -41,7 +39,7 @@ from uav_rl.interrupt import GracefulStop
 from uav_rl.models import policy_scale
 from uav_rl.planners.shield import Shield
 from uav_rl.plotting import plot_episodes, plot_learning_curve
-from uav_rl.run_logging import RunLogger, batch_metrics, explained_variance, tensorboard_missing
+from uav_rl.run_logging import PhaseTimer, RunLogger, batch_metrics, explained_variance, tensorboard_missing
 
 register_configs()
 
@@ -69,23 +67,6 @@ class Interrupted(Exception):
             f"  python -m uav_rl.train <the same overrides> checkpoint.resume={checkpoint}"
         )
         self.signum = signum
-
-
-class PhaseTimer:
-    """Wall seconds per named phase: ``with timer.phase("update"): ...``; ``last`` holds the latest."""
-
-    def __init__(self, names: tuple[str, ...]) -> None:
-        self.total = dict.fromkeys(names, 0.0)
-        self.last = dict.fromkeys(names, 0.0)
-
-    @contextmanager
-    def phase(self, name: str) -> Iterator[None]:
-        start = time.perf_counter()
-        try:
-            yield
-        finally:
-            self.last[name] = time.perf_counter() - start
-            self.total[name] += self.last[name]
 
 
 class Trainer:
