@@ -100,7 +100,7 @@ def test_distil_cli_writes_a_checkpoint_the_other_apps_fly(run_dir: Path, tmp_pa
     result = cli("uav_rl.distil", f"checkpoint={run_dir}", "iterations=1", "steps=6", "num_envs=2", "eval_episodes=2",
                  "progress=false", f"hydra.run.dir={out}")
     assert result.returncode == 0, result.stderr[-2000:]
-    assert result.stdout.startswith("distilled best.pt in ") and "(the refiner over the start: " in result.stdout
+    assert result.stdout.startswith(f"distilled {run_dir} in ") and "(the refiner over the start: " in result.stdout
     flown = cli("uav_rl.fly", "map=simple", "heading=0.5", f"checkpoint={out}", f"hydra.run.dir={tmp_path / 'fly'}")
     assert flown.returncode == 0, flown.stderr[-2000:]
     refused = cli("uav_rl.distil", f"checkpoint={run_dir}", "iterations=0", f"hydra.run.dir={tmp_path / 'bad'}")

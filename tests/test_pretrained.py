@@ -6,12 +6,13 @@ import torch
 
 from uav_rl import build
 from uav_rl.checkpoint import PRETRAINED, PRETRAINED_DIR, load_checkpoint, resolve_checkpoint
+from uav_rl.config import DistilConfig
 from uav_rl.evaluation import run_episodes
 from uav_rl.planners.shield import Shield
 
 
-def test_the_shield_trained_generalist_is_small_and_is_the_default() -> None:
-    assert PRETRAINED == PRETRAINED_DIR / "generalist_shielded.pt"
+def test_the_distilled_generalist_is_small_and_is_the_default() -> None:
+    assert PRETRAINED == PRETRAINED_DIR / "generalist_distilled.pt"
     assert PRETRAINED.is_file() and PRETRAINED.stat().st_size < 2_000_000
     assert resolve_checkpoint(None) == PRETRAINED
     state = load_checkpoint(None)  # weights_only: it holds tensors and plain containers only
@@ -46,3 +47,16 @@ def test_the_shield_trained_generalist_is_shipped_and_flies_inside_the_shield() 
     config = build.stored_config(state)
     _, policy = build.policy_for(state, config, num_envs=2, seed=0, device=torch.device("cpu"))
     assert isinstance(policy, Shield)  # flown as it was trained
+
+
+def test_the_distilled_generalist_is_the_shielded_ones_recipe_distilled_with_the_defaults() -> None:
+    # Made by ``python -m uav_rl.distil checkpoint=generalist_shielded seed=3`` (uav_rl/pretrained/README.md).
+    distilled, start = load_checkpoint("generalist_distilled"), load_checkpoint("generalist_shielded")
+    assert build.stored_config(distilled) == build.stored_config(start)  # the same env, observation and shield
+    record = distilled["distil"]
+    assert record["source"] == "generalist_shielded" and record["seed"] == 3
+    defaults = vars(DistilConfig())
+    changed = {k: v for k, v in record.items() if k in defaults and v != defaults[k]}
+    assert changed == {"checkpoint": "generalist_shielded", "seed": 3, "progress": False}
+    assert distilled["critic"].keys() == start["critic"].keys()
+    assert any(not torch.equal(distilled["actor"][k], start["actor"][k]) for k in start["actor"])

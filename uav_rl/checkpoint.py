@@ -16,10 +16,11 @@ import torch
 FORMAT = "uav-rl-checkpoint-v1"
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
 """The shipped policies, each ``<name>.pt``: ``checkpoint=<name>`` names one (``generalist``, ``generalist_charge``,
-``generalist_shielded``)."""
-PRETRAINED = PRETRAINED_DIR / "generalist_shielded.pt"
-"""The default shipped policy, the shield-trained generalist (flown inside the lookahead shield, as it was trained):
-evaluate, benchmark and fly use it when no checkpoint is given."""
+``generalist_shielded``, ``generalist_distilled``)."""
+PRETRAINED = PRETRAINED_DIR / "generalist_distilled.pt"
+"""The default shipped policy, the shield-trained generalist with the refiner distilled into it (``uav_rl.distil``;
+flown inside the lookahead shield, as it was trained): evaluate, benchmark and fly use it when no checkpoint is
+given."""
 
 
 class CheckpointError(RuntimeError):

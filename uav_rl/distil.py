@@ -87,6 +87,7 @@ class Distiller:
         self.generator = torch.Generator().manual_seed(cfg.seed)
         device = build.resolve_device(cfg.device)
         self.source = ckpt.resolve_checkpoint(cfg.checkpoint)
+        self.name = self.source.stem if cfg.checkpoint is None else str(cfg.checkpoint)  # as the user named it
         self.state = ckpt.load_checkpoint(self.source)
         self.config = config = build.stored_config(self.state)
         # The training env and the student inside the teacher, then the evaluation env with the refiner over a
@@ -113,7 +114,7 @@ class Distiller:
     def collect(self, td: TensorDictBase, share: float, bar: tqdm) -> tuple[TensorDictBase, float]:
         """``steps`` decisions of every UAV, each flown by the teacher with probability ``share``; every state
         is labelled. Returns the env's next tensordict and the share of decisions the teacher relabelled."""
-        relabelled = torch.zeros((), dtype=torch.int64)
+        relabelled = torch.zeros((), dtype=torch.int64, device=self.env.device)
         with set_exploration_type(ExplorationType.DETERMINISTIC):
             for _ in range(self.cfg.steps):
                 td = self.actor(td)
@@ -172,7 +173,7 @@ class Distiller:
             self.record({"iteration": 0, "labels": 0, **self.evaluate(self.eval_policy)})
         td = self.env.reset()
         bar = tqdm(total=cfg.iterations * cfg.steps, unit="step", disable=not cfg.progress, dynamic_ncols=True,
-                   desc=f"distil {self.source.stem}")
+                   desc=f"distil {self.name}")
         for iteration in range(cfg.iterations):
             share = self.share(iteration)
             with timer.phase("collect"):
@@ -189,13 +190,13 @@ class Distiller:
         bar.close()
         assert self.best is not None
         ckpt.save_checkpoint(self.run_dir / "checkpoints" / "last.pt", self.policy_state(self.history[-1]))
-        summary = {"checkpoint": str(self.source), "config": asdict(cfg),
+        summary = {"checkpoint": str(self.source), "name": self.name, "config": asdict(cfg),
                    "wall_time_s": round(time.perf_counter() - start, 1),
                    "phase_time_s": {k: round(v, 2) for k, v in timer.total.items()},
                    "teacher": teacher, "best": self.best, "iterations": self.history}
         ckpt.write_json(self.run_dir / "distil.json", summary)
         plot_distillation(self.history, teacher=teacher, path=self.run_dir / "distil.png",
-                          title=f"{self.source.stem} distilled from the refiner (slack {cfg.refine_slack:g} m)")
+                          title=f"{self.name} distilled from the refiner (slack {cfg.refine_slack:g} m)")
         return summary
 
 
@@ -213,7 +214,7 @@ def finished_line(summary: dict[str, Any], run_dir: Path) -> str:
         return f"{100 * entry['success_rate']:.1f} %, {path}"
 
     start, best, teacher = summary["iterations"][0], summary["best"], summary["teacher"]
-    return (f"distilled {Path(summary['checkpoint']).name} in {summary['wall_time_s']:.0f} s "
+    return (f"distilled {summary['name']} in {summary['wall_time_s']:.0f} s "
             f"({summary['iterations'][-1]['labels']} labels): {described(start)} -> best at iteration "
             f"{best['iteration']}: {described(best)} (the refiner over the start: {described(teacher)}) -> {run_dir} "
             "(distil.json, distil.png, checkpoints/best.pt, checkpoints/last.pt)")

@@ -1,7 +1,7 @@
 """``python -m uav_rl.fly map=FILE [heading=RAD] [checkpoint=PATH]``: one flight of a policy on your map.
 
-With no checkpoint it flies the shipped shield-trained generalist (uav_rl/pretrained/generalist_shielded.pt, inside
-the lookahead shield as it was trained): no training needed.
+With no checkpoint it flies the shipped default policy (uav_rl/pretrained/generalist_distilled.pt, the shield-trained
+generalist with the refiner distilled into it, inside the lookahead shield as it was trained): no training needed.
 Writes ``path.json`` (success, outcome, path_length, steps, path [[x, y], ...], yaw_rates) and ``path.png``
 into its run dir and prints one line: the outcome and the length against the visibility-graph lower bound.
 """
