@@ -119,7 +119,8 @@ def main() -> None:
                      f"({fmt(teacher['path_length'], '.1f')}) |")
     lines += ["", "As trained: the policy as its config says (inside the lookahead shield when it was trained in one, "
               "as every shipped generalist is); decisions changed: the share whose yaw rate the shield or the refiner "
-              "replaced. Evaluation: `uav_rl.distil`'s own, on 100 random training-distribution maps."]
+              "replaced. Evaluation: `uav_rl.distil`'s own, 100 episodes on the checkpoint's training map (100 random maps for a "
+              "generalist, 100 headings for a per-map policy)."]
     body = "\n".join(lines)
     print(body)
     if not args.no_write:
