@@ -5,7 +5,7 @@
                            [--planner-episodes 4] [--jobs 2] [--stages distil bench] [--section distil] [--no-write]
 
 Stage ``distil``: one ``python -m uav_rl.distil checkpoint=C seed=N <--set ...>`` per seed into ``--out``/seedN
-(a run whose ``checkpoints/best.pt`` exists is kept: the stage resumes). Stage ``bench``: every map of each suite
+(a finished seed, one with ``distil.json``, is skipped; an unfinished one runs again from the start). Stage ``bench``: every map of each suite
 (``uav_rl.benchmark``'s flights) flown by the starting policy as it was trained (inside the shield if it was
 trained in one) and inside the refiner (``refine=true``, slack 3 m), and by each seed's ``best.pt`` as it was
 trained: one forward pass per decision, no refiner. Rows per seed, and per suite the mean over seeds with a 95 %
@@ -39,9 +39,9 @@ REFINED = {"refine": True, "refine_slack": 3.0}
 
 
 def distil(checkpoint: str, seed: int, sets: list[str], out: Path) -> dict[str, Any]:
-    """One seed's distillation (skipped when its best.pt exists); its distil.json."""
+    """One seed's distillation (skipped when it finished: its distil.json exists); its distil.json."""
     run = out / f"seed{seed}"
-    if not (run / "checkpoints" / "best.pt").is_file():
+    if not (run / "distil.json").is_file():
         command = [sys.executable, "-m", "uav_rl.distil", f"checkpoint={checkpoint}", f"seed={seed}",
                    "progress=false", *sets, f"hydra.run.dir={run}"]
         print(" ".join(command), flush=True)
@@ -117,10 +117,11 @@ def main() -> None:
         lines.append(f"| {seed} | {summary['wall_time_s']:.0f} | {summary['iterations'][-1]['labels']} | "
                      f"{best['iteration']} | {fmt(start['path_length'], '.1f')} → {fmt(best['path_length'], '.1f')} "
                      f"({fmt(teacher['path_length'], '.1f')}) |")
-    lines += ["", "As trained: the policy as its config says (inside the lookahead shield when it was trained in one, "
-              "as every shipped generalist is); decisions changed: the share whose yaw rate the shield or the refiner "
-              "replaced. Evaluation: `uav_rl.distil`'s own, 100 episodes on the checkpoint's training map (100 random maps for a "
-              "generalist, 100 headings for a per-map policy)."]
+    lines += ["", "As trained: the policy as its config says (inside the lookahead shield when it was trained in one); "
+              "decisions changed: the share whose yaw rate the shield or the refiner replaced. Evaluation: "
+              "`uav_rl.distil`'s own (`eval_episodes` episodes on the checkpoint's training map: random maps for a "
+              "generalist, random headings for a per-map policy); best: the best of the iterations' evaluations on "
+              "those same episodes."]
     body = "\n".join(lines)
     print(body)
     if not args.no_write:

@@ -65,6 +65,34 @@ def test_the_teacher_flies_what_it_labels_when_its_share_is_one(run_dir: Path, t
     assert parts.share(0) == 1.0 and distiller(run_dir, tmp_path, teacher_decay=0.5).share(2) == 0.25
 
 
+def test_with_no_teacher_share_the_policy_flies_and_the_buffer_keeps_the_newest(run_dir: Path, tmp_path: Path) -> None:
+    parts = distiller(run_dir, tmp_path, buffer=20)
+    flown: list[torch.Tensor] = []
+    own: list[torch.Tensor] = []
+    observed: list[torch.Tensor] = []
+    step, act = parts.env.step_and_maybe_reset, parts.actor.forward
+
+    def spy_step(td):  # type: ignore[no-untyped-def]
+        flown.append(td.get("action").clone())
+        return step(td)
+
+    def spy_actor(td):  # type: ignore[no-untyped-def]
+        observed.append(td.get("observation").clone())
+        td = act(td)
+        own.append(td.get("action").clone())
+        return td
+
+    parts.env.step_and_maybe_reset = spy_step  # type: ignore[method-assign]
+    parts.actor.forward = spy_actor  # type: ignore[method-assign]
+    parts.collect(parts.env.reset(), 0.0, bar=_NoBar())
+    assert torch.equal(torch.cat(flown), torch.cat(own))  # share 0: every decision is the policy's own
+    observations, _ = parts.labels.kept()
+    assert parts.labels.size == 20  # 48 labelled, the last 20 kept: the last five decisions of the 4 UAVs
+    # Stored in a ring of 20 slots, 4 rows a decision: decisions 11 and 12 wrote slots 0-7 over decisions 6 and 7.
+    seen = torch.cat(observed)[-20:]
+    assert torch.equal(observations, torch.roll(seen, 8, dims=0))
+
+
 def test_distillation_fits_the_labels_and_keeps_the_best_evaluation(run_dir: Path, tmp_path: Path) -> None:
     parts = distiller(run_dir, tmp_path, epochs=50, minibatch_size=32, lr=1e-3)
     start = {k: v.clone() for k, v in parts.actor.state_dict().items()}
@@ -88,7 +116,8 @@ def test_distillation_fits_the_labels_and_keeps_the_best_evaluation(run_dir: Pat
         best = entry if better(entry, best) else best
     assert summary["best"] == best
     stored = ckpt.load_checkpoint(tmp_path / "checkpoints" / "best.pt")
-    assert stored["evaluation"] == best and stored["distil"]["source"] == str(ckpt.resolve_checkpoint(run_dir))
+    assert stored["evaluation"] == best and stored["distil"]["source"] == str(run_dir)  # as it was named
+    assert ckpt.load_checkpoint(tmp_path / "checkpoints" / "last.pt")["evaluation"] == history[-1]
     assert build.stored_config(stored) == build.stored_config(ckpt.load_checkpoint(run_dir))  # flown as the start
     written = json.loads((tmp_path / "distil.json").read_text())
     assert written["best"] == best and set(written["teacher"]) >= {"success_rate", "path_length", "shield_rate"}
@@ -103,6 +132,8 @@ def test_distil_cli_writes_a_checkpoint_the_other_apps_fly(run_dir: Path, tmp_pa
     assert result.stdout.startswith(f"distilled {run_dir} in ") and "(the refiner over the start: " in result.stdout
     flown = cli("uav_rl.fly", "map=simple", "heading=0.5", f"checkpoint={out}", f"hydra.run.dir={tmp_path / 'fly'}")
     assert flown.returncode == 0, flown.stderr[-2000:]
+    evaluated = cli("uav_rl.evaluate", f"checkpoint={out}", "eval.episodes=2", f"hydra.run.dir={tmp_path / 'evaluate'}")
+    assert evaluated.returncode == 0, evaluated.stderr[-2000:]
     refused = cli("uav_rl.distil", f"checkpoint={run_dir}", "iterations=0", f"hydra.run.dir={tmp_path / 'bad'}")
     assert refused.returncode == 2 and refused.stderr.strip().splitlines() == [
         "error: iterations=0: must be an integer >= 1"], refused.stderr
@@ -111,6 +142,7 @@ def test_distil_cli_writes_a_checkpoint_the_other_apps_fly(run_dir: Path, tmp_pa
 
 @pytest.mark.parametrize(("field", "value", "message"), [
     ("steps", 0, "steps=0: must be an integer >= 1"),
+    ("buffer", 63, "buffer=63: must be at least num_envs=64"),
     ("teacher_share", 2.0, "teacher_share=2.0: must be in [0, 1]"),
     ("teacher_decay", -0.5, "teacher_decay=-0.5: must be in [0, 1]"),
     ("lr", 0.0, "lr=0.0: must be a finite number > 0"),

@@ -312,7 +312,8 @@ class DistilConfig:
 
     checkpoint: Any = None
     """The policy to start from, whose training config (env, observation, network, shield) the distilled one keeps:
-    a checkpoint, a run dir (its best.pt) or a shipped name; null: the shipped default."""
+    a checkpoint, a run dir (its best.pt) or a shipped name; null: the shipped default (``generalist_distilled``, itself
+    ``generalist_shielded`` distilled: distilling it again goes on from there)."""
     iterations: int = 10
     steps: int = 300
     """Decisions per UAV per iteration (episodes run on over iterations; a finished one restarts)."""
@@ -327,7 +328,7 @@ class DistilConfig:
     lr: float = 3e-4
     """Adam's learning rate on the actor's weights (the critic is kept as it was)."""
     buffer: int = 1_000_000
-    """Labelled decisions kept, the oldest dropped first."""
+    """Labelled decisions kept, the oldest dropped first (at least ``num_envs``: one decision of every UAV)."""
     refine_slack: float = 3.0
     """The teacher's slack (``uav_rl.planners.shield.Refiner``): a label keeps the policy's own yaw rate unless
     another's lookahead is this many metres better."""
@@ -486,6 +487,7 @@ def check_distil(cfg: DistilConfig) -> None:
     """The ranges of ``python -m uav_rl.distil``'s fields."""
     for name in ("iterations", "steps", "num_envs", "epochs", "minibatch_size", "buffer", "eval_episodes"):
         _check(getattr(cfg, name) >= 1, name, getattr(cfg, name), "an integer >= 1")
+    _check(cfg.buffer >= cfg.num_envs, "buffer", cfg.buffer, f"at least num_envs={cfg.num_envs}")
     _check(0 <= cfg.teacher_share <= 1, "teacher_share", cfg.teacher_share, "in [0, 1]")
     _check(0 <= cfg.teacher_decay <= 1, "teacher_decay", cfg.teacher_decay, "in [0, 1]")
     _check(math.isfinite(cfg.lr) and cfg.lr > 0, "lr", cfg.lr, "a finite number > 0")

@@ -6,7 +6,9 @@ it into a policy that flies those paths in one forward pass: each iteration flie
 decision by the refiner with probability beta_i (``teacher_share * teacher_decay ** i``) and by the policy
 otherwise, labels every state visited with the refiner's yaw rate, adds them to everything labelled so far, and
 regresses the policy's deterministic yaw rate on all of it (mean squared error, rad/s). Since the policy flies its
-own decisions more each iteration, the labels come from the states it reaches itself, not only the teacher's.
+own decisions more each iteration, the labels come from the states it reaches itself, not only the teacher's. It
+flies them without the shield: its labels also cover the states a shield would have steered it away from (flying
+the shielded policy instead is untried).
 
 The refiner plans on the training env's geodesic field (a random pool's own; a fixed map marched with
 ``REFINE_FIELD``) and labels a state with the policy's own rate wherever that is within ``refine_slack`` m of the
@@ -163,7 +165,8 @@ class Distiller:
             "critic": self.state["critic"],
             "frames": self.state.get("frames"),
             "evaluation": entry,
-            "distil": {"source": str(self.source), "labels": self.labels.size, **asdict(self.cfg)},
+            # The start as it was named (a shipped name stays a name, not this machine's path to it).
+            "distil": {"source": self.name, "labels": self.labels.size, **asdict(self.cfg)},
         }
 
     def run(self) -> dict[str, Any]:

@@ -1,5 +1,5 @@
 # @package _global_
-# The shipped shield-trained generalist, the default policy (uav_rl/pretrained/generalist_shielded.pt is this run's
+# The shipped shield-trained generalist, from which the default policy was distilled (uav_rl/pretrained/generalist_shielded.pt is this run's
 # checkpoints/best.pt): the first shipped generalist's recipe trained inside the lookahead shield (shield=true: the
 # training env flies the shield's yaw rate, PPO learns from the policy's own), with a charge of 2 per decision
 # (env.reward.step_cost=-2, i.e. per 15 m flown) and the geodesic field marched on 5 m cells (not 10), its front
