@@ -315,9 +315,11 @@ class DistilConfig:
     a checkpoint, a run dir (its best.pt) or a shipped name; null: the shipped default (``generalist_distilled``, itself
     ``generalist_shielded`` distilled: distilling it again goes on from there)."""
     iterations: int = 10
+    """DAgger iterations: collect, then fit on everything labelled so far, then evaluate."""
     steps: int = 300
     """Decisions per UAV per iteration (episodes run on over iterations; a finished one restarts)."""
     num_envs: int = 64
+    """UAVs flown at once while collecting (each iteration labels ``num_envs * steps`` decisions)."""
     teacher_share: float = 1.0
     """The share of decisions the refiner flies in the first iteration (1: only the refiner's states)."""
     teacher_decay: float = 0.5
@@ -325,6 +327,7 @@ class DistilConfig:
     epochs: int = 16
     """Passes over the labels kept, per iteration."""
     minibatch_size: int = 512
+    """Labels per gradient step."""
     lr: float = 3e-4
     """Adam's learning rate on the actor's weights (the critic is kept as it was)."""
     buffer: int = 1_000_000
@@ -336,9 +339,12 @@ class DistilConfig:
     """Evaluation episodes after each iteration, flown as the policy is flown (inside the shield if it was trained
     in one) on the checkpoint's evaluation env; ``checkpoints/best.pt``: the best of them, the start included."""
     seed: int = 0
+    """Seeds the training env's layouts and headings, who flies each decision, and the minibatch order."""
     device: str = "cpu"
     num_threads: int = 1
+    """Torch threads (1 on a 2-core machine: contended threads collapse throughput)."""
     progress: bool = True
+    """A tqdm bar over the decisions collected."""
 
 
 @dataclass
