@@ -483,8 +483,7 @@ def render_mode(render: str | bool) -> str:
 
 def check_refine(cfg: EvaluateConfig | BenchmarkConfig | FlyConfig) -> None:
     """The refiner's fields of a flying app (``refine``, ``refine_slack``, and ``shield`` beside them)."""
-    _check(math.isfinite(cfg.refine_slack) and cfg.refine_slack >= 0, "refine_slack", cfg.refine_slack,
-           "a finite number of metres >= 0")
+    _check_slack(cfg.refine_slack)
     _check(not (cfg.refine and cfg.shield is False), "shield", False,
            "true or null with refine=true (the refiner keeps the shield's safety test)")
 
@@ -497,8 +496,12 @@ def check_distil(cfg: DistilConfig) -> None:
     _check(0 <= cfg.teacher_share <= 1, "teacher_share", cfg.teacher_share, "in [0, 1]")
     _check(0 <= cfg.teacher_decay <= 1, "teacher_decay", cfg.teacher_decay, "in [0, 1]")
     _check(math.isfinite(cfg.lr) and cfg.lr > 0, "lr", cfg.lr, "a finite number > 0")
-    _check(math.isfinite(cfg.refine_slack) and cfg.refine_slack >= 0, "refine_slack", cfg.refine_slack,
-           "a finite number of metres >= 0")
+    _check_slack(cfg.refine_slack)
+
+
+def _check_slack(slack: float) -> None:
+    """``refine_slack``, wherever the refiner is configured: metres, finite, not negative."""
+    _check(math.isfinite(slack) and slack >= 0, "refine_slack", slack, "a finite number of metres >= 0")
 
 
 def _check(ok: bool, name: str, value: Any, allowed: str) -> None:
