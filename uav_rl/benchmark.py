@@ -23,17 +23,11 @@ from tqdm import tqdm
 from uav_rl import build
 from uav_rl import checkpoint as ckpt
 from uav_rl.cli import exit_on_failure, run_app
-from uav_rl.config import (
-    CONF_DIR,
-    BenchmarkConfig,
-    ConfigError,
-    TrainConfig,
-    check_refine,
-    register_configs,
-)
+from uav_rl.config import CONF_DIR, BenchmarkConfig, ConfigError, TrainConfig, register_configs
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.maps import MapSpec, load_map
 from uav_rl.evaluation import EpisodeResults, run_episodes
+from uav_rl.flight import flown_policy
 from uav_rl.planners import PlanResult, plan, visibility_lower_bound
 from uav_rl.plotting import plot_suite
 
@@ -94,12 +88,12 @@ def planner_length(spec: MapSpec, heading: float, env_config: EnvConfig) -> floa
     return reference.path_length if reference.success else None
 
 
-def fly_map(state: dict[str, Any], config: TrainConfig, spec: MapSpec, cfg: BenchmarkConfig,
+def fly_map(record: ckpt.PolicyCheckpoint, config: TrainConfig, spec: MapSpec, cfg: BenchmarkConfig,
             device: torch.device) -> tuple[dict[str, Any], EpisodeResults]:
-    """One checkpoint on one map: the per-map row of benchmark.json and the episodes."""
-    env, actor = build.policy_for(state, config, num_envs=cfg.episodes, seed=cfg.seed + SEED_OFFSET, device=device,
-                                  shield=cfg.shield, refine=cfg.refine, refine_slack=cfg.refine_slack)
-    results = run_episodes(env, actor)
+    """One checkpoint on one map (``config``: its training config flying that map): the per-map row of
+    benchmark.json and the episodes."""
+    env = build.make_env(config, num_envs=cfg.episodes, seed=cfg.seed + SEED_OFFSET, device=device)
+    results = run_episodes(env, flown_policy(record, env, cfg))
     metrics = results.metrics()
     bound = visibility_lower_bound(spec).length
     ok = results.success.nonzero().flatten().tolist()
@@ -123,22 +117,20 @@ def fly_map(state: dict[str, Any], config: TrainConfig, spec: MapSpec, cfg: Benc
     return row, results
 
 
-def benchmark_checkpoint(source: Path, maps: list[Path], cfg: BenchmarkConfig, device: torch.device,
+def benchmark_checkpoint(record: ckpt.PolicyCheckpoint, maps: list[Path], cfg: BenchmarkConfig, device: torch.device,
                          ) -> tuple[dict[str, Any], list[tuple[MapSpec, Any, Any, str]]]:
     """One checkpoint on every map: its entry of benchmark.json and the figure's panels (paths per map)."""
-    state = ckpt.load_checkpoint(source)
     rows, panels = [], []
-    for map_path in tqdm(maps, desc=source.name, unit="map"):
+    source = record.source
+    for map_path in tqdm(maps, desc=source.name if source is not None else record.name, unit="map"):
         spec = load_map(map_path)
         assert isinstance(spec, MapSpec)
-        config = build.stored_config(state)
-        config.env.map = str(map_path)
-        row, results = fly_map(state, config, spec, cfg, device)
+        row, results = fly_map(record, record.config_with({"env.map": str(map_path)}), spec, cfg, device)
         rows.append(row)
         shown = slice(0, cfg.paths_per_map)
         panels.append((spec, results.trajectories[shown], results.success[shown].tolist(),
                        f"{spec.name}: {100 * row['success_rate']:.0f} %"))
-    entry = {"checkpoint": str(source), "frames": state.get("frames"), "maps": rows, "mean": _mean_row(rows)}
+    entry = {"checkpoint": str(source), "frames": record.frames, "maps": rows, "mean": _mean_row(rows)}
     return entry, panels
 
 
@@ -149,20 +141,22 @@ def benchmark_suites(source: Path, settings: dict[str, BenchmarkConfig]) -> dict
     report); each suite maps to its benchmark.json entry and the figure's panels.
     """
     torch.set_num_threads(1)
-    return {suite: benchmark_checkpoint(source, suite_maps(suite), cfg, torch.device("cpu"))
+    record = ckpt.load_policy(source)
+    return {suite: benchmark_checkpoint(record, suite_maps(suite), cfg, torch.device("cpu"))
             for suite, cfg in settings.items()}
 
 
-def benchmark(cfg: BenchmarkConfig, run_dir: Path) -> dict[str, Any]:
+def benchmark(cfg: BenchmarkConfig, run_dir: Path,
+              inputs: tuple[list[Path], list[ckpt.PolicyCheckpoint]]) -> dict[str, Any]:
     """Every checkpoint on every map of the suite; writes benchmark.json and benchmark.png."""
+    maps, records = inputs
     torch.set_num_threads(cfg.num_threads)
     device = build.resolve_device(cfg.device)
-    maps = suite_maps(cfg.suite)
     report: dict[str, Any] = {"suite": cfg.suite, "episodes": cfg.episodes, "seed": cfg.seed, "shield": cfg.shield,
                               "refine": cfg.refine, "refine_slack": cfg.refine_slack,
                               "checkpoints": []}
-    for index, path in enumerate(checkpoints_of(cfg.checkpoint)):
-        entry, panels = benchmark_checkpoint(ckpt.resolve_checkpoint(path), maps, cfg, device)
+    for index, record in enumerate(records):
+        entry, panels = benchmark_checkpoint(record, maps, cfg, device)
         report["checkpoints"].append(entry)
         if index == 0:
             plot_suite(panels, path=run_dir / "benchmark.png")
@@ -199,7 +193,7 @@ def markdown_report(report: dict[str, Any]) -> str:
 
     def hit(m: dict[str, Any]) -> str:
         return ((f" · {100 * m.get('moving_collision_rate', 0.0):.1f}" if moving else "")
-                + (f" · {100 * m['shield_rate']:.2f}" if shielded else ""))
+                + ((f" · {100 * m['shield_rate']:.2f}" if "shield_rate" in m else " · –") if shielded else ""))
 
     legend = [f"[{i + 1}] {r['checkpoint']} ({r['frames']} frames)" for i, r in enumerate(runs)]
     header = "| map | " + " | ".join(f"[{i + 1}] success % · path/bound · path/A* · SPL{extra}"
@@ -220,22 +214,17 @@ def markdown_report(report: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def check_benchmark(cfg: BenchmarkConfig) -> None:
-    check_refine(cfg)
-    for name in ("episodes", "paths_per_map"):
-        if getattr(cfg, name) < 1:
-            raise ConfigError(f"{name}={getattr(cfg, name)!r}: must be an integer >= 1")
-    if cfg.planner_episodes < 0:
-        raise ConfigError(f"planner_episodes={cfg.planner_episodes!r}: must be an integer >= 0")
-    for path in suite_maps(cfg.suite):
+def check_benchmark(cfg: BenchmarkConfig) -> tuple[list[Path], list[ckpt.PolicyCheckpoint]]:
+    """The files: every map of the suite and every checkpoint, each read once (the checkpoints returned)."""
+    maps = suite_maps(cfg.suite)
+    for path in maps:
         load_map(path)
-    for path in checkpoints_of(cfg.checkpoint):
-        ckpt.load_checkpoint(path)
+    return maps, [ckpt.load_policy(path) for path in checkpoints_of(cfg.checkpoint)]
 
 
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="benchmark")
 def main(cfg: DictConfig) -> None:
-    code = run_app(cfg, BenchmarkConfig, benchmark, check=check_benchmark)
+    code, _ = run_app(cfg, BenchmarkConfig, benchmark, check=check_benchmark)
     exit_on_failure(code)
 
 

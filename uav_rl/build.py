@@ -8,13 +8,12 @@ the value estimator (and the critic's width for ``critic_heads=per_segment``).
 from __future__ import annotations
 
 import functools
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import torch
-from omegaconf import OmegaConf
 from tensordict import TensorDict, TensorDictBase
-from tensordict.nn import TensorDictModule, TensorDictSequential
+from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
 from torchrl.collectors import Collector, MultiSyncCollector, RayWeightUpdater
 from torchrl.envs import Compose, EnvBase, RewardSum, TransformedEnv
 from torchrl.modules import ProbabilisticActor, ValueOperator
@@ -24,14 +23,17 @@ from torchrl.weight_update import SharedMemWeightSyncScheme
 
 import torchrl_fd as fd
 from uav_rl import value_norm as vn
-from uav_rl.cli import to_dataclass
-from uav_rl.collectors import WORKER_SEED_STRIDE, Rollouts
-from uav_rl.config import AlgoConfig, ConfigError, TrainConfig, upgrade_stored_config
+from uav_rl.cli import first_line
+from uav_rl.collectors import WORKER_SEED_STRIDE, Collection
+from uav_rl.config import AlgoConfig, TrainConfig
 from uav_rl.env import UAVEnv
+from uav_rl.flight import flight_policy
+from uav_rl.interrupt import RunFailed
 from uav_rl.models import build_actor, build_critic, critic_width
-from uav_rl.planners.shield import REFINE_FIELD, Refiner, Shield, ShieldedActions
+from uav_rl.planners.shield import ShieldedActions
 
 __all__ = [
+    "TrainingParts",
     "build_actor",
     "build_collector",
     "build_critic",
@@ -43,9 +45,8 @@ __all__ = [
     "loss_input_keys",
     "make_env",
     "make_training_env",
-    "policy_for",
     "resolve_device",
-    "stored_config",
+    "training_parts",
     "worker_env",
 ]
 
@@ -69,46 +70,6 @@ def make_env(
     if not training:
         fields["curriculum"] = replace(cfg.env.curriculum, enabled=False)
     return UAVEnv(cfg.env.map, num_envs, seed=seed, device=device, reward_terms=reward_terms, **fields)
-
-
-def stored_config(state: dict[str, Any]) -> TrainConfig:
-    """A checkpoint's training config as today's :class:`TrainConfig` (older layouts upgraded), validated."""
-    merged = OmegaConf.merge(OmegaConf.structured(TrainConfig), upgrade_stored_config(state["config"]))
-    return to_dataclass(merged, TrainConfig)
-
-
-def policy_for(state: dict[str, Any], config: TrainConfig, *, num_envs: int, seed: int, device: torch.device,
-               shield: bool | None = None, refine: bool = False, refine_slack: float = 3.0,
-               ) -> tuple[UAVEnv, ProbabilisticActor | Shield]:
-    """The env of ``config`` (``num_envs`` UAVs) and the checkpoint's actor, loaded into the network it fits;
-    ``shield``: wrapped in the lookahead :class:`~uav_rl.planners.shield.Shield` (None: if it was trained inside
-    one, ``config.shield``); ``refine``: in the :class:`~uav_rl.planners.shield.Refiner` instead, with its
-    ``slack`` (m), on a fixed map's field marched with ``REFINE_FIELD``, or a random pool's own.
-
-    Raises:
-        ConfigError: the map's observation does not fit the actor (the message names both sizes).
-    """
-    env = make_env(config, num_envs=num_envs, seed=seed, device=device)
-    actor = build_actor(env, config.algo).to(device)
-    try:
-        actor.load_state_dict(state["actor"])
-    except RuntimeError:
-        first_layer = state["actor"].get("module.0.module.0.0.weight")
-        width = first_layer.shape[-1] if first_layer is not None else "?"
-        raise ConfigError(
-            f"env={config.env.map!r} with observation={config.env.observation!r} gives {env.observation_size} "
-            f"observation entries but the checkpoint's actor takes {width}: the 'paper' observation depends on "
-            "the map's obstacle count; fly it on a map with the same counts or train with env.observation=sensor"
-        ) from None
-    if refine:
-        source = env.layout_source
-        try:
-            planned = source.planning_field(REFINE_FIELD)
-        except ValueError as error:
-            raise ConfigError(f"refine=true: {error}") from None
-        field = (lambda: source.field) if source.is_random else (lambda: planned)  # a pool's field changes in place
-        return env, Shield(actor, env.config, lookahead=Refiner(env.config, field, slack=refine_slack))
-    return env, Shield(actor, env.config) if (config.shield if shield is None else shield) else actor
 
 
 def make_training_env(cfg: TrainConfig, device: torch.device) -> TransformedEnv:
@@ -213,6 +174,36 @@ def compiled(loss: ClipPPOLoss) -> ClipPPOLoss:
     return torch.compile(loss)  # type: ignore[return-value]
 
 
+class CompileFailed(RunFailed):
+    """algo.compile: torch.compile could not build the loss (the message says how to train without it)."""
+
+
+def warm_up(parts: TrainingParts, batch: TensorDictBase, *, minibatch_size: int) -> None:
+    """algo.compile: compile the loss's forward and backward on one minibatch of ``batch``, then drop the
+    gradients; no weight, optimiser state or random number changes, so the update that follows is the one an
+    eager run would make, up to float rounding. A platform where inductor cannot build is one clear error.
+
+    Raises:
+        CompileFailed: the compiled loss failed on its first minibatch.
+    """
+    data = batch.select(*parts.update_keys).reshape(-1)
+    index = torch.arange(minibatch_size, device=data.device)
+    rng = torch.get_rng_state()
+    cuda_rng = torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None
+    try:
+        out = parts.loss_step(data[index])
+        (out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)).backward()
+    except Exception as error:  # inductor has no C++ compiler, an unsupported op, ...
+        raise CompileFailed(f"algo.compile=true: the compiled loss failed on its first minibatch "
+                            f"({type(error).__name__}: {first_line(error)[:200]}); train with algo.compile=false (an "
+                            f"error that stays then is not the compiler's)") from error
+    finally:
+        torch.set_rng_state(rng)
+        if cuda_rng is not None:
+            torch.cuda.set_rng_state_all(cuda_rng)
+        parts.optimizer.zero_grad(set_to_none=True)
+
+
 def loss_input_keys(loss: ClipPPOLoss) -> list[Any]:
     """What ``loss`` reads from a batch whose advantages are computed: the networks' inputs, the action and its
     log-prob, the advantage and the value target (and the old value when the value loss is clipped)."""
@@ -264,13 +255,13 @@ RAY_ENDLESS = 2**62
 """RayCollector's ``total_frames`` for "until shut down" (it reads -1 as zero frames left); the trainer stops it."""
 
 
-def build_collector(cfg: TrainConfig, env: EnvBase, actor: torch.nn.Module, device: torch.device) -> Rollouts:
+def build_collector(cfg: TrainConfig, env: EnvBase, actor: torch.nn.Module, device: torch.device) -> Collection:
     """The collector of ``cfg.collector`` over ``env`` (single) or over worker copies of it (multi_sync, ray)."""
     algo, kind = cfg.algo, cfg.collector.kind
     if kind == "single":
         collector = Collector(env, actor, frames_per_batch=algo.frames_per_batch, total_frames=-1, device=device,
                               auto_register_policy_transforms=False)
-        return Rollouts(collector, kind, env.base_env if hasattr(env, "base_env") else env)
+        return Collection(collector, kind, env.base_env if hasattr(env, "base_env") else env)
     workers = cfg.collector.num_workers
     factories = [functools.partial(worker_env, cfg, w, workers) for w in range(workers)]
     if kind == "ray":
@@ -289,11 +280,58 @@ def build_collector(cfg: TrainConfig, env: EnvBase, actor: torch.nn.Module, devi
                                  remote_configs={"num_cpus": 1},
                                  collector_kwargs={"auto_register_policy_transforms": False},
                                  weight_updater=ObjectStoreWeights(TensorDict.from_module(actor)))
-        return Rollouts(collector, kind)
+        return Collection(collector, kind)
     collector = MultiSyncCollector(factories, actor, frames_per_batch=algo.frames_per_batch, total_frames=-1,
                                    device=device, cat_results=0, num_threads=workers, num_sub_threads=cfg.num_threads,
                                    auto_register_policy_transforms=False, use_buffers=True,
                                    # Workers keep their own copy of the weights and see new ones only when the
                                    # trainer sends them (after each update), never half an optimiser step.
                                    weight_sync_schemes={"policy": SharedMemWeightSyncScheme(atomic=True)})
-    return Rollouts(collector, kind)
+    return Collection(collector, kind)
+
+
+@dataclass
+class TrainingParts:
+    """Everything one training run is made of, as :func:`training_parts` wires it (the trainer's public surface:
+    benches and tests that time or drive a part use these, not the trainer's internals)."""
+
+    env: EnvBase
+    """The training env (``env.num_envs`` UAVs, reward terms, the running episode reward; in the shield's
+    transform with ``shield``)."""
+    eval_env: UAVEnv
+    """``eval.episodes`` UAVs seeded ``seed + eval.seed_offset``: every evaluation flies the same episodes."""
+    actor: ProbabilisticActor
+    eval_policy: TensorDictModuleBase
+    """What evaluations fly (and so what best.pt is chosen by): the actor, inside the shield if it trains in one."""
+    critic: ValueOperator
+    value_transform: vn.ValueTransform | None
+    advantage: GAE
+    """GAE (PPO) or the frequency-decomposition return (FD-PPO), called on whole [N, T] batches."""
+    loss: ClipPPOLoss
+    loss_step: ClipPPOLoss
+    """What an update calls: ``loss``, or (algo.compile) the same module under torch.compile."""
+    optimizer: torch.optim.Adam
+    update_keys: list[Any]
+    """What the loss reads from a batch (an update indexes minibatches of these entries only)."""
+    collector: Collection
+
+
+def training_parts(cfg: TrainConfig, device: torch.device) -> TrainingParts:
+    """The parts of a run of ``cfg`` on ``device``, built in a fixed order (the networks' initial weights come
+    from torch's global generator: same seed, same order, same weights)."""
+    algo = cfg.algo
+    env = make_training_env(cfg, device)
+    eval_env = make_env(cfg, num_envs=cfg.eval.episodes, seed=cfg.seed + cfg.eval.seed_offset, device=device)
+    actor = build_actor(env, algo).to(device)
+    eval_policy = flight_policy(actor, eval_env, shield=cfg.shield)
+    critic = build_critic(env, algo).to(device)
+    value_transform = build_value_transform(algo, critic, cfg.env.max_steps)
+    if value_transform is not None:
+        value_transform.to(device)
+    advantage = build_value_estimator(algo, critic, value_transform)
+    loss = build_loss(algo, actor, critic, advantage)
+    return TrainingParts(env=env, eval_env=eval_env, actor=actor, eval_policy=eval_policy, critic=critic,
+                         value_transform=value_transform, advantage=advantage, loss=loss,
+                         loss_step=compiled(loss) if algo.compile else loss,
+                         optimizer=build_optimizer(algo, actor, critic), update_keys=loss_input_keys(loss),
+                         collector=build_collector(cfg, env, actor, device))

@@ -1,4 +1,11 @@
-"""Atomic checkpoint files: written to a temporary name, then renamed, so a kill never leaves half a file."""
+"""The checkpoint's owner: the policy record every app reads, and atomic files that a kill never leaves half written.
+
+A policy checkpoint (``checkpoints/best.pt`` of a training or distillation run, a shipped policy) is one
+:class:`PolicyCheckpoint`: the training config it was trained with (upgraded to today's schema and validated as it
+is read), the actor's and critic's weights, the frames trained and the evaluation it was chosen by. It is written by
+:func:`save_policy` and read by :func:`load_policy` only; a training run's resumable state (``last.pt``, which holds
+the policy's keys too) is :mod:`uav_rl.run_state`'s. See docs/ARCHITECTURE.md, "The checkpoint record".
+"""
 
 from __future__ import annotations
 
@@ -8,10 +15,16 @@ import os
 import pickle
 import re
 import tempfile
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import torch
+from omegaconf import OmegaConf
+from omegaconf.errors import OmegaConfBaseException
+
+from uav_rl.config import TrainConfig, upgrade_stored_config
 
 FORMAT = "uav-rl-checkpoint-v1"
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
@@ -85,8 +98,11 @@ def resolve_checkpoint(path: str | Path | None, *, prefer: tuple[str, ...] = ("b
     return path
 
 
-def load_checkpoint(path: str | Path | None) -> dict[str, Any]:
-    """Load a checkpoint written by :func:`save_checkpoint` (a run dir: its best, else its last).
+def load_checkpoint(path: str | Path | None, *, prefer: tuple[str, ...] = ("best.pt", "last.pt")) -> dict[str, Any]:
+    """The raw contents of a checkpoint written by :func:`save_checkpoint` (a run dir: the first of ``prefer``).
+
+    Apps read :func:`load_policy`'s record instead; this is for the two owners of the files' keys (this module and
+    :mod:`uav_rl.run_state`).
 
     Loaded with ``weights_only=True``: a file whose pickle names anything but tensors and plain containers is
     refused before any of it runs.
@@ -94,7 +110,7 @@ def load_checkpoint(path: str | Path | None) -> dict[str, Any]:
     Raises:
         CheckpointError: the file is missing, truncated, not written by uav-rl, or needs more than tensors.
     """
-    path = resolve_checkpoint(path)
+    path = resolve_checkpoint(path, prefer=prefer)
     if not path.is_file():
         shipped = ", ".join(sorted(p.stem for p in PRETRAINED_DIR.glob("*.pt")))
         raise CheckpointError(f"checkpoint={str(path)!r}: file not found (shipped policies, by name: {shipped})")
@@ -116,3 +132,100 @@ def load_checkpoint(path: str | Path | None) -> dict[str, Any]:
     if not isinstance(state, dict) or state.get("format") != FORMAT:
         raise CheckpointError(f"checkpoint={str(path)!r}: not a uav-rl checkpoint (format {FORMAT} expected)")
     return state
+
+
+def stored_train_config(stored: dict[str, Any], *, source: str = "checkpoint") -> TrainConfig:
+    """A stored training config as today's validated :class:`TrainConfig` (older layouts upgraded; a field newer
+    than the checkpoint takes its default, the behaviour when it was written).
+
+    Raises:
+        CheckpointError: the stored config does not fit today's schema or its ranges.
+    """
+    try:
+        merged = OmegaConf.merge(OmegaConf.structured(TrainConfig), upgrade_stored_config(stored))
+        config = OmegaConf.to_object(merged)
+    except (OmegaConfBaseException, ValueError) as error:
+        raise CheckpointError(f"{source}: its stored training config does not fit this version "
+                              f"({str(error).splitlines()[0] if str(error) else type(error).__name__})") from None
+    assert isinstance(config, TrainConfig)
+    return config
+
+
+def config_as_dict(config: TrainConfig) -> dict[str, Any]:
+    """A training config as the plain dict checkpoints store (and summaries and run dirs compare)."""
+    stored = OmegaConf.to_container(OmegaConf.structured(config))
+    assert isinstance(stored, dict)
+    return stored  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class PolicyCheckpoint:
+    """A trained policy as every app reads it: the config it was trained with and its networks' weights.
+
+    ``extra`` holds what a writer adds beside the policy (``distil``: how it was distilled); ``source`` and ``name``
+    say where it was read from (None for a record not read from a file) and how the user named it.
+    """
+
+    config: TrainConfig
+    actor: dict[str, torch.Tensor]
+    critic: dict[str, torch.Tensor]
+    frames: int | None = None
+    evaluation: dict[str, Any] | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+    source: Path | None = None
+    name: str | None = None
+
+    def state(self) -> dict[str, Any]:
+        """The file's contents (:data:`FORMAT` is added by :func:`save_checkpoint`)."""
+        return {"config": config_as_dict(self.config), "actor": self.actor, "critic": self.critic,
+                "frames": self.frames, "evaluation": self.evaluation, **self.extra}
+
+    def config_with(self, changes: Mapping[str, Any]) -> TrainConfig:
+        """The stored training config with ``changes`` (dotted key -> value) applied and validated: the one place
+        an app's overrides (a map to fly, a heading, the command line's ``env.*`` / ``eval.*``) meet it."""
+        config = OmegaConf.structured(self.config)
+        for key, value in changes.items():
+            OmegaConf.update(config, key, value, merge=False)
+        changed = OmegaConf.to_object(config)
+        assert isinstance(changed, TrainConfig)
+        return changed
+
+
+def policy_record(config: TrainConfig, actor: torch.nn.Module, critic: torch.nn.Module | dict[str, torch.Tensor], *,
+                  frames: int | None, evaluation: dict[str, Any] | None, **extra: Any) -> PolicyCheckpoint:
+    """A record of ``actor`` and ``critic`` as they are now (detached CPU copies of their weights)."""
+    def weights(module: torch.nn.Module | dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        state = module if isinstance(module, dict) else module.state_dict()
+        return {k: v.detach().cpu().clone() for k, v in state.items()}
+
+    return PolicyCheckpoint(config=config, actor=weights(actor), critic=weights(critic), frames=frames,
+                            evaluation=evaluation, extra=extra)
+
+
+POLICY_KEYS = ("config", "actor", "critic", "frames", "evaluation")
+POLICY_EXTRAS = ("distil",)
+"""Keys a policy file may hold beside :data:`POLICY_KEYS` (a training run's last.pt holds more: uav_rl.run_state)."""
+
+
+def save_policy(path: str | Path, record: PolicyCheckpoint) -> None:
+    """Atomically write ``record`` (what :func:`load_policy` reads back)."""
+    save_checkpoint(path, record.state())
+
+
+def load_policy(path: str | Path | None) -> PolicyCheckpoint:
+    """The policy of a checkpoint, a run dir (its best.pt, else last.pt), a shipped name, or None (the default).
+
+    Raises:
+        CheckpointError: the file is missing, unreadable or not ours, or its config does not fit this version.
+    """
+    source = resolve_checkpoint(path)
+    state = load_checkpoint(source)
+    missing = [key for key in ("config", "actor", "critic") if key not in state]
+    if missing:
+        raise CheckpointError(f"checkpoint={str(source)!r}: holds no policy (missing {', '.join(missing)})")
+    config = stored_train_config(state["config"], source=f"checkpoint={str(source)!r}")
+    extra = {key: state[key] for key in POLICY_EXTRAS if key in state}
+    # A shipped name (or the default) stays a name, not this machine's path to it.
+    name = source.stem if path is None else str(path)
+    return PolicyCheckpoint(config=config, actor=state["actor"], critic=state["critic"], frames=state.get("frames"),
+                            evaluation=state.get("evaluation"), extra=extra, source=source, name=name)

@@ -17,9 +17,10 @@ import shutil
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from hydra.core.hydra_config import HydraConfig
+from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
@@ -27,6 +28,10 @@ from omegaconf.errors import OmegaConfBaseException
 from uav_rl.checkpoint import CheckpointError
 from uav_rl.config import ConfigError
 from uav_rl.env.maps import MapError
+from uav_rl.interrupt import Interrupted, RunFailed
+
+Inputs = TypeVar("Inputs")
+Result = TypeVar("Result")
 
 EXIT_BAD_INPUT = 2
 EXIT_FAILED = 1
@@ -66,8 +71,15 @@ def to_dataclass(cfg: DictConfig, schema: type) -> Any:
 
 
 def override_key(override: str) -> str:
-    """The dotted key of a Hydra override string: ``+env.dt=0.5`` -> ``env.dt``, ``~logger`` -> ``logger``."""
-    return override.lstrip("+~").split("=", 1)[0]
+    """The dotted key of a Hydra override string as Hydra's own parser reads it: ``+env.dt=0.5`` -> ``env.dt``,
+    ``~logger`` -> ``logger``, ``env=dense`` -> ``env`` (a group)."""
+    return str(OverridesParser.create().parse_override(override).key_or_group)
+
+
+def task_override_keys() -> list[str]:
+    """The keys this job's command line overrode: Hydra's own record of the task overrides, parsed by Hydra."""
+    parser = OverridesParser.create()
+    return [str(o.key_or_group) for o in parser.parse_overrides(list(HydraConfig.get().overrides.task))]
 
 
 def library_logs_to_file() -> None:
@@ -101,34 +113,42 @@ def _remove_empty_run_dir(run_dir: Path) -> None:
         shutil.rmtree(run_dir, ignore_errors=True)
 
 
-def run_app(cfg: DictConfig, schema: type, main: Callable[[Any, Path], Any], *, check: Callable[[Any], None]) -> int:
-    """Validate ``cfg`` against ``schema``, run ``check(config)``, then ``main(config, run_dir)``.
+def run_app(cfg: DictConfig, schema: type, main: Callable[[Any, Path, Inputs], Result], *,
+            check: Callable[[Any], Inputs]) -> tuple[int, Result | None]:
+    """Build ``cfg`` as ``schema`` (its dataclasses validate themselves), ``inputs = check(config)`` (the checks
+    that read files, returning what they read so the run reads it once), then ``main(config, run_dir, inputs)``.
 
-    Returns the exit code: 0, :data:`EXIT_BAD_INPUT` for input refused before or during the run (one line
-    on stderr), :data:`EXIT_FAILED` for a run that failed (a non-finite loss, an unreadable checkpoint). Any
-    failure is recorded in the run dir's :data:`FAILED_FILE`; input refused before the run removes the run
-    dir instead, except in a multirun, where the sweep keeps a record of every job.
+    Returns the exit code and ``main``'s result (None unless it finished): 0; :data:`EXIT_BAD_INPUT` for input
+    refused before or during the run (one line on stderr); :data:`EXIT_FAILED` for a run that failed (a non-finite
+    loss, an unreadable checkpoint, a :class:`~uav_rl.interrupt.RunFailed`). Any failure is recorded in the run
+    dir's :data:`FAILED_FILE`; input refused before the run removes the run dir instead, except in a multirun,
+    where the sweep keeps a record of every job. A run stopped by a signal exits ``128 + signal`` at once, in a
+    multirun too (a signal stops the whole sweep, not one job).
     """
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     library_logs_to_file()
     try:
         config = to_dataclass(cfg, schema)
-        check(config)
+        inputs = check(config)
     except (ConfigError, MapError, CheckpointError, ValueError, OmegaConfBaseException) as error:
         if not in_multirun():
             _remove_empty_run_dir(run_dir)
         ours = isinstance(error, (ConfigError, MapError, CheckpointError))
-        return _fail(run_dir, EXIT_BAD_INPUT, str(error) if ours else first_line(error))
+        return _fail(run_dir, EXIT_BAD_INPUT, str(error) if ours else first_line(error)), None
     try:
-        main(config, run_dir)
+        return 0, main(config, run_dir, inputs)
     except (ConfigError, MapError) as error:  # found once the run had its inputs (e.g. a checkpoint's shapes)
-        return _fail(run_dir, EXIT_BAD_INPUT, str(error))
-    except (FloatingPointError, CheckpointError) as error:
-        return _fail(run_dir, EXIT_FAILED, str(error))
+        return _fail(run_dir, EXIT_BAD_INPUT, str(error)), None
+    except (FloatingPointError, CheckpointError, RunFailed) as error:
+        return _fail(run_dir, EXIT_FAILED, str(error)), None
+    except Interrupted as stop:
+        print(stop, file=sys.stderr)
+        code = 128 + stop.signum  # the shell's convention for "ended by this signal"
+        record_failure(run_dir, code, str(stop))
+        sys.exit(code)
     except Exception as error:  # a bug or an unexpected failure: recorded, then the traceback as usual
         record_failure(run_dir, EXIT_FAILED, f"{type(error).__name__}: {first_line(error)}")
         raise
-    return 0
 
 
 def first_difference(old: Any, new: Any, ignored: tuple[str, ...], prefix: str = "") -> tuple[str, Any, Any] | None:

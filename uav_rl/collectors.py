@@ -6,7 +6,7 @@ processes (TorchRL's ``MultiSyncCollector``; worker w is seeded ``seed + w * WOR
 batches concatenated along the env dimension; ``collector=ray`` makes the same split over W Ray actors (TorchRL's
 ``RayCollector``, each actor one ``Collector``), on a local Ray instance or the cluster at
 ``collector.ray_address``. ``uav_rl.build.build_collector`` makes each; the trainer
-sees only :class:`Rollouts`: iterate for ``[env.num_envs, T]`` batches, push the policy's weights after every update, ``state_dict`` /
+sees only :class:`Collection`: iterate for ``[env.num_envs, T]`` batches, push the policy's weights after every update, ``state_dict`` /
 ``load_state_dict`` for checkpoints, ``shutdown``.
 
 What a resume restores:
@@ -32,6 +32,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.envs import EnvBase
 
 from uav_rl.config import ConfigError
+from uav_rl.interrupt import RunFailed
 
 WORKER_SEED_STRIDE = 1_000_003
 """Seed offset between collector workers (large, so the workers of seed s never reuse the seeds of a sweep s, s+1, ...)."""
@@ -41,7 +42,11 @@ class WorkerDied(RuntimeError):
     """A collector worker process ended during collection."""
 
 
-class Rollouts:
+class CollectorFailed(RunFailed):
+    """A collector worker died; the message names it and the last checkpoint (untouched)."""
+
+
+class Collection:
     """A TorchRL collector seen through the calls the trainer makes."""
 
     def __init__(self, collector: Any, kind: str, env: EnvBase | None = None) -> None:
@@ -134,4 +139,4 @@ class Rollouts:
         self.collector.shutdown()  # ray: also shuts down a local Ray instance the collector started
 
 
-__all__ = ["WORKER_SEED_STRIDE", "Rollouts", "WorkerDied"]
+__all__ = ["WORKER_SEED_STRIDE", "Collection", "WorkerDied"]

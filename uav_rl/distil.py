@@ -30,7 +30,7 @@ from typing import Any
 
 import hydra
 import torch
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 from tensordict import TensorDict, TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from tqdm import tqdm
@@ -38,9 +38,9 @@ from tqdm import tqdm
 from uav_rl import build
 from uav_rl import checkpoint as ckpt
 from uav_rl.cli import exit_on_failure, run_app
-from uav_rl.config import CONF_DIR, DistilConfig, check_distil, register_configs
+from uav_rl.config import CONF_DIR, DistilConfig, register_configs
 from uav_rl.evaluation import better, run_episodes
-from uav_rl.planners.shield import Shield
+from uav_rl.flight import flight_policy, load_actor, refiner_for
 from uav_rl.plotting import plot_distillation
 from uav_rl.run_logging import PhaseTimer
 
@@ -51,8 +51,8 @@ EVALUATION_KEYS = ("success_rate", "collision_rate", "out_of_bounds_rate", "time
                    "shield_rate")
 
 
-class Labels:
-    """The aggregated data set: observations and the teacher's yaw rates, the oldest dropped past ``capacity``."""
+class LabelRing:
+    """The aggregated data set (a ring buffer): observations and the teacher's yaw rates, the oldest dropped past ``capacity``."""
 
     def __init__(self, capacity: int) -> None:
         self.capacity, self.size, self._next = capacity, 0, 0
@@ -83,28 +83,26 @@ class Labels:
 class Distiller:
     """The parts of one distillation; :meth:`run` is the loop."""
 
-    def __init__(self, cfg: DistilConfig, run_dir: Path) -> None:
-        self.cfg, self.run_dir = cfg, run_dir
+    def __init__(self, cfg: DistilConfig, run_dir: Path, record: ckpt.PolicyCheckpoint) -> None:
+        self.cfg, self.run_dir, self.start = cfg, run_dir, record
         torch.set_num_threads(cfg.num_threads)
         self.generator = torch.Generator().manual_seed(cfg.seed)
         device = build.resolve_device(cfg.device)
-        self.source = ckpt.resolve_checkpoint(cfg.checkpoint)
-        self.name = self.source.stem if cfg.checkpoint is None else str(cfg.checkpoint)  # as the user named it
-        self.state = ckpt.load_checkpoint(self.source)
-        self.config = config = build.stored_config(self.state)
-        # The training env and the student inside the teacher, then the evaluation env with the refiner over a
-        # second copy of the starting policy (the teacher's own evaluation, once).
-        self.env, refined = build.policy_for(self.state, config, num_envs=cfg.num_envs, seed=cfg.seed, device=device,
-                                             refine=True, refine_slack=cfg.refine_slack)
-        assert isinstance(refined, Shield)
-        self.actor, self.teacher = refined.policy, refined.lookahead
+        assert record.source is not None and record.name is not None
+        self.source, self.name = record.source, record.name  # the name as the user gave it
+        self.config = config = record.config
+        # The training env, the student and the teacher over it; then the evaluation env, the student flown as it
+        # was trained, and the refiner over a second copy of the starting policy (the teacher's own evaluation).
+        self.env = build.make_env(config, num_envs=cfg.num_envs, seed=cfg.seed, device=device)
+        self.actor = load_actor(record, self.env)
+        self.teacher = refiner_for(self.env, slack=cfg.refine_slack)
         self.eval_seed = config.seed + config.eval.seed_offset
-        self.eval_env, self.refined_start = build.policy_for(self.state, config, num_envs=cfg.eval_episodes,
-                                                             seed=self.eval_seed, device=device, refine=True,
-                                                             refine_slack=cfg.refine_slack)
-        self.eval_policy = Shield(self.actor, self.eval_env.config) if config.shield else self.actor
+        self.eval_env = build.make_env(config, num_envs=cfg.eval_episodes, seed=self.eval_seed, device=device)
+        self.refined_start = flight_policy(load_actor(record, self.eval_env), self.eval_env, shield=True, refine=True,
+                                           slack=cfg.refine_slack)
+        self.eval_policy = flight_policy(self.actor, self.eval_env, shield=config.shield)
         self.optimizer = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr)
-        self.labels = Labels(min(cfg.buffer, cfg.iterations * cfg.steps * cfg.num_envs))
+        self.labels = LabelRing(min(cfg.buffer, cfg.iterations * cfg.steps * cfg.num_envs))
         self.history: list[dict[str, Any]] = []
         self.best: dict[str, Any] | None = None
 
@@ -155,19 +153,13 @@ class Distiller:
         self.history.append(entry)
         if better(entry, self.best):
             self.best = entry
-            ckpt.save_checkpoint(self.run_dir / "checkpoints" / "best.pt", self.policy_state(entry))
+            ckpt.save_policy(self.run_dir / "checkpoints" / "best.pt", self.policy_record(entry))
 
-    def policy_state(self, entry: dict[str, Any]) -> dict[str, Any]:
-        """A policy checkpoint (the format ``evaluate`` reads): the starting one with this actor."""
-        return {
-            "config": OmegaConf.to_container(OmegaConf.structured(self.config)),
-            "actor": {k: v.detach().cpu().clone() for k, v in self.actor.state_dict().items()},
-            "critic": self.state["critic"],
-            "frames": self.state.get("frames"),
-            "evaluation": entry,
-            # The start as it was named (a shipped name stays a name, not this machine's path to it).
-            "distil": {"source": self.name, "labels": self.labels.size, **asdict(self.cfg)},
-        }
+    def policy_record(self, entry: dict[str, Any]) -> ckpt.PolicyCheckpoint:
+        """A policy checkpoint (what every app reads): the starting one with this actor and how it was distilled."""
+        return ckpt.policy_record(self.config, self.actor, self.start.critic, frames=self.start.frames,
+                                  evaluation=entry,
+                                  distil={"source": self.name, "labels": self.labels.size, **asdict(self.cfg)})
 
     def run(self) -> dict[str, Any]:
         cfg, start, timer = self.cfg, time.perf_counter(), PhaseTimer(PHASES)
@@ -192,7 +184,7 @@ class Distiller:
             bar.set_postfix(success=f"{evaluation['success_rate']:.2f}", path=path, loss=f"{loss:.4f}")
         bar.close()
         assert self.best is not None
-        ckpt.save_checkpoint(self.run_dir / "checkpoints" / "last.pt", self.policy_state(self.history[-1]))
+        ckpt.save_policy(self.run_dir / "checkpoints" / "last.pt", self.policy_record(self.history[-1]))
         summary = {"checkpoint": str(self.source), "name": self.name, "config": asdict(cfg),
                    "wall_time_s": round(time.perf_counter() - start, 1),
                    "phase_time_s": {k: round(v, 2) for k, v in timer.total.items()},
@@ -203,9 +195,9 @@ class Distiller:
         return summary
 
 
-def distil(cfg: DistilConfig, run_dir: Path) -> dict[str, Any]:
-    """Distil the refiner into ``cfg.checkpoint``'s policy, writing every output under ``run_dir``."""
-    summary = Distiller(cfg, run_dir).run()
+def distil(cfg: DistilConfig, run_dir: Path, record: ckpt.PolicyCheckpoint) -> dict[str, Any]:
+    """Distil the refiner into ``record``'s policy (``cfg.checkpoint``), writing every output under ``run_dir``."""
+    summary = Distiller(cfg, run_dir, record).run()
     print(finished_line(summary, run_dir), flush=True)
     return summary
 
@@ -223,14 +215,14 @@ def finished_line(summary: dict[str, Any], run_dir: Path) -> str:
             "(distil.json, distil.png, checkpoints/best.pt, checkpoints/last.pt)")
 
 
-def check_distil_app(cfg: DistilConfig) -> None:
-    check_distil(cfg)
-    ckpt.load_checkpoint(cfg.checkpoint)
+def check_distil(cfg: DistilConfig) -> ckpt.PolicyCheckpoint:
+    """The file: the checkpoint to start from (read once, returned)."""
+    return ckpt.load_policy(cfg.checkpoint)
 
 
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="distil")
 def main(cfg: DictConfig) -> None:
-    code = run_app(cfg, DistilConfig, distil, check=check_distil_app)
+    code, _ = run_app(cfg, DistilConfig, distil, check=check_distil)
     exit_on_failure(code)
 
 

@@ -7,68 +7,51 @@ visibility-graph lower bound; with ``eval.planner=true`` also to hybrid A* from 
 
 from __future__ import annotations
 
-from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
 import hydra
 import torch
-from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from uav_rl import build
 from uav_rl import checkpoint as ckpt
-from uav_rl.cli import exit_on_failure, override_key, run_app, to_dataclass
-from uav_rl.config import (
-    CONF_DIR,
-    RENDER_MODES,
-    ConfigError,
-    EvaluateConfig,
-    RefineFields,
-    TrainConfig,
-    check_refine,
-    register_configs,
-    render_mode,
-    upgrade_stored_config,
-)
+from uav_rl.cli import exit_on_failure, run_app, task_override_keys
+from uav_rl.config import CONF_DIR, EvaluateConfig, register_configs, render_mode
 from uav_rl.env.maps import load_map
 from uav_rl.evaluation import markdown_metrics, optimality, run_episodes
+from uav_rl.flight import flown_policy
 from uav_rl.plotting import animate_episodes, plot_episodes
 
 register_configs()
 
-# The command line may override these parts of the checkpoint's config (EvaluateConfig's fields).
-_FLIGHT_ONLY = ("checkpoint", "shield", *(f.name for f in fields(RefineFields)))  # not in a training config
-EVALUATE_KEYS = tuple(f.name for f in fields(EvaluateConfig) if f.name not in _FLIGHT_ONLY)
+# The parts of the checkpoint's training config the command line may replace (EvaluateConfig's fields; its
+# checkpoint, shield, refine*, device and num_threads say how to fly, not what was trained).
+STORED_KEYS = ("env", "eval", "seed")
 
 
-def merged_config(stored: dict[str, Any], cli: EvaluateConfig, overrides: list[str]) -> TrainConfig:
-    """The checkpoint's training config with the command line's overrides applied on top."""
-    config = OmegaConf.merge(OmegaConf.structured(TrainConfig), upgrade_stored_config(stored))
-    given = OmegaConf.structured(cli)
-    for key in map(override_key, overrides):
-        if key.split(".")[0] not in EVALUATE_KEYS:
+def stored_overrides(cfg: EvaluateConfig, keys: list[str]) -> dict[str, Any]:
+    """The command line's changes to the stored config, in the order given: ``env=NAME`` changes the map only
+    (observation, kinematics and reward stay the checkpoint's); ``env.*``, ``eval.*`` and ``seed`` their values."""
+    given = OmegaConf.structured(cfg)
+    changes: dict[str, Any] = {}
+    for key in keys:
+        if key.split(".")[0] not in STORED_KEYS:
             continue
-        if key == "env":
-            # `env=dense` changes the map only: observation, kinematics and reward stay the checkpoint's.
-            OmegaConf.update(config, "env.map", given.env.map)
-        else:
-            OmegaConf.update(config, key, OmegaConf.select(given, key), merge=False)
-    return to_dataclass(config, TrainConfig)
+        key = "env.map" if key == "env" else key
+        changes[key] = OmegaConf.select(given, key)
+    return changes
 
 
-def evaluate_checkpoint(cfg: EvaluateConfig, run_dir: Path) -> dict[str, Any]:
-    """Load ``cfg.checkpoint``, fly ``eval.episodes`` deterministic episodes, write evaluation.json."""
-    state = ckpt.load_checkpoint(cfg.checkpoint)
-    config = merged_config(state["config"], cfg, list(HydraConfig.get().overrides.task))
-    torch.set_num_threads(config.num_threads)
-    device = build.resolve_device(config.device)
-    env, actor = build.policy_for(state, config, num_envs=config.eval.episodes,
-                                  seed=config.seed + config.eval.seed_offset, device=device, shield=cfg.shield,
-                                  refine=cfg.refine, refine_slack=cfg.refine_slack)
-    results = run_episodes(env, actor)
-    metrics = {"checkpoint": str(ckpt.resolve_checkpoint(cfg.checkpoint)), "algo": config.algo.name, "env": config.env.map,
-               "seed": config.seed, "frames": state["frames"], **results.metrics(),
+def evaluate_checkpoint(cfg: EvaluateConfig, run_dir: Path, record: ckpt.PolicyCheckpoint) -> dict[str, Any]:
+    """Fly ``eval.episodes`` deterministic episodes of the record's policy, write evaluation.json."""
+    config = record.config_with(stored_overrides(cfg, task_override_keys()))
+    torch.set_num_threads(cfg.num_threads)
+    env = build.make_env(config, num_envs=config.eval.episodes, seed=config.seed + config.eval.seed_offset,
+                         device=build.resolve_device(cfg.device))
+    results = run_episodes(env, flown_policy(record, env, cfg))
+    metrics = {"checkpoint": str(record.source), "algo": config.algo.name, "env": config.env.map,
+               "seed": config.seed, "frames": record.frames, **results.metrics(),
                **({"refine_slack": cfg.refine_slack} if cfg.refine else {})}
     if not env.is_random:
         metrics.update(optimality(env, results, planner=config.eval.planner))
@@ -88,19 +71,15 @@ def evaluate_checkpoint(cfg: EvaluateConfig, run_dir: Path) -> dict[str, Any]:
     return metrics
 
 
-def check_evaluate(config: EvaluateConfig) -> None:
-    check_refine(config)
-    if config.eval.episodes < 1:
-        raise ConfigError(f"eval.episodes={config.eval.episodes!r}: must be an integer >= 1")
-    if str(config.eval.render).lower() not in RENDER_MODES:
-        raise ConfigError(f"eval.render={config.eval.render!r}: must be one of {RENDER_MODES}")
+def check_evaluate(config: EvaluateConfig) -> ckpt.PolicyCheckpoint:
+    """The files: the map to fly and the checkpoint (read once, returned)."""
     load_map(config.env.map)
-    ckpt.load_checkpoint(config.checkpoint)
+    return ckpt.load_policy(config.checkpoint)
 
 
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="evaluate")
 def main(cfg: DictConfig) -> None:
-    code = run_app(cfg, EvaluateConfig, evaluate_checkpoint, check=check_evaluate)
+    code, _ = run_app(cfg, EvaluateConfig, evaluate_checkpoint, check=check_evaluate)
     exit_on_failure(code)
 
 

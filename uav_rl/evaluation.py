@@ -1,12 +1,15 @@
-"""Deterministic evaluation episodes -> the metrics of the paper's Table 2, and path optimality.
+"""Deterministic evaluation episodes -> the metrics of the paper's Table 2, path optimality, and the
+:class:`Evaluator` that evaluates a policy over training and keeps the best one (``checkpoints/best.pt``).
 
-Used by the trainer and the evaluation CLIs; imports the env and the planners only.
+Used by the trainer, distil and the evaluation CLIs.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import torch
@@ -14,6 +17,7 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 from tqdm import tqdm
 
+from uav_rl.checkpoint import PolicyCheckpoint, save_checkpoint, save_policy
 from uav_rl.env import UAVEnv
 from uav_rl.planners import plan, visibility_lower_bound
 from uav_rl.planners.shield import SHIELDED_KEY
@@ -79,6 +83,54 @@ def better(metrics: dict[str, Any], best: dict[str, Any] | None) -> bool:
     if metrics["success_rate"] < best["success_rate"] or metrics["path_length"] is None:
         return False
     return best["path_length"] is None or metrics["path_length"] < best["path_length"]
+
+
+class Evaluator:
+    """Evaluations of one policy over a run: the same deterministic episodes each time, their history, the first
+    that reaches ``target_success``, and the best (:func:`better`), written to ``best_path`` when it improves.
+
+    ``record(metrics)`` makes the policy record best.pt holds, from the policy as it is when it improved.
+    """
+
+    def __init__(self, env: UAVEnv, policy: TensorDictModuleBase, *, seed: int, target_success: float,
+                 best_path: Path, record: Callable[[dict[str, Any]], PolicyCheckpoint]) -> None:
+        self.env, self.policy, self.seed, self.target_success = env, policy, seed, target_success
+        self.best_path, self.record = best_path, record
+        self.history: list[dict[str, Any]] = []
+        self.frames_to_target: int | None = None
+        self.best: dict[str, Any] | None = None  # the evaluation best.pt holds (success, then shorter path)
+        self.best_policy: dict[str, Any] | None = None  # best.pt's contents, kept for a resumed run's new run dir
+        self.last_episodes: EpisodeResults | None = None
+
+    def __call__(self, frames: int, wall_time_s: float) -> dict[str, Any]:
+        """Evaluate at ``frames``; the metrics as ``eval/*`` log entries."""
+        # Re-seeded every time: each evaluation flies the same initial headings (and random layouts), so
+        # evaluations are comparable over training and a resumed run evaluates as the uninterrupted one.
+        self.env.set_seed(self.seed)
+        results = run_episodes(self.env, self.policy)
+        self.last_episodes = results
+        metrics = results.metrics()
+        self.history.append({"frames": frames, "wall_time_s": round(wall_time_s, 2), **metrics})
+        if self.frames_to_target is None and metrics["success_rate"] >= self.target_success:
+            self.frames_to_target = frames
+        if better(metrics, self.best):
+            self.best = {"frames": frames, **metrics}
+            policy = self.record(self.best)
+            self.best_policy = policy.state()
+            save_policy(self.best_path, policy)
+        return {f"eval/{k}": v for k, v in metrics.items() if v is not None}
+
+    def state_dict(self) -> dict[str, Any]:
+        """What a resume needs (the keys of last.pt they have always had)."""
+        return {"history": self.history, "frames_to_target": self.frames_to_target, "best": self.best,
+                "best_policy": self.best_policy}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict`; best.pt is written again into this run's dir (a resume makes a new one)."""
+        self.history, self.frames_to_target = state["history"], state["frames_to_target"]
+        self.best, self.best_policy = state.get("best"), state.get("best_policy")
+        if self.best_policy is not None:
+            save_checkpoint(self.best_path, self.best_policy)
 
 
 @torch.no_grad()

@@ -19,15 +19,10 @@ from omegaconf import DictConfig
 from uav_rl import build
 from uav_rl import checkpoint as ckpt
 from uav_rl.cli import exit_on_failure, run_app
-from uav_rl.config import (
-    CONF_DIR,
-    ConfigError,
-    FlyConfig,
-    check_refine,
-    register_configs,
-)
+from uav_rl.config import CONF_DIR, FlyConfig, register_configs
 from uav_rl.env.maps import MapSpec, load_map
 from uav_rl.evaluation import run_episodes
+from uav_rl.flight import flown_policy
 from uav_rl.planners import visibility_lower_bound
 from uav_rl.plotting import plot_map
 
@@ -38,23 +33,18 @@ def outcome(success: bool, collision: bool, out_of_bounds: bool) -> str:
     return "success" if success else "collision" if collision else "out_of_bounds" if out_of_bounds else "timeout"
 
 
-def fly(cfg: FlyConfig, run_dir: Path) -> dict[str, Any]:
+def fly(cfg: FlyConfig, run_dir: Path, inputs: tuple[ckpt.PolicyCheckpoint, MapSpec]) -> dict[str, Any]:
+    """One flight of the record's policy on the map; writes path.json and path.png."""
+    record, spec = inputs
     torch.set_num_threads(cfg.num_threads)
-    source = ckpt.resolve_checkpoint(cfg.checkpoint)
-    state = ckpt.load_checkpoint(source)
-    config = build.stored_config(state)
-    config.env.map = cfg.map
-    config.env.initial_heading = cfg.heading
-    env, actor = build.policy_for(state, config, num_envs=1, seed=cfg.seed, device=build.resolve_device(cfg.device),
-                                  shield=cfg.shield, refine=cfg.refine, refine_slack=cfg.refine_slack)
-    results = run_episodes(env, actor)
-    spec = load_map(cfg.map)
-    assert isinstance(spec, MapSpec)
+    config = record.config_with({"env.map": cfg.map, "env.initial_heading": cfg.heading})
+    env = build.make_env(config, num_envs=1, seed=cfg.seed, device=build.resolve_device(cfg.device))
+    results = run_episodes(env, flown_policy(record, env, cfg))
     result = outcome(bool(results.success[0]), bool(results.collision[0]), bool(results.out_of_bounds[0]))
     bound = visibility_lower_bound(spec).length
     report = {
         "map": cfg.map,
-        "checkpoint": str(source),
+        "checkpoint": str(record.source),
         "initial_heading": float(results.initial_heading[0]),
         "success": result == "success",
         "outcome": result,
@@ -76,19 +66,16 @@ def fly(cfg: FlyConfig, run_dir: Path) -> dict[str, Any]:
     return report
 
 
-def check_fly(cfg: FlyConfig) -> None:
-    check_refine(cfg)
-    if cfg.map == "random":
-        raise ConfigError("map='random': fly needs a fixed layout (a YAML file or simple, mixed, dense)")
-    load_map(cfg.map)
-    if cfg.heading is not None and not math.isfinite(cfg.heading):
-        raise ConfigError(f"heading={cfg.heading!r}: must be a finite number of radians (or null)")
-    ckpt.load_checkpoint(cfg.checkpoint)
+def check_fly(cfg: FlyConfig) -> tuple[ckpt.PolicyCheckpoint, MapSpec]:
+    """The files: the map (a fixed layout) and the checkpoint, each read once and returned."""
+    spec = load_map(cfg.map)
+    assert isinstance(spec, MapSpec)  # FlyConfig refuses map=random
+    return ckpt.load_policy(cfg.checkpoint), spec
 
 
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="fly")
 def main(cfg: DictConfig) -> None:
-    code = run_app(cfg, FlyConfig, fly, check=check_fly)
+    code, _ = run_app(cfg, FlyConfig, fly, check=check_fly)
     exit_on_failure(code)
 
 

@@ -1,4 +1,5 @@
-"""Graceful stop on SIGTERM / SIGINT: finish the batch, write a checkpoint, say how to resume.
+"""How a run ends early: a graceful stop on SIGTERM / SIGINT (finish the batch, write a checkpoint, say how to
+resume), and :class:`RunFailed`, a failure whose message says all (the apps end it with one line, exit 1).
 
 The first signal only raises a flag that the training loop reads between batches, so the checkpoint is
 taken at a batch boundary and a resumed run continues exactly as the uninterrupted one would. A second
@@ -9,9 +10,26 @@ from __future__ import annotations
 
 import signal
 import sys
+from pathlib import Path
 from types import FrameType, TracebackType
 
 SIGNALS = (signal.SIGTERM, signal.SIGINT)
+
+
+class RunFailed(RuntimeError):
+    """A run that failed for a reason its message explains in full (a worker died, the compiler failed): the
+    app prints it as one line and exits 1, recording it in the run dir."""
+
+
+class Interrupted(Exception):
+    """A run stopped by a signal after writing its checkpoint."""
+
+    def __init__(self, signum: int, checkpoint: Path, frames: int) -> None:
+        super().__init__(
+            f"stopped by signal {signum} at {frames} frames; checkpoint written to {checkpoint}. Resume with:\n"
+            f"  python -m uav_rl.train <the same overrides> checkpoint.resume={checkpoint}"
+        )
+        self.signum = signum
 
 
 class GracefulStop:

@@ -16,28 +16,25 @@ from omegaconf import DictConfig
 
 from uav_rl import checkpoint as ckpt
 from uav_rl.cli import exit_on_failure, run_app
-from uav_rl.config import CONF_DIR, ConfigError, PlanConfig, register_configs
+from uav_rl.config import CONF_DIR, PlanConfig, register_configs
 from uav_rl.env.config import EnvConfig
-from uav_rl.env.maps import load_map
+from uav_rl.env.maps import MapSpec, load_map
 from uav_rl.planners import plan, visibility_lower_bound
 from uav_rl.plotting import plot_map
 
 register_configs()
 
 
-def _check(cfg: PlanConfig) -> None:
-    if cfg.env.map == "random":
-        raise ConfigError("env.map='random': the planner needs a fixed layout (a built-in name or a YAML file)")
-    if cfg.env.initial_heading is None:
-        raise ConfigError("env.initial_heading=null: the planner needs a start heading in rad, e.g. 0.785")
-    load_map(cfg.env.map)
-    if cfg.planner.batch_size < 1 or cfg.planner.heading_bins < 1 or cfg.planner.xy_resolution <= 0:
-        raise ConfigError(f"planner={vars(cfg.planner)}: batch_size, heading_bins >= 1 and xy_resolution > 0")
-
-
-def run(cfg: PlanConfig, run_dir: Path) -> dict[str, Any]:
-    torch.set_num_threads(cfg.num_threads)
+def check_plan(cfg: PlanConfig) -> MapSpec:
+    """The file: the map to plan on (read once, returned)."""
     spec = load_map(cfg.env.map)
+    assert isinstance(spec, MapSpec)  # PlanConfig refuses env.map=random
+    return spec
+
+
+def run(cfg: PlanConfig, run_dir: Path, spec: MapSpec) -> dict[str, Any]:
+    """Hybrid A* from ``env.initial_heading``; writes plan.json and plan.png."""
+    torch.set_num_threads(cfg.num_threads)
     env_config = EnvConfig.from_kwargs(cfg.env.env_fields())
     result = plan(spec, initial_heading=float(cfg.env.initial_heading), env_config=env_config, config=cfg.planner)
     bound = visibility_lower_bound(spec)
@@ -66,7 +63,7 @@ def run(cfg: PlanConfig, run_dir: Path) -> dict[str, Any]:
 
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="plan")
 def main(cfg: DictConfig) -> None:
-    code = run_app(cfg, PlanConfig, run, check=_check)
+    code, _ = run_app(cfg, PlanConfig, run, check=check_plan)
     exit_on_failure(code)
 
 

@@ -62,6 +62,19 @@ def batch_metrics(batch: TensorDictBase, cfg: Any, losses: dict[str, float]) -> 
     return metrics
 
 
+def step_metrics(batch: TensorDictBase, cfg: Any, losses: dict[str, float], evaluation: dict[str, Any],
+                 phase_seconds: dict[str, float], curriculum_level: float | None) -> dict[str, Any]:
+    """Everything a training step logs: :func:`batch_metrics`, the evaluation (if one ran), the collector's and
+    the update's frames per second, and the curriculum's level (if any)."""
+    frames = batch.numel()
+    metrics = {**batch_metrics(batch, cfg, losses), **evaluation,
+               "collect_fps": frames / phase_seconds["collect"], "update_fps": frames / phase_seconds["update"],
+               "advantage_time_s": phase_seconds["advantage"]}
+    if curriculum_level is not None:
+        metrics["train/curriculum_level"] = curriculum_level
+    return metrics
+
+
 def explained_variance(batch: TensorDictBase) -> torch.Tensor:
     """1 - Var[target - value] / Var[target] of the critic's values before the update, in reward units, over the
     batch (as Stable-Baselines3 logs it; the mean over the heads of a per-segment critic). A scalar tensor."""

@@ -12,7 +12,7 @@ A decision the policy gets right is flown bit for bit as without the shield.
 
 Each decision of each UAV whose episode is running costs ``continuations`` rollouts; only the few whose yaw rate
 fails the test cost ``fan x continuations`` more. Ties between two passing yaw rates go to the lower (rightward)
-one. Rollouts ignore the step limit: in the last decisions before a timeout a rate can be vetoed that the env
+one. The lookahead rollouts ignore the step limit: in the last decisions before a timeout a rate can be vetoed that the env
 would not have punished.
 
 :class:`Refiner` uses the same rollouts as a local planner over the policy (``refine=true``): it flies the rate
@@ -55,7 +55,7 @@ def _repeat_world(world: World, n: int, repeats: int) -> World:
     return _map_world(world, lambda t: t.expand(n, *t.shape[1:]).repeat_interleave(repeats, dim=0))
 
 
-class Rollouts(NamedTuple):
+class Lookaheads(NamedTuple):
     """Where each rollout of :func:`rollouts` ends: ``[N, K, C]`` per candidate and continuation."""
 
     safe: torch.Tensor  # bool: reached the goal, or flew every decision clear of obstacles and bounds
@@ -65,12 +65,12 @@ class Rollouts(NamedTuple):
 
 def rollouts(position: torch.Tensor, heading: torch.Tensor, start_time: torch.Tensor, world: World,
              first: torch.Tensor, continuations: torch.Tensor, horizon: int, params: StepParams, *,
-             record: int | None = None) -> Rollouts:
+             record: int | None = None) -> Lookaheads:
     """Fly each candidate first yaw rate ``first [N, K]`` for one decision, then each constant yaw rate of
     ``continuations [C]`` for ``horizon - 1``, with the env's own swept test.
 
     ``position [N, 2]``, ``heading [N, 1]``, ``start_time [N, 1]`` s: the UAVs now; ``world``: theirs.
-    ``record``: the decision after which ``Rollouts.position`` is taken (default ``horizon``; safety is always
+    ``record``: the decision after which ``Lookaheads.position`` is taken (default ``horizon``; safety is always
     over all ``horizon``).
     """
     record = horizon if record is None else record
@@ -104,7 +104,7 @@ def rollouts(position: torch.Tensor, heading: torch.Tensor, start_time: torch.Te
         heading, time = new_heading, time + config.dt
         if decision + 1 == record:
             recorded = position
-    return Rollouts(alive.reshape(n, k, c), arrival.reshape(n, k, c), recorded.reshape(n, k, c, 2))
+    return Lookaheads(alive.reshape(n, k, c), arrival.reshape(n, k, c), recorded.reshape(n, k, c, 2))
 
 
 def viable(position: torch.Tensor, heading: torch.Tensor, start_time: torch.Tensor, world: World,

@@ -1,0 +1,77 @@
+"""The flight policy: a checkpoint's actor, flown bare, inside the lookahead shield, or inside the refiner.
+
+Every app that flies a policy builds it here: the trainer's evaluations, evaluate, fly, benchmark and distil.
+:func:`load_actor` puts a checkpoint's weights into the network its config describes for an env;
+:func:`flight_policy` wraps it as asked. See docs/ARCHITECTURE.md, "Data flow".
+"""
+
+from __future__ import annotations
+
+from tensordict.nn import TensorDictModuleBase
+from torchrl.modules import ProbabilisticActor
+
+from uav_rl.checkpoint import PolicyCheckpoint
+from uav_rl.config import ConfigError, FlightAppConfig, TrainConfig
+from uav_rl.env import UAVEnv
+from uav_rl.models import build_actor
+from uav_rl.planners.shield import REFINE_FIELD, Refiner, Shield
+
+__all__ = ["flight_policy", "flown_policy", "load_actor", "refiner_for", "resolve_shield"]
+
+
+def load_actor(record: PolicyCheckpoint, env: UAVEnv) -> ProbabilisticActor:
+    """The record's actor, built for ``env``'s observation and loaded with the record's weights.
+
+    Raises:
+        ConfigError: the env's observation does not fit the actor (the message names both sizes).
+    """
+    config = record.config
+    actor = build_actor(env, config.algo).to(env.device)
+    try:
+        actor.load_state_dict(record.actor)
+    except RuntimeError:
+        first_layer = record.actor.get("module.0.module.0.0.weight")
+        width = first_layer.shape[-1] if first_layer is not None else "?"
+        raise ConfigError(
+            f"env={config.env.map!r} with observation={config.env.observation!r} gives {env.observation_size} "
+            f"observation entries but the checkpoint's actor takes {width}: the 'paper' observation depends on "
+            "the map's obstacle count; fly it on a map with the same counts or train with env.observation=sensor"
+        ) from None
+    return actor
+
+
+def refiner_for(env: UAVEnv, *, slack: float) -> Refiner:
+    """The refiner over ``env``: on a fixed map's field marched with ``REFINE_FIELD``, or a random pool's own.
+
+    Raises:
+        ConfigError: the map's field cannot be marched at the refiner's resolution.
+    """
+    source = env.layout_source
+    try:
+        planned = source.planning_field(REFINE_FIELD)
+    except ValueError as error:
+        raise ConfigError(f"refine=true: {error}") from None
+    field = (lambda: source.field) if source.is_random else (lambda: planned)  # a pool's field changes in place
+    return Refiner(env.config, field, slack=slack)
+
+
+def flight_policy(actor: TensorDictModuleBase, env: UAVEnv, *, shield: bool, refine: bool = False,
+                  slack: float = 3.0) -> TensorDictModuleBase:
+    """``actor`` as it flies ``env``: inside the :class:`~uav_rl.planners.shield.Refiner` (``refine``, with its
+    ``slack`` in m; it keeps the shield's safety test), else inside the lookahead
+    :class:`~uav_rl.planners.shield.Shield` (``shield``), else bare."""
+    if refine:
+        return Shield(actor, env.config, lookahead=refiner_for(env, slack=slack))
+    return Shield(actor, env.config) if shield else actor
+
+
+def resolve_shield(requested: bool | None, trained: TrainConfig) -> bool:
+    """Whether to fly inside the shield: as ``requested``, or (None) as the policy was trained."""
+    return trained.shield if requested is None else requested
+
+
+def flown_policy(record: PolicyCheckpoint, env: UAVEnv, how: FlightAppConfig) -> TensorDictModuleBase:
+    """The record's actor on ``env``, flown as a flying app's config asks (``shield``, ``refine``,
+    ``refine_slack``; ``shield=null``: as the policy was trained)."""
+    return flight_policy(load_actor(record, env), env, shield=resolve_shield(how.shield, record.config),
+                         refine=how.refine, slack=how.refine_slack)
