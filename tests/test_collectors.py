@@ -11,12 +11,12 @@ from pathlib import Path
 import pytest
 import torch
 
-from tests.test_train import TINY, make_config
+from tests.helpers import TINY, make_config
 from uav_rl.checkpoint import load_checkpoint
-from uav_rl.collectors import Rollouts, WorkerDied
-from uav_rl.config import ConfigError, validate
+from uav_rl.collectors import Collection, CollectorFailed, WorkerDied
+from uav_rl.config import ConfigError
 from uav_rl.models import policy_scale
-from uav_rl.train import CollectorFailed, Trainer, check_train
+from uav_rl.train import Trainer, check_train
 
 MULTI = [*TINY, "collector=multi_sync"]
 HAS_RAY = importlib.util.find_spec("ray") is not None
@@ -30,17 +30,17 @@ def kill_worker(trainer: Trainer, worker: int) -> None:
     if trainer.cfg.collector.kind == "ray":
         import ray
 
-        ray.kill(trainer.collector.collector.remote_collectors[worker])
+        ray.kill(trainer.parts.collector.collector.remote_collectors[worker])
     else:
-        os.kill(trainer.collector.collector.procs[worker].pid, signal.SIGKILL)
+        os.kill(trainer.parts.collector.collector.procs[worker].pid, signal.SIGKILL)
 
 
 def first_batch(tmp_path: Path, *overrides: str):
     trainer = Trainer(make_config(*TINY, *overrides), tmp_path)
     try:
-        return trainer.collector.next_batch().clone()
+        return trainer.parts.collector.next_batch().clone()
     finally:
-        trainer.collector.shutdown()
+        trainer.parts.collector.shutdown()
 
 
 def test_one_worker_steps_the_same_envs_as_single(tmp_path: Path) -> None:
@@ -57,29 +57,29 @@ def test_one_worker_steps_the_same_envs_as_single(tmp_path: Path) -> None:
 def test_two_workers_give_one_batch_of_every_env_and_new_weights_reach_them(tmp_path: Path, kind: str) -> None:
     trainer = Trainer(make_config(*TINY, f"collector={kind}", "collector.num_workers=2"), tmp_path)
     try:
-        batch = trainer.collector.next_batch()
+        batch = trainer.parts.collector.next_batch()
         n, t = trainer.cfg.env.num_envs, trainer.cfg.algo.frames_per_batch // trainer.cfg.env.num_envs
         assert batch.batch_size == (n, t)
         assert not torch.equal(batch[: n // 2, 0]["heading"], batch[n // 2:, 0]["heading"])  # own seeds
-        omega = trainer.env.base_env.config.omega_max
+        omega = trainer.parts.env.base_env.config.omega_max
         assert (batch["action"].abs() < 0.999 * omega).float().mean() > 0.5  # the initial policy spreads its actions
         with torch.no_grad():  # a policy that always turns hard left: a loc far beyond the bound, almost no std
-            last = [m for m in trainer.actor.modules() if isinstance(m, torch.nn.Linear)][-1]
+            last = [m for m in trainer.parts.actor.modules() if isinstance(m, torch.nn.Linear)][-1]
             last.weight.zero_()
             last.bias.fill_(50.0)
-        policy_scale(trainer.actor).set_std(1e-3)
-        trainer.collector.update_policy_weights_(trainer.actor)
-        after = trainer.collector.next_batch()
+        policy_scale(trainer.parts.actor).set_std(1e-3)
+        trainer.parts.collector.update_policy_weights_(trainer.parts.actor)
+        after = trainer.parts.collector.next_batch()
         torch.testing.assert_close(after["action"], torch.full_like(after["action"], omega), atol=1e-3, rtol=0)
     finally:
-        trainer.collector.shutdown()
+        trainer.parts.collector.shutdown()
 
 
 @pytest.mark.parametrize("kind", WORKER_KINDS)
 def test_a_dead_worker_stops_the_run_naming_it_and_the_checkpoint_that_resumes(tmp_path: Path, kind: str) -> None:
     workers = [*TINY, f"collector={kind}", "collector.num_workers=2"]
     trainer = Trainer(make_config(*workers, "total_frames=1024"), tmp_path / "run")
-    trainer.collector.next_batch()
+    trainer.parts.collector.next_batch()
     trainer.save()
     checkpoint = tmp_path / "run/checkpoints/last.pt"
     kill_worker(trainer, 1)
@@ -91,7 +91,7 @@ def test_a_dead_worker_stops_the_run_naming_it_and_the_checkpoint_that_resumes(t
     assert message.startswith(f"collector {dead} ended during collection at frame 0")
     assert f"the last checkpoint {checkpoint} is intact: resume with checkpoint.resume={checkpoint}" in message
     assert isinstance(failure.value.__cause__, WorkerDied)
-    trainer.collector.shutdown()
+    trainer.parts.collector.shutdown()
     assert "optimizer" in load_checkpoint(checkpoint)  # intact
     resumed = make_config(*workers, "total_frames=512", f"checkpoint.resume={checkpoint}")
     check_train(resumed)
@@ -101,29 +101,29 @@ def test_a_dead_worker_stops_the_run_naming_it_and_the_checkpoint_that_resumes(t
 
 def test_multi_sync_config_is_checked() -> None:
     with pytest.raises(ConfigError, match=r"^collector.num_workers=3: must be a divisor of env.num_envs \(8\)"):
-        validate(make_config(*MULTI, "collector.num_workers=3"))
+        make_config(*MULTI, "collector.num_workers=3")
     with pytest.raises(ConfigError, match=r"^collector.kind='mpi'"):
-        validate(make_config(*TINY, "collector.kind=mpi"))
+        make_config(*TINY, "collector.kind=mpi")
     with pytest.raises(ConfigError, match=r"^collector.num_workers=3: must be a divisor"):
-        validate(make_config(*TINY, "collector=ray", "collector.num_workers=3"))
+        make_config(*TINY, "collector=ray", "collector.num_workers=3")
 
 
 def test_ray_without_ray_is_one_line_naming_the_install(monkeypatch: pytest.MonkeyPatch) -> None:
     find_spec = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "ray" else find_spec(name, *a))
     with pytest.raises(ConfigError, match=r"^collector=ray needs ray: pip install 'uav-rl\[cluster\]'$"):
-        validate(make_config(*TINY, "collector=ray"))
+        make_config(*TINY, "collector=ray")
 
 
 def test_two_workers_fly_inside_the_shield_and_keep_the_policys_actions(tmp_path: Path) -> None:
     trainer = Trainer(make_config(*TINY, "env=random", "shield=true", "shield_penalty=-1", "collector=multi_sync",
                                   "collector.num_workers=2"), tmp_path)
     try:
-        batch = trainer.collector.next_batch().clone()
+        batch = trainer.parts.collector.next_batch().clone()
         with torch.no_grad():
-            log_prob = trainer.actor.get_dist(batch).log_prob(batch["action"])
+            log_prob = trainer.parts.actor.get_dist(batch).log_prob(batch["action"])
     finally:
-        trainer.collector.shutdown()
+        trainer.parts.collector.shutdown()
     # The stored action is the policy's: its log-prob under the (unchanged) policy is the stored one.
     torch.testing.assert_close(log_prob, batch["action_log_prob"], rtol=1e-4, atol=1e-4)
     flags = batch["next", "shielded"]
@@ -159,9 +159,9 @@ class _Failing:
 def test_a_worker_death_torchrl_does_not_name_is_named(error: Exception) -> None:
     # Worker 0 was terminated by torchrl (SIGTERM) after worker 1 was killed: worker 1 is the one named.
     with pytest.raises(WorkerDied, match=r"^collector worker 1 \(exit code -9\) ended during collection$"):
-        Rollouts(_Failing(error, -signal.SIGTERM, -9), "multi_sync").next_batch()
+        Collection(_Failing(error, -signal.SIGTERM, -9), "multi_sync").next_batch()
     with pytest.raises(type(error)):  # every worker alive: not a death, the error itself
-        Rollouts(_Failing(error, None, None), "multi_sync").next_batch()
+        Collection(_Failing(error, None, None), "multi_sync").next_batch()
 
 
 def test_a_dead_worker_is_named_when_torchrls_own_check_fails_first(tmp_path: Path,
@@ -182,10 +182,10 @@ def test_a_dead_worker_is_named_when_torchrls_own_check_fails_first(tmp_path: Pa
     monkeypatch.setattr(torchrl._utils, "time", NoWait())
     trainer = Trainer(make_config(*TINY, "collector=multi_sync", "collector.num_workers=2", "total_frames=1024"),
                       tmp_path)
-    trainer.collector.next_batch()
+    trainer.parts.collector.next_batch()
     kill_worker(trainer, 1)
     try:
         with pytest.raises(CollectorFailed, match=r"^collector worker 1 \(exit code -9\) ended during collection"):
             trainer.run()
     finally:
-        trainer.collector.shutdown()
+        trainer.parts.collector.shutdown()

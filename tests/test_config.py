@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from tests.test_train import CONF, ROOT, make_config
-from uav_rl.config import ConfigError, validate
+from tests.helpers import CONF, ROOT, make_config
+from uav_rl.config import ConfigError
 
 _ = CONF
 
@@ -40,19 +40,18 @@ RULES = [
 
 @pytest.mark.parametrize(("override", "field"), [*RULES, ("env=random env.compile=true", "env.compile")])
 def test_each_rule_names_the_field(override: str, field: str) -> None:
-    cfg = make_config(*override.split())
     with pytest.raises(ConfigError) as error:
-        validate(cfg)
+        make_config(*override.split())  # the dataclasses validate themselves as they are built
     message = str(error.value)
     assert message.startswith(f"{field}=")
     assert "must be" in message
 
 
 def test_valid_defaults_pass() -> None:
-    validate(make_config())
-    validate(make_config("algo=ppo", "env=dense"))
-    validate(make_config("algo.fd.weights=[1,1,2,2,4,4]"))
-    validate(make_config("algo.fd.weights=SQRT"))
+    assert make_config().algo.name == "fdppo"
+    assert make_config("algo=ppo", "env=dense").env.map == "dense"
+    assert make_config("algo.fd.weights=[1,1,2,2,4,4]").algo.fd.weights == [1, 1, 2, 2, 4, 4]
+    assert make_config("algo.fd.weights=SQRT").algo.fd.weights == "SQRT"
 
 
 def run_cli(*overrides: str, tmp_path: Path) -> subprocess.CompletedProcess[str]:

@@ -11,12 +11,10 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from tests.test_benchmark import cli
-from tests.test_train import TINY, make_config
-from uav_rl import build
+from tests.helpers import TINY, cli, make_config
 from uav_rl import checkpoint as ckpt
-from uav_rl.config import ConfigError, DistilConfig, check_distil
-from uav_rl.distil import Distiller, Labels
+from uav_rl.config import ConfigError, DistilConfig
+from uav_rl.distil import Distiller, LabelRing, check_distil
 from uav_rl.evaluation import better
 from uav_rl.train import train
 
@@ -30,8 +28,8 @@ def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return folder
 
 
-def test_labels_keep_the_newest_and_visit_each_once_per_pass() -> None:
-    labels = Labels(capacity=5)
+def test_the_label_ring_keeps_the_newest_and_visit_each_once_per_pass() -> None:
+    labels = LabelRing(capacity=5)
     labels.add(torch.arange(3.0)[:, None], -torch.arange(3.0)[:, None])
     labels.add(torch.arange(3.0, 7.0)[:, None], -torch.arange(3.0, 7.0)[:, None])
     assert labels.size == 5
@@ -45,7 +43,8 @@ def test_labels_keep_the_newest_and_visit_each_once_per_pass() -> None:
 
 
 def distiller(run_dir: Path, out: Path, **overrides: object) -> Distiller:
-    return Distiller(DistilConfig(checkpoint=str(run_dir), **{**SMALL, **overrides}), out)
+    cfg = DistilConfig(checkpoint=str(run_dir), **{**SMALL, **overrides})
+    return Distiller(cfg, out, check_distil(cfg))
 
 
 def test_the_teacher_flies_what_it_labels_when_its_share_is_one(run_dir: Path, tmp_path: Path) -> None:
@@ -118,7 +117,7 @@ def test_distillation_fits_the_labels_and_keeps_the_best_evaluation(run_dir: Pat
     stored = ckpt.load_checkpoint(tmp_path / "checkpoints" / "best.pt")
     assert stored["evaluation"] == best and stored["distil"]["source"] == str(run_dir)  # as it was named
     assert ckpt.load_checkpoint(tmp_path / "checkpoints" / "last.pt")["evaluation"] == history[-1]
-    assert build.stored_config(stored) == build.stored_config(ckpt.load_checkpoint(run_dir))  # flown as the start
+    assert ckpt.load_policy(tmp_path / "checkpoints" / "best.pt").config == ckpt.load_policy(run_dir).config  # as the start
     written = json.loads((tmp_path / "distil.json").read_text())
     assert written["best"] == best and set(written["teacher"]) >= {"success_rate", "path_length", "shield_rate"}
     assert (tmp_path / "distil.png").stat().st_size > 0
@@ -150,7 +149,7 @@ def test_distil_cli_writes_a_checkpoint_the_other_apps_fly(run_dir: Path, tmp_pa
 ])
 def test_bad_distil_settings_are_refused_by_name(field: str, value: object, message: str) -> None:
     with pytest.raises(ConfigError, match=f"^{re.escape(message)}$"):
-        check_distil(DistilConfig(**{field: value}))  # type: ignore[arg-type]
+        DistilConfig(**{field: value})  # type: ignore[arg-type]
 
 
 class _NoBar:

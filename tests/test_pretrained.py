@@ -5,9 +5,10 @@ from __future__ import annotations
 import torch
 
 from uav_rl import build
-from uav_rl.checkpoint import PRETRAINED, PRETRAINED_DIR, load_checkpoint, resolve_checkpoint
-from uav_rl.config import DistilConfig
+from uav_rl.checkpoint import PRETRAINED, PRETRAINED_DIR, load_checkpoint, load_policy, resolve_checkpoint
+from uav_rl.config import DistilConfig, FlyConfig
 from uav_rl.evaluation import run_episodes
+from uav_rl.flight import flown_policy
 from uav_rl.planners.shield import Shield
 
 
@@ -20,10 +21,9 @@ def test_the_distilled_generalist_is_small_and_is_the_default() -> None:
 
 
 def test_it_flies_a_paper_map_it_never_trained_on() -> None:
-    state = load_checkpoint(PRETRAINED)
-    config = build.stored_config(state)
-    config.env.map = "mixed"
-    env, policy = build.policy_for(state, config, num_envs=8, seed=1, device=torch.device("cpu"))
+    record = load_policy(PRETRAINED).with_changes({"env.map": "mixed"})
+    env = build.make_env(record.config, num_envs=8, seed=1, device=torch.device("cpu"))
+    policy = flown_policy(record, env, FlyConfig(map="mixed"))
     assert isinstance(policy, Shield)  # flown inside the shield, as it was trained
     results = run_episodes(env, policy)
     assert results.success.all()  # 8 seeded headings (the benchmark measures the rate: 100 % on mixed)
@@ -44,15 +44,16 @@ def test_the_shield_trained_generalist_is_shipped_and_flies_inside_the_shield() 
     geodesic = state["config"]["env"]["geodesic"]
     assert state["config"]["shield"] is True
     assert (geodesic["resolution"], geodesic["inflation"], geodesic["inflation_speed"]) == (5.0, 2.5, 0.25)
-    config = build.stored_config(state)
-    _, policy = build.policy_for(state, config, num_envs=2, seed=0, device=torch.device("cpu"))
+    record = load_policy("generalist_shielded")
+    env = build.make_env(record.config, num_envs=2, seed=0, device=torch.device("cpu"))
+    policy = flown_policy(record, env, FlyConfig(map="mixed"))
     assert isinstance(policy, Shield)  # flown as it was trained
 
 
 def test_the_distilled_generalist_is_the_shielded_ones_recipe_distilled_with_the_defaults() -> None:
     # Made by ``python -m uav_rl.distil checkpoint=generalist_shielded seed=3`` (uav_rl/pretrained/README.md).
     distilled, start = load_checkpoint("generalist_distilled"), load_checkpoint("generalist_shielded")
-    assert build.stored_config(distilled) == build.stored_config(start)  # the same env, observation and shield
+    assert load_policy("generalist_distilled").config == load_policy("generalist_shielded").config  # the same env
     record = distilled["distil"]
     assert record["source"] == "generalist_shielded" and record["seed"] == 3
     defaults = vars(DistilConfig())

@@ -9,42 +9,21 @@ from pathlib import Path
 
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 from torchrl.objectives.value import GAE
 
 import torchrl_fd as fd
-from uav_rl.build import build_value_estimator, stored_config
-from uav_rl.cli import to_dataclass
-from uav_rl.config import TrainConfig, validate
+from tests.helpers import ROOT, TINY, make_config
+from uav_rl.build import build_value_estimator
+from uav_rl.checkpoint import config_as_dict, stored_train_config
 from uav_rl.train import Trainer, check_train, train
 
-ROOT = Path(__file__).resolve().parents[1]
-CONF = ROOT / "conf"
-TINY = [
-    "logger=none",
-    "env.num_envs=8",
-    "algo.frames_per_batch=256",
-    "algo.minibatch_size=128",
-    "algo.epochs=2",
-    "eval.episodes=8",
-    "eval.interval_frames=256",
-    "total_frames=512",
-    "progress=false",
-    "device=cpu",
-]
 PHASES = ("collect", "advantage", "compile", "update", "eval", "log", "checkpoint")  # summary.json's phase_time_s
 SUMMARY_KEYS = {
     "algo", "env", "seed", "frames", "wall_time_s", "success_rate", "collision_rate", "out_of_bounds_rate",
     "timeout_rate", "average_reward", "path_length", "episodes", "frames_to_target", "phase_time_s",
     "moving_collision_rate", "min_separation",
 }
-
-
-def make_config(*overrides: str) -> TrainConfig:
-    with initialize_config_dir(config_dir=str(CONF), version_base=None):
-        cfg = compose("config", overrides=list(overrides))
-    return to_dataclass(cfg, TrainConfig)
 
 
 @pytest.mark.parametrize("env", ["simple", "mixed", "dense", "random"])
@@ -54,7 +33,6 @@ def test_every_env_and_algo_composes(env: str, algo: str) -> None:
     cfg = make_config(f"env={env}", f"algo={algo}")
     assert cfg.env.map == env
     assert cfg.algo.name == algo.split("_")[0]
-    validate(cfg)
     if algo.endswith("_paper"):
         assert (cfg.algo.lmbda, cfg.algo.epochs, cfg.algo.frames_per_batch) == (1.0, 80, 800)
         assert cfg.algo.policy == "gaussian"
@@ -87,7 +65,7 @@ def test_generalist_experiment_is_the_shipped_generalists_recipe() -> None:
 def shipped_config(name: str) -> dict:
     """A shipped policy's training config in today's schema (a field newer than it reads as its default)."""
     state = torch.load(ROOT / "uav_rl/pretrained" / name, weights_only=True)
-    return OmegaConf.to_container(OmegaConf.structured(stored_config(state)))
+    return config_as_dict(stored_train_config(state["config"]))
 
 
 def test_generalist_charge_experiment_is_its_shipped_policys_recipe() -> None:
@@ -167,25 +145,25 @@ def test_fdppo_per_segment_critic_has_one_head_per_segment(tmp_path: Path) -> No
     cfg = make_config(*TINY, "algo=fdppo", "algo.fd.critic_heads=per_segment", "algo.fd.num_segments=5",
                       "algo.fd.weights=uniform")
     trainer = Trainer(cfg, tmp_path)
-    assert isinstance(trainer.advantage, fd.FrequencyDecompositionReturn)
-    batch = next(iter(trainer.collector))
-    trainer.advantage(batch)
+    assert isinstance(trainer.parts.advantage, fd.FrequencyDecompositionReturn)
+    batch = next(iter(trainer.parts.collector))
+    trainer.parts.advantage(batch)
     assert batch["state_value"].shape[-1] == 5
     assert batch["value_target"].shape[-1] == 5
     assert batch["advantage"].shape[-1] == 1
-    trainer.collector.shutdown()
+    trainer.parts.collector.shutdown()
 
 
 @pytest.mark.parametrize(("weights", "same"), [("geometric", True), ("uniform", False), ("sqrt", False)])
 def test_fdppo_advantage_differs_from_ppo_unless_geometric(tmp_path: Path, weights: str, same: bool) -> None:
     cfg = make_config(*TINY, "algo=fdppo", f"algo.fd.weights={weights}", "algo.fd.num_segments=8")
     trainer = Trainer(cfg, tmp_path)
-    batch = next(iter(trainer.collector))
-    trainer.collector.shutdown()
+    batch = next(iter(trainer.parts.collector))
+    trainer.parts.collector.shutdown()
     # Rewards on the goal step reach ~45, inside the 2^8 - 1 = 255 capacity of M = 8 geometric segments.
-    gae = GAE(gamma=cfg.algo.gamma, lmbda=cfg.algo.lmbda, value_network=trainer.critic)
+    gae = GAE(gamma=cfg.algo.gamma, lmbda=cfg.algo.lmbda, value_network=trainer.parts.critic)
     expected = gae(batch.clone())["advantage"]
-    got = build_value_estimator(cfg.algo, trainer.critic)(batch.clone())["advantage"]
+    got = build_value_estimator(cfg.algo, trainer.parts.critic)(batch.clone())["advantage"]
     assert torch.allclose(got, expected, atol=1e-4) is same
 
 

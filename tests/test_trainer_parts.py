@@ -13,10 +13,11 @@ from tensordict import TensorDictBase
 from torchrl.objectives.value import GAE
 
 import torchrl_fd as fd
-from tests.test_train import TINY, make_config
+from tests.helpers import TINY, make_config
 from uav_rl import build
-from uav_rl.checkpoint import load_checkpoint, save_checkpoint
-from uav_rl.config import ConfigError, upgrade_stored_config
+from uav_rl.checkpoint import load_checkpoint, load_policy, save_checkpoint
+from uav_rl.config import ConfigError, FlyConfig, upgrade_stored_config
+from uav_rl.flight import flown_policy
 from uav_rl.planners.shield import Shield
 from uav_rl.run_logging import PhaseTimer, tensorboard_missing
 from uav_rl.train import LOSS_KEYS, Trainer, check_train, train
@@ -69,24 +70,24 @@ def test_phase_timer_adds_each_phase_and_keeps_the_last(monkeypatch: pytest.Monk
 def ppo_with_a_batch(run_dir: Path) -> tuple[Trainer, TensorDictBase]:
     """A tiny PPO trainer and one collected batch with its advantages."""
     trainer = Trainer(make_config(*TINY, "algo=ppo"), run_dir)
-    batch = next(iter(trainer.collector))
-    trainer.collector.shutdown()
+    batch = next(iter(trainer.parts.collector))
+    trainer.parts.collector.shutdown()
     with torch.no_grad():
-        trainer.advantage(batch)
+        trainer.parts.advantage(batch)
     return trainer, batch
 
 
 def test_update_returns_the_mean_of_each_minibatch_loss(tmp_path: Path) -> None:
     trainer, batch = ppo_with_a_batch(tmp_path)
     seen: list[dict[str, float]] = []
-    loss = trainer.loss_step
+    loss = trainer.parts.loss_step
 
     def recording(minibatch):  # the real loss, each output recorded
         out = loss(minibatch)
         seen.append({k: float(out[k].detach().float().mean()) for k in LOSS_KEYS if k in out.keys()})
         return out
 
-    trainer.loss_step = recording  # type: ignore[assignment]
+    trainer.parts.loss_step = recording  # type: ignore[assignment]
     metrics = trainer.update(batch)
     algo = trainer.cfg.algo
     steps = algo.epochs * algo.frames_per_batch // algo.minibatch_size
@@ -99,13 +100,13 @@ def test_update_returns_the_mean_of_each_minibatch_loss(tmp_path: Path) -> None:
 def test_each_epoch_visits_every_frame_once(tmp_path: Path) -> None:
     trainer, batch = ppo_with_a_batch(tmp_path)
     seen: list[torch.Tensor] = []
-    loss = trainer.loss_step
+    loss = trainer.parts.loss_step
 
     def recording(minibatch):
         seen.append(minibatch["observation"].clone())
         return loss(minibatch)
 
-    trainer.loss_step = recording  # type: ignore[assignment]
+    trainer.parts.loss_step = recording  # type: ignore[assignment]
     trainer.update(batch)
     algo = trainer.cfg.algo
     per_epoch = algo.frames_per_batch // algo.minibatch_size
@@ -117,26 +118,26 @@ def test_each_epoch_visits_every_frame_once(tmp_path: Path) -> None:
 
 
 def test_a_loss_that_will_not_compile_is_one_line_naming_the_way_out(tmp_path: Path) -> None:
-    from uav_rl.train import CompileFailed
+    from uav_rl.build import CompileFailed
 
     trainer, batch = ppo_with_a_batch(tmp_path)
-    weights = {k: v.clone() for k, v in trainer.actor.state_dict().items()}
+    weights = {k: v.clone() for k, v in trainer.parts.actor.state_dict().items()}
     rng = torch.get_rng_state()
 
     def no_compiler(minibatch):  # draws a random number and leaves gradients, then fails as inductor would
         torch.rand(1)
-        sum(p.sum() for p in trainer.actor.parameters()).backward()
+        sum(p.sum() for p in trainer.parts.actor.parameters()).backward()
         raise RuntimeError("InvalidCxxCompiler: No working C++ compiler found\n(traceback ...)")
 
-    trainer.loss_step = no_compiler  # type: ignore[assignment]
+    trainer.parts.loss_step = no_compiler  # type: ignore[assignment]
     with pytest.raises(CompileFailed, match=r"^algo.compile=true: the compiled loss failed on its first minibatch "
                                             r"\(RuntimeError: InvalidCxxCompiler: No working C\+\+ compiler found\); "
                                             r"train with algo.compile=false \(an error that stays then is not the "
                                             r"compiler's\)$"):
         trainer.compile_loss(batch)
-    assert all(torch.equal(v, weights[k]) for k, v in trainer.actor.state_dict().items())
+    assert all(torch.equal(v, weights[k]) for k, v in trainer.parts.actor.state_dict().items())
     assert torch.equal(torch.get_rng_state(), rng)  # the draw was undone
-    assert all(p.grad is None for p in trainer.actor.parameters())  # and the gradients dropped
+    assert all(p.grad is None for p in trainer.parts.actor.parameters())  # and the gradients dropped
 
 
 def test_a_non_finite_loss_stops_with_the_last_good_checkpoint_named(tmp_path: Path) -> None:
@@ -218,7 +219,7 @@ def test_a_resumed_run_writes_the_best_checkpoint_it_resumed_with(tmp_path: Path
     check_train(make_config(*TINY, f"checkpoint.resume={tmp_path / 'part'}"))  # a run dir resumes from last.pt
     trainer = Trainer(resumed, tmp_path / "resumed")  # nothing left to train: the restore alone writes best.pt
     after = load_checkpoint(tmp_path / "resumed/checkpoints/best.pt")
-    trainer.collector.shutdown()
+    trainer.parts.collector.shutdown()
     assert after["frames"] == before["frames"] and after["evaluation"] == before["evaluation"]
     for name, tensor in before["actor"].items():
         assert torch.equal(tensor, after["actor"][name]), name
@@ -234,10 +235,10 @@ def test_training_inside_the_shield_logs_its_rate_and_evaluates_inside_it(tmp_pa
     assert list(tmp_path.glob("logs/*/scalars/train/shield_rate.csv"))
     assert list(tmp_path.glob("logs/*/scalars/train/explained_variance.csv"))
     # Flown as it was trained unless told otherwise.
-    state = load_checkpoint(tmp_path / "checkpoints/best.pt")
-    stored = build.stored_config(state)
-    as_trained = build.policy_for(state, stored, num_envs=2, seed=0, device=torch.device("cpu"))[1]
-    plain = build.policy_for(state, stored, num_envs=2, seed=0, device=torch.device("cpu"), shield=False)[1]
+    record = load_policy(tmp_path / "checkpoints/best.pt")
+    env = build.make_env(record.config, num_envs=2, seed=0, device=torch.device("cpu"))
+    as_trained = flown_policy(record, env, FlyConfig(map="mixed"))
+    plain = flown_policy(record, env, FlyConfig(map="mixed", shield=False))
     assert isinstance(as_trained, Shield) and not isinstance(plain, Shield)
 
 

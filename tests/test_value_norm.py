@@ -9,8 +9,8 @@ import pytest
 import torch
 from torch import nn
 
-from tests.test_train import TINY, make_config
-from uav_rl.config import ConfigError, validate
+from tests.helpers import TINY, make_config
+from uav_rl.config import ConfigError
 from uav_rl.train import Trainer
 from uav_rl.value_norm import Bounded, RunningNorm, Symlog, segment_bounds, value_bound
 
@@ -82,12 +82,11 @@ def test_segment_bounds() -> None:
 def encoded_batch(cfg, run_dir: Path):
     """A trainer of ``cfg``, one collected batch with its advantages and encoded targets, and the raw targets."""
     trainer = Trainer(cfg, run_dir)
-    batch = next(iter(trainer.collector))
-    trainer.collector.shutdown()
+    batch = next(iter(trainer.parts.collector))
+    trainer.parts.collector.shutdown()
     with torch.no_grad():
-        trainer.advantage(batch)
-        raw = batch["value_target"].clone()
-        trainer.encode_targets(batch)
+        raw = trainer.parts.advantage(batch.clone())["value_target"]  # the targets before the transform
+    trainer.prepare(batch)
     return trainer, batch, raw
 
 
@@ -101,7 +100,7 @@ def test_normalized_segments_keep_every_target_in_range(tmp_path: Path, heads: s
     assert batch["value_target"].shape[-1] == width
     assert float(batch["next", "reward"].abs().max()) > 60  # beyond the 63 capacity: saturated segments
     assert float(batch["value_target"].abs().max()) <= 1.0
-    torch.testing.assert_close(trainer.value_transform.decode(batch["value_target"]), raw)
+    torch.testing.assert_close(trainer.parts.value_transform.decode(batch["value_target"]), raw)
 
 
 def test_bounded_critics_start_from_the_values_of_an_untransformed_one(tmp_path: Path) -> None:
@@ -112,12 +111,12 @@ def test_bounded_critics_start_from_the_values_of_an_untransformed_one(tmp_path:
     bounded = Trainer(make_config(*TINY, "algo=fdppo", "algo.fd.critic_heads=per_segment",
                                   "algo.fd.normalize_segments=true"), tmp_path / "bounded")
     for trainer in (plain, bounded):
-        trainer.collector.shutdown()
-    states = torch.randn(32, plain.env.base_env.observation_size)
-    expected = plain.critic.module(states)
-    got = bounded.value_transform.decode(bounded.critic.module(states))
+        trainer.parts.collector.shutdown()
+    states = torch.randn(32, plain.parts.env.base_env.observation_size)
+    expected = plain.parts.critic.module(states)
+    got = bounded.parts.value_transform.decode(bounded.parts.critic.module(states))
     torch.testing.assert_close(got, expected)
-    assert float(bounded.critic.module(states).abs().max()) < 0.1  # what the critic regresses starts small
+    assert float(bounded.parts.critic.module(states).abs().max()) < 0.1  # what the critic regresses starts small
 
 
 @pytest.mark.parametrize("mode", ["returns", "popart", "symlog"])
@@ -125,17 +124,16 @@ def test_the_trainer_trains_the_critic_on_encoded_targets(tmp_path: Path, mode: 
     cfg = make_config(*TINY, "algo=ppo", f"algo.value_norm={mode}", "env.reward.scale=100")
     trainer, batch, raw = encoded_batch(cfg, tmp_path)
     encoded = batch["value_target"]
-    torch.testing.assert_close(encoded, trainer.value_transform.encode(raw))
+    torch.testing.assert_close(encoded, trainer.parts.value_transform.encode(raw))
     if mode != "symlog":  # standardised with statistics that include this batch
-        assert float(trainer.value_transform.count) == raw.numel()
+        assert float(trainer.parts.value_transform.count) == raw.numel()
         assert abs(float(encoded.mean())) < 1e-3 and float(encoded.std()) == pytest.approx(1.0, rel=1e-2)
     losses = trainer.update(batch)
     assert math.isfinite(losses["train/loss_critic"])
 
 
 def test_normalized_segments_and_value_norm_do_not_combine() -> None:
-    cfg = make_config("algo=fdppo", "algo.fd.normalize_segments=true", "algo.value_norm=symlog")
     with pytest.raises(ConfigError, match=r"^algo.fd.normalize_segments=True: must be false with algo.value_norm"):
-        validate(cfg)
+        make_config("algo=fdppo", "algo.fd.normalize_segments=true", "algo.value_norm=symlog")
     with pytest.raises(ConfigError, match=r"^algo.value_norm='bogus'"):
-        validate(make_config("algo.value_norm=bogus"))
+        make_config("algo.value_norm=bogus")

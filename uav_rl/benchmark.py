@@ -23,7 +23,7 @@ from tqdm import tqdm
 from uav_rl import build
 from uav_rl import checkpoint as ckpt
 from uav_rl.cli import exit_on_failure, run_app
-from uav_rl.config import CONF_DIR, BenchmarkConfig, ConfigError, TrainConfig, register_configs
+from uav_rl.config import CONF_DIR, BenchmarkConfig, ConfigError, register_configs
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.maps import MapSpec, load_map
 from uav_rl.evaluation import EpisodeResults, run_episodes
@@ -88,11 +88,11 @@ def planner_length(spec: MapSpec, heading: float, env_config: EnvConfig) -> floa
     return reference.path_length if reference.success else None
 
 
-def fly_map(record: ckpt.PolicyCheckpoint, config: TrainConfig, spec: MapSpec, cfg: BenchmarkConfig,
+def fly_map(record: ckpt.PolicyCheckpoint, spec: MapSpec, cfg: BenchmarkConfig,
             device: torch.device) -> tuple[dict[str, Any], EpisodeResults]:
-    """One checkpoint on one map (``config``: its training config flying that map): the per-map row of
-    benchmark.json and the episodes."""
-    env = build.make_env(config, num_envs=cfg.episodes, seed=cfg.seed + SEED_OFFSET, device=device)
+    """One checkpoint on one map (its config flying that map): the per-map row of benchmark.json and the
+    episodes."""
+    env = build.make_env(record.config, num_envs=cfg.episodes, seed=cfg.seed + SEED_OFFSET, device=device)
     results = run_episodes(env, flown_policy(record, env, cfg))
     metrics = results.metrics()
     bound = visibility_lower_bound(spec).length
@@ -125,7 +125,7 @@ def benchmark_checkpoint(record: ckpt.PolicyCheckpoint, maps: list[Path], cfg: B
     for map_path in tqdm(maps, desc=source.name if source is not None else record.name, unit="map"):
         spec = load_map(map_path)
         assert isinstance(spec, MapSpec)
-        row, results = fly_map(record, record.config_with({"env.map": str(map_path)}), spec, cfg, device)
+        row, results = fly_map(record.with_changes({"env.map": str(map_path)}), spec, cfg, device)
         rows.append(row)
         shown = slice(0, cfg.paths_per_map)
         panels.append((spec, results.trajectories[shown], results.success[shown].tolist(),

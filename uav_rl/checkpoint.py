@@ -16,7 +16,7 @@ import pickle
 import re
 import tempfile
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -180,15 +180,16 @@ class PolicyCheckpoint:
         return {"config": config_as_dict(self.config), "actor": self.actor, "critic": self.critic,
                 "frames": self.frames, "evaluation": self.evaluation, **self.extra}
 
-    def config_with(self, changes: Mapping[str, Any]) -> TrainConfig:
-        """The stored training config with ``changes`` (dotted key -> value) applied and validated: the one place
-        an app's overrides (a map to fly, a heading, the command line's ``env.*`` / ``eval.*``) meet it."""
+    def with_changes(self, changes: Mapping[str, Any]) -> PolicyCheckpoint:
+        """This policy with ``changes`` (dotted key -> value) applied to its training config and validated: the
+        one place an app's overrides (a map to fly, a heading, the command line's ``env.*`` / ``eval.*``) meet a
+        stored config. The weights are shared, not copied."""
         config = OmegaConf.structured(self.config)
         for key, value in changes.items():
             OmegaConf.update(config, key, value, merge=False)
         changed = OmegaConf.to_object(config)
         assert isinstance(changed, TrainConfig)
-        return changed
+        return replace(self, config=changed)
 
 
 def policy_record(config: TrainConfig, actor: torch.nn.Module, critic: torch.nn.Module | dict[str, torch.Tensor], *,

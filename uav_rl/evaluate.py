@@ -45,7 +45,8 @@ def stored_overrides(cfg: EvaluateConfig, keys: list[str]) -> dict[str, Any]:
 
 def evaluate_checkpoint(cfg: EvaluateConfig, run_dir: Path, record: ckpt.PolicyCheckpoint) -> dict[str, Any]:
     """Fly ``eval.episodes`` deterministic episodes of the record's policy, write evaluation.json."""
-    config = record.config_with(stored_overrides(cfg, task_override_keys()))
+    record = record.with_changes(stored_overrides(cfg, task_override_keys()))
+    config = record.config
     torch.set_num_threads(cfg.num_threads)
     env = build.make_env(config, num_envs=config.eval.episodes, seed=config.seed + config.eval.seed_offset,
                          device=build.resolve_device(cfg.device))
