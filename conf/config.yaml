@@ -1,4 +1,4 @@
-# python -m uav_rl.train [overrides]; every field is documented in uav_rl/config.py.
+# python -m uav_rl.train [overrides]; every field is documented in uav_rl/config/train.py.
 defaults:
   - base_train
   - env: mixed

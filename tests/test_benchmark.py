@@ -5,14 +5,12 @@ from __future__ import annotations
 import json
 import math
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 import torch
 
-from tests.test_train import ROOT, TINY, make_config
+from tests.helpers import TINY, cli, make_config
 from uav_rl.benchmark import SUITES_DIR, spl, suite_maps
 from uav_rl.evaluation import EpisodeResults
 from uav_rl.train import train
@@ -27,10 +25,6 @@ def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     folder = tmp_path_factory.mktemp("tiny")
     train(make_config(*TINY, "env=simple"), folder)
     return folder
-
-
-def cli(module: str, *args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True, cwd=cwd, timeout=300)
 
 
 def results(success: list[bool], paths: list[float]) -> EpisodeResults:
@@ -165,6 +159,20 @@ def test_benchmark_and_fly_inside_the_shield(run_dir: Path, tmp_path: Path) -> N
     assert flown.returncode == 0, flown.stderr[-2000:]
     path = json.loads((tmp_path / "fly" / "path.json").read_text())
     assert 0 <= path["shielded"] <= path["steps"] and "changed by the shield" in flown.stdout
+
+
+def test_a_table_of_a_shielded_and_an_unshielded_policy_marks_the_missing_rate(run_dir: Path, tmp_path: Path) -> None:
+    # The shielded generalist beside a policy trained without the shield, each flown as trained: only the first
+    # has a shield rate (this table raised KeyError before).
+    suite = one_map_suite(tmp_path)
+    out = tmp_path / "out"
+    result = cli("uav_rl.benchmark", f"checkpoint=[generalist_shielded,{run_dir}]", f"suite={suite}", "episodes=2",
+                 "planner_episodes=0", f"hydra.run.dir={out}")
+    assert result.returncode == 0, result.stderr[-2000:]
+    shielded, plain = json.loads((out / "benchmark.json").read_text())["checkpoints"]
+    assert "shield_rate" in shielded["maps"][0] and "shield_rate" not in plain["maps"][0]
+    (row,) = [line for line in result.stdout.splitlines() if line.startswith("| 00_sparse |")]
+    assert row.endswith(" · – |")  # the unshielded policy's cell, last: no rate
 
 
 def test_benchmark_fly_and_evaluate_inside_the_refiner(run_dir: Path, tmp_path: Path) -> None:

@@ -84,3 +84,11 @@ def test_cli_unknown_key_is_hydras_error(tmp_path: Path) -> None:
     assert result.returncode != 0
     assert "kk" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def test_the_short_paths_preset_is_the_measured_recipe() -> None:
+    # docs/studies/path-optimality.md, stage paper_paths_length: these overrides flew 458.7 m on dense (1.223x A*).
+    preset = make_config("env=dense", "experiment=short_paths")
+    overrides = make_config("env=dense", "env.observation=sensor_geodesic", "env.reward.shaping=geodesic",
+                            "env.reward.step_cost=-1", "total_frames=200000")
+    assert preset == overrides

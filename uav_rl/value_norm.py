@@ -132,7 +132,7 @@ def match_initial_values(transform: Bounded, critic: nn.Module) -> None:
     """Divide the critic's output layer by the bounds, so the values it starts with (decoded) are those of the
     untransformed critic. Without it an initial output of ~±1 decodes to ~±bound (100 per head at gamma 0.99):
     the lambda-returns bootstrap from that noise, which swamps the [-1, 1] components in every advantage
-    (measured: 0-54 % success on mixed at 100k frames, docs/RESULTS.md, reward scale)."""
+    (measured: 0-54 % success on mixed at 100k frames, docs/studies/reward-scale.md)."""
     layer = output_layer(critic)
     layer.weight.div_(transform.bound.to(layer.weight).unsqueeze(-1))
     layer.bias.div_(transform.bound.to(layer.bias))

@@ -5,7 +5,7 @@
 # 5 x 5 body-frame patch 15 m apart), from a field whose front slows to 0.1 within 10 m of an obstacle, and learns
 # with geodesic potential-based shaping, without eq. (14)'s a / d1 (which pays every step spent near the goal:
 # policies that see the patch learn to orbit the goal for it) and with eq. (11)'s near-obstacle charge within
-# 5 m of an obstacle (not 10). The best of the variants compared in docs/RESULTS.md ("The generalist").
+# 5 m of an obstacle (not 10). The best of the variants compared in docs/studies/generalist.md.
 # observation=sensor, reward.shaping=none, reward.a=10, reward.d_obs=10 is the reactive baseline with the
 # paper's reward.
 defaults:

@@ -51,7 +51,7 @@ class RewardConfig:
     step_cost: float = 0.0
     """Reward added on every decision, <= 0 (not in the paper; 0 is the paper's reward). The UAV flies speed * dt
     metres per decision, so a negative value charges path length directly: unlike potential-based shaping,
-    it changes which path is optimal (the lever left by the path-optimality study, docs/RESULTS.md)."""
+    it changes which path is optimal (the lever left by the path-optimality study, docs/studies/path-optimality.md)."""
     scale: float = 1.0
     """Multiplies every term above, the shaping included (the reward-scale study; 1 is the paper's reward)."""
 
@@ -189,7 +189,7 @@ class GeodesicConfig:
     """The geodesic distance-to-goal field (``observation=sensor_geodesic``, ``reward.shaping=geodesic``)."""
 
     resolution: float = 10.0
-    """Grid cell size of the field, m (ours: 10 m costs ~3.5 ms a layout on one core, 5 m ~15 ms: bench/generalist_cost.py)."""
+    """Grid cell size of the field, m (ours: 10 m costs ~3.5 ms a layout on one core, 5 m ~15 ms: python -m bench.perf.generalist_cost)."""
     inflation: float = 5.0
     """Within this distance of an obstacle surface the front travels at ``inflation_speed``, m (ours)."""
     inflation_speed: float = 0.25

@@ -39,7 +39,7 @@ from uav_rl.env.step import StepParams, World, swept_events
 
 SHIELDED_KEY = "shielded"  # [N, 1] bool: the shield replaced the policy's yaw rate this decision
 # The field the refiner plans on over a fixed map, whatever field (if any) the policy observes: 2.5 m cells and a
-# light margin, the front at a quarter speed within 2.5 m of an obstacle (docs/RESULTS.md, "The refiner").
+# light margin, the front at a quarter speed within 2.5 m of an obstacle (docs/studies/refiner-and-distillation.md, "The refiner").
 REFINE_FIELD = GeodesicConfig(resolution=2.5, inflation=2.5, inflation_speed=0.25)
 
 

@@ -1,5 +1,5 @@
 # Optuna (TPE) over FD-PPO's knobs; the objective is the final evaluation's success rate, ties broken by
-# frames to 97.5 % (uav_rl.train.objective). The study lives in SQLite, so a search resumes and several
+# frames to 97.5 % (uav_rl.run_state.objective). The study lives in SQLite, so a search resumes and several
 # machines can share it (same storage and study_name):
 #   pip install "uav-rl[search]"
 #   python -m uav_rl.train -m hydra/sweeper=fdppo_search [hydra.sweeper.n_trials=40] [hydra.sweeper.n_jobs=2]
