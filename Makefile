@@ -50,8 +50,10 @@ test-slow: $(STAMP)
 test-all: $(STAMP)
 	$(PYTEST) -m "" $(ARGS)
 
+# A quick perf pass (under a minute): env steps/s on mixed and random maps, printed only (docs untouched); the
+# full benches are the modules of bench/perf/ (python -m bench.perf.NAME, each writes its docs section).
 bench: $(STAMP)
-	$(PYTHON) bench/env_throughput.py $(ARGS)
+	$(PYTHON) -m bench.perf.env_throughput --quick $(ARGS)
 
 # All three run even when one fails (every report in one go); the target fails if any of them did.
 lint: $(STAMP)

@@ -11,28 +11,26 @@ from pathlib import Path
 
 import pytest
 
-from tests.test_study import TINY_SWEEP, load_study
-from tests.test_train import ROOT
+from bench.study.run import launcher_overrides
+from tests.helpers import ROOT, TINY_SWEEP
 
 
 def test_a_launcher_whose_plugin_is_missing_is_one_line_naming_the_install(monkeypatch: pytest.MonkeyPatch) -> None:
-    study = load_study()
     find_spec = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec",
                         lambda name, *a: None if name == "hydra_plugins.hydra_ray_launcher" else find_spec(name, *a))
     with pytest.raises(SystemExit) as error:
-        study.launcher_overrides("ray", 2)
+        launcher_overrides("ray", 2)
     assert str(error.value) == "error: --launcher ray needs hydra-ray-launcher: pip install 'uav-rl[cluster]'"
-    assert study.launcher_overrides("joblib", 3) == ["hydra/launcher=joblib", "hydra.launcher.n_jobs=3"]
+    assert launcher_overrides("joblib", 3) == ["hydra/launcher=joblib", "hydra.launcher.n_jobs=3"]
 
 
 @pytest.mark.slow  # a real launcher (1-6 min on 2 cores): CI runs it in `make test-slow`
 @pytest.mark.skipif(importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is None,
                     reason="the cluster extra is not installed (pip install 'uav-rl[cluster]')")
 def test_two_jobs_through_submitit_local(tmp_path: Path) -> None:
-    study = load_study()
     sweep = tmp_path / "sweep"
-    command = [sys.executable, "-m", "uav_rl.train", "-m", *study.launcher_overrides("submitit_local", 2),
+    command = [sys.executable, "-m", "uav_rl.train", "-m", *launcher_overrides("submitit_local", 2),
                "logger=csv", "progress=false", "seed=0,1", *TINY_SWEEP, f"hydra.sweep.dir={sweep}"]
     result = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr[-2000:]
@@ -82,8 +80,7 @@ def test_a_failed_job_leaves_the_others_and_compare_lists_it(tmp_path: Path) -> 
 def test_two_jobs_through_a_local_ray_instance_and_a_failed_one_loses_nothing(tmp_path: Path) -> None:
     """Job 0 fails at once while job 1 trains: job 1 still finishes and writes its outputs (a job that exited
     inside its Ray task would have ended the sweep at the first ``ray.get``)."""
-    study = load_study()
-    sweep_with_a_failed_job(tmp_path, study.launcher_overrides("ray", 2))
+    sweep_with_a_failed_job(tmp_path, launcher_overrides("ray", 2))
 
 
 @pytest.mark.slow  # a real launcher (1-6 min on 2 cores): CI runs it in `make test-slow`
