@@ -15,7 +15,8 @@ EMPTY_BOUNDS = [[-300.0, 800.0], [-300.0, 800.0]]
 
 
 def empty_map(**overrides) -> dict:
-    """A DESIGN.md map dict with no obstacles and a goal far from anything a few steps can reach."""
+    """A map dict (docs/ARCHITECTURE.md, "The map format") with no obstacles and a goal far from anything
+    a few steps can reach."""
     spec = {
         "start": [0.0, 0.0],
         "goal": [500.0, 500.0],

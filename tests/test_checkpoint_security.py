@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from tests.test_train import ROOT, TINY, make_config
+from tests.helpers import ROOT, TINY, make_config
 from uav_rl.checkpoint import FORMAT, CheckpointError, load_checkpoint
 from uav_rl.train import train
 

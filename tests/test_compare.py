@@ -92,21 +92,21 @@ def _improvement_runs(tmp_path: Path, fdppo: list[float], ppo: list[float], env:
 
 def test_probability_of_improvement_by_hand(tmp_path: Path) -> None:
     runs = _improvement_runs(tmp_path / "beats", [0.9, 0.95, 1.0], [0.5, 0.6, 0.8, 0.85])
-    better = compare.probability_of_improvement(runs, "fdppo on mixed", "ppo on mixed", reps=REPS)
+    better = compare.group_probability_of_improvement(runs, "fdppo on mixed", "ppo on mixed", reps=REPS)
     assert (better.probability, better.ci, better.x_runs, better.y_runs) == (1.0, (1.0, 1.0), 3, 4)
-    worse = compare.probability_of_improvement(runs, "ppo on mixed", "fdppo on mixed", reps=REPS)
+    worse = compare.group_probability_of_improvement(runs, "ppo on mixed", "fdppo on mixed", reps=REPS)
     assert (worse.probability, worse.ci) == (0.0, (0.0, 0.0))
     same = _improvement_runs(tmp_path / "same", [0.5, 0.7, 0.9], [0.5, 0.7, 0.9])
-    assert compare.probability_of_improvement(same, "fdppo on mixed", "ppo on mixed", reps=REPS).probability == 0.5
+    assert compare.group_probability_of_improvement(same, "fdppo on mixed", "ppo on mixed", reps=REPS).probability == 0.5
     # Pairs (x, y): 30 beats 20 twice, 40 beats 20 twice, 10 beats neither -> 4 of 6; ties count 1/2.
     mixed = _improvement_runs(tmp_path / "mixed", [0.3, 0.4, 0.1], [0.2, 0.2])
-    estimate = compare.probability_of_improvement(mixed, "fdppo on mixed", "ppo on mixed", reps=REPS)
+    estimate = compare.group_probability_of_improvement(mixed, "fdppo on mixed", "ppo on mixed", reps=REPS)
     assert estimate.probability == pytest.approx(4 / 6)
     assert estimate.ci[0] <= 4 / 6 <= estimate.ci[1] and estimate.ci[0] < estimate.ci[1]
     ties = _improvement_runs(tmp_path / "ties", [0.2, 0.3], [0.2, 0.2])  # (1/2 + 1/2 + 1 + 1) / 4
-    assert compare.probability_of_improvement(ties, "fdppo on mixed", "ppo on mixed", reps=REPS).probability == 0.75
+    assert compare.group_probability_of_improvement(ties, "fdppo on mixed", "ppo on mixed", reps=REPS).probability == 0.75
     with pytest.raises(KeyError, match="no runs in group"):
-        compare.probability_of_improvement(runs, "fdppo on mixed", "ppo on dense")
+        compare.group_probability_of_improvement(runs, "fdppo on mixed", "ppo on dense")
 
 
 def test_cli_prints_the_probability_of_improvement_per_map(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

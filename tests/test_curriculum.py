@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from tests.test_train import TINY, make_config
+from tests.helpers import TINY, make_config
 from uav_rl import build
 from uav_rl.env import UAVEnv
 from uav_rl.env.config import RandomMapConfig

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.test_train import ROOT, TINY, make_config
+from tests.helpers import ROOT, TINY, make_config
 from uav_rl.train import train
 
 

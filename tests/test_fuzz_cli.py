@@ -22,7 +22,7 @@ import torch
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from tests.test_fuzz_config import INVALID, MAP_FILES
+from tests.fuzz_cases import INVALID, MAP_FILES
 from uav_rl import train
 from uav_rl.env import UAVEnv
 from uav_rl.env.config import RandomMapConfig

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import torch
 
-from tests.test_train import ROOT, TINY, make_config
+from tests.helpers import ROOT, TINY, make_config
 from uav_rl import checkpoint as ckpt
 from uav_rl.checkpoint import load_checkpoint
 from uav_rl.train import train

@@ -12,7 +12,13 @@ import yaml
 
 from uav_rl.env import BUILTIN_MAPS, MAP_NAMES, MapError, MapSpec, RandomMapConfig, UAVEnv, load_map
 from uav_rl.env.generator import random_layouts
-from uav_rl.env.maps import RandomLayouts, map_from_dict, obstacle_tensors, reachable_on_grid
+from uav_rl.env.maps import (
+    RandomLayouts,
+    goal_reachable,
+    map_from_dict,
+    obstacle_tensors,
+    reachable_on_grid,
+)
 
 # ------------------------------------------------------------------ built-in maps and loading
 
@@ -65,6 +71,8 @@ def test_a_mapspec_passes_through_validation():
     [
         ({"start": [60, 110], "circles": [[60, 110, 28]]}, r"map\.start=\[60\.0, 110\.0\]: lies inside an obstacle"),
         ({"rectangles": [[-5, -5, 5, 5]]}, r"map\.start=\[0\.0, 0\.0\]: lies inside an obstacle"),
+        ({"circles": [[5, 0, 5]]}, r"map\.start=\[0\.0, 0\.0\]: lies on an obstacle's edge, where the UAV"),
+        ({"goal": [250, 250], "rectangles": [[250, 240, 260, 250]]}, r"map\.goal=\[250\.0, 250\.0\]: lies on an"),
         ({"goal": [250, 250], "circles": [[250, 255, 10]]}, r"map\.goal=\[250\.0, 250\.0\]: lies inside an obstacle"),
         ({"goal": [900, 0]}, r"map\.goal=\[900\.0, 0\.0\]: must lie strictly inside bounds"),
         ({"start": [-300, 0]}, r"map\.start=\[-300\.0, 0\.0\]: must lie strictly inside bounds"),
@@ -260,7 +268,8 @@ def test_flood_fill_sees_walls_and_gaps(gap, reachable):
 def test_the_free_cells_per_axis_are_the_cells_far_from_every_obstacle_surface(cell):
     from uav_rl.env import geometry
     from uav_rl.env.generator import _sample_layouts
-    from uav_rl.env.maps import PAPER_BOUNDS, _free_cells
+    from uav_rl.env.maps import PAPER_BOUNDS
+    from uav_rl.env.maps.reachability import _free_cells
 
     config = RandomMapConfig(num_circles=(0, 12), num_rectangles=(0, 5), num_structures=(0, 2),
                              goal_angle=(0.0, 2 * math.pi), goal_distance=(250.0, 450.0))
@@ -308,15 +317,89 @@ def test_start_inside_goal_circle_is_rejected() -> None:
 
 
 def test_a_goal_that_cannot_be_reached_is_refused_at_load(tmp_path) -> None:
-    from uav_rl.env.maps import goal_reachable, load_map
-
     walls = [[250, -50, 260, 50], [340, -50, 350, 50], [250, -50, 350, -40], [250, 40, 350, 50]]
     path = tmp_path / "boxed.yaml"
     path.write_text(f"goal: [300, 0]\nrectangles: {walls}\n")
-    with pytest.raises(MapError, match=r"^map 'boxed': the goal \[300.0, 0.0\] cannot be reached from the start"):
+    with pytest.raises(MapError, match=r"^map 'boxed': the goal \[300.0, 0.0\] cannot be reached from the start "
+                                       r"\[0.0, 0.0\] \(the goal is enclosed by obstacles\)$"):
         load_map(path)
     opened = [*walls[:3], [250, 40, 300, 50]]  # a 40 m opening in the top wall
     assert goal_reachable(map_from_dict({"goal": [300, 0], "rectangles": opened}))
+
+
+def test_a_start_near_an_obstacle_is_accepted_where_the_5_m_grid_found_no_free_cell() -> None:
+    # Issue 32's map: the circle's edge is 5.4 m from the start, so the 5 m cell holding the start (centre
+    # (2.5, 0.5), 2.9 m from the edge) is not free and a flood fill from it reaches nothing.
+    spec = map_from_dict({"start": [0, 0], "goal": [700, 0], "circles": [[10, 3, 5]]})
+    circles, rectangles = obstacle_tensors([spec])
+    layout = RandomLayouts(torch.tensor([spec.goal]), circles, rectangles)
+    assert not reachable_on_grid(layout, RandomMapConfig(grid_cell=5.0), spec.start, spec.bounds)[0]
+    assert goal_reachable(spec)
+    assert goal_reachable(map_from_dict({"goal": [700, 0], "circles": [[10.1, 0, 10]]}))  # 10 cm off its edge
+
+
+def _ring(centre: tuple[float, float], gap: float, *, count: int = 12,
+          ring: float = 40.0) -> list[list[float]]:
+    """``count`` discs on a circle of radius ``ring`` around ``centre``, neighbours ``gap`` m apart (< 0: they
+    overlap)."""
+    chord = 2 * ring * math.sin(math.pi / count)  # between neighbouring centres
+    angles = [2 * math.pi * i / count for i in range(count)]
+    return [[centre[0] + ring * math.cos(a), centre[1] + ring * math.sin(a), (chord - gap) / 2]
+            for a in angles]
+
+
+@pytest.mark.parametrize("gap", [-0.01, 0.05, 1.0, 20.0])
+@pytest.mark.parametrize(("around", "reason"), [("goal", "the goal is enclosed by obstacles"),
+                                                ("start", "the start is enclosed by obstacles")])
+def test_a_ring_of_discs_shuts_its_centre_in_exactly_when_neighbours_overlap(gap, around, reason) -> None:
+    centre = (0.0, 0.0) if around == "start" else (300.0, 0.0)
+    data = {"goal": [300, 0], "circles": _ring(centre, gap)}
+    if gap > 0:  # however narrow the way out, a point UAV flies it
+        assert goal_reachable(map_from_dict(data))
+    else:
+        with pytest.raises(MapError, match=rf"cannot be reached from the start \[0.0, 0.0\] \({reason}\)$"):
+            map_from_dict(data)
+
+
+def test_a_wall_from_bound_to_bound_is_refused_and_a_slot_in_it_lets_through() -> None:
+    with pytest.raises(MapError, match=r"\(obstacles and the bounds wall the start off from the goal\)$"):
+        map_from_dict({"goal": [300, 0], "rectangles": [[100, -300, 110, 800]]})
+    slotted = [[100, -300, 110, 50], [100, 50.5, 110, 800]]  # a 0.5 m slot
+    assert goal_reachable(map_from_dict({"goal": [300, 0], "rectangles": slotted}))
+    # Touching the bound closes a wall as an overlap would: at the bound the UAV is already out.
+    with pytest.raises(MapError, match=r"wall the start off"):
+        map_from_dict({"goal": [300, 0], "rectangles": [[100, -300, 110, 799]], "circles": [[105, 799, 1]]})
+
+
+def test_every_map_the_grid_found_reachable_is_reachable_and_rings_decide_by_their_gap() -> None:
+    # Rings around the start or the goal and walls with or without a slot, plus clutter that touches neither:
+    # the exact check says reachable exactly when the gap (known by construction) is open, and whenever the
+    # 5 m flood fill (the check before issue 32) did.
+    rng = np.random.default_rng(0)
+    specs, gaps = [], []
+    for kind in rng.integers(3, size=48):
+        gap = float(rng.uniform(-2.0, 12.0))
+        if kind == 2:
+            slot = float(rng.uniform(-200, 200))
+            walls = [(100, -300, 110, slot), (100, slot + gap, 110, 800)]
+            if gap <= 0:
+                walls = [(100, -300, 110, 800)]
+            circles = []
+        else:
+            centre = (0.0, 0.0) if kind == 0 else (300.0, 0.0)  # the ring's outer edge: within 85 m of it
+            circles = _ring(centre, gap, count=int(rng.integers(8, 16)), ring=float(rng.uniform(25, 60)))
+            walls = []
+        clutter = rng.uniform([140, -150, 3], [260, 150, 20], size=(int(rng.integers(0, 8)), 3)).tolist()
+        circles += [c for c in clutter if math.dist(c[:2], (300, 0)) > c[2] + 100]
+        specs.append(MapSpec(goal=(300.0, 0.0), circles=tuple(map(tuple, circles)), rectangles=tuple(walls)))
+        gaps.append(gap)
+    circles, rectangles = obstacle_tensors(specs)
+    layout = RandomLayouts(torch.tensor([s.goal for s in specs]), circles, rectangles)
+    grid = reachable_on_grid(layout, RandomMapConfig(grid_cell=5.0), (0.0, 0.0), specs[0].bounds).tolist()
+    exact = [goal_reachable(spec) for spec in specs]
+    assert exact == [gap > 0 for gap in gaps]
+    assert all(e for e, g in zip(exact, grid, strict=True) if g)
+    assert 0 < sum(grid) < sum(exact) < len(specs)  # the grid misses the narrow gaps; some maps are shut
 
 
 def test_the_generalist_generator_puts_goals_anywhere_inside_and_builds_structures() -> None:

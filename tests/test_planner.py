@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from tests.test_train import ROOT
+from tests.helpers import ROOT
 from uav_rl.env import EnvConfig, MapSpec, UAVEnv, load_map
 from uav_rl.planners import PlannerConfig, plan
 

@@ -202,10 +202,10 @@ def test_bad_input_is_a_value_error(call, pattern):
 
 
 def test_env_modules_import_plotting_only_lazily():
-    # Module-level imports of every uav_rl/env file: matplotlib and uav_rl.plotting may appear only inside
-    # functions (the gym adapter's render).
+    # Module-level imports of every file under uav_rl/env, its subpackages included: the env never draws
+    # (the gymnasium adapter, uav_rl.gym, renders from above it).
     env_dir = Path(uav_rl.env.__file__).parent
-    for source in sorted(env_dir.glob("*.py")):
+    for source in sorted(env_dir.rglob("*.py")):
         for node in ast.parse(source.read_text()).body:
             names = []
             if isinstance(node, ast.Import):

@@ -10,7 +10,7 @@ import wandb
 from tensordict import TensorDict
 from torchrl.record.loggers.wandb import WandbLogger
 
-from tests.test_train import TINY, make_config
+from tests.helpers import TINY, make_config
 from uav_rl.checkpoint import load_checkpoint
 from uav_rl.run_logging import explained_variance
 from uav_rl.train import train

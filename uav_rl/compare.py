@@ -164,10 +164,11 @@ def _success(members: list[Run]) -> np.ndarray:
     return score_matrix([100 * r.summary["success_rate"] for r in members])
 
 
-def probability_of_improvement(
+def group_probability_of_improvement(
     runs: list[Run], x_group: str, y_group: str, *, reps: int = BOOTSTRAP_REPS, seed: int = BOOTSTRAP_SEED
 ) -> Improvement:
-    """P(X > Y) of two groups with a stratified-bootstrap CI (``rliable.metrics.probability_of_improvement``).
+    """P(X > Y) of two groups of runs with a stratified-bootstrap CI (their score matrices through
+    :func:`uav_rl.statistics.probability_of_improvement`).
 
     The score of a run is its success rate. rliable averages ``P(X_m > Y_m)`` over the tasks m (maps); a group
     is one algorithm on one map, so that is one task. The two groups' runs are resampled independently.
@@ -200,7 +201,7 @@ def improvements(runs: list[Run], x_algo: str, y_algo: str, **bootstrap: int) ->
     by_map: dict[str, dict[str, list[str]]] = defaultdict(lambda: defaultdict(list))
     for name, members in _groups(runs).items():
         by_map[str(members[0].summary.get("env"))][str(members[0].summary.get("algo"))].append(name)
-    return [probability_of_improvement(runs, x, y, **bootstrap)
+    return [group_probability_of_improvement(runs, x, y, **bootstrap)
             for _, algos in sorted(by_map.items()) for x in algos[x_algo] for y in algos[y_algo]]
 
 

@@ -1,4 +1,4 @@
-# The dense map (uav_rl/env/maps.py). Training uses the sensor observation (body-frame goal bearing and
+# The dense map (uav_rl/env/maps/builtin.py). Training uses the sensor observation (body-frame goal bearing and
 # a 16-ray range finder): it learns in a fraction of the frames the paper observation needs.
 defaults:
   - base_env

@@ -172,7 +172,7 @@ def test_recompose_by_hand():
 
 
 def test_uniform_weights_compress_logarithmically():
-    # 39 fills five segments (capacity 31) and 8/32 of the sixth: 39 -> 5.25, as DESIGN.md notes.
+    # 39 fills five segments (capacity 31) and 8/32 of the sixth: 39 -> 5.25, as transforms/README.md notes.
     components = frequency_decompose(torch.tensor([[39.0], [63.0], [1.0]]), k=2.0, num_segments=6)
     assert frequency_recompose(components, segment_weights("uniform")).flatten().tolist() == [5.25, 6.0, 1.0]
 

@@ -36,8 +36,8 @@ class UAVEnv(EnvBase):
 
     Args:
         map: a built-in name (``simple``, ``mixed``, ``dense``, ``mixed_moving``, ``dense_moving``, ``random``),
-            a YAML path, a dict in the DESIGN.md format (with an optional ``moving`` list of patrols), or a
-            :class:`~uav_rl.env.maps.MapSpec`.
+            a YAML path, a dict in the map format (docs/ARCHITECTURE.md, "The map format"; with an optional
+            ``moving`` list of patrols), or a :class:`~uav_rl.env.maps.MapSpec`.
         num_envs: batch size N.
         seed: seed of the env's generator (initial headings, random maps); ``None`` draws one.
         device: torch device of every tensor.

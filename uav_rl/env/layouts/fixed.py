@@ -1,0 +1,62 @@
+"""One map for every episode: its world built once, checked against the collision test, broadcast."""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDict
+
+from uav_rl.env.config import EnvConfig, GeodesicConfig
+from uav_rl.env.fields import GeodesicField, geodesic_field
+from uav_rl.env.layouts.source import LayoutSource, world_of, world_tensordict
+from uav_rl.env.maps import MapError, MapSpec
+from uav_rl.env.moving import MovingTensors, shortest_segment
+from uav_rl.env.step import World
+
+
+class FixedLayout(LayoutSource):
+    """One map for every episode: its world is built once and broadcast over the batch."""
+
+    def __init__(self, spec: MapSpec, config: EnvConfig, num_envs: int, device: torch.device) -> None:
+        super().__init__(spec, config, num_envs, device)
+        world = world_of(spec, device)
+        _check_turns(world.moving, config, spec.name)
+        self._world = world_tensordict(world)
+        self._batch = self._world.expand(num_envs).clone()
+        if config.needs_field:
+            self.field = self._field_of(world.goal, world.circles, world.rectangles)
+
+    def blank(self) -> TensorDict:
+        # Materialised once: elementwise ops on stride-0 (expanded) inputs take a slow path on CPU (one
+        # comparison took 215 µs per call on an expanded N = 1024 world); the world of a fixed map never
+        # changes, so every reset can share it.
+        return self._batch
+
+    def reset(self, index: torch.Tensor, generator: torch.Generator) -> TensorDict:
+        return self._world.expand(index.numel())  # (the env does not call it: nothing changes)
+
+    def worlds(self, index: torch.Tensor) -> World:
+        return World.from_tensordict(self._world)
+
+    def layout(self, index: int) -> MapSpec:
+        return self.spec
+
+    def planning_field(self, geodesic: GeodesicConfig) -> GeodesicField:
+        """The map's field marched with ``geodesic`` (the planner's settings, not necessarily the policy's)."""
+        world = World.from_tensordict(self._world)
+        return geodesic_field(world.circles, world.rectangles, world.goal, self.goal_radius, self.bounds, geodesic)
+
+
+def _check_turns(moving: MovingTensors, config: EnvConfig, name: str) -> None:
+    """Each patrol may turn at most once per collision chord: its segments must outlast a chord."""
+    if moving.slots == 0:
+        return
+    chord = moving.speed * (config.dt / config.collision_substeps)  # [1, M] m per chord
+    shortest = shortest_segment(moving)
+    short = (chord > shortest).nonzero().tolist()
+    if short:
+        _, m = short[0]
+        raise MapError(
+            f"map {name!r}: moving[{m}] has a {float(shortest[0, m]):.1f} m segment, shorter than the "
+            f"{float(chord[0, m]):.1f} m it travels per collision chord (speed x dt / collision_substeps); "
+            "raise env.collision_substeps or space its waypoints"
+        )

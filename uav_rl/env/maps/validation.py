@@ -1,0 +1,91 @@
+"""Whether a layout can be flown: ranges, start and goal placement, patrols, and a reachable goal."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from uav_rl.env import geometry
+from uav_rl.env.maps.reachability import unreachable_reason
+from uav_rl.env.maps.spec import MOVING_MODES, MapError, MapSpec, MovingObstacle
+from uav_rl.env.maps.tensors import obstacle_tensors
+
+
+def validate_map(spec: MapSpec) -> None:
+    """Raise :class:`MapError` for a layout that cannot be flown."""
+    (x_lo, x_hi), (y_lo, y_hi) = spec.bounds
+    if not (x_lo < x_hi and y_lo < y_hi):
+        raise MapError(f"map.bounds={[list(b) for b in spec.bounds]}: each range must be [low, high] with low < high")
+    if spec.goal_radius <= 0:
+        raise MapError(f"map.goal_radius={spec.goal_radius}: must be > 0")
+    for i, (_, _, radius) in enumerate(spec.circles):
+        if radius <= 0:
+            raise MapError(f"map.circles[{i}]={list(spec.circles[i])}: radius must be > 0")
+    for i, (x0, y0, x1, y1) in enumerate(spec.rectangles):
+        if not (x0 < x1 and y0 < y1):
+            raise MapError(f"map.rectangles[{i}]={list(spec.rectangles[i])}: need x_min < x_max and y_min < y_max")
+    for label, point in (("start", spec.start), ("goal", spec.goal)):
+        x, y = point
+        if not (x_lo < x < x_hi and y_lo < y < y_hi):
+            raise MapError(f"map.{label}={list(point)}: must lie strictly inside bounds {[list(b) for b in spec.bounds]}")
+        distance = obstacle_distance_at(spec, point)
+        if distance < 0:
+            raise MapError(f"map.{label}={list(point)}: lies inside an obstacle")
+        if distance == 0:  # the env's collision test counts a touch (uav_rl.env.geometry.segment_hits_*)
+            raise MapError(f"map.{label}={list(point)}: lies on an obstacle's edge, where the UAV already collides")
+    if math.dist(spec.start, spec.goal) <= spec.goal_radius:
+        raise MapError(f"map.start={list(spec.start)}: lies inside the goal circle (goal {list(spec.goal)}, "
+                       f"goal_radius {spec.goal_radius}); the episode would end before it starts")
+    for i, obstacle in enumerate(spec.moving):
+        _validate_moving(spec, obstacle, f"map.moving[{i}]")
+    reason = unreachable_reason(spec)
+    if reason is not None:
+        raise MapError(f"map {spec.name!r}: the goal {list(spec.goal)} cannot be reached from the start "
+                       f"{list(spec.start)} ({reason})")
+
+
+def _validate_moving(spec: MapSpec, obstacle: MovingObstacle, field: str) -> None:
+    (x_lo, x_hi), (y_lo, y_hi) = spec.bounds
+    if not math.isfinite(obstacle.radius) or obstacle.radius <= 0:
+        raise MapError(f"{field}.radius={obstacle.radius}: must be > 0")
+    if not math.isfinite(obstacle.speed) or obstacle.speed < 0:
+        raise MapError(f"{field}.speed={obstacle.speed}: must be a finite number >= 0")
+    if obstacle.mode not in MOVING_MODES:
+        raise MapError(f"{field}.mode={obstacle.mode!r}: must be one of {list(MOVING_MODES)}")
+    if not math.isfinite(obstacle.offset):
+        raise MapError(f"{field}.offset={obstacle.offset}: must be a finite number")
+    points = obstacle.waypoints
+    if len(points) < 2:
+        raise MapError(f"{field}.waypoints={[list(p) for p in points]}: needs at least 2 points")
+    for j, (x, y) in enumerate(points):
+        if not (x_lo <= x <= x_hi and y_lo <= y <= y_hi):
+            raise MapError(f"{field}.waypoints[{j}]={[x, y]}: lies outside bounds {[list(b) for b in spec.bounds]}")
+    for j, (a, b) in enumerate(obstacle.segments()):
+        if a == b:
+            raise MapError(f"{field}.waypoints: the segment {j} of the cycle has zero length (a point repeats "
+                           f"{list(a)}; a loop's last point must not repeat its first)")
+    at_start = math.dist(obstacle.position(0.0), spec.start)
+    if at_start <= obstacle.radius:
+        raise MapError(f"{field}: overlaps the start {list(spec.start)} at t = 0 (centre {at_start:.1f} m away, "
+                       f"radius {obstacle.radius}); move its waypoints or offset")
+    clearance = _polyline_distance(obstacle.segments(), spec.goal)
+    if clearance <= obstacle.radius + spec.goal_radius:
+        raise MapError(f"{field}: its path crosses the goal circle (passes {clearance:.1f} m from the goal centre, "
+                       f"radius {obstacle.radius} + goal_radius {spec.goal_radius})")
+
+
+def _polyline_distance(segments: list[tuple[tuple[float, float], tuple[float, float]]],
+                       point: tuple[float, float]) -> float:
+    starts = torch.tensor([a for a, _ in segments], dtype=torch.float64)
+    ends = torch.tensor([b for _, b in segments], dtype=torch.float64)
+    target = torch.tensor([[point]], dtype=torch.float64)
+    return float(geometry.segment_point_distance(starts, ends, target.expand(len(segments), 1, 2)).min())
+
+
+def obstacle_distance_at(spec: MapSpec, point: tuple[float, float]) -> float:
+    """Signed distance from ``point`` to the nearest obstacle surface (about 1.4e6 m, the distance to the
+    padding slots, when the map has no obstacles)."""
+    circles, rectangles = obstacle_tensors([spec])
+    p = torch.tensor([[point]], dtype=torch.float32)
+    return float(geometry.obstacle_distance(p[:, 0], circles, rectangles)[0])
