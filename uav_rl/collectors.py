@@ -25,6 +25,7 @@ from __future__ import annotations
 import re
 import signal
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import torch
@@ -45,6 +46,13 @@ class WorkerDied(RuntimeError):
 class CollectorFailed(RunFailed):
     """A collector worker died; the message names it and the last checkpoint (untouched)."""
 
+    @classmethod
+    def of(cls, error: WorkerDied, frames: int, last: Path) -> CollectorFailed:
+        """The failure of ``error`` at ``frames``, naming ``last`` (the run's last.pt) if it was written."""
+        where = (f"the last checkpoint {last} is intact: resume with checkpoint.resume={last}" if last.is_file()
+                 else "no checkpoint was written yet")
+        return cls(f"{error} at frame {frames}; {where}")
+
 
 class Collection:
     """A TorchRL collector seen through the calls the trainer makes."""
@@ -58,6 +66,12 @@ class Collection:
     def __iter__(self) -> Iterator[TensorDictBase]:
         while True:
             yield self.next_batch()
+
+    def curriculum_level(self) -> float | None:
+        """``env.curriculum``'s level where the training env is in this process (``single``); None when there is
+        no curriculum or each worker keeps its own."""
+        env = self.env
+        return env.curriculum_level if env is not None and env.config.curriculum.enabled else None
 
     def next_batch(self) -> TensorDictBase:
         """The next ``[N, T]`` batch.

@@ -112,10 +112,7 @@ class Trainer:
         try:
             return self.parts.collector.next_batch()
         except WorkerDied as error:
-            last = self.run_dir / "checkpoints" / "last.pt"
-            where = (f"the last checkpoint {last} is intact: resume with checkpoint.resume={last}" if last.is_file()
-                     else "no checkpoint was written yet")
-            raise CollectorFailed(f"{error} at frame {self.frames}; {where}") from error
+            raise CollectorFailed.of(error, self.frames, self.run_dir / "checkpoints" / "last.pt") from error
 
     @torch.no_grad()
     def prepare(self, batch: TensorDictBase) -> float:
@@ -186,19 +183,13 @@ class Trainer:
                                   evaluation=evaluation)
 
     def log(self, batch: TensorDictBase, losses: dict[str, float], evaluation: dict[str, Any], bar: tqdm) -> None:
-        metrics = step_metrics(batch, self.cfg, losses, evaluation, self.timer.last, self.curriculum_level())
+        metrics = step_metrics(batch, self.cfg, losses, evaluation, self.timer.last, self.parts.collector.curriculum_level())
         self.logger.log(metrics, self.frames)
         bar.update(batch.numel())
         history = self.evaluator.history
         bar.set_postfix(success=f"{history[-1]['success_rate']:.2f}" if history else "-",
                         train_success=f"{metrics.get('train/success_rate', float('nan')):.2f}",
                         fps=f"{metrics['collect_fps']:.0f}")
-
-    def curriculum_level(self) -> float | None:
-        """``env.curriculum``'s level where the training env is in this process (collector=single); None when
-        there is no curriculum or each worker keeps its own."""
-        env = self.parts.collector.env
-        return env.curriculum_level if self.cfg.env.curriculum.enabled and env is not None else None
 
     def elapsed(self) -> float:
         return time.perf_counter() - self._clock_start
@@ -213,7 +204,7 @@ class Trainer:
         self.save()
         self.parts.collector.shutdown()
         ckpt.write_json(self.run_dir / "evaluations.json", {"evaluations": self.evaluator.history})
-        summary = run_state.summary(self.cfg, self.progress, self.evaluator, self.timer, self.curriculum_level())
+        summary = run_state.summary(self.cfg, self.progress, self.evaluator, self.timer, self.parts.collector.curriculum_level())
         if complete:
             ckpt.write_json(self.run_dir / "summary.json", summary)
             cfg = self.cfg
