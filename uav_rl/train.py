@@ -28,7 +28,7 @@ from uav_rl.env.maps import load_map
 from uav_rl.evaluation import Evaluator
 from uav_rl.interrupt import GracefulStop, Interrupted
 from uav_rl.models import policy_scale
-from uav_rl.plotting.run import plot_training_run
+from uav_rl.plotting import plot_training_run
 from uav_rl.run_logging import PhaseTimer, RunLogger, explained_variance, step_metrics, tensorboard_missing
 
 register_configs()

@@ -186,7 +186,4 @@ class PlanConfig:
             raise ConfigError("env.map='random': the planner needs a fixed layout (a built-in name or a YAML file)")
         if self.env.initial_heading is None:
             raise ConfigError("env.initial_heading=null: the planner needs a start heading in rad, e.g. 0.785")
-        planner = self.planner
-        if planner.batch_size < 1 or planner.heading_bins < 1 or planner.xy_resolution <= 0:
-            raise ConfigError(f"planner={vars(planner)}: batch_size, heading_bins >= 1 and xy_resolution > 0")
         check_at_least("num_threads", self.num_threads, 1)

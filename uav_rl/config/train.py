@@ -197,6 +197,7 @@ class LoggerConfig:
     def __post_init__(self) -> None:
         check(self.backend in LOGGERS, "logger.backend", self.backend, f"one of {LOGGERS}")
         check(self.mode in ("offline", "online"), "logger.mode", self.mode, "offline or online")
+        check_at_least("logger.interval_frames", self.interval_frames, 1)
 
 
 @dataclass
@@ -225,6 +226,8 @@ class EvalConfig:
         check_at_least("eval.interval_frames", self.interval_frames, 1)
         check(str(self.render).lower() in RENDER_MODES, "eval.render", self.render, f"one of {RENDER_MODES}")
         check_at_least("eval.gif_episodes", self.gif_episodes, 1)
+        check(0 <= self.target_success <= 1, "eval.target_success", self.target_success, "in [0, 1]")
+        check_at_least("eval.trajectories", self.trajectories, 0)
 
 
 

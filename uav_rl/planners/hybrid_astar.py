@@ -46,6 +46,12 @@ class PlannerConfig:
     max_expansions: int = 400_000
     """Give up after this many expanded nodes."""
 
+    def __post_init__(self) -> None:
+        if self.batch_size < 1 or self.heading_bins < 1 or self.xy_resolution <= 0:
+            raise ValueError(f"planner={vars(self)}: batch_size, heading_bins >= 1 and xy_resolution > 0")
+        if self.max_expansions < 1 or not self.yaw_rates:
+            raise ValueError(f"planner={vars(self)}: max_expansions >= 1 and at least one yaw rate")
+
 
 @dataclass
 class PlanResult:

@@ -34,6 +34,7 @@ from uav_rl.plotting.maps import (
     render_rgb,
 )
 from uav_rl.plotting.png import SAVE_DPI, save_png
+from uav_rl.plotting.run import plot_training_run
 from uav_rl.plotting.training import plot_distillation, plot_learning_curve
 
 __all__ = [
@@ -63,6 +64,7 @@ __all__ = [
     "plot_map",
     "plot_performance_profile",
     "plot_suite",
+    "plot_training_run",
     "render_rgb",
     "save_png",
 ]
