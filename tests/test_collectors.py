@@ -112,7 +112,7 @@ def test_ray_without_ray_is_one_line_naming_the_install(monkeypatch: pytest.Monk
     find_spec = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "ray" else find_spec(name, *a))
     with pytest.raises(ConfigError, match=r"^collector=ray needs ray: pip install 'uav-rl\[cluster\]'$"):
-        make_config(*TINY, "collector=ray")
+        check_train(make_config(*TINY, "collector=ray"))
 
 
 def test_two_workers_fly_inside_the_shield_and_keep_the_policys_actions(tmp_path: Path) -> None:

@@ -134,7 +134,7 @@ def load_checkpoint(path: str | Path | None, *, prefer: tuple[str, ...] = ("best
     return state
 
 
-def stored_train_config(stored: dict[str, Any], *, source: str = "checkpoint") -> TrainConfig:
+def stored_train_config(stored: dict[str, Any], *, label: str = "checkpoint") -> TrainConfig:
     """A stored training config as today's validated :class:`TrainConfig` (older layouts upgraded; a field newer
     than the checkpoint takes its default, the behaviour when it was written).
 
@@ -145,7 +145,7 @@ def stored_train_config(stored: dict[str, Any], *, source: str = "checkpoint") -
         merged = OmegaConf.merge(OmegaConf.structured(TrainConfig), upgrade_stored_config(stored))
         config = OmegaConf.to_object(merged)
     except (OmegaConfBaseException, ValueError) as error:
-        raise CheckpointError(f"{source}: its stored training config does not fit this version "
+        raise CheckpointError(f"{label}: its stored training config does not fit this version "
                               f"({str(error).splitlines()[0] if str(error) else type(error).__name__})") from None
     assert isinstance(config, TrainConfig)
     return config
@@ -203,9 +203,10 @@ def policy_record(config: TrainConfig, actor: torch.nn.Module, critic: torch.nn.
                             evaluation=evaluation, extra=extra)
 
 
-POLICY_KEYS = ("config", "actor", "critic", "frames", "evaluation")
+REQUIRED_KEYS = ("config", "actor", "critic")
+"""What a policy file must hold (``frames`` and ``evaluation`` may be absent, and a run's last.pt holds more)."""
 POLICY_EXTRAS = ("distil",)
-"""Keys a policy file may hold beside :data:`POLICY_KEYS` (a training run's last.pt holds more: uav_rl.run_state)."""
+"""Keys a policy file may hold beside the record's own fields."""
 
 
 def save_policy(path: str | Path, record: PolicyCheckpoint) -> None:
@@ -220,13 +221,22 @@ def load_policy(path: str | Path | None) -> PolicyCheckpoint:
         CheckpointError: the file is missing, unreadable or not ours, or its config does not fit this version.
     """
     source = resolve_checkpoint(path)
-    state = load_checkpoint(source)
-    missing = [key for key in ("config", "actor", "critic") if key not in state]
-    if missing:
-        raise CheckpointError(f"checkpoint={str(source)!r}: holds no policy (missing {', '.join(missing)})")
-    config = stored_train_config(state["config"], source=f"checkpoint={str(source)!r}")
-    extra = {key: state[key] for key in POLICY_EXTRAS if key in state}
     # A shipped name (or the default) stays a name, not this machine's path to it.
-    name = source.stem if path is None else str(path)
-    return PolicyCheckpoint(config=config, actor=state["actor"], critic=state["critic"], frames=state.get("frames"),
-                            evaluation=state.get("evaluation"), extra=extra, source=source, name=name)
+    return policy_from_state(load_checkpoint(source), label=f"checkpoint={str(source)!r}", path=source,
+                             name=source.stem if path is None else str(path))
+
+
+def policy_from_state(state: dict[str, Any], *, label: str, path: Path | None = None,
+                      name: str | None = None) -> PolicyCheckpoint:
+    """The record of a policy file's contents (``label``: what to call them in an error; ``path``, ``name``: the
+    record's ``source`` and ``name``).
+
+    Raises:
+        CheckpointError: the contents hold no policy, or its config does not fit this version.
+    """
+    missing = [key for key in REQUIRED_KEYS if key not in state]
+    if missing:
+        raise CheckpointError(f"{label}: holds no policy (missing {', '.join(missing)})")
+    return PolicyCheckpoint(config=stored_train_config(state["config"], label=label), actor=state["actor"],
+                            critic=state["critic"], frames=state.get("frames"), evaluation=state.get("evaluation"),
+                            extra={key: state[key] for key in POLICY_EXTRAS if key in state}, source=path, name=name)

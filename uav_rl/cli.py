@@ -11,6 +11,7 @@ the first ``ray.get``), and ``python -m uav_rl.compare`` lists it among the fail
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import shutil
@@ -70,16 +71,21 @@ def to_dataclass(cfg: DictConfig, schema: type) -> Any:
     return OmegaConf.to_object(merged)
 
 
+@functools.cache
+def _overrides_parser() -> OverridesParser:
+    return OverridesParser.create()  # builds Hydra's grammar: once per process
+
+
 def override_key(override: str) -> str:
     """The dotted key of a Hydra override string as Hydra's own parser reads it: ``+env.dt=0.5`` -> ``env.dt``,
     ``~logger`` -> ``logger``, ``env=dense`` -> ``env`` (a group)."""
-    return str(OverridesParser.create().parse_override(override).key_or_group)
+    return str(_overrides_parser().parse_override(override).key_or_group)
 
 
 def task_override_keys() -> list[str]:
     """The keys this job's command line overrode: Hydra's own record of the task overrides, parsed by Hydra."""
-    parser = OverridesParser.create()
-    return [str(o.key_or_group) for o in parser.parse_overrides(list(HydraConfig.get().overrides.task))]
+    overrides = _overrides_parser().parse_overrides(list(HydraConfig.get().overrides.task))
+    return [str(override.key_or_group) for override in overrides]
 
 
 def library_logs_to_file() -> None:
@@ -149,22 +155,6 @@ def run_app(cfg: DictConfig, schema: type, main: Callable[[Any, Path, Inputs], R
     except Exception as error:  # a bug or an unexpected failure: recorded, then the traceback as usual
         record_failure(run_dir, EXIT_FAILED, f"{type(error).__name__}: {first_line(error)}")
         raise
-
-
-def first_difference(old: Any, new: Any, ignored: tuple[str, ...], prefix: str = "") -> tuple[str, Any, Any] | None:
-    """The first dotted key whose value differs between two nested dicts (skipping ``ignored`` roots)."""
-    for key in sorted(set(old) | set(new)):
-        name = f"{prefix}{key}"
-        if not prefix and key in ignored:
-            continue
-        a, b = old.get(key), new.get(key)
-        if isinstance(a, dict) and isinstance(b, dict):
-            found = first_difference(a, b, ignored, f"{name}.")
-            if found is not None:
-                return found
-        elif a != b:
-            return name, a, b
-    return None
 
 
 def first_line(error: BaseException) -> str:

@@ -22,6 +22,7 @@ What a resume restores:
 
 from __future__ import annotations
 
+import importlib.util
 import re
 import signal
 from collections.abc import Iterator
@@ -37,6 +38,13 @@ from uav_rl.interrupt import RunFailed
 
 WORKER_SEED_STRIDE = 1_000_003
 """Seed offset between collector workers (large, so the workers of seed s never reuse the seeds of a sweep s, s+1, ...)."""
+
+
+def check_available(kind: str) -> None:
+    """Refuse a collector this machine cannot start (``ray`` without ray installed): a check of the machine, made
+    when a run starts, not of the config (a checkpoint trained on a Ray cluster flies anywhere)."""
+    if kind == "ray" and importlib.util.find_spec("ray") is None:
+        raise ConfigError("collector=ray needs ray: pip install 'uav-rl[cluster]'")
 
 
 class WorkerDied(RuntimeError):

@@ -88,8 +88,8 @@ class Distiller:
         torch.set_num_threads(cfg.num_threads)
         self.generator = torch.Generator().manual_seed(cfg.seed)
         device = build.resolve_device(cfg.device)
-        assert record.source is not None and record.name is not None
-        self.source, self.name = record.source, record.name  # the name as the user gave it
+        self.source = record.source  # None for a record that was not read from a file
+        self.name = record.name or "policy"  # as the user named it
         self.config = config = record.config
         # The training env, the student and the teacher over it; then the evaluation env, the student flown as it
         # was trained, and the refiner over a second copy of the starting policy (the teacher's own evaluation).

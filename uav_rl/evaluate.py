@@ -21,22 +21,26 @@ from uav_rl.config import CONF_DIR, EvaluateConfig, register_configs, render_mod
 from uav_rl.env.maps import load_map
 from uav_rl.evaluation import markdown_metrics, optimality, run_episodes
 from uav_rl.flight import flown_policy
-from uav_rl.plotting import animate_episodes, plot_episodes
+from uav_rl.plotting import animate_episodes, plot_flown_paths
 
 register_configs()
 
 # The parts of the checkpoint's training config the command line may replace (EvaluateConfig's fields; its
 # checkpoint, shield, refine*, device and num_threads say how to fly, not what was trained).
 STORED_KEYS = ("env", "eval", "seed")
+# Fields of the training env that an evaluation never reads (it flies eval.episodes UAVs, uncompiled): the flown
+# config keeps them off, so that no training-run check (a batch of num_envs, compile on fixed maps) refuses it.
+FLOWN_AS = {"env.compile": False}
 
 
 def stored_overrides(cfg: EvaluateConfig, keys: list[str]) -> dict[str, Any]:
     """The command line's changes to the stored config, in the order given: ``env=NAME`` changes the map only
-    (observation, kinematics and reward stay the checkpoint's); ``env.*``, ``eval.*`` and ``seed`` their values."""
+    (observation, kinematics and reward stay the checkpoint's); ``env.*``, ``eval.*`` and ``seed`` their values
+    (``env.num_envs`` and ``env.compile`` are ignored: see :data:`FLOWN_AS`)."""
     given = OmegaConf.structured(cfg)
-    changes: dict[str, Any] = {}
+    changes: dict[str, Any] = dict(FLOWN_AS)
     for key in keys:
-        if key.split(".")[0] not in STORED_KEYS:
+        if key.split(".")[0] not in STORED_KEYS or key in ("env.num_envs", "env.compile"):
             continue
         key = "env.map" if key == "env" else key
         changes[key] = OmegaConf.select(given, key)
@@ -60,10 +64,8 @@ def evaluate_checkpoint(cfg: EvaluateConfig, run_dir: Path, record: ckpt.PolicyC
     print(markdown_metrics(metrics))
     mode = render_mode(config.eval.render)
     if mode != "none":
-        # On a random map every env flies its own layout: draw env 0's path on env 0's layout only.
-        count = 1 if env.is_random else config.eval.trajectories
-        plot_episodes(env.layout(0), results.trajectories[:count], results.success[:count].tolist(),
-                      path=run_dir / "trajectories.png", title=f"{config.algo.name} on {config.env.map}: evaluation paths")
+        plot_flown_paths(env, results, count=config.eval.trajectories, path=run_dir / "trajectories.png",
+                         title=f"{config.algo.name} on {config.env.map}: evaluation paths")
     if mode == "gif":
         count = 1 if env.is_random else config.eval.gif_episodes
         gif = animate_episodes(env.layout(0), results.trajectories[:count], results.success[:count].tolist(),

@@ -17,7 +17,7 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 from tqdm import tqdm
 
-from uav_rl.checkpoint import PolicyCheckpoint, save_checkpoint, save_policy
+from uav_rl.checkpoint import PolicyCheckpoint, policy_from_state, save_policy
 from uav_rl.env import UAVEnv
 from uav_rl.planners import plan, visibility_lower_bound
 from uav_rl.planners.shield import SHIELDED_KEY
@@ -99,7 +99,7 @@ class Evaluator:
         self.history: list[dict[str, Any]] = []
         self.frames_to_target: int | None = None
         self.best: dict[str, Any] | None = None  # the evaluation best.pt holds (success, then shorter path)
-        self.best_policy: dict[str, Any] | None = None  # best.pt's contents, kept for a resumed run's new run dir
+        self.best_policy: PolicyCheckpoint | None = None  # best.pt, kept for a resumed run's new run dir
         self.last_episodes: EpisodeResults | None = None
 
     def __call__(self, frames: int, wall_time_s: float) -> dict[str, Any]:
@@ -115,22 +115,22 @@ class Evaluator:
             self.frames_to_target = frames
         if better(metrics, self.best):
             self.best = {"frames": frames, **metrics}
-            policy = self.record(self.best)
-            self.best_policy = policy.state()
-            save_policy(self.best_path, policy)
+            self.best_policy = self.record(self.best)
+            save_policy(self.best_path, self.best_policy)
         return {f"eval/{k}": v for k, v in metrics.items() if v is not None}
 
     def state_dict(self) -> dict[str, Any]:
         """What a resume needs (the keys of last.pt they have always had)."""
         return {"history": self.history, "frames_to_target": self.frames_to_target, "best": self.best,
-                "best_policy": self.best_policy}
+                "best_policy": None if self.best_policy is None else self.best_policy.state()}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict`; best.pt is written again into this run's dir (a resume makes a new one)."""
         self.history, self.frames_to_target = state["history"], state["frames_to_target"]
-        self.best, self.best_policy = state.get("best"), state.get("best_policy")
+        self.best, best_policy = state.get("best"), state.get("best_policy")
+        self.best_policy = None if best_policy is None else policy_from_state(best_policy, label="last.pt best_policy")
         if self.best_policy is not None:
-            save_checkpoint(self.best_path, self.best_policy)
+            save_policy(self.best_path, self.best_policy)
 
 
 @torch.no_grad()

@@ -70,8 +70,8 @@ def resolve_shield(requested: bool | None, trained: TrainConfig) -> bool:
     return trained.shield if requested is None else requested
 
 
-def flown_policy(record: PolicyCheckpoint, env: UAVEnv, how: FlightAppConfig) -> TensorDictModuleBase:
+def flown_policy(record: PolicyCheckpoint, env: UAVEnv, app: FlightAppConfig) -> TensorDictModuleBase:
     """The record's actor on ``env``, flown as a flying app's config asks (``shield``, ``refine``,
     ``refine_slack``; ``shield=null``: as the policy was trained)."""
-    return flight_policy(load_actor(record, env), env, shield=resolve_shield(how.shield, record.config),
-                         refine=how.refine, slack=how.refine_slack)
+    return flight_policy(load_actor(record, env), env, shield=resolve_shield(app.shield, record.config),
+                         refine=app.refine, slack=app.refine_slack)

@@ -17,7 +17,6 @@ import torch
 
 from uav_rl import checkpoint as ckpt
 from uav_rl.build import TrainingParts
-from uav_rl.cli import first_difference
 from uav_rl.config import BOOKKEEPING_FIELDS, ConfigError, TrainConfig
 from uav_rl.evaluation import Evaluator
 from uav_rl.run_logging import PhaseTimer, RunLogger
@@ -73,7 +72,7 @@ def load_resume(config: TrainConfig) -> dict[str, Any]:
         raise ConfigError(f"checkpoint.resume={resume!r}: holds a policy only (best.pt); "
                           "resume from the run's checkpoints/last.pt")
     # Over today's schema: a field newer than the checkpoint compares as its default (the behaviour then).
-    stored = ckpt.config_as_dict(ckpt.stored_train_config(state["config"], source=f"checkpoint.resume={resume!r}"))
+    stored = ckpt.config_as_dict(ckpt.stored_train_config(state["config"], label=f"checkpoint.resume={resume!r}"))
     difference = first_difference(stored, ckpt.config_as_dict(config), RESUMABLE_CHANGES)
     if difference is not None:
         key, old, new = difference
@@ -128,7 +127,17 @@ def restore_run(state: dict[str, Any], *, parts: TrainingParts, evaluator: Evalu
     return progress
 
 
-def summary(cfg: TrainConfig, progress: Progress, evaluator: Evaluator, timer: PhaseTimer,
+def write_outputs(run_dir: Path, cfg: TrainConfig, *, progress: Progress, evaluator: Evaluator, timer: PhaseTimer,
+                  curriculum_level: float | None, complete: bool) -> dict[str, Any]:
+    """evaluations.json, and for a run that finished (not one stopped by a signal) summary.json; the summary."""
+    ckpt.write_json(run_dir / "evaluations.json", {"evaluations": evaluator.history})
+    result = summary(cfg, progress=progress, evaluator=evaluator, timer=timer, curriculum_level=curriculum_level)
+    if complete:
+        ckpt.write_json(run_dir / "summary.json", result)
+    return result
+
+
+def summary(cfg: TrainConfig, *, progress: Progress, evaluator: Evaluator, timer: PhaseTimer,
             curriculum_level: float | None) -> dict[str, Any]:
     """summary.json: the run's last evaluation, frames to the target, and the seconds per phase."""
     last = evaluator.history[-1] if evaluator.history else {}
@@ -165,3 +174,19 @@ def objective(summary: dict[str, Any]) -> float:
     reached = summary["frames_to_target"]
     late = 1.0 if reached is None else reached / summary["frames"]
     return float(summary["success_rate"] or 0.0) - 0.01 * late
+
+
+def first_difference(old: Any, new: Any, ignored: tuple[str, ...], prefix: str = "") -> tuple[str, Any, Any] | None:
+    """The first dotted key whose value differs between two nested dicts (skipping ``ignored`` roots)."""
+    for key in sorted(set(old) | set(new)):
+        name = f"{prefix}{key}"
+        if not prefix and key in ignored:
+            continue
+        a, b = old.get(key), new.get(key)
+        if isinstance(a, dict) and isinstance(b, dict):
+            found = first_difference(a, b, ignored, f"{name}.")
+            if found is not None:
+                return found
+        elif a != b:
+            return name, a, b
+    return None

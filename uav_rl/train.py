@@ -22,7 +22,7 @@ from tqdm import tqdm
 from uav_rl import build, run_state
 from uav_rl import checkpoint as ckpt
 from uav_rl.cli import exit_on_failure, run_app
-from uav_rl.collectors import CollectorFailed, WorkerDied
+from uav_rl.collectors import CollectorFailed, WorkerDied, check_available
 from uav_rl.config import CONF_DIR, ConfigError, TrainConfig, register_configs
 from uav_rl.env.maps import load_map
 from uav_rl.evaluation import Evaluator
@@ -42,7 +42,8 @@ LOSS_KEYS = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_app
 
 class Trainer:
     """One run: :attr:`parts` (``uav_rl.build.TrainingParts``), :meth:`run` the loop; :meth:`prepare`,
-    :meth:`update`, :meth:`compile_loss` and :attr:`evaluator` are public for benches and tests.
+    :meth:`update`, :meth:`compile_loss`, :attr:`frames`, :attr:`timer` and :attr:`evaluator` are public for benches
+    and tests.
 
     ``resume``: last.pt's contents (:func:`uav_rl.run_state.load_resume`); None reads ``checkpoint.resume``.
     """
@@ -57,9 +58,11 @@ class Trainer:
         self.progress = run_state.Progress(frames=0, next_eval=cfg.eval.interval_frames,
                                            next_checkpoint=cfg.checkpoint.interval_frames)
         self.timer = PhaseTimer(PHASES)
-        self.evaluator = Evaluator(parts.eval_env, parts.eval_policy, seed=cfg.seed + cfg.eval.seed_offset,
-                                   target_success=cfg.eval.target_success,
-                                   best_path=run_dir / "checkpoints" / "best.pt", record=self.policy_record)
+        self.evaluator = Evaluator(
+            parts.eval_env, parts.eval_policy, seed=cfg.seed + cfg.eval.seed_offset,
+            target_success=cfg.eval.target_success, best_path=run_dir / "checkpoints" / "best.pt",
+            record=lambda evaluation: ckpt.policy_record(cfg, parts.actor, parts.critic, frames=self.frames,
+                                                         evaluation=evaluation))  # best.pt: no optimiser
         self.logger = RunLogger(cfg, run_dir)
         self._clock_start = time.perf_counter()
         if resume is None and cfg.checkpoint.resume:
@@ -77,35 +80,36 @@ class Trainer:
         cfg, progress, timer = self.cfg, self.progress, self.timer
         self._clock_start = time.perf_counter() - progress.wall_time_s
         with tqdm(total=cfg.total_frames, initial=progress.frames, unit="f", disable=not cfg.progress,
-                  dynamic_ncols=True, desc=f"{cfg.algo.name} {cfg.env.map}") as bar, GracefulStop() as stop:
-            while progress.frames < cfg.total_frames:
-                with timer.phase("collect"):
-                    batch = self.next_batch()
-                progress.frames += batch.numel()
-                with timer.phase("advantage"):
-                    explained = self.prepare(batch)
-                if self.compile_pending:
-                    with timer.phase("compile"):
-                        self.compile_loss(batch)
-                with timer.phase("update"):
-                    losses = {**self.update(batch), "train/explained_variance": explained}
-                    self.parts.collector.update_policy_weights_(self.parts.actor)
-                self.schedule()
-                evaluation = {}
-                if progress.eval_due(cfg.total_frames):
-                    with timer.phase("eval"):
-                        evaluation = self.evaluator(progress.frames, self.elapsed())
-                    progress.schedule_eval(cfg.eval.interval_frames)
-                with timer.phase("log"):
-                    self.log(batch, losses, evaluation, bar)
-                progress.wall_time_s = self.elapsed()
-                if stop.received is not None:
-                    self._finish(bar, complete=False)
-                    raise Interrupted(stop.received, self.run_dir / "checkpoints" / "last.pt", progress.frames)
-                if progress.checkpoint_due(cfg.total_frames):  # the last one is _finish's
-                    with timer.phase("checkpoint"):
-                        self.save()
-                    progress.schedule_checkpoint(cfg.checkpoint.interval_frames)
+                  dynamic_ncols=True, desc=f"{cfg.algo.name} {cfg.env.map}") as bar:
+            with GracefulStop() as stop:  # the loop only: a signal in the final save takes its default action
+                while progress.frames < cfg.total_frames:
+                    with timer.phase("collect"):
+                        batch = self.next_batch()
+                    progress.frames += batch.numel()
+                    with timer.phase("advantage"):
+                        explained = self.prepare(batch)
+                    if self.compile_pending:
+                        with timer.phase("compile"):
+                            self.compile_loss(batch)
+                    with timer.phase("update"):
+                        losses = {**self.update(batch), "train/explained_variance": explained}
+                        self.parts.collector.update_policy_weights_(self.parts.actor)
+                    self.schedule()
+                    evaluation = {}
+                    if progress.eval_due(cfg.total_frames):
+                        with timer.phase("eval"):
+                            evaluation = self.evaluator(progress.frames, self.elapsed())
+                        progress.schedule_eval(cfg.eval.interval_frames)
+                    with timer.phase("log"):
+                        self.log(batch, losses, evaluation, bar)
+                    progress.wall_time_s = self.elapsed()
+                    if stop.received is not None:
+                        self._finish(bar, complete=False)
+                        raise Interrupted(stop.received, self.run_dir / "checkpoints" / "last.pt", progress.frames)
+                    if progress.checkpoint_due(cfg.total_frames):  # the last one is _finish's
+                        with timer.phase("checkpoint"):
+                            self.save()
+                        progress.schedule_checkpoint(cfg.checkpoint.interval_frames)
             return self._finish(bar, complete=True)
 
     def next_batch(self) -> TensorDictBase:
@@ -148,7 +152,8 @@ class Trainer:
                 grad_norm = torch.nn.utils.clip_grad_norm_(parameters, algo.max_grad_norm, foreach=True)
                 parts.optimizer.step()
                 keys = keys or [key for key in LOSS_KEYS if key in out.keys()]
-                steps.append(torch.stack([*(out[key].detach().float().mean() for key in keys), grad_norm, loss.detach()]))
+                scalars = [*(out[key].detach().float().mean() for key in keys), grad_norm, loss.detach()]
+                steps.append(torch.stack(scalars))
         means = torch.stack(steps).mean(dim=0).tolist()  # the one host sync of the update
         values = dict(zip([*keys, "grad_norm"], means[:-1], strict=True))
         if not math.isfinite(means[-1]):  # a non-finite loss in any step makes the mean non-finite
@@ -177,11 +182,6 @@ class Trainer:
             std = max(algo.action_std_init - algo.action_std_decay * decays, algo.action_std_min)
             policy_scale(self.parts.actor).set_std(std)
 
-    def policy_record(self, evaluation: dict[str, Any]) -> ckpt.PolicyCheckpoint:
-        """best.pt: the policy as it is now, with the evaluation that chose it (no optimiser)."""
-        return ckpt.policy_record(self.cfg, self.parts.actor, self.parts.critic, frames=self.frames,
-                                  evaluation=evaluation)
-
     def log(self, batch: TensorDictBase, losses: dict[str, float], evaluation: dict[str, Any], bar: tqdm) -> None:
         metrics = step_metrics(batch, self.cfg, losses, evaluation, self.timer.last, self.parts.collector.curriculum_level())
         self.logger.log(metrics, self.frames)
@@ -191,7 +191,7 @@ class Trainer:
                         train_success=f"{metrics.get('train/success_rate', float('nan')):.2f}",
                         fps=f"{metrics['collect_fps']:.0f}")
 
-    def elapsed(self) -> float:
+    def elapsed(self) -> float:  # seconds trained, over every resumed segment of the run
         return time.perf_counter() - self._clock_start
 
     def save(self) -> None:
@@ -203,14 +203,12 @@ class Trainer:
         bar.close()
         self.save()
         self.parts.collector.shutdown()
-        ckpt.write_json(self.run_dir / "evaluations.json", {"evaluations": self.evaluator.history})
-        summary = run_state.summary(self.cfg, self.progress, self.evaluator, self.timer, self.parts.collector.curriculum_level())
+        cfg, level = self.cfg, self.parts.collector.curriculum_level()
+        summary = run_state.write_outputs(self.run_dir, cfg, progress=self.progress, evaluator=self.evaluator,
+                                          timer=self.timer, curriculum_level=level, complete=complete)
         if complete:
-            ckpt.write_json(self.run_dir / "summary.json", summary)
-            cfg = self.cfg
-            plot_training_run(self.evaluator.history, self.evaluator.last_episodes, self.parts.eval_env,
-                              run_dir=self.run_dir, target=cfg.eval.target_success, trajectories=cfg.eval.trajectories,
-                              title=f"{cfg.algo.name} on {cfg.env.map}, seed {cfg.seed}", algo=cfg.algo.name)
+            plot_training_run(self.evaluator, cfg.eval, run_dir=self.run_dir, algo=cfg.algo.name,
+                              title=f"{cfg.algo.name} on {cfg.env.map}, seed {cfg.seed}")
         self.logger.close()
         return summary
 
@@ -228,6 +226,7 @@ def check_train(config: TrainConfig) -> dict[str, Any] | None:
     """What can be refused before training starts and reads files: the map, the logger, a resume (returned:
     last.pt's contents, read once). The config's ranges were checked as it was built."""
     load_map(config.env.map)
+    check_available(config.collector.kind)
     if config.logger.backend == "tensorboard" and (missing := tensorboard_missing()):
         raise ConfigError(missing)
     return run_state.load_resume(config) if config.checkpoint.resume else None

@@ -4,7 +4,7 @@
         hydra.sweeper.storage=sqlite:///multirun/study/fdppo_search.db hydra.sweep.dir=multirun/study/fdppo_search
     python -m bench.study.search_report [--storage sqlite:///multirun/study/fdppo_search.db] [--study fdppo_search]
 
-Reads every trial of the study from its storage (value = uav_rl.train.objective: final success, minus at most
+Reads every trial of the study from its storage (value = uav_rl.run_state.objective: final success, minus at most
 0.01 for frames to 97.5 %), sorted best first.
 """
 

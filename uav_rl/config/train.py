@@ -8,13 +8,12 @@ checks the fields that span groups.
 
 from __future__ import annotations
 
-import importlib.util
 import math
 from dataclasses import dataclass, field, fields
 from typing import Any
 
 from torchrl_fd import CRITIC_MODES, WEIGHT_SCHEMES
-from uav_rl.config.checks import ConfigError, check, check_at_least, check_device, check_positive_finite
+from uav_rl.config.checks import check, check_at_least, check_device, check_positive_finite
 from uav_rl.env.config import EnvConfig
 from uav_rl.value_norm import VALUE_NORMS
 
@@ -169,6 +168,13 @@ class AlgoConfig:
         check(len(self.hidden_sizes) >= 1 and all(h >= 1 for h in self.hidden_sizes), "algo.hidden_sizes",
               list(self.hidden_sizes), "a non-empty list of integers >= 1")
         check(self.action_std_init > 0, "algo.action_std_init", self.action_std_init, "> 0")
+        check(self.action_std_min > 0, "algo.action_std_min", self.action_std_min, "> 0")
+        check_at_least("algo.action_std_decay_frames", self.action_std_decay_frames, 1)
+        check(math.isfinite(self.max_grad_norm) and self.max_grad_norm > 0, "algo.max_grad_norm", self.max_grad_norm,
+              "a finite number > 0")
+        for name in ("entropy_coeff", "critic_coeff"):
+            value = getattr(self, name)
+            check(math.isfinite(value) and value >= 0, f"algo.{name}", value, "a finite number >= 0")
         check(self.critic_loss in CRITIC_LOSSES, "algo.critic_loss", self.critic_loss, f"one of {CRITIC_LOSSES}")
         check_positive_finite("algo.adam_eps", self.adam_eps)
         check(self.value_norm in VALUE_NORMS, "algo.value_norm", self.value_norm, f"one of {VALUE_NORMS}")
@@ -202,6 +208,8 @@ class LoggerConfig:
 
 @dataclass
 class EvalConfig:
+    """The ``eval`` group: the deterministic evaluations of a run (and of ``python -m uav_rl.evaluate``)."""
+
     episodes: int = 200
     """Deterministic evaluation episodes (the paper tests 200), run as one batch of envs."""
     interval_frames: int = 8192
@@ -249,12 +257,12 @@ class CollectorConfig:
     def __post_init__(self) -> None:
         check(self.kind in COLLECTORS, "collector.kind", self.kind, f"one of {COLLECTORS}")
         check_at_least("collector.num_workers", self.num_workers, 1)
-        if self.kind == "ray" and importlib.util.find_spec("ray") is None:
-            raise ConfigError("collector=ray needs ray: pip install 'uav-rl[cluster]'")
 
 
 @dataclass
 class CheckpointConfig:
+    """The ``checkpoint`` group: when last.pt is written and what a run resumes from."""
+
     interval_frames: int = 65536
     """Frames between checkpoints (always one at the end)."""
     resume: str | None = None

@@ -55,6 +55,27 @@ class RewardConfig:
     scale: float = 1.0
     """Multiplies every term above, the shaping included (the reward-scale study; 1 is the paper's reward)."""
 
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` naming the first constant outside its allowed range."""
+        _positive("reward.d_obs", self.d_obs)
+        if self.shaping not in SHAPINGS:
+            raise ValueError(f"reward.shaping={self.shaping!r}: must be one of {SHAPINGS}")
+        _positive("reward.shaping_scale", self.shaping_scale)
+        _positive("reward.scale", self.scale)
+        shaping_on = self.shaping != "none"  # (checked only when used: it follows algo.gamma in training)
+        if shaping_on and (not _finite(self.shaping_gamma) or not 0 <= self.shaping_gamma <= 1):
+            raise ValueError(f"reward.shaping_gamma={self.shaping_gamma!r}: must be in [0, 1]")
+        for name in ("goal_bonus", "near_obstacle", "not_closer", "out_of_bounds", "c", "a", "collision_penalty",
+                     "step_cost"):
+            if not _finite(getattr(self, name)):
+                raise ValueError(f"reward.{name}={getattr(self, name)!r}: must be a finite float")
+        if self.step_cost > 0:
+            raise ValueError(f"reward.step_cost={self.step_cost!r}: must be <= 0 (a cost per decision; a "
+                             "positive value pays the UAV for flying longer)")
+
 
 @dataclass
 class RandomMapConfig:
@@ -121,6 +142,9 @@ class RandomMapConfig:
         """Patrol slots per layout (0: static maps)."""
         return self.num_moving[1]
 
+    def __post_init__(self) -> None:
+        self.validate()
+
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first range or size outside what the generator can use."""
         for name in ("num_circles", "num_rectangles", "num_structures", "circle_radius", "rectangle_size",
@@ -173,6 +197,9 @@ class CurriculumConfig:
     episodes: int = 512
     """Training episodes per decision (each window of this many ended episodes is judged once)."""
 
+    def __post_init__(self) -> None:
+        self.validate()
+
     def validate(self) -> None:
         for name in ("start", "step"):
             value = getattr(self, name)
@@ -211,6 +238,9 @@ class GeodesicConfig:
     """Random maps: march the pool's fields in one background process while the env steps and the trainer
     learns (``uav_rl.env.layouts.FieldMarcher``; the same numbers as marching them in the env's process, which
     is what false does, and what happens where ``fork`` or children are not available)."""
+
+    def __post_init__(self) -> None:
+        self.validate()
 
     def validate(self) -> None:
         _positive("geodesic.resolution", self.resolution)
@@ -301,21 +331,7 @@ class EnvConfig:
                              "patrol; raise collision_substeps")
         self.geodesic.validate()
         self.curriculum.validate()
-        _positive("reward.d_obs", self.reward.d_obs)
-        if self.reward.shaping not in SHAPINGS:
-            raise ValueError(f"reward.shaping={self.reward.shaping!r}: must be one of {SHAPINGS}")
-        _positive("reward.shaping_scale", self.reward.shaping_scale)
-        _positive("reward.scale", self.reward.scale)
-        shaping_on = self.reward.shaping != "none"  # (checked only when used: it follows algo.gamma in training)
-        if shaping_on and (not _finite(self.reward.shaping_gamma) or not 0 <= self.reward.shaping_gamma <= 1):
-            raise ValueError(f"reward.shaping_gamma={self.reward.shaping_gamma!r}: must be in [0, 1]")
-        for name in ("goal_bonus", "near_obstacle", "not_closer", "out_of_bounds", "c", "a", "collision_penalty",
-                     "step_cost"):
-            if not _finite(getattr(self.reward, name)):
-                raise ValueError(f"reward.{name}={getattr(self.reward, name)!r}: must be a finite float")
-        if self.reward.step_cost > 0:
-            raise ValueError(f"reward.step_cost={self.reward.step_cost!r}: must be <= 0 (a cost per decision; a "
-                             "positive value pays the UAV for flying longer)")
+        self.reward.validate()
 
     @property
     def needs_field(self) -> bool:

@@ -189,7 +189,7 @@ class Refiner(Lookahead):
     Args:
         config: the env's config.
         field: returns the geodesic field of the worlds flown now (``[N|1, X, Y]``, rows as the tensordict's;
-            ``uav_rl.build.policy_for`` gives a fixed map's marched with :data:`REFINE_FIELD`, or a pool's own).
+            ``uav_rl.flight.refiner_for`` gives a fixed map's marched with :data:`REFINE_FIELD`, or a pool's own).
         horizon, fan, continuations: those of :class:`Lookahead` (``fan``: the candidates besides the policy's).
         slack: metres by which another rate must beat the policy's to replace it.
         margin: decisions flown beyond ``horizon`` for the safety test only.

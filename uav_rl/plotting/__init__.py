@@ -34,7 +34,7 @@ from uav_rl.plotting.maps import (
     render_rgb,
 )
 from uav_rl.plotting.png import SAVE_DPI, save_png
-from uav_rl.plotting.run import plot_training_run
+from uav_rl.plotting.run import plot_flown_paths, plot_training_run
 from uav_rl.plotting.training import plot_distillation, plot_learning_curve
 
 __all__ = [
@@ -60,6 +60,7 @@ __all__ = [
     "plot_curves",
     "plot_distillation",
     "plot_episodes",
+    "plot_flown_paths",
     "plot_learning_curve",
     "plot_map",
     "plot_performance_profile",
