@@ -25,6 +25,27 @@ RANGE: dict[str, tuple[type[Exception], dict[str, str]]] = {
     "algo.fd.num_segments": (ConfigError, {
         "0": "algo.fd.num_segments=0: must be an integer >= 1",
         "-3": "algo.fd.num_segments=-3: must be an integer >= 1",
+        "200": "algo.fd.num_segments=200: must be <= 128 with algo.fd.k=2 (k ** (num_segments - 1) must stay finite "
+               "in float32)",
+    }),
+    "algo.clip_epsilon": (ConfigError, {
+        "0": "algo.clip_epsilon=0.0: must be > 0",
+        "inf": "algo.clip_epsilon=inf: must be a finite number > 0",
+    }),
+    "algo.action_std_decay": (ConfigError, {
+        "nan": "algo.action_std_decay=nan: must be a finite number >= 0",
+        "-1": "algo.action_std_decay=-1.0: must be a finite number >= 0",
+    }),
+    "algo.hidden_sizes": (ConfigError, {
+        "[100000000]": "algo.hidden_sizes=[100000000]: must be layers at most 65536 wide with at most 2**25 weights "
+                       "between them (0.5 GiB a network with its gradients and Adam's moments)",
+    }),
+    "eval.seed_offset": (ConfigError, {
+        "-5": "eval.seed_offset=-5: must be an integer in [0, 2**63 - 1]",
+    }),
+    "num_threads": (ConfigError, {
+        "0": "num_threads=0: must be an integer >= 1",
+        "100000": "num_threads=100000: must be an integer in [1, 1024]",
     }),
     "algo.gamma": (ConfigError, {
         "0": "algo.gamma=0.0: must be in (0, 1]",

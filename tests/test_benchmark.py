@@ -206,3 +206,97 @@ def test_benchmark_fly_and_evaluate_inside_the_refiner(run_dir: Path, tmp_path: 
         lines = refused.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith(message), refused.stderr
         assert not (tmp_path / "bad" / "evaluation.json").exists()
+
+
+class StopAfter:
+    """A stand-in for GracefulStop: a signal "arrives" once ``maps`` map boundaries have been read."""
+
+    def __init__(self, maps: int) -> None:
+        self.reads, self.maps = 0, maps
+
+    @property
+    def received(self) -> int | None:
+        self.reads += 1
+        return 15 if self.reads > self.maps else None
+
+
+def three_map_suite(tmp_path: Path) -> Path:
+    suite = tmp_path / "suite"
+    suite.mkdir()
+    for name in ("00_sparse", "01_sparse", "02_sparse"):
+        shutil.copy(SUITES_DIR / "heldout" / f"{name}.yaml", suite)
+    return suite
+
+
+@pytest.mark.parametrize("flown", [1, 4])  # stopped inside the first checkpoint (panels kept), and in the second
+def test_a_stopped_benchmark_continues_in_its_run_dir_and_ends_as_the_straight_run(tmp_path: Path,
+                                                                                   flown: int) -> None:
+    from uav_rl import benchmark as app
+    from uav_rl.config import BenchmarkConfig
+    from uav_rl.interrupt import Interrupted
+
+    cfg = BenchmarkConfig(checkpoint=["generalist_distilled", "generalist"], suite=str(three_map_suite(tmp_path)),
+                          episodes=2, planner_episodes=0)
+    inputs = app.check_benchmark(cfg)
+    straight = app.benchmark(cfg, tmp_path / "straight", inputs)
+    run = tmp_path / "run"
+    with pytest.raises(Interrupted) as raised:
+        app.benchmark(cfg, run, inputs, stop=StopAfter(flown))  # type: ignore[arg-type]
+    assert str(raised.value) == (
+        f"stopped by signal 15 after {flown} of 6 map flights; kept their rows in {run / 'benchmark.json'} (partial). "
+        f"Resume with: python -m uav_rl.benchmark <the same overrides> hydra.run.dir={run}")
+    partial = json.loads((run / "benchmark.json").read_text())
+    assert partial["partial"] is True and [len(e["maps"]) for e in partial["checkpoints"]] == (
+        [1] if flown == 1 else [3, 1])
+    assert (run / "benchmark.png").is_file() == (flown > 3)  # drawn once the first checkpoint's maps are flown
+    assert partial["checkpoints"][0]["maps"] == straight["checkpoints"][0]["maps"][:len(partial["checkpoints"][0]["maps"])]
+    (run / "failed.json").write_text("{}")  # as the app records a stop
+    continued = app.benchmark(cfg, run, inputs)
+    assert continued == straight
+    assert (run / "benchmark.json").read_text() == (tmp_path / "straight" / "benchmark.json").read_text()
+    assert (run / "benchmark.png").is_file() and not (run / app.PARTIAL_FILE).exists()
+    assert not (run / "failed.json").exists()
+    again = app.benchmark(cfg, run, inputs)  # a finished benchmark.json is flown again from the start
+    assert again == straight
+
+
+def test_a_partial_benchmark_is_continued_only_with_its_settings(tmp_path: Path) -> None:
+    from uav_rl import benchmark as app
+    from uav_rl.config import BenchmarkConfig, ConfigError
+    from uav_rl.interrupt import Interrupted
+
+    suite = three_map_suite(tmp_path)
+    settings = {"checkpoint": "generalist_distilled", "suite": str(suite), "episodes": 2, "planner_episodes": 0}
+    run = tmp_path / "run"
+    with pytest.raises(Interrupted):
+        app.benchmark(BenchmarkConfig(**settings), run, app.check_benchmark(BenchmarkConfig(**settings)),
+                      stop=StopAfter(1))  # type: ignore[arg-type]
+    start_over = f"continue it with its overrides, or start over: delete {run / 'benchmark.json'} or give another " \
+                 "hydra.run.dir"
+
+    def refused(**changes: object) -> str:
+        cfg = BenchmarkConfig(**{**settings, **changes})  # type: ignore[arg-type]
+        with pytest.raises(ConfigError) as error:
+            app.benchmark(cfg, run, app.check_benchmark(cfg))
+        return str(error.value)
+
+    assert refused(episodes=3) == f"episodes=3: differs from the partial benchmark in {run} (episodes=2); {start_over}"
+    assert refused(planner_episodes=1).startswith("planner_episodes=1: differs from the partial benchmark")
+    assert refused(checkpoint="generalist") == (
+        f"checkpoint=['{ckpt_path('generalist')}']: the checkpoints (or their weights) differ from the partial "
+        f"benchmark in {run} (checkpoints=['{ckpt_path('generalist_distilled')}']); {start_over}")
+    shutil.copy(SUITES_DIR / "heldout" / "03_sparse.yaml", suite)
+    assert refused().startswith(f"suite={str(suite)!r}: its map files differ from the partial benchmark in {run} "
+                                "(maps=['00_sparse.yaml', '01_sparse.yaml', '02_sparse.yaml'])")
+    (suite / "03_sparse.yaml").unlink()
+    (run / app.PARTIAL_FILE).unlink()
+    assert refused() == (f"{run / 'benchmark.json'}: a partial benchmark whose {app.PARTIAL_FILE} is missing or not "
+                         f"this version's (CheckpointError); start over: delete {run / 'benchmark.json'} or give "
+                         "another hydra.run.dir")
+    assert json.loads((run / "benchmark.json").read_text())["partial"] is True  # refusals keep the rows
+
+
+def ckpt_path(name: str) -> str:
+    from uav_rl.checkpoint import PRETRAINED_DIR
+
+    return str(PRETRAINED_DIR / f"{name}.pt")

@@ -9,9 +9,10 @@ from pathlib import Path
 import pytest
 
 from tests.helpers import CONF, ROOT, make_config
-from uav_rl.config import ConfigError
+from uav_rl.config import ConfigError, register_configs
 
 _ = CONF
+register_configs()  # make_config composes from the schemas (the apps store them as they are imported)
 
 RULES = [
     ("algo.fd.k=1.0", "algo.fd.k"),
@@ -79,11 +80,16 @@ def test_cli_bad_input_exits_2_with_one_line(override: str, expected: str, tmp_p
     assert not (tmp_path / "run").exists()
 
 
-def test_cli_unknown_key_is_hydras_error(tmp_path: Path) -> None:
-    result = run_cli("algo.kk=2", tmp_path=tmp_path)
-    assert result.returncode != 0
-    assert "kk" in result.stderr
-    assert "Traceback" not in result.stderr
+@pytest.mark.parametrize("override", ["algo.kk=2", "+algo.kk=2"])
+def test_cli_unknown_key_is_one_line_naming_the_close_fields(override: str, tmp_path: Path) -> None:
+    result = run_cli(override, tmp_path=tmp_path)  # Hydra's refusal and a +key Hydra let in read the same
+    assert result.returncode == 2
+    assert result.stderr == ("error: algo.kk: not a field of algo (its fields: action_std_decay, "
+                             "action_std_decay_frames, action_std_init, action_std_min, activation, adam_eps, anneal_lr, "
+                             "clip_epsilon, compile, critic_coeff, critic_loss, entropy_coeff, epochs, fd, "
+                             "frames_per_batch, gamma, hidden_sizes, lmbda, lr_actor, lr_critic, max_grad_norm, "
+                             "minibatch_size, name, normalize_advantage, policy, value_norm)\n")
+    assert not (tmp_path / "run").exists()
 
 
 def test_the_short_paths_preset_is_the_measured_recipe() -> None:

@@ -14,8 +14,10 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from tests.helpers import TINY, cli, make_config
 from uav_rl import checkpoint as ckpt
 from uav_rl.config import ConfigError, DistilConfig
-from uav_rl.distil import Distiller, LabelRing, check_distil
+from uav_rl.distil import RESUME_KEY, Distiller, check_distil
 from uav_rl.evaluation import better
+from uav_rl.interrupt import Interrupted
+from uav_rl.label_ring import LabelRing
 from uav_rl.train import train
 
 SMALL = {"iterations": 2, "steps": 12, "num_envs": 4, "eval_episodes": 4, "progress": False}
@@ -42,9 +44,122 @@ def test_the_label_ring_keeps_the_newest_and_visit_each_once_per_pass() -> None:
     assert torch.equal(actions, -observations)  # each label stays with its observation
 
 
-def distiller(run_dir: Path, out: Path, **overrides: object) -> Distiller:
-    cfg = DistilConfig(checkpoint=str(run_dir), **{**SMALL, **overrides})
-    return Distiller(cfg, out, check_distil(cfg))
+def test_the_label_ring_state_restores_into_a_ring_as_large_or_larger() -> None:
+    wrapped = LabelRing(capacity=5)
+    for start in (0, 3, 6):  # 9 labels in a ring of 5: it wrapped, the next slot is 4
+        wrapped.add(torch.arange(start, start + 3.0)[:, None], -torch.arange(start, start + 3.0)[:, None])
+    state = wrapped.state_dict()
+    assert state["size"] == 5 and state["next"] == 4
+    again = LabelRing(capacity=5)
+    again.load_state_dict(state)
+    for ring in (wrapped, again):  # both go on alike: the next label overwrites slot 4 (label 4, the oldest)
+        ring.add(torch.tensor([[9.0]]), torch.tensor([[-9.0]]))
+    assert torch.equal(again.kept()[0], wrapped.kept()[0]) and again.kept()[0].squeeze(-1).tolist() == [5, 6, 7, 8, 9]
+    early = LabelRing(capacity=4)
+    early.add(torch.arange(3.0)[:, None], torch.zeros(3, 1))
+    larger = LabelRing(capacity=10)  # a resume that raised the iterations, before the ring first wrapped
+    larger.load_state_dict(early.state_dict())
+    assert larger.size == 3 and larger.kept()[0].squeeze(-1).tolist() == [0.0, 1.0, 2.0]
+    with pytest.raises(ValueError, match="3 labels kept, more than this run's buffer of 2"):
+        LabelRing(capacity=2).load_state_dict(early.state_dict())
+    empty = LabelRing(capacity=3)
+    empty.load_state_dict(LabelRing(capacity=3).state_dict())
+    assert empty.size == 0
+
+
+def distiller(run_dir: Path | None, out: Path, **overrides: object) -> Distiller:
+    cfg = DistilConfig(checkpoint=None if run_dir is None else str(run_dir), **{**SMALL, **overrides})
+    return Distiller(cfg, out, *check_distil(cfg))
+
+
+class StopAfter:
+    """A stand-in for GracefulStop: a signal "arrives" once ``boundaries`` iteration boundaries have been read."""
+
+    def __init__(self, boundaries: int) -> None:
+        self.reads, self.boundaries = 0, boundaries
+
+    @property
+    def received(self) -> int | None:
+        self.reads += 1
+        return 15 if self.reads > self.boundaries else None
+
+
+TIMED = ("collect_s", "fit_s", "wall_time_s", "phase_time_s")
+
+
+def untimed(value: object) -> object:
+    """``value`` without its wall-clock entries (at any depth)."""
+    if isinstance(value, dict):
+        return {k: untimed(v) for k, v in value.items() if k not in TIMED}
+    if isinstance(value, list):
+        return [untimed(v) for v in value]
+    return value
+
+
+def assert_same_policy_files(one: Path, other: Path) -> None:
+    """best.pt and last.pt of two run dirs: every tensor bit for bit, every other value equal (but timings)."""
+    for name in ("best.pt", "last.pt"):
+        a, b = (torch.load(d / "checkpoints" / name, weights_only=True) for d in (one, other))
+        assert sorted(a) == sorted(b), name
+        for key in a:
+            if isinstance(a[key], dict) and all(isinstance(v, torch.Tensor) for v in a[key].values()):
+                assert a[key].keys() == b[key].keys() and all(torch.equal(a[key][k], b[key][k]) for k in a[key]), key
+            else:
+                assert untimed(a[key]) == untimed(b[key]), (name, key)
+
+
+def test_a_stopped_distillation_resumes_bit_for_bit(tmp_path: Path) -> None:
+    # The shipped default flies random layouts with geodesic fields: the pool, the fields and the episodes in flight
+    # are restored. The stopped run was asked for 50 iterations, the resume for 3: a run of 3 is the first 3 of 50.
+    straight = distiller(None, tmp_path / "straight", iterations=3, epochs=2, minibatch_size=8).run()
+    stopped = distiller(None, tmp_path / "stopped", iterations=50, epochs=2, minibatch_size=8)
+    with pytest.raises(Interrupted) as raised:
+        stopped.run(StopAfter(1))  # read after iteration 0 (the start's evaluation) and after iteration 1
+    last = tmp_path / "stopped" / "checkpoints" / "last.pt"
+    assert str(raised.value) == (
+        f"stopped by signal 15 after iteration 1 of 50; kept {last} and {tmp_path / 'stopped' / 'distil.json'}. "
+        f"Resume with: python -m uav_rl.distil <the same overrides> resume={last}")
+    kept = json.loads((tmp_path / "stopped" / "distil.json").read_text())
+    assert kept["complete"] is False and [h["iteration"] for h in kept["iterations"]] == [0, 1]
+    assert not (tmp_path / "stopped" / "distil.png").exists()
+    state = ckpt.load_checkpoint(last)
+    assert state[RESUME_KEY]["iterations_done"] == 1 and state[RESUME_KEY]["labels"]["size"] == 12 * 4
+    assert ckpt.load_policy(last).evaluation == kept["iterations"][-1]  # a policy file too
+    resumed = distiller(None, tmp_path / "resumed", iterations=3, epochs=2, minibatch_size=8, resume=str(last)).run()
+    assert_same_policy_files(tmp_path / "straight", tmp_path / "resumed")
+    assert resumed.pop("resumed_from") == str(last)
+    assert untimed(resumed) == untimed(straight) and "complete" not in straight
+    written = json.loads((tmp_path / "resumed" / "distil.json").read_text())
+    assert untimed(written) == untimed({**json.loads((tmp_path / "straight" / "distil.json").read_text()),
+                                        "resumed_from": str(last)})
+
+
+def test_a_resume_is_refused_unless_it_continues_a_stopped_run(run_dir: Path, tmp_path: Path) -> None:
+    stopped = distiller(run_dir, tmp_path / "stopped", iterations=4)
+    with pytest.raises(Interrupted):
+        stopped.run(StopAfter(2))  # after iteration 2
+    last = tmp_path / "stopped" / "checkpoints" / "last.pt"
+
+    def refused(**overrides: object) -> str:
+        cfg = DistilConfig(**{**SMALL, "checkpoint": str(run_dir), "iterations": 4, "resume": str(last), **overrides})
+        with pytest.raises((ConfigError, ckpt.CheckpointError)) as error:
+            check_distil(cfg)
+        return str(error.value)
+
+    assert refused(steps=13) == ("steps=13: differs from the stopped run's steps=12; resume with its overrides "
+                                 "(only iterations, device, num_threads, progress may change)")
+    assert refused(iterations=1) == (f"iterations=1: must be at least the 2 iterations the stopped run finished "
+                                     f"(resume={str(last)!r})")
+    assert refused(resume=str(run_dir)).startswith(f"resume={str(run_dir)!r}: holds no stopped distillation")
+    assert refused(resume=str(tmp_path / "none.pt")).startswith(f"resume={str(tmp_path / 'none.pt')!r}: file not found")
+    assert refused(checkpoint="generalist").startswith("checkpoint='generalist': differs from the stopped run's")
+    finished = distiller(run_dir, tmp_path / "finished", iterations=1)
+    finished.run()
+    assert refused(resume=str(tmp_path / "finished")).startswith(f"resume={str(tmp_path / 'finished')!r}: holds no")
+    # The settings may change where they change nothing: iterations (up), progress, threads.
+    cfg = DistilConfig(checkpoint=str(run_dir), **{**SMALL, "iterations": 6, "progress": True, "resume": str(last)})
+    _, resume = check_distil(cfg)
+    assert resume is not None and resume[RESUME_KEY]["iterations_done"] == 2
 
 
 def test_the_teacher_flies_what_it_labels_when_its_share_is_one(run_dir: Path, tmp_path: Path) -> None:

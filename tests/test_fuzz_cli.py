@@ -27,7 +27,6 @@ from uav_rl import train
 from uav_rl.env import UAVEnv
 from uav_rl.env.config import RandomMapConfig
 
-HYDRA_HINT = "Set the environment variable HYDRA_FULL_ERROR=1"
 # Valid overrides mixed in with the invalid ones: none sets a key the invalid ones set (the last value of a key
 # wins, so that could make the config valid again), and at most one group choice per group.
 VALID = st.sampled_from(["env=dense", "algo=fdppo", "seed=7", "eval.episodes=16", "env.omega_max=0.8"])
@@ -48,13 +47,11 @@ def run_main(argv: list[str], run_dir: Path) -> tuple[int, str]:
 
 
 def assert_refused(code: int, stderr: str, run_dir: Path) -> None:
-    assert code in (1, 2), (code, stderr)
+    # Exactly one line naming the field, Hydra's own composition errors included (uav_rl.cli.command).
+    assert code == 2, (code, stderr)
     assert "Traceback" not in stderr
-    if code == 2:  # ours: exactly one line naming the field
-        lines = [line for line in stderr.splitlines() if line.strip()]
-        assert len(lines) == 1 and re.match(r"error: [\w.\[\]]+[=:]", lines[0]), stderr  # "error: FIELD=VALUE: ..."
-    else:  # Hydra's own composition error: one message ending with its hint
-        assert HYDRA_HINT in stderr, stderr
+    lines = [line for line in stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and re.match(r"error: [\w.\[\]/~+]+[=:]", lines[0]), stderr  # "error: FIELD=VALUE: ..."
     assert not run_dir.exists(), sorted(p.name for p in run_dir.iterdir())
 
 

@@ -16,6 +16,17 @@ import pytest
 from tests.golden_runs import CASES, GOLDEN, Case, run_case
 
 RECORDED = json.loads(GOLDEN.read_text())
+# Config fields added after the recording (a new field stores its default; the behaviour then): dropped from a
+# replayed checkpoint's stored configs before comparing. Nothing else may differ.
+ADDED_FIELDS = ("env.geodesic.max_cells",)
+
+
+def _without_added_fields(files: dict[str, object]) -> dict[str, object]:
+    def kept(key: str) -> bool:
+        return not any(key == f"config.{field}" or key.endswith(f".config.{field}") for field in ADDED_FIELDS)
+
+    return {name: {k: v for k, v in content.items() if kept(k)} if name.endswith(".pt") and isinstance(content, dict)
+            else content for name, content in files.items()}
 
 
 def _case(case: Case) -> object:
@@ -24,7 +35,7 @@ def _case(case: Case) -> object:
 
 @pytest.mark.parametrize("case", [_case(c) for c in CASES])
 def test_the_app_writes_what_it_wrote_before(case: Case, tmp_path: Path) -> None:
-    replayed = run_case(case, tmp_path)
+    replayed = _without_added_fields(run_case(case, tmp_path))
     recorded = RECORDED[case.name]
     assert sorted(replayed) == sorted(recorded)  # the same files
     for name, expected in recorded.items():

@@ -57,7 +57,7 @@ def test_generalist_experiment_is_the_shipped_generalists_recipe() -> None:
     assert cfg.env.reward.a == 0 and cfg.env.reward.d_obs == 5 and cfg.env.n_rays == 16
     assert list(cfg.algo.hidden_sizes) == [64, 64]
     assert (cfg.seed, cfg.total_frames, cfg.algo.name) == (0, 300000, "fdppo")
-    shipped = torch.load(ROOT / "uav_rl/pretrained/generalist.pt", weights_only=True)["config"]
+    shipped = shipped_config("generalist.pt")  # in today's schema: a newer field reads as its default
     for key in ("observation", "reward", "geodesic", "random", "n_rays"):  # what it was trained with
         assert shipped["env"][key] == OmegaConf.to_container(OmegaConf.structured(cfg))["env"][key], key
 

@@ -7,10 +7,19 @@ bound (the visibility-graph bound), path / hybrid A* from the same heading (``pl
 SPL (success weighted by lower bound / max(path, bound), Anderson et al. 2018 as in Habitat). Writes
 ``benchmark.json`` and ``benchmark.png`` (one panel per map, the first checkpoint's paths); several
 checkpoints give a side-by-side table, as RL Zoo's benchmark tables do.
+
+benchmark.json is rewritten after every map, with ``"partial": true`` until the last one (the key is gone from the
+finished file), and beside it ``benchmark.partial.pt`` keeps the settings and the figure's paths so far. The same
+command in the same run dir (``hydra.run.dir=RUN``) continues a partial benchmark, flying only the maps it lacks, and
+ends with the uninterrupted run's benchmark.json; other settings, maps or checkpoints are refused in one line.
+SIGTERM or Ctrl-C finishes the map under way, prints one line with that command and exits 128 + the signal.
 """
 
 from __future__ import annotations
 
+import functools
+import hashlib
+import json
 import math
 from pathlib import Path
 from typing import Any
@@ -22,12 +31,13 @@ from tqdm import tqdm
 
 from uav_rl import build
 from uav_rl import checkpoint as ckpt
-from uav_rl.cli import exit_on_failure, run_app
+from uav_rl.cli import FAILED_FILE, command, exit_on_failure, run_app
 from uav_rl.config import CONF_DIR, BenchmarkConfig, ConfigError, register_configs
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.maps import MapSpec, load_map
 from uav_rl.evaluation import EpisodeResults, run_episodes
-from uav_rl.flight import flown_policy
+from uav_rl.flight import episode_envs, flown_policy
+from uav_rl.interrupt import GracefulStop, Interrupted
 from uav_rl.planners import PlanResult, plan, visibility_lower_bound
 from uav_rl.plotting import plot_suite
 
@@ -35,6 +45,10 @@ register_configs()
 
 SUITES_DIR = Path(__file__).resolve().parent / "benchmarks"
 SEED_OFFSET = 20_000  # headings apart from training (seed) and training's evaluation (seed + 10 000)
+PARTIAL_FILE = "benchmark.partial.pt"
+"""Beside a partial benchmark.json: the settings it is flown with and the figure's panels so far (removed at the end)."""
+STOP_NOTICE = "this map and writing benchmark.json"
+Panel = tuple[MapSpec, Any, Any, str]  # a map, the paths drawn on it, their success flags, the title
 
 
 def suite_maps(suite: str) -> list[Path]:
@@ -92,8 +106,9 @@ def fly_map(record: ckpt.PolicyCheckpoint, spec: MapSpec, cfg: BenchmarkConfig,
             device: torch.device) -> tuple[dict[str, Any], EpisodeResults]:
     """One checkpoint on one map (its config flying that map): the per-map row of benchmark.json and the
     episodes."""
-    env = build.make_env(record.config, num_envs=cfg.episodes, seed=cfg.seed + SEED_OFFSET, device=device)
-    results = run_episodes(env, flown_policy(record, env, cfg))
+    env = build.make_env(record.config, num_envs=episode_envs(cfg.episodes), seed=cfg.seed + SEED_OFFSET,
+                         device=device)
+    results = run_episodes(env, flown_policy(record, env, cfg), episodes=cfg.episodes)
     metrics = results.metrics()
     bound = visibility_lower_bound(spec).length
     ok = results.success.nonzero().flatten().tolist()
@@ -117,21 +132,42 @@ def fly_map(record: ckpt.PolicyCheckpoint, spec: MapSpec, cfg: BenchmarkConfig,
     return row, results
 
 
+def map_spec(path: Path) -> MapSpec:
+    spec = load_map(path)
+    assert isinstance(spec, MapSpec)  # a file's map (a built-in name could be "random")
+    return spec
+
+
+def benchmark_map(record: ckpt.PolicyCheckpoint, map_path: Path, cfg: BenchmarkConfig,
+                  device: torch.device) -> tuple[dict[str, Any], Panel]:
+    """One checkpoint on one map file: its row of benchmark.json and the figure's panel."""
+    spec = map_spec(map_path)
+    row, results = fly_map(record.with_changes({"env.map": str(map_path)}), spec, cfg, device)
+    shown = slice(0, cfg.paths_per_map)
+    return row, (spec, results.trajectories[shown], results.success[shown].tolist(),
+                 f"{spec.name}: {100 * row['success_rate']:.0f} %")
+
+
+def checkpoint_entry(record: ckpt.PolicyCheckpoint, rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """A checkpoint's entry of benchmark.json: its rows (the maps flown so far) and their means."""
+    return {"checkpoint": str(record.source), "frames": record.frames, "maps": rows, "mean": _mean_row(rows)}
+
+
+def _progress(record: ckpt.PolicyCheckpoint, maps: list[Path], done: int = 0) -> tqdm:
+    source = record.source
+    return tqdm(maps[done:], desc=source.name if source is not None else record.name, unit="map",
+                initial=done, total=len(maps))
+
+
 def benchmark_checkpoint(record: ckpt.PolicyCheckpoint, maps: list[Path], cfg: BenchmarkConfig, device: torch.device,
-                         ) -> tuple[dict[str, Any], list[tuple[MapSpec, Any, Any, str]]]:
+                         ) -> tuple[dict[str, Any], list[Panel]]:
     """One checkpoint on every map: its entry of benchmark.json and the figure's panels (paths per map)."""
     rows, panels = [], []
-    source = record.source
-    for map_path in tqdm(maps, desc=source.name if source is not None else record.name, unit="map"):
-        spec = load_map(map_path)
-        assert isinstance(spec, MapSpec)
-        row, results = fly_map(record.with_changes({"env.map": str(map_path)}), spec, cfg, device)
+    for map_path in _progress(record, maps):
+        row, panel = benchmark_map(record, map_path, cfg, device)
         rows.append(row)
-        shown = slice(0, cfg.paths_per_map)
-        panels.append((spec, results.trajectories[shown], results.success[shown].tolist(),
-                       f"{spec.name}: {100 * row['success_rate']:.0f} %"))
-    entry = {"checkpoint": str(source), "frames": record.frames, "maps": rows, "mean": _mean_row(rows)}
-    return entry, panels
+        panels.append(panel)
+    return checkpoint_entry(record, rows), panels
 
 
 def benchmark_suites(source: Path, settings: dict[str, BenchmarkConfig]) -> dict[str, tuple[dict[str, Any], list]]:
@@ -146,24 +182,120 @@ def benchmark_suites(source: Path, settings: dict[str, BenchmarkConfig]) -> dict
             for suite, cfg in settings.items()}
 
 
-def benchmark(cfg: BenchmarkConfig, run_dir: Path,
-              inputs: tuple[list[Path], list[ckpt.PolicyCheckpoint]]) -> dict[str, Any]:
-    """Every checkpoint on every map of the suite; writes benchmark.json and benchmark.png."""
+def benchmark(cfg: BenchmarkConfig, run_dir: Path, inputs: tuple[list[Path], list[ckpt.PolicyCheckpoint]], *,
+              stop: GracefulStop | None = None) -> dict[str, Any]:
+    """Every checkpoint on every map of the suite; writes benchmark.json (after every map: partial until the
+    last) and benchmark.png. A partial benchmark.json in ``run_dir`` is continued; ``stop``: the signal flag read
+    between maps.
+
+    Raises:
+        ConfigError: ``run_dir`` holds a partial benchmark of other settings, maps or checkpoints.
+        Interrupted: ``stop`` received a signal; benchmark.json holds the maps flown.
+    """
     maps, records = inputs
     torch.set_num_threads(cfg.num_threads)
     device = build.resolve_device(cfg.device)
-    report: dict[str, Any] = {"suite": cfg.suite, "episodes": cfg.episodes, "seed": cfg.seed, "shield": cfg.shield,
-                              "refine": cfg.refine, "refine_slack": cfg.refine_slack,
-                              "checkpoints": []}
+    settings = run_settings(cfg, maps, records)
+    continued = load_partial(run_dir, settings, maps)
+    report, panels = continued or ({"suite": cfg.suite, "episodes": cfg.episodes, "seed": cfg.seed,
+                                    "shield": cfg.shield, "refine": cfg.refine, "refine_slack": cfg.refine_slack,
+                                    "checkpoints": [], "partial": True}, [])
+    entries = report["checkpoints"]
     for index, record in enumerate(records):
-        entry, panels = benchmark_checkpoint(record, maps, cfg, device)
-        report["checkpoints"].append(entry)
-        if index == 0:
-            plot_suite(panels, path=run_dir / "benchmark.png")
+        if index == len(entries):
+            entries.append(checkpoint_entry(record, []))
+        rows = entries[index]["maps"]
+        for map_path in _progress(record, maps, len(rows)):
+            if stop is not None and stop.received is not None:
+                save_partial(run_dir, report, settings, panels)
+                done = sum(len(entry["maps"]) for entry in entries)
+                raise Interrupted(stop.received, app="uav_rl.benchmark",
+                                  stopped=f"after {done} of {len(maps) * len(records)} map flights",
+                                  kept=f"their rows in {run_dir / 'benchmark.json'} (partial)",
+                                  resume=f"hydra.run.dir={run_dir}")
+            row, panel = benchmark_map(record, map_path, cfg, device)
+            rows.append(row)
+            entries[index] = checkpoint_entry(record, rows)
+            if index == 0:
+                panels.append(panel)
+                if len(panels) == len(maps):
+                    plot_suite(panels, path=run_dir / "benchmark.png")
+                    panels = []  # drawn: a resume need not keep them
+            save_partial(run_dir, report, settings, panels)
+    del report["partial"]
     ckpt.write_json(run_dir / "benchmark.json", report)
+    (run_dir / PARTIAL_FILE).unlink(missing_ok=True)
+    if continued is not None:
+        (run_dir / FAILED_FILE).unlink(missing_ok=True)  # the interruption's record: the run has now finished
     print(markdown_report(report))
     print(f"-> {run_dir} (benchmark.json, benchmark.png)")
     return report
+
+
+def run_settings(cfg: BenchmarkConfig, maps: list[Path], records: list[ckpt.PolicyCheckpoint]) -> dict[str, Any]:
+    """What a partial benchmark must share with the command that continues it: the settings that shape a row or
+    the figure, each map file's contents and each checkpoint's weights (SHA-256 prefixes)."""
+    def weights(record: ckpt.PolicyCheckpoint) -> str:
+        digest = hashlib.sha256()
+        for key in sorted(record.actor):
+            digest.update(key.encode())
+            digest.update(record.actor[key].detach().cpu().contiguous().view(-1).view(torch.uint8).numpy().tobytes())
+        return digest.hexdigest()[:16]
+
+    return {**{key: getattr(cfg, key) for key in ("suite", "episodes", "seed", "shield", "refine", "refine_slack",
+                                                  "planner_episodes", "paths_per_map")},
+            "maps": [[path.name, hashlib.sha256(path.read_bytes()).hexdigest()[:16]] for path in maps],
+            "checkpoints": [[str(record.source), weights(record)] for record in records]}
+
+
+def save_partial(run_dir: Path, report: dict[str, Any], settings: dict[str, Any], panels: list[Panel]) -> None:
+    """The side file (settings, the first checkpoint's panels not yet drawn), then benchmark.json: a kill between
+    them leaves a side file one map ahead of the rows, which a resume ignores."""
+    drawn = [{"trajectories": [path.clone() for path in paths], "successes": list(flags), "title": title}
+             for _, paths, flags, title in panels]  # copies: a view would save the whole episode batch
+    ckpt.save_checkpoint(run_dir / PARTIAL_FILE, {"settings": settings, "panels": drawn})
+    ckpt.write_json(run_dir / "benchmark.json", report)
+
+
+def load_partial(run_dir: Path, settings: dict[str, Any], maps: list[Path],
+                 ) -> tuple[dict[str, Any], list[Panel]] | None:
+    """A partial benchmark in ``run_dir`` (its report and the panels not yet drawn) to continue, or None (none, or
+    a finished one: flown again from the start).
+
+    Raises:
+        ConfigError: the partial benchmark was flown with other settings, maps or checkpoints, or its side file is
+            missing or not one this version wrote.
+    """
+    path = run_dir / "benchmark.json"
+    try:
+        report = json.loads(path.read_text()) if path.is_file() else None
+    except (OSError, ValueError):
+        report = None
+    if not isinstance(report, dict) or report.get("partial") is not True:
+        return None
+    start_over = f"start over: delete {path} or give another hydra.run.dir"
+    try:
+        side = ckpt.load_checkpoint(run_dir / PARTIAL_FILE)
+        stored, drawn = side["settings"], side["panels"]
+        done = [len(entry["maps"]) for entry in report["checkpoints"]]
+    except (ckpt.CheckpointError, KeyError, TypeError) as error:
+        raise ConfigError(f"{path}: a partial benchmark whose {PARTIAL_FILE} is missing or not this version's "
+                          f"({type(error).__name__}); {start_over}") from None
+    for key, value in settings.items():
+        old = stored.get(key) if isinstance(stored, dict) else None
+        if old != value:
+            if key in ("maps", "checkpoints"):  # [name, digest] pairs: named by their names
+                names = [pair[0] for pair in old] if isinstance(old, list) else old
+                what = (f"suite={settings['suite']!r}: its map files" if key == "maps" else
+                        f"checkpoint={[name for name, _ in value]}: the checkpoints (or their weights)")
+                what, old = f"{what} differ", names
+            else:
+                what = f"{key}={value!r}: differs"
+            raise ConfigError(f"{what} from the partial benchmark in {run_dir} ({key}={old!r}); continue it with "
+                              f"its overrides, or {start_over}")
+    panels = [(map_spec(maps[i]), panel["trajectories"], panel["successes"], panel["title"])
+              for i, panel in enumerate(drawn[:done[0] if done else 0])]
+    return report, panels
 
 
 def _mean_row(rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -216,15 +348,18 @@ def markdown_report(report: dict[str, Any]) -> str:
 
 def check_benchmark(cfg: BenchmarkConfig) -> tuple[list[Path], list[ckpt.PolicyCheckpoint]]:
     """The files: every map of the suite and every checkpoint, each read once (the checkpoints returned)."""
+    build.resolve_device(cfg.device)  # cuda on a machine without one: refused before anything runs
     maps = suite_maps(cfg.suite)
     for path in maps:
         load_map(path)
     return maps, [ckpt.load_policy(path) for path in checkpoints_of(cfg.checkpoint)]
 
 
+@command
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="benchmark")
 def main(cfg: DictConfig) -> None:
-    code, _ = run_app(cfg, BenchmarkConfig, benchmark, check=check_benchmark)
+    with GracefulStop(STOP_NOTICE) as stop:  # from the start: Ctrl-C anywhere in the app is one line
+        code, _ = run_app(cfg, BenchmarkConfig, functools.partial(benchmark, stop=stop), check=check_benchmark)
     exit_on_failure(code)
 
 

@@ -25,9 +25,9 @@ import torchrl_fd as fd
 from uav_rl import value_norm as vn
 from uav_rl.cli import first_line
 from uav_rl.collectors import WORKER_SEED_STRIDE, Collection
-from uav_rl.config import AlgoConfig, TrainConfig
+from uav_rl.config import AlgoConfig, ConfigError, TrainConfig
 from uav_rl.env import UAVEnv
-from uav_rl.flight import flight_policy
+from uav_rl.flight import episode_envs, flight_policy
 from uav_rl.interrupt import RunFailed
 from uav_rl.models import build_actor, build_critic, critic_width
 from uav_rl.planners.shield import ShieldedActions
@@ -52,12 +52,22 @@ __all__ = [
 
 
 def resolve_device(name: str) -> torch.device:
-    """``auto`` -> cuda when available, else cpu; ``cuda`` on a machine without one is a ValueError."""
+    """``auto`` -> cuda when available, else cpu.
+
+    The apps call it in their ``check``, before anything runs: a device this machine does not have is refused there.
+
+    Raises:
+        ConfigError: ``cuda`` on a machine without CUDA, or ``cuda:N`` past its last GPU.
+    """
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     if name.startswith("cuda") and not torch.cuda.is_available():
-        raise ValueError(f"device={name!r}: CUDA is not available on this machine; use device=cpu or auto")
-    return torch.device(name)
+        raise ConfigError(f"device={name!r}: CUDA is not available on this machine; use device=cpu or auto")
+    device = torch.device(name)
+    if device.type == "cuda" and device.index is not None and device.index >= torch.cuda.device_count():
+        raise ConfigError(f"device={name!r}: this machine has {torch.cuda.device_count()} CUDA device(s), "
+                          f"cuda:0 to cuda:{torch.cuda.device_count() - 1}")
+    return device
 
 
 def make_env(
@@ -321,7 +331,8 @@ def training_parts(cfg: TrainConfig, device: torch.device) -> TrainingParts:
     from torch's global generator: same seed, same order, same weights)."""
     algo = cfg.algo
     env = make_training_env(cfg, device)
-    eval_env = make_env(cfg, num_envs=cfg.eval.episodes, seed=cfg.seed + cfg.eval.seed_offset, device=device)
+    eval_env = make_env(cfg, num_envs=episode_envs(cfg.eval.episodes), seed=cfg.seed + cfg.eval.seed_offset,
+                        device=device)  # eval.episodes flown in batches of at most this many
     actor = build_actor(env, algo).to(device)
     eval_policy = flight_policy(actor, eval_env, shield=cfg.shield)
     critic = build_critic(env, algo).to(device)

@@ -40,19 +40,44 @@ class CheckpointError(RuntimeError):
     """A checkpoint that cannot be read: missing, truncated or not ours."""
 
 
+class WriteError(OSError):
+    """A file that could not be written (a full disk, a dir that cannot be written); ``path`` names it, and the file
+    that was there before is untouched."""
+
+    def __init__(self, path: Path, error: OSError) -> None:
+        reason = error.strerror or str(error) or type(error).__name__
+        code = f" [errno {error.errno}]" if error.errno is not None else ""
+        super().__init__(error.errno, f"cannot write {path}: {reason}{code}")
+        self.path = path
+
+    def __str__(self) -> str:
+        return str(self.strerror)
+
+
 def atomic_write_bytes(path: str | Path, write: Any) -> None:
-    """Call ``write(file)`` on a temporary file beside ``path``, fsync it, then rename it onto ``path``."""
+    """Call ``write(file)`` on a temporary file beside ``path``, fsync it, then rename it onto ``path``.
+
+    Raises:
+        WriteError: the file could not be written (``path`` keeps what it held before).
+    """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as error:
+        raise WriteError(path, error) from error
     try:
         with os.fdopen(fd, "wb") as handle:
             write(handle)
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as error:
         Path(tmp).unlink(missing_ok=True)
+        # torch.save reports a failed write as a RuntimeError whose context is the OSError.
+        os_error = error if isinstance(error, OSError) else error.__context__ if isinstance(error, RuntimeError) else None
+        if isinstance(os_error, OSError) and not isinstance(os_error, WriteError):
+            raise WriteError(path, os_error) from error
         raise
     # A process killed mid-write (SIGKILL, power loss) leaves its temporary file behind, never a broken
     # ``path``; the next successful write clears those leftovers (best effort: never fails the write).

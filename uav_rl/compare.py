@@ -8,6 +8,10 @@ stratified-bootstrap CI, and the median of frames_to_target. Where the runs hold
 follows the table. Jobs of a sweep that did not finish are listed after it: those that failed (their
 ``failed.json``: exit code and error) and those with neither file (still running, or killed).
 
+What it reads must have the shape ``uav_rl.train`` writes: a file that does not (another program's JSON, a
+truncated file), a bad option, or a figure or JSON it cannot write ends the command with one ``error:`` line naming
+the file or option, exit 2.
+
 The statistics are rliable's (Agarwal et al., "Deep RL at the edge of the statistical precipice", NeurIPS
 2021): the score of a run is its final success rate, the tasks are the maps, and a group (one algorithm on
 one map) is a ``[runs, 1]`` score matrix (``uav_rl.statistics`` wraps rliable; ``uav_rl.plotting`` draws the
@@ -20,22 +24,29 @@ import argparse
 import json
 import math
 import sys
+import typing
 from collections import defaultdict
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from rliable import metrics
 
 from uav_rl import plotting, statistics
-from uav_rl.cli import FAILED_FILE, override_key
-from uav_rl.config import BOOKKEEPING_FIELDS
+from uav_rl.cli import EXIT_CTRL_C, unexpected_line
 from uav_rl.plotting import PROFILE_MIN_SIZE_PX, PROFILE_SIZE_PX, BandedCurve
+from uav_rl.run_dirs import (
+    Run,
+    RunDirError,
+    UnfinishedRun,
+    find_runs,
+    find_unfinished,
+    unfinished_table,
+)
 from uav_rl.statistics import BOOTSTRAP_REPS, BOOTSTRAP_SEED, CONFIDENCE, PROFILE_THRESHOLDS, score_matrix
 
-IGNORED_OVERRIDES = ("seed", "hydra", *BOOKKEEPING_FIELDS)
 """Override keys that do not split runs into groups: the seed, Hydra's own and the bookkeeping fields."""
 DEFAULT_IMPROVEMENT = ("fdppo", "ppo")
 """The algorithms X, Y of the default ``P(X > Y)`` per map."""
@@ -43,100 +54,8 @@ CI_LABEL = f"{100 * CONFIDENCE:g} % stratified-bootstrap CI"
 """How the figures name their bands."""
 
 
-@dataclass
-class Run:
-    """One run dir: its ``summary.json``, Hydra overrides and evaluation history."""
-
-    path: Path
-    summary: dict[str, Any]
-    overrides: list[str]
-    evaluations: list[dict[str, Any]] = field(default_factory=list)
-
-    @property
-    def group(self) -> str:
-        """``ALGO on MAP``, plus the overrides other than :data:`IGNORED_OVERRIDES` that tell the runs apart."""
-        kept = [o for o in self.overrides
-                if override_key(o).split(".")[0] not in IGNORED_OVERRIDES and not override_key(o).startswith("hydra")]
-        base = f"{self.summary.get('algo')} on {self.summary.get('env')}"
-        # `algo=ppo` is already in the name; `algo=ppo_paper` (same algo.name, other preset) is not.
-        named = {f"algo={self.summary.get('algo')}", f"env={self.summary.get('env')}"}
-        extra = [o for o in kept if o not in named]
-        return base + (f" ({', '.join(sorted(extra))})" if extra else "")
-
-
-def find_runs(paths: list[Path]) -> list[Run]:
-    """Every run dir under ``paths`` (a dir with summary.json), sorted by path."""
-    runs = []
-    for root in paths:
-        if not root.exists():
-            raise FileNotFoundError(f"{root}: no such directory")
-        candidates = [root] if (root / "summary.json").is_file() else sorted(p.parent for p in root.rglob("summary.json"))
-        for run_dir in candidates:
-            overrides_file = run_dir / ".hydra" / "overrides.yaml"
-            overrides = yaml.safe_load(overrides_file.read_text()) if overrides_file.is_file() else []
-            evaluations_file = run_dir / "evaluations.json"
-            if evaluations_file.is_file():
-                evaluations = json.loads(evaluations_file.read_text())["evaluations"]
-            else:
-                evaluations = _evaluations_from_csv(run_dir)
-            runs.append(Run(run_dir, json.loads((run_dir / "summary.json").read_text()), overrides or [], evaluations))
-    return runs
-
-
-@dataclass
-class UnfinishedRun:
-    """A Hydra job dir without ``summary.json``: ``exit_code``/``error`` from its ``failed.json``, else None."""
-
-    path: Path
-    overrides: list[str]
-    exit_code: int | None
-    error: str | None
-
-
-def find_unfinished(paths: list[Path]) -> list[UnfinishedRun]:
-    """Every training job dir under ``paths`` (Hydra's ``.hydra/`` of ``uav_rl.train``) without summary.json."""
-    found = []
-    for root in paths:
-        for overrides_file in sorted(root.rglob(".hydra/overrides.yaml")):
-            run_dir = overrides_file.parent.parent
-            hydra_file = overrides_file.with_name("hydra.yaml")
-            if (run_dir / "summary.json").is_file() or not hydra_file.is_file():
-                continue
-            if (yaml.safe_load(hydra_file.read_text()) or {}).get("hydra", {}).get("job", {}).get("name") != "train":
-                continue  # an evaluate / benchmark / plan run dir
-            failed = run_dir / FAILED_FILE
-            record = json.loads(failed.read_text()) if failed.is_file() else {}
-            found.append(UnfinishedRun(run_dir, yaml.safe_load(overrides_file.read_text()) or [],
-                                       record.get("exit_code"), record.get("error")))
-    return found
-
-
-def unfinished_table(unfinished: list[UnfinishedRun], root: Path | None = None) -> str:
-    """Markdown: one row per unfinished job (path relative to ``root`` where it lies below it)."""
-    failed = sum(u.error is not None for u in unfinished)
-    lines = [f"Unfinished jobs: {failed} failed, {len(unfinished) - failed} without a result (still running, "
-             "or killed)", "", "| run | overrides | exit code | error |", "|---|---|---|---|"]
-    for run in unfinished:
-        path = run.path.relative_to(root) if root is not None and run.path.is_relative_to(root) else run.path
-        kept = [o for o in run.overrides if not override_key(o).startswith("hydra")]
-        code = "–" if run.exit_code is None else str(run.exit_code)
-        error = "no summary.json or failed.json" if run.error is None else run.error.replace("|", "\\|")
-        lines.append(f"| {path} | {' '.join(kept)} | {code} | {error} |")
-    return "\n".join(lines)
-
-
-def _evaluations_from_csv(run_dir: Path) -> list[dict[str, Any]]:
-    """Evaluation history from a csv logger's ``scalars/eval/*.csv`` (runs without evaluations.json)."""
-    columns: dict[str, dict[int, float]] = {}
-    for key in ("success_rate", "average_reward"):
-        for csv in run_dir.glob(f"logs/*/scalars/eval/{key}.csv"):
-            rows = (line.split(",") for line in csv.read_text().splitlines() if line.strip())
-            columns[key] = {int(float(step)): float(value) for step, value in rows}
-    if len(columns) < 2:
-        return []
-    frames = sorted(set(columns["success_rate"]) & set(columns["average_reward"]))
-    return [{"frames": f, "success_rate": columns["success_rate"][f], "average_reward": columns["average_reward"][f]}
-            for f in frames]
+MAX_REPS = 100_000
+"""The most bootstrap resamples ``--reps`` may ask for (each interval holds ``reps`` resampled score matrices)."""
 
 
 @dataclass
@@ -328,8 +247,58 @@ def _size(text: str) -> tuple[int, int]:
     return width, height
 
 
+def _reps(text: str) -> int:
+    try:
+        reps = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: an integer in [1, {MAX_REPS}] expected") from None
+    if not 1 <= reps <= MAX_REPS:
+        raise argparse.ArgumentTypeError(f"{text!r}: an integer in [1, {MAX_REPS}] expected")
+    return reps
+
+
+def _seed(text: str) -> int:
+    try:
+        seed = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: an integer in [0, 2**32 - 1] expected") from None
+    if not 0 <= seed < 2**32:  # numpy's legacy seeding, which rliable's bootstrap draws from
+        raise argparse.ArgumentTypeError(f"{text!r}: an integer in [0, 2**32 - 1] expected")
+    return seed
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    """argparse, with a usage error as one ``error:`` line (``--help`` still prints the usage)."""
+
+    def error(self, message: str) -> typing.NoReturn:
+        print(f"error: {message} (python -m uav_rl.compare --help)", file=sys.stderr)
+        sys.exit(2)
+
+
+def _check_output(option: str, path: Path | None) -> None:
+    """An output the command will write: refused now (before the bootstrap) if its folder is missing or it is a dir."""
+    if path is None:
+        return
+    if path.is_dir():
+        raise RunDirError(f"{option} {path}: is a directory; give a file name")
+    if not path.parent.is_dir():
+        missing = "is not a directory" if path.parent.exists() else "does not exist"
+        raise RunDirError(f"{option} {path}: its folder {path.parent} {missing}")
+
+
+def _written(option: str, path: Path, write: Callable[[], None]) -> None:
+    """Run ``write`` (which writes ``path``), turning a failure to write into :class:`RunDirError`."""
+    try:
+        write()
+    except OSError as error:
+        raise RunDirError(f"{option} {path}: cannot be written ({error.strerror or type(error).__name__})") from None
+    except ValueError as error:  # matplotlib: a file name whose extension is not an image format it writes
+        detail = str(error).splitlines()[0] if str(error) else type(error).__name__
+        raise RunDirError(f"{option} {path}: cannot be written ({detail})") from None
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m uav_rl.compare", description=__doc__.splitlines()[0])
+    parser = _OneLineParser(prog="python -m uav_rl.compare", description=__doc__.splitlines()[0])
     parser.add_argument("dirs", nargs="+", type=Path, help="run dirs or multirun dirs")
     parser.add_argument("--plot", type=Path, help="write the learning-curve figure here (PNG)")
     parser.add_argument("--profile", type=Path, help="write the performance profiles of success rate here (PNG)")
@@ -337,16 +306,30 @@ def main(argv: list[str] | None = None) -> int:
                         help=f"size of the --profile PNG in pixels (default {PROFILE_SIZE_PX[0]}x{PROFILE_SIZE_PX[1]})")
     parser.add_argument("--improvement", nargs=2, default=DEFAULT_IMPROVEMENT, metavar=("X", "Y"),
                         help="print P(X > Y) per map for these algorithms (default: fdppo ppo)")
-    parser.add_argument("--reps", type=int, default=BOOTSTRAP_REPS, help="bootstrap resamples per interval")
-    parser.add_argument("--seed", type=int, default=BOOTSTRAP_SEED, help="seed of the bootstrap")
+    parser.add_argument("--reps", type=_reps, default=BOOTSTRAP_REPS,
+                        help=f"bootstrap resamples per interval (1 to {MAX_REPS})")
+    parser.add_argument("--seed", type=_seed, default=BOOTSTRAP_SEED, help="seed of the bootstrap (0 to 2**32 - 1)")
     parser.add_argument("--json", type=Path, help="also write the rows as JSON")
     args = parser.parse_args(argv)
     try:
+        for option in ("plot", "profile", "json"):
+            _check_output(f"--{option}", getattr(args, option))
         runs = find_runs(args.dirs)
         unfinished = find_unfinished(args.dirs)
-    except (FileNotFoundError, json.JSONDecodeError, yaml.YAMLError) as error:
+        return _report(args, runs, unfinished)
+    except (FileNotFoundError, RunDirError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("error: interrupted (Ctrl-C)", file=sys.stderr)
+        return EXIT_CTRL_C
+    except Exception as error:  # a bug: one line, the traceback in the file it names
+        print(f"error: {unexpected_line(error, None)}", file=sys.stderr)
+        return 1
+
+
+def _report(args: argparse.Namespace, runs: list[Run], unfinished: list[UnfinishedRun]) -> int:
+    """The tables (and the figures and JSON asked for) of ``runs``; the exit code."""
     root = args.dirs[0] if len(args.dirs) == 1 else None
     if not runs:
         if unfinished:
@@ -362,12 +345,13 @@ def main(argv: list[str] | None = None) -> int:
     if unfinished:
         print("\n" + unfinished_table(unfinished, root))
     if args.json:
-        args.json.write_text(json.dumps(rows, indent=2))
+        _written("--json", args.json, lambda: args.json.write_text(json.dumps(rows, indent=2)))
     if args.plot:
-        write_curves(runs, args.plot, **bootstrap)
+        _written("--plot", args.plot, lambda: write_curves(runs, args.plot, **bootstrap))
         print(f"wrote {args.plot}")
     if args.profile:
-        write_profile(runs, args.profile, size_px=args.profile_size, **bootstrap)
+        _written("--profile", args.profile,
+                 lambda: write_profile(runs, args.profile, size_px=args.profile_size, **bootstrap))
         print(f"wrote {args.profile}")
     return 0
 

@@ -16,11 +16,11 @@ from omegaconf import DictConfig, OmegaConf
 
 from uav_rl import build
 from uav_rl import checkpoint as ckpt
-from uav_rl.cli import exit_on_failure, run_app, task_override_keys
+from uav_rl.cli import command, exit_on_failure, run_app, task_override_keys
 from uav_rl.config import CONF_DIR, EvaluateConfig, register_configs, render_mode
 from uav_rl.env.maps import load_map
 from uav_rl.evaluation import markdown_metrics, optimality, run_episodes
-from uav_rl.flight import flown_policy
+from uav_rl.flight import episode_envs, flown_policy
 from uav_rl.plotting import animate_episodes, plot_flown_paths
 
 register_configs()
@@ -52,9 +52,9 @@ def evaluate_checkpoint(cfg: EvaluateConfig, run_dir: Path, record: ckpt.PolicyC
     record = record.with_changes(stored_overrides(cfg, task_override_keys()))
     config = record.config
     torch.set_num_threads(cfg.num_threads)
-    env = build.make_env(config, num_envs=config.eval.episodes, seed=config.seed + config.eval.seed_offset,
+    env = build.make_env(config, num_envs=episode_envs(config.eval.episodes), seed=config.seed + config.eval.seed_offset,
                          device=build.resolve_device(cfg.device))
-    results = run_episodes(env, flown_policy(record, env, cfg))
+    results = run_episodes(env, flown_policy(record, env, cfg), episodes=config.eval.episodes)
     metrics = {"checkpoint": str(record.source), "algo": config.algo.name, "env": config.env.map,
                "seed": config.seed, "frames": record.frames, **results.metrics(),
                **({"refine_slack": cfg.refine_slack} if cfg.refine else {})}
@@ -75,11 +75,13 @@ def evaluate_checkpoint(cfg: EvaluateConfig, run_dir: Path, record: ckpt.PolicyC
 
 
 def check_evaluate(config: EvaluateConfig) -> ckpt.PolicyCheckpoint:
-    """The files: the map to fly and the checkpoint (read once, returned)."""
+    """The files: the map to fly and the checkpoint (read once, returned); the device."""
+    build.resolve_device(config.device)
     load_map(config.env.map)
     return ckpt.load_policy(config.checkpoint)
 
 
+@command
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="evaluate")
 def main(cfg: DictConfig) -> None:
     code, _ = run_app(cfg, EvaluateConfig, evaluate_checkpoint, check=check_evaluate)

@@ -6,6 +6,7 @@ Used by the trainer, distil and the evaluation CLIs.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -25,7 +26,8 @@ from uav_rl.planners.shield import SHIELDED_KEY
 
 @dataclass
 class EpisodeResults:
-    """One finished episode per env of the evaluation batch."""
+    """The finished episodes of an evaluation (:func:`run_episodes`), one entry each; ``trajectories`` and ``yaw_rates``
+    hold the first ones only when the episodes were flown in several batches (the last batch's, listed first)."""
 
     success: torch.Tensor  # [E] bool
     collision: torch.Tensor
@@ -89,12 +91,15 @@ class Evaluator:
     """Evaluations of one policy over a run: the same deterministic episodes each time, their history, the first
     that reaches ``target_success``, and the best (:func:`better`), written to ``best_path`` when it improves.
 
-    ``record(metrics)`` makes the policy record best.pt holds, from the policy as it is when it improved.
+    ``record(metrics)`` makes the policy record best.pt holds, from the policy as it is when it improved;
+    ``episodes``: how many each evaluation flies, in batches of ``env.num_envs`` (default: one batch).
     """
 
     def __init__(self, env: UAVEnv, policy: TensorDictModuleBase, *, seed: int, target_success: float,
-                 best_path: Path, record: Callable[[dict[str, Any]], PolicyCheckpoint]) -> None:
+                 best_path: Path, record: Callable[[dict[str, Any]], PolicyCheckpoint],
+                 episodes: int | None = None) -> None:
         self.env, self.policy, self.seed, self.target_success = env, policy, seed, target_success
+        self.episodes = episodes
         self.best_path, self.record = best_path, record
         self.history: list[dict[str, Any]] = []
         self.frames_to_target: int | None = None
@@ -107,7 +112,7 @@ class Evaluator:
         # Re-seeded every time: each evaluation flies the same initial headings (and random layouts), so
         # evaluations are comparable over training and a resumed run evaluates as the uninterrupted one.
         self.env.set_seed(self.seed)
-        results = run_episodes(self.env, self.policy)
+        results = run_episodes(self.env, self.policy, episodes=self.episodes)
         self.last_episodes = results
         metrics = results.metrics()
         self.history.append({"frames": frames, "wall_time_s": round(wall_time_s, 2), **metrics})
@@ -134,13 +139,30 @@ class Evaluator:
 
 
 @torch.no_grad()
-def run_episodes(env: UAVEnv, policy: TensorDictModuleBase, *, deterministic: bool = True) -> EpisodeResults:
-    """Fly one episode in each of ``env.num_envs`` envs (from a fresh reset) and gather the outcomes.
+def run_episodes(env: UAVEnv, policy: TensorDictModuleBase, *, episodes: int | None = None,
+                 deterministic: bool = True) -> EpisodeResults:
+    """Fly ``episodes`` episodes (default ``env.num_envs``), one in each env of a batch, batch after batch, and gather
+    the outcomes: memory holds one batch's flight and a few numbers per episode, however many episodes.
 
-    Envs that finish early keep stepping until the slowest is done; only their first episode counts.
+    Each batch starts from a fresh reset; envs that finish early keep stepping until the slowest is done, and only
+    their first episode counts (a last, partial batch counts its first envs). Over several batches the paths and yaw
+    rates kept are the last batch's (whose layouts the env still holds: ``env.layout(i)`` is episode i's), and that
+    batch's episodes come first in the results, so that ``trajectories[i]`` is episode ``i``'s.
     """
-    n, max_steps = env.num_envs, env.config.max_steps
+    total = env.num_envs if episodes is None else episodes
+    if total < 1:
+        raise ValueError(f"episodes={total}: must be >= 1")
     exploration = ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
+    sizes = [min(env.num_envs, total - start) for start in range(0, total, env.num_envs)]
+    batches = [_fly_batch(env, policy, exploration, count=size, paths=i == len(sizes) - 1)
+               for i, size in enumerate(sizes)]
+    return batches[0] if len(batches) == 1 else _merged([batches[-1], *batches[:-1]])
+
+
+def _fly_batch(env: UAVEnv, policy: TensorDictModuleBase, exploration: ExplorationType, *, count: int,
+               paths: bool) -> EpisodeResults:
+    """One episode in each env from a fresh reset; the first ``count`` envs' outcomes (their paths if ``paths``)."""
+    n, max_steps = env.num_envs, env.config.max_steps
     td = env.reset()
     finished = torch.zeros(n, dtype=torch.bool, device=env.device)
     keys = ("success", "collision", "out_of_bounds", "moving_collision", "truncated", "path_length", "step_count")
@@ -159,13 +181,15 @@ def run_episodes(env: UAVEnv, policy: TensorDictModuleBase, *, deterministic: bo
             live = ~finished
             episode_reward += torch.where(live, nxt["reward"].squeeze(-1), 0.0)
             omega = td["action"].clamp(-env.config.omega_max, env.config.omega_max).squeeze(-1)
-            omegas.append(omega)
             abs_omega += torch.where(live, omega.abs(), 0.0)
+            if paths:
+                omegas.append(omega)
             if SHIELDED_KEY in td.keys():
                 vetoed = td[SHIELDED_KEY].squeeze(-1) & live
                 shielded = vetoed.long() if shielded is None else shielded + vetoed
             separation = torch.where(live, torch.minimum(separation, nxt["moving_separation"].squeeze(-1)), separation)
-            positions.append(torch.where(live[:, None], nxt["position"], positions[-1]))
+            if paths:
+                positions.append(torch.where(live[:, None], nxt["position"], positions[-1]))
             done_now = nxt["done"].squeeze(-1) & live
             for key in keys:
                 final[key] = torch.where(done_now, nxt[key].squeeze(-1), final[key])
@@ -174,26 +198,43 @@ def run_episodes(env: UAVEnv, policy: TensorDictModuleBase, *, deterministic: bo
                 break
             td = step_mdp(td)
     steps = final["step_count"].clamp(min=1)
-    path = torch.stack(positions, dim=1)  # [n, T + 1, 2]
-    trajectories = [path[i, : int(final["step_count"][i]) + 1].cpu() for i in range(n)]
-    flown = torch.stack(omegas, dim=1).cpu()  # [n, T]
-    yaw_rates = [flown[i, : int(final["step_count"][i])] for i in range(n)]
+    trajectories, yaw_rates = [], []
+    if paths:
+        path = torch.stack(positions, dim=1)  # [n, T + 1, 2]
+        trajectories = [path[i, : int(final["step_count"][i]) + 1].cpu() for i in range(count)]
+        flown = torch.stack(omegas, dim=1).cpu()  # [n, T]
+        yaw_rates = [flown[i, : int(final["step_count"][i])] for i in range(count)]
+
+    def first(x: torch.Tensor) -> torch.Tensor:
+        return (x if count == n else x[:count]).cpu()
+
     return EpisodeResults(
-        success=final["success"].cpu(),
-        collision=final["collision"].cpu(),
-        out_of_bounds=final["out_of_bounds"].cpu(),
-        timeout=final["truncated"].cpu(),
-        moving_collision=final["moving_collision"].cpu(),
-        min_separation=separation.cpu(),
-        episode_reward=episode_reward.cpu(),
-        path_length=final["path_length"].cpu(),
-        steps=final["step_count"].cpu(),
-        mean_abs_omega=(abs_omega / steps).cpu(),
-        initial_heading=initial_heading.cpu(),
+        success=first(final["success"]),
+        collision=first(final["collision"]),
+        out_of_bounds=first(final["out_of_bounds"]),
+        timeout=first(final["truncated"]),
+        moving_collision=first(final["moving_collision"]),
+        min_separation=first(separation),
+        episode_reward=first(episode_reward),
+        path_length=first(final["path_length"]),
+        steps=first(final["step_count"]),
+        mean_abs_omega=first(abs_omega / steps),
+        initial_heading=first(initial_heading),
         trajectories=trajectories,
         yaw_rates=yaw_rates,
-        shielded=shielded.cpu() if shielded is not None else None,
+        shielded=first(shielded) if shielded is not None else None,
     )
+
+
+def _merged(batches: list[EpisodeResults]) -> EpisodeResults:
+    """The episodes of ``batches`` in one :class:`EpisodeResults`, in order (the paths are the first batch's)."""
+    def cat(name: str) -> torch.Tensor | None:
+        parts = [getattr(b, name) for b in batches]
+        return None if any(p is None for p in parts) else torch.cat(parts)
+
+    tensors = {f.name: cat(f.name) for f in dataclasses.fields(EpisodeResults)
+               if f.name not in ("trajectories", "yaw_rates")}
+    return EpisodeResults(**tensors, trajectories=batches[0].trajectories, yaw_rates=batches[0].yaw_rates)
 
 
 def optimality(env: UAVEnv, results: EpisodeResults, *, planner: bool) -> dict[str, Any]:

@@ -16,7 +16,20 @@ from uav_rl.env import UAVEnv
 from uav_rl.models import build_actor
 from uav_rl.planners.shield import REFINE_FIELD, Refiner, Shield
 
-__all__ = ["flight_policy", "flown_policy", "load_actor", "refiner_for", "resolve_shield"]
+__all__ = ["EPISODE_BATCH", "episode_envs", "flight_policy", "flown_policy", "load_actor", "refiner_for",
+           "resolve_shield"]
+
+EPISODE_BATCH = 1024
+"""Episodes flown at a time: an app flying more builds its env with this many UAVs and :func:`run_episodes` flies
+them batch after batch (ours: more than any default or study flies at once, 200, so those stay one batch and their
+numbers unchanged; measured: ``evaluate eval.episodes=20000000`` with the shipped policy inside its shield held
+0.65-1.25 GB resident, batch after batch, where it once asked for 11 GB at once)."""
+
+
+def episode_envs(episodes: int, batch_size: int = EPISODE_BATCH) -> int:
+    """The UAVs to build the env with for ``episodes`` episodes flown ``batch_size`` at a time."""
+    return max(1, min(episodes, batch_size))
+
 
 
 def load_actor(record: PolicyCheckpoint, env: UAVEnv) -> ProbabilisticActor:

@@ -18,7 +18,7 @@ from omegaconf import DictConfig
 
 from uav_rl import build
 from uav_rl import checkpoint as ckpt
-from uav_rl.cli import exit_on_failure, run_app
+from uav_rl.cli import command, exit_on_failure, run_app
 from uav_rl.config import CONF_DIR, FlyConfig, register_configs
 from uav_rl.env.maps import MapSpec, load_map
 from uav_rl.evaluation import run_episodes
@@ -67,12 +67,14 @@ def fly(cfg: FlyConfig, run_dir: Path, inputs: tuple[ckpt.PolicyCheckpoint, MapS
 
 
 def check_fly(cfg: FlyConfig) -> tuple[ckpt.PolicyCheckpoint, MapSpec]:
-    """The files: the map (a fixed layout) and the checkpoint, each read once and returned."""
+    """The files: the map (a fixed layout) and the checkpoint, each read once and returned; the device."""
+    build.resolve_device(cfg.device)
     spec = load_map(cfg.map)
     assert isinstance(spec, MapSpec)  # FlyConfig refuses map=random
     return ckpt.load_policy(cfg.checkpoint), spec
 
 
+@command
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="fly")
 def main(cfg: DictConfig) -> None:
     code, _ = run_app(cfg, FlyConfig, fly, check=check_fly)

@@ -1,9 +1,11 @@
-"""How a run ends early: a graceful stop on SIGTERM / SIGINT (finish the batch, write a checkpoint, say how to
-resume), and :class:`RunFailed`, a failure whose message says all (the apps end it with one line, exit 1).
+"""How a run ends early: a graceful stop on SIGTERM / SIGINT (finish the unit of work under way, write what a
+resume needs, say how to resume), and :class:`RunFailed`, a failure whose message says all (the apps end it with
+one line, exit 1).
 
-The first signal only raises a flag that the training loop reads between batches, so the checkpoint is
-taken at a batch boundary and a resumed run continues exactly as the uninterrupted one would. A second
-signal restores the default handler and re-raises it: the process ends at once.
+The first signal only raises a flag that the app's loop reads between units of work (a training batch, a
+distillation iteration, a benchmark's map), so what is written is taken at such a boundary and a resumed run
+continues exactly as the uninterrupted one would; Ctrl-C is the same flag, never a KeyboardInterrupt traceback. A
+second signal restores the default handler and re-raises it: the process ends at once.
 """
 
 from __future__ import annotations
@@ -22,20 +24,36 @@ class RunFailed(RuntimeError):
 
 
 class Interrupted(Exception):
-    """A run stopped by a signal after writing its checkpoint."""
+    """A run stopped by a signal after writing what it had finished; the message says what and how to resume.
 
-    def __init__(self, signum: int, checkpoint: Path, frames: int) -> None:
-        super().__init__(
-            f"stopped by signal {signum} at {frames} frames; checkpoint written to {checkpoint}. Resume with:\n"
-            f"  python -m uav_rl.train <the same overrides> checkpoint.resume={checkpoint}"
-        )
+    ``Interrupted(signum, checkpoint, frames)`` is training's (``checkpoint.resume=`` on the next line); another
+    app names itself, where it stopped, what it kept and its resume override, and gets one line::
+
+        Interrupted(15, app="uav_rl.distil", stopped="after iteration 2 of 10",
+                    kept="RUN/checkpoints/last.pt and RUN/distil.json", resume="resume=RUN/checkpoints/last.pt")
+    """
+
+    def __init__(self, signum: int, checkpoint: Path | None = None, frames: int | None = None, *,
+                 app: str = "uav_rl.train", stopped: str | None = None, kept: str | None = None,
+                 resume: str | None = None) -> None:
+        if resume is None:  # training's message, two lines
+            text = (f"stopped by signal {signum} at {frames} frames; checkpoint written to {checkpoint}. Resume with:\n"
+                    f"  python -m uav_rl.train <the same overrides> checkpoint.resume={checkpoint}")
+        else:
+            text = (f"stopped by signal {signum} {stopped}; kept {kept}. Resume with: "
+                    f"python -m {app} <the same overrides> {resume}")
+        super().__init__(text)
         self.signum = signum
 
 
 class GracefulStop:
-    """Context manager; ``received`` is the signal number once one arrived (else ``None``)."""
+    """Context manager; ``received`` is the signal number once one arrived (else ``None``).
 
-    def __init__(self) -> None:
+    ``finishing``: what the first signal's notice says the run does before it stops.
+    """
+
+    def __init__(self, finishing: str = "this batch and writing a checkpoint") -> None:
+        self.finishing = finishing
         self.received: int | None = None
         self._previous: dict[int, object] = {}
 
@@ -53,7 +71,7 @@ class GracefulStop:
             signal.raise_signal(signum)
             return
         self.received = signum
-        print(f"\n{signal.Signals(signum).name} received: finishing this batch and writing a checkpoint "
+        print(f"\n{signal.Signals(signum).name} received: finishing {self.finishing} "
               "(send it again to stop at once)", file=sys.stderr, flush=True)
 
     def __exit__(self, kind: type[BaseException] | None, error: BaseException | None,

@@ -15,7 +15,7 @@ import torch
 from omegaconf import DictConfig
 
 from uav_rl import checkpoint as ckpt
-from uav_rl.cli import exit_on_failure, run_app
+from uav_rl.cli import command, exit_on_failure, run_app
 from uav_rl.config import CONF_DIR, PlanConfig, register_configs
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.maps import MapSpec, load_map
@@ -61,6 +61,7 @@ def run(cfg: PlanConfig, run_dir: Path, spec: MapSpec) -> dict[str, Any]:
     return report
 
 
+@command
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="plan")
 def main(cfg: DictConfig) -> None:
     code, _ = run_app(cfg, PlanConfig, run, check=check_plan)

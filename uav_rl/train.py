@@ -21,7 +21,7 @@ from tqdm import tqdm
 
 from uav_rl import build, run_state
 from uav_rl import checkpoint as ckpt
-from uav_rl.cli import exit_on_failure, run_app
+from uav_rl.cli import command, exit_on_failure, run_app
 from uav_rl.collectors import CollectorFailed, WorkerDied, check_available
 from uav_rl.config import CONF_DIR, ConfigError, TrainConfig, register_configs
 from uav_rl.env.maps import load_map
@@ -62,7 +62,8 @@ class Trainer:
             parts.eval_env, parts.eval_policy, seed=cfg.seed + cfg.eval.seed_offset,
             target_success=cfg.eval.target_success, best_path=run_dir / "checkpoints" / "best.pt",
             record=lambda evaluation: ckpt.policy_record(cfg, parts.actor, parts.critic, frames=self.frames,
-                                                         evaluation=evaluation))  # best.pt: no optimiser
+                                                         evaluation=evaluation),  # best.pt: no optimiser
+            episodes=cfg.eval.episodes)
         self.logger = RunLogger(cfg, run_dir)
         self._clock_start = time.perf_counter()
         if resume is None and cfg.checkpoint.resume:
@@ -224,7 +225,9 @@ def train(cfg: TrainConfig, run_dir: Path, *, resume: dict[str, Any] | None = No
 
 def check_train(config: TrainConfig) -> dict[str, Any] | None:
     """What can be refused before training starts and reads files: the map, the logger, a resume (returned:
-    last.pt's contents, read once). The config's ranges were checked as it was built."""
+    last.pt's contents, read once), and the machine (the device, the collector's packages). The config's ranges
+    were checked as it was built."""
+    build.resolve_device(config.device)
     load_map(config.env.map)
     check_available(config.collector.kind)
     if config.logger.backend == "tensorboard" and (missing := tensorboard_missing()):
@@ -238,6 +241,7 @@ def _train_and_report(config: TrainConfig, run_dir: Path, resume: dict[str, Any]
     return summary
 
 
+@command
 @hydra.main(version_base=None, config_path=CONF_DIR, config_name="config")
 def main(cfg: DictConfig) -> float | None:
     code, summary = run_app(cfg, TrainConfig, _train_and_report, check=check_train)

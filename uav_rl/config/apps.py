@@ -18,9 +18,11 @@ from uav_rl.config.checks import (
     check_at_least,
     check_device,
     check_positive_finite,
+    check_seed,
     check_slack,
+    check_threads,
 )
-from uav_rl.config.train import EvalConfig, TrainEnvConfig
+from uav_rl.config.train import EvalConfig, TrainEnvConfig, check_shaping_gamma
 from uav_rl.planners.hybrid_astar import PlannerConfig
 
 
@@ -41,6 +43,8 @@ class PolicyAppConfig:
     def __post_init__(self) -> None:
         check_device(self.device)
         check_at_least("num_threads", self.num_threads, 1)
+        check_threads("num_threads", self.num_threads)
+        check_seed("seed", self.seed)
 
 
 @dataclass
@@ -75,6 +79,10 @@ class EvaluateConfig(FlightAppConfig):
 
     env: TrainEnvConfig = field(default_factory=TrainEnvConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_shaping_gamma(self.env)
 
 
 @dataclass
@@ -160,6 +168,10 @@ class DistilConfig(PolicyAppConfig):
     in one) on the checkpoint's evaluation env; ``checkpoints/best.pt``: the best of them, the start included."""
     progress: bool = True
     """A tqdm bar over the decisions collected."""
+    resume: str | None = None
+    """The ``checkpoints/last.pt`` (or the run dir) of a distillation stopped by SIGTERM / Ctrl-C, to go on from
+    exactly where it stopped: the same settings, except ``iterations`` (at least those it finished), ``device``,
+    ``num_threads`` and ``progress``. null: start from ``checkpoint``."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -187,3 +199,5 @@ class PlanConfig:
         if self.env.initial_heading is None:
             raise ConfigError("env.initial_heading=null: the planner needs a start heading in rad, e.g. 0.785")
         check_at_least("num_threads", self.num_threads, 1)
+        check_threads("num_threads", self.num_threads)
+        check_shaping_gamma(self.env)

@@ -8,12 +8,22 @@ checks the fields that span groups.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field, fields
 from typing import Any
 
 from torchrl_fd import CRITIC_MODES, WEIGHT_SCHEMES
-from uav_rl.config.checks import check, check_at_least, check_device, check_positive_finite
+from uav_rl.config.checks import (
+    MAX_SEED,
+    check,
+    check_at_least,
+    check_device,
+    check_finite_at_least,
+    check_positive_finite,
+    check_seed,
+    check_threads,
+)
 from uav_rl.env.config import EnvConfig
 from uav_rl.value_norm import VALUE_NORMS
 
@@ -26,6 +36,13 @@ BOOKKEEPING_FIELDS = ("checkpoint", "logger", "progress", "device", "num_threads
 CRITIC_LOSSES = ("l2", "l1", "smooth_l1")  # torchrl.objectives.utils.distance_loss
 COLLECTORS = ("single", "multi_sync", "ray")
 RENDER_MODES = ("none", "png", "gif", "true", "false")
+FLOAT32_MAX = 3.4028234663852886e38
+"""torch.finfo(torch.float32).max."""
+MAX_HIDDEN_WIDTH = 2**16
+"""The widest hidden layer ``algo.hidden_sizes`` may ask for."""
+MAX_HIDDEN_WEIGHTS = 2**25
+"""The most weights ``algo.hidden_sizes`` may put between its hidden layers: 128 MiB in float32, 0.5 GiB with their
+gradients and Adam's two moments, per network (e.g. [4096, 4096] and [2048, 2048, 2048, 2048] fit)."""
 
 
 @dataclass
@@ -53,6 +70,13 @@ class TrainEnvConfig(EnvConfig):
         return {f.name: getattr(self, f.name) for f in fields(EnvConfig)}
 
 
+def check_shaping_gamma(env: EnvConfig) -> None:
+    """``env.reward.shaping_gamma`` finite even where no shaping reads it. Checked by the config that holds the env
+    group, after every group: it follows ``${algo.gamma}``, whose own refusal names the field the user set."""
+    gamma = env.reward.shaping_gamma
+    check(math.isfinite(gamma), "env.reward.shaping_gamma", gamma, "in [0, 1]")
+
+
 @dataclass
 class FDConfig:
     """``algo.fd``: the frequency decomposition of FD-PPO (torchrl_fd.FrequencyDecompositionReturn)."""
@@ -73,6 +97,11 @@ class FDConfig:
     def __post_init__(self) -> None:
         check(math.isfinite(self.k) and self.k > 1, "algo.fd.k", self.k, "a finite number > 1")
         check_at_least("algo.fd.num_segments", self.num_segments, 1)
+        # The decomposition's widest segment, k ** (M - 1), is computed in float32 (torchrl_fd): past its range
+        # every return is inf and the first update's loss NaN.
+        widest = int(math.log(FLOAT32_MAX) / math.log(self.k)) + 1
+        check(self.num_segments <= widest, "algo.fd.num_segments", self.num_segments,
+              f"<= {widest} with algo.fd.k={self.k:g} (k ** (num_segments - 1) must stay finite in float32)")
         check(self.critic_heads in CRITIC_MODES, "algo.fd.critic_heads", self.critic_heads, f"one of {CRITIC_MODES}")
         weights = self.weights
         if isinstance(weights, str):
@@ -155,6 +184,7 @@ class AlgoConfig:
         check(0 < self.gamma <= 1, "algo.gamma", self.gamma, "in (0, 1]")
         check(0 <= self.lmbda <= 1, "algo.lmbda", self.lmbda, "in [0, 1]")
         check(self.clip_epsilon > 0, "algo.clip_epsilon", self.clip_epsilon, "> 0")
+        check_positive_finite("algo.clip_epsilon", self.clip_epsilon)
         for name in ("lr_actor", "lr_critic"):
             check_positive_finite(f"algo.{name}", getattr(self, name))
         for name in ("epochs", "frames_per_batch", "minibatch_size"):
@@ -167,8 +197,15 @@ class AlgoConfig:
         check(self.activation in ("tanh", "relu"), "algo.activation", self.activation, "tanh or relu")
         check(len(self.hidden_sizes) >= 1 and all(h >= 1 for h in self.hidden_sizes), "algo.hidden_sizes",
               list(self.hidden_sizes), "a non-empty list of integers >= 1")
+        sizes = list(self.hidden_sizes)
+        check(max(sizes) <= MAX_HIDDEN_WIDTH and sum(a * b for a, b in itertools.pairwise(sizes)) <= MAX_HIDDEN_WEIGHTS,
+              "algo.hidden_sizes", sizes, f"layers at most {MAX_HIDDEN_WIDTH} wide with at most 2**25 weights between "
+              "them (0.5 GiB a network with its gradients and Adam's moments)")
         check(self.action_std_init > 0, "algo.action_std_init", self.action_std_init, "> 0")
+        check_positive_finite("algo.action_std_init", self.action_std_init)
         check(self.action_std_min > 0, "algo.action_std_min", self.action_std_min, "> 0")
+        check_positive_finite("algo.action_std_min", self.action_std_min)
+        check_finite_at_least("algo.action_std_decay", self.action_std_decay, 0)
         check_at_least("algo.action_std_decay_frames", self.action_std_decay_frames, 1)
         check(math.isfinite(self.max_grad_norm) and self.max_grad_norm > 0, "algo.max_grad_norm", self.max_grad_norm,
               "a finite number > 0")
@@ -211,7 +248,8 @@ class EvalConfig:
     """The ``eval`` group: the deterministic evaluations of a run (and of ``python -m uav_rl.evaluate``)."""
 
     episodes: int = 200
-    """Deterministic evaluation episodes (the paper tests 200), run as one batch of envs."""
+    """Deterministic evaluation episodes (the paper tests 200), flown in batches of at most 1024 envs
+    (``uav_rl.evaluation.EPISODE_BATCH``: up to that many, one batch), so memory does not grow with them."""
     interval_frames: int = 8192
     """Frames between evaluations; one more runs at the end."""
     seed_offset: int = 10_000
@@ -236,6 +274,7 @@ class EvalConfig:
         check_at_least("eval.gif_episodes", self.gif_episodes, 1)
         check(0 <= self.target_success <= 1, "eval.target_success", self.target_success, "in [0, 1]")
         check_at_least("eval.trajectories", self.trajectories, 0)
+        check_seed("eval.seed_offset", self.seed_offset)
 
 
 
@@ -306,12 +345,17 @@ class TrainConfig:
         check(algo.frames_per_batch % env.num_envs == 0, "algo.frames_per_batch", algo.frames_per_batch,
               f"a multiple of env.num_envs ({env.num_envs})")
         check_at_least("total_frames", self.total_frames, 1)
+        check_shaping_gamma(env)
         check(math.isfinite(self.shield_penalty) and self.shield_penalty <= 0, "shield_penalty", self.shield_penalty,
               "a finite number <= 0")
         check(self.shield or self.shield_penalty == 0, "shield_penalty", self.shield_penalty,
               "0 without shield=true (the penalty is paid only for decisions the shield replaced)")
         check_at_least("num_threads", self.num_threads, 1)
+        check_threads("num_threads", self.num_threads)
         check_device(self.device)
+        check_seed("seed", self.seed)
+        check(self.seed + self.eval.seed_offset <= MAX_SEED, "eval.seed_offset", self.eval.seed_offset,
+              f"<= 2**63 - 1 - seed ({self.seed}): the evaluation env is seeded with seed + eval.seed_offset")
         if collector.kind != "single":
             check(env.num_envs % collector.num_workers == 0, "collector.num_workers", collector.num_workers,
                   f"a divisor of env.num_envs ({env.num_envs}): each worker steps the same number of UAVs")

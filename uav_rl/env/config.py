@@ -238,6 +238,11 @@ class GeodesicConfig:
     """Random maps: march the pool's fields in one background process while the env steps and the trainer
     learns (``uav_rl.env.layouts.FieldMarcher``; the same numbers as marching them in the env's process, which
     is what false does, and what happens where ``fork`` or children are not available)."""
+    max_cells: int = 4_000_000
+    """Most grid cells of one layout's field, cells (ours: marching takes ~70 bytes a cell at its peak, so
+    ~300 MB and ~1 s on one core at this budget; the paper's bounds at 5 m need 48,400). A fixed map whose bounds
+    would need more is marched on the part around its obstacles and goal when that fits (with a warning), else
+    refused, as is a random layout's field that does not fit; a random pool holds ``num_envs`` fields and more."""
 
     def __post_init__(self) -> None:
         self.validate()
@@ -252,6 +257,8 @@ class GeodesicConfig:
         if not _integer(self.patch) or not (self.patch == 0 or (self.patch >= 3 and self.patch % 2 == 1)):
             raise ValueError(f"geodesic.patch={self.patch!r}: must be 0 (off) or an odd integer >= 3")
         _positive("geodesic.patch_spacing", self.patch_spacing)
+        if not _integer(self.max_cells) or self.max_cells < 1:
+            raise ValueError(f"geodesic.max_cells={self.max_cells!r}: must be an integer >= 1")
 
 
 @dataclass
@@ -356,8 +363,8 @@ def _build(cls: type[_Config], params: dict[str, Any], where: str) -> _Config:
 
 
 def _integer(value: Any) -> bool:
-    # bool is an int subclass: max_steps=True would silently mean 1.
-    return isinstance(value, int) and not isinstance(value, bool)
+    # bool is an int subclass: max_steps=True would silently mean 1. And an int64, what the tensors hold.
+    return isinstance(value, int) and not isinstance(value, bool) and -(2**63) <= value < 2**63
 
 
 def _finite(value: Any) -> bool:

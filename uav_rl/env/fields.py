@@ -11,10 +11,15 @@ F = 1 in free space, so T is the shortest obstacle-avoiding distance; F = ``infl
 where the UAV may still fly; cells inside obstacles and cells the front cannot reach are ``inf``.
 Computed per layout: a fixed map once; a random map once per layout of its pool (again on resume, and for
 each evaluation's freshly seeded pool).
+
+No grid is allocated before its cell count is checked against ``geodesic.max_cells``: a fixed map whose bounds
+would need more cells (a 50 km square at 5 m: 1e8) is marched on the part of it around its obstacles and goal,
+which holds every way around them, and one that still needs more is refused with one line.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 from typing import NamedTuple
 
@@ -22,7 +27,13 @@ import numpy as np
 import skfmm
 import torch
 
+from uav_rl.env import geometry
 from uav_rl.env.config import GeodesicConfig
+from uav_rl.env.maps.spec import MapError
+
+_log = logging.getLogger(__name__)
+_SUM_ELEMENTS = 1 << 24
+"""Elements of the [B, K, X, Y] sums of :func:`_covered` done at once for a batch of layouts (64 MB of float32)."""
 
 
 class GeodesicField(NamedTuple):
@@ -37,6 +48,30 @@ def grid_shape(bounds: torch.Tensor, resolution: float) -> tuple[int, int]:
     """Cells along x and y covering ``bounds`` ``[1, 4]`` = (x_lo, y_lo, x_hi, y_hi)."""
     x_lo, y_lo, x_hi, y_hi = bounds[0].tolist()
     return max(1, math.ceil((x_hi - x_lo) / resolution)), max(1, math.ceil((y_hi - y_lo) / resolution))
+
+
+def field_shape(bounds: torch.Tensor, config: GeodesicConfig, *, side: float | None = None) -> tuple[int, int]:
+    """The grid of one layout's field, on ``bounds`` or on a square window of ``side`` m, checked against the budget.
+
+    Raises:
+        MapError: more than ``config.max_cells`` cells.
+    """
+    if side is None:
+        nx, ny = grid_shape(bounds, config.resolution)
+        x_lo, y_lo, x_hi, y_hi = bounds[0].tolist()
+        what = f"a {x_hi - x_lo:g} x {y_hi - y_lo:g} m map"
+    else:
+        nx = ny = max(1, math.ceil(side / config.resolution))
+        what = f"a random layout's {side:g} m window"
+    _check_cells(nx, ny, config, what)
+    return nx, ny
+
+
+def _check_cells(nx: int, ny: int, config: GeodesicConfig, what: str) -> None:
+    if nx * ny > config.max_cells:
+        raise MapError(f"geodesic.resolution={config.resolution!r}: the geodesic field of {what} would have {nx} x {ny}"
+                       f" = {nx * ny:.3g} cells, more than geodesic.max_cells={config.max_cells}; raise "
+                       "geodesic.resolution or geodesic.max_cells")
 
 
 def geodesic_field(
@@ -66,9 +101,13 @@ def geodesic_field(
     if window is None:
         nx, ny = grid_shape(bounds, resolution)
         origin = bounds[:, :2]
+        if nx * ny > config.max_cells and goal.shape[0] == 1:
+            origin, (nx, ny) = _obstacle_window(circles, rectangles, goal, goal_radius, bounds, config)
+        else:
+            field_shape(bounds, config)
     else:
         centres, side = window
-        nx = ny = max(1, math.ceil(side / resolution))
+        nx, ny = field_shape(bounds, config, side=side)
         # Inside the bounds and on their lattice: a window's cells are cells of the whole grid.
         lo, room = bounds[:, :2], (bounds[:, 2:] - bounds[:, :2]) / resolution - nx
         origin = lo + resolution * torch.minimum(torch.round((centres - resolution * nx / 2 - lo) / resolution).clamp(min=0),
@@ -88,24 +127,95 @@ def geodesic_field(
     return GeodesicField(torch.as_tensor(out, dtype=torch.float32, device=device), origin.expand(batch, 2).float().clone(), resolution)
 
 
+def _obstacle_window(circles: torch.Tensor, rectangles: torch.Tensor, goal: torch.Tensor, goal_radius: torch.Tensor,
+                     bounds: torch.Tensor, config: GeodesicConfig) -> tuple[torch.Tensor, tuple[int, int]]:
+    """One layout's grid on the part of its bounds around its obstacles and goal circle: ``(origin [1, 2], (nx, ny))``.
+
+    The box of every obstacle and the goal circle, grown by ``inflation`` and two cells (so its edge runs
+    through free space at full speed), clipped to the bounds and on their lattice. Outside it there is only
+    free space, so a shortest way between two points inside never needs to leave it (projecting a detour onto
+    the convex box shortens it): the field inside is the field of the whole bounds, and :func:`sample` adds the
+    straight distance to the box for points beyond.
+
+    Raises:
+        MapError: the box too needs more than ``config.max_cells`` cells.
+    """
+    resolution = config.resolution
+    c = circles[0][geometry.real_circles(circles[0])]
+    r = rectangles[0][geometry.real_rectangles(rectangles[0])]
+    g = torch.cat([goal[0] - goal_radius.reshape(-1)[0], goal[0] + goal_radius.reshape(-1)[0]]).unsqueeze(0)
+    boxes = torch.cat([torch.cat([c[:, :2] - c[:, 2:], c[:, :2] + c[:, 2:]], dim=-1), r, g.to(r.dtype)])  # [K, 4]
+    margin = config.inflation + 2 * resolution
+    x_lo, y_lo, x_hi, y_hi = bounds[0].tolist()
+    full = grid_shape(bounds, resolution)
+    low = ((boxes[:, :2].amin(0) - margin - bounds[0, :2]) / resolution).floor().tolist()
+    high = ((boxes[:, 2:].amax(0) + margin - bounds[0, :2]) / resolution).ceil().tolist()
+    first = [min(max(0, int(v)), n - 1) for v, n in zip(low, full, strict=True)]
+    last = [min(max(f + 1, int(v)), n) for v, f, n in zip(high, first, full, strict=True)]
+    nx, ny = last[0] - first[0], last[1] - first[1]
+    part = f"the {nx * resolution:g} x {ny * resolution:g} m around the obstacles and the goal"
+    _check_cells(nx, ny, config, f"{part} of a {x_hi - x_lo:g} x {y_hi - y_lo:g} m map")
+    _log.warning("geodesic field: the %g x %g m bounds at %g m would need %.3g cells, more than geodesic.max_cells=%d; "
+                 "marched on %s instead (beyond it, the straight distance to its edge is added)",
+                 x_hi - x_lo, y_hi - y_lo, resolution, full[0] * full[1], config.max_cells, part)
+    origin = bounds[:, :2] + resolution * torch.tensor([first], dtype=bounds.dtype, device=bounds.device)
+    return origin, (nx, ny)
+
+
 def _covered(xs: torch.Tensor, ys: torch.Tensor, circles: torch.Tensor, rectangles: torch.Tensor,
              margin: float) -> torch.Tensor:
     """Cells whose centre lies within ``margin`` of an obstacle (inside it for 0): ``[B, NX, NY]`` bool, for cell
-    centres ``xs [1|B, NX]`` and ``ys [1|B, NY]``.
+    centres ``xs [1|B, NX]`` and ``ys [1|B, NY]`` (increasing).
 
     Separable in x and y (outer products of per-axis terms), so it costs B x obstacles x cells additions and
     no per-point gathers. Rectangles grow by ``margin`` as boxes (square corners, slightly more than the
-    rounded true offset); padding slots (far away, size 0) cover nothing.
+    rounded true offset); padding slots (size 0) cover nothing. One layout is covered obstacle by obstacle, each
+    on the cells of its box only; a batch a few obstacle slots at a time: memory stays near the grid's.
     """
+    if circles.shape[0] == 1 and rectangles.shape[0] == 1 and xs.shape[0] == 1 and ys.shape[0] == 1:
+        return _covered_one(xs[0], ys[0], circles[0], rectangles[0], margin).unsqueeze(0)
     cx, cy, radius = circles[..., 0, None], circles[..., 1, None], circles[..., 2, None]  # [B, C, 1]
     xs, ys = xs[:, None, :], ys[:, None, :]  # [1|B, 1, X], [1|B, 1, Y]
     reach = torch.where(radius > 0, radius + margin, torch.zeros_like(radius)) ** 2
-    near_circle = ((xs - cx) ** 2)[..., :, None] + ((ys - cy) ** 2)[..., None, :] < reach[..., None]  # [B, C, X, Y]
+    dx2, dy2 = (xs - cx) ** 2, (ys - cy) ** 2  # [B, C, X], [B, C, Y]
     x_lo, y_lo, x_hi, y_hi = (rectangles[..., i, None] for i in range(4))  # [B, R, 1]
-    within_x = (xs > x_lo - margin) & (xs < x_hi + margin)
+    real = geometry.real_rectangles(rectangles).unsqueeze(-1)
+    within_x = (xs > x_lo - margin) & (xs < x_hi + margin) & real
     within_y = (ys > y_lo - margin) & (ys < y_hi + margin)
-    near_box = within_x[..., :, None] & within_y[..., None, :]  # [B, R, X, Y]
-    return near_circle.any(1) | near_box.any(1)
+    batch = max(circles.shape[0], rectangles.shape[0], xs.shape[0], ys.shape[0])
+    covered = torch.zeros(batch, xs.shape[-1], ys.shape[-1], dtype=torch.bool, device=xs.device)
+    step = max(1, _SUM_ELEMENTS // max(covered.numel(), 1))
+    for k in range(0, dx2.shape[1], step):
+        covered |= (dx2[:, k:k + step, :, None] + dy2[:, k:k + step, None, :] < reach[:, k:k + step, None]).any(1)
+    for k in range(0, within_x.shape[1], step):
+        covered |= (within_x[:, k:k + step, :, None] & within_y[:, k:k + step, None, :]).any(1)
+    return covered
+
+
+def _covered_one(xs: torch.Tensor, ys: torch.Tensor, circles: torch.Tensor, rectangles: torch.Tensor,
+                 margin: float) -> torch.Tensor:
+    """:func:`_covered` of one layout (``xs [X]``, ``ys [Y]``, ``circles [C, 3]``, ``rectangles [R, 4]``): the same
+    test cell by cell, made only on each obstacle's box grown by one cell (no cell beyond can pass it)."""
+    covered = torch.zeros(xs.shape[0], ys.shape[0], dtype=torch.bool, device=xs.device)
+    pad = float(xs[1] - xs[0]) if xs.shape[0] > 1 else 1.0
+
+    def cells(axis: torch.Tensor, low: float, high: float) -> slice:
+        bounds = torch.tensor([low - pad, high + pad], dtype=axis.dtype, device=axis.device)
+        first, last = torch.searchsorted(axis, bounds).tolist()
+        return slice(first, last)
+
+    for cx, cy, radius in circles[geometry.real_circles(circles)]:
+        reach = (radius + margin) ** 2
+        extent = float(radius) + margin
+        i, j = cells(xs, float(cx) - extent, float(cx) + extent), cells(ys, float(cy) - extent, float(cy) + extent)
+        covered[i, j] |= ((xs[i] - cx) ** 2)[:, None] + ((ys[j] - cy) ** 2)[None, :] < reach
+    for x_lo, y_lo, x_hi, y_hi in rectangles[geometry.real_rectangles(rectangles)]:
+        i = cells(xs, float(x_lo) - margin, float(x_hi) + margin)
+        j = cells(ys, float(y_lo) - margin, float(y_hi) + margin)
+        within_x = (xs[i] > x_lo - margin) & (xs[i] < x_hi + margin)
+        within_y = (ys[j] > y_lo - margin) & (ys[j] < y_hi + margin)
+        covered[i, j] |= within_x[:, None] & within_y[None, :]
+    return covered
 
 
 def _travel_time(level: np.ndarray, speed: np.ndarray, blocked: np.ndarray, resolution: float) -> np.ndarray:

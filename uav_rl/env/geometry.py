@@ -3,6 +3,11 @@
 Pure functions on tensors. Shapes: points ``[..., 2]``; circles ``[..., C, 3]`` as (x, y, r); rectangles
 ``[..., R, 4]`` as (x_min, y_min, x_max, y_max). Leading dims broadcast, so one layout can serve a whole
 batch (``[1, C, 3]``) or each env can have its own (``[N, C, 3]``).
+
+Absent obstacles (the padding of a batch whose layouts hold different counts) are told by their shape, not
+by where they are: a circle with radius <= 0 or a box with x_min >= x_max or y_min >= y_max (a valid map has
+neither, :func:`uav_rl.env.maps.validate_map`) is never hit, never seen by a ray and is infinitely far, wherever
+its coordinates put it. So a real obstacle or UAV may stand on the padding's coordinates.
 """
 
 from __future__ import annotations
@@ -14,22 +19,33 @@ import torch
 _PARALLEL_EPS = 1e-12
 
 
+def real_circles(circles: torch.Tensor) -> torch.Tensor:
+    """Which circles ``[..., C, 3]`` are obstacles, not padding: radius > 0, ``[..., C]`` bool."""
+    return circles[..., 2] > 0
+
+
+def real_rectangles(rectangles: torch.Tensor) -> torch.Tensor:
+    """Which boxes ``[..., R, 4]`` are obstacles, not padding: x_min < x_max and y_min < y_max, ``[..., R]`` bool."""
+    return (rectangles[..., 0] < rectangles[..., 2]) & (rectangles[..., 1] < rectangles[..., 3])
+
+
 def circle_signed_distance(points: torch.Tensor, circles: torch.Tensor) -> torch.Tensor:
-    """Distance from each point to each circle's surface, negative inside: ``[..., C]``."""
+    """Distance from each point to each circle's surface, negative inside (inf for padding): ``[..., C]``."""
     # x and y as separate [..., C] tensors: reductions over a trailing dim of 2 are slow on CPU.
     dx = points[..., 0:1] - circles[..., 0]
     dy = points[..., 1:2] - circles[..., 1]
-    return torch.sqrt(dx * dx + dy * dy) - circles[..., 2]
+    return torch.where(real_circles(circles), torch.sqrt(dx * dx + dy * dy) - circles[..., 2], torch.inf)
 
 
 def rectangle_signed_distance(points: torch.Tensor, rectangles: torch.Tensor) -> torch.Tensor:
-    """Distance from each point to each rectangle's surface, negative inside: ``[..., R]``."""
+    """Distance from each point to each rectangle's surface, negative inside (inf for padding): ``[..., R]``."""
     x, y = points[..., 0:1], points[..., 1:2]
     # Per axis: positive outside the slab, negative inside (distance to the nearer face).
     qx = torch.maximum(rectangles[..., 0] - x, x - rectangles[..., 2])
     qy = torch.maximum(rectangles[..., 1] - y, y - rectangles[..., 3])
     ox, oy = qx.clamp(min=0), qy.clamp(min=0)
-    return torch.sqrt(ox * ox + oy * oy) + torch.maximum(qx, qy).clamp(max=0)
+    distance = torch.sqrt(ox * ox + oy * oy) + torch.maximum(qx, qy).clamp(max=0)
+    return torch.where(real_rectangles(rectangles), distance, torch.inf)
 
 
 def obstacle_distance(points: torch.Tensor, circles: torch.Tensor, rectangles: torch.Tensor) -> torch.Tensor:
@@ -59,10 +75,13 @@ def segment_point_distance(start: torch.Tensor, end: torch.Tensor, centres: torc
 
 
 def segment_hits_circles(start: torch.Tensor, end: torch.Tensor, circles: torch.Tensor) -> torch.Tensor:
-    """Whether each segment touches each closed disc: ``[..., C]`` bool."""
+    """Whether each segment touches each closed disc (never a padding slot): ``[..., C]`` bool."""
     ex, ey = _segment_parameters(start, end, circles[..., 0], circles[..., 1])
     radius = circles[..., 2]
-    return ex * ex + ey * ey <= radius * radius
+    # A squared reach of -1 for padding: no distance is within it. (A where on the [..., 1, C] radii, not on the
+    # [..., S, C] result: the mask costs nothing in the step.)
+    reach = torch.where(radius > 0, radius * radius, -1.0)
+    return ex * ex + ey * ey <= reach
 
 
 def _axis_interval(
@@ -94,9 +113,9 @@ def _slab_interval(
 
 
 def segment_hits_rectangles(start: torch.Tensor, end: torch.Tensor, rectangles: torch.Tensor) -> torch.Tensor:
-    """Whether each segment touches each closed box (Liang-Barsky slab test): ``[..., R]`` bool."""
+    """Whether each segment touches each closed box (Liang-Barsky slab test; never a padding slot): ``[..., R]`` bool."""
     t_enter, t_exit = _slab_interval(start, end - start, rectangles)
-    return t_enter.clamp(min=0.0) <= t_exit.clamp(max=1.0)
+    return (t_enter.clamp(min=0.0) <= t_exit.clamp(max=1.0)) & real_rectangles(rectangles)
 
 
 def ray_distances(
@@ -129,14 +148,15 @@ def ray_distances(
     fy = oy - circles[..., None, :, 1]
     radius = circles[..., None, :, 2]
     b = fx * ux + fy * uy  # [N, K, C]
-    c = fx * fx + fy * fy - radius * radius  # [N, 1, C]
+    # [N, 1, C]; inf for padding, so that neither "inside" (c <= 0) nor a root (disc >= 0) can hold for it.
+    c = torch.where(radius > 0, fx * fx + fy * fy - radius * radius, torch.inf)
     disc = b * b - c
     root = -b - disc.clamp(min=0).sqrt()
     t_circle = torch.where(c <= 0, 0.0, torch.where((disc >= 0) & (root >= 0), root, inf)).amin(-1)
 
     # Rectangles: slab test on the half-line.
     t_enter, t_exit = _slab_interval(origins.unsqueeze(-2), directions, rectangles.unsqueeze(-3))
-    hit = (t_enter <= t_exit) & (t_exit >= 0)
+    hit = (t_enter <= t_exit) & (t_exit >= 0) & real_rectangles(rectangles).unsqueeze(-2)
     t_rect = torch.where(hit, t_enter.clamp(min=0), inf).amin(-1)
 
     # Bounds, from inside: the wall each axis moves towards; an axis the ray is parallel to never ends it.

@@ -8,7 +8,8 @@ segment-vs-point distance of :mod:`uav_rl.env.geometry`, exact at any speed (no 
 
 Shapes: ``[N, M]`` per obstacle, ``[N, M, V, 2]`` per cycle segment (V the most segments of any patrol,
 shorter cycles padded with zero-length segments that start at the cycle's end). A padding slot is a
-zero-radius circle far away (:data:`~uav_rl.env.maps.PAD_COORDINATE`) that never moves.
+zero-radius circle (parked at :data:`~uav_rl.env.maps.PAD_COORDINATE`) that never moves; its radius, not its
+place, marks it: it is never hit and its clearance is inf, wherever a real UAV flies.
 """
 
 from __future__ import annotations
@@ -162,7 +163,8 @@ def centres_at(moving: MovingTensors, t: torch.Tensor) -> tuple[torch.Tensor, to
 def swept_clearance(
     starts: torch.Tensor, ends: torch.Tensor, chord_start: torch.Tensor, duration: float, moving: MovingTensors
 ) -> torch.Tensor:
-    """Least distance from each chord to each moving disc's surface while both move: ``[N, S, M]`` (<= 0: a hit).
+    """Least distance from each chord to each moving disc's surface while both move: ``[N, S, M]`` (<= 0: a hit;
+    inf for a padding slot).
 
     Args:
         starts, ends: the UAV's chords ``[N, S, 2]``, flown at constant velocity.
@@ -190,7 +192,8 @@ def swept_clearance(
     r3x = torch.where(second, ends[..., 0:1] - (ahead.x + rest * ahead.dx), r1x)
     r3y = torch.where(second, ends[..., 1:2] - (ahead.y + rest * ahead.dy), r1y)
     distance = torch.minimum(_origin_distance(r0x, r0y, r1x, r1y), _origin_distance(r2x, r2y, r3x, r3y))
-    return distance - moving.radius.unsqueeze(1)
+    radius = moving.radius.unsqueeze(1)
+    return torch.where(radius > 0, distance - radius, torch.inf)
 
 
 NEAR = 50.0
@@ -211,6 +214,7 @@ def swept_clearance_near(
     """
     n, s_count, m = chord_start.shape[0], chord_start.shape[1], moving.slots
     gap = torch.linalg.vector_norm(starts[:, :1] - centres, dim=-1) - moving.radius  # [N, M]
+    gap = torch.where(moving.radius > 0, gap, torch.inf)  # a padding slot is never near
     bound = gap - reach - moving.speed * (duration * s_count)
     near = (bound <= NEAR).nonzero()
     out = bound.clamp(min=NEAR + 1e-3).unsqueeze(1).expand(n, s_count, m).clone()

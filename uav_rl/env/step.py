@@ -16,7 +16,6 @@ from uav_rl.env import fields, geometry
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.dynamics import TWO_PI, arc_points, integrate
 from uav_rl.env.fields import GeodesicField
-from uav_rl.env.maps import PAD_THRESHOLD
 from uav_rl.env.moving import MovingTensors, centres_at, swept_clearance, swept_clearance_near
 from uav_rl.env.reward import RewardTerms, heuristic_reward, potential_shaping
 
@@ -230,8 +229,8 @@ def obstacle_observation(world: World, obstacles: Obstacles, config: EnvConfig) 
     """s_o of the paper observation: obstacle parameters / position_scale (pads as 0), then per moving slot
     its current (x, y, r) / position_scale and velocity / speed: ``[N|1, K]``."""
     scale = config.position_scale
-    real_c = world.circles[..., 2:] > 0
-    real_r = world.rectangles[..., :1] < PAD_THRESHOLD
+    real_c = geometry.real_circles(world.circles).unsqueeze(-1)
+    real_r = geometry.real_rectangles(world.rectangles).unsqueeze(-1)
     parts = [torch.where(real_c, world.circles / scale, 0.0).flatten(-2),
              torch.where(real_r, world.rectangles / scale, 0.0).flatten(-2)]
     if world.moving.slots:

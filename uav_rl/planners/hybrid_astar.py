@@ -51,6 +51,12 @@ class PlannerConfig:
             raise ValueError(f"planner={vars(self)}: batch_size, heading_bins >= 1 and xy_resolution > 0")
         if self.max_expansions < 1 or not self.yaw_rates:
             raise ValueError(f"planner={vars(self)}: max_expansions >= 1 and at least one yaw rate")
+        # NaN passes the comparisons above (and inf the one of xy_resolution): the floats are checked finite too.
+        if not math.isfinite(self.xy_resolution):
+            raise ValueError(f"planner.xy_resolution={self.xy_resolution!r}: must be a finite number of metres > 0")
+        rates = list(self.yaw_rates)
+        if not all(isinstance(r, (int, float)) and math.isfinite(r) and -1 <= r <= 1 for r in rates):
+            raise ValueError(f"planner.yaw_rates={rates!r}: must be fractions of omega_max in [-1, 1]")
 
 
 @dataclass

@@ -11,6 +11,12 @@ Reaching the goal circle rather than its centre: any path ending at a point q of
 to the centre by |q - g| <= r_goal inside the circle, hence ``bound = d(start, goal) - r_goal``. Obstacles
 that overlap the goal circle (or hold the start) are dropped for this argument: fewer obstacles, a lower
 bound still.
+
+The graph is bounded before it is built (:data:`~uav_rl.env.maps.limits.VISIBILITY_MAX_NODES` nodes and
+:data:`~uav_rl.env.maps.limits.VISIBILITY_MAX_TESTS` segment-obstacle tests): a map with more obstacles than
+that allows gets fewer polygon sides per circle (a coarser inscribed polygon, a lower bound still), and one
+with too many even for triangles gets the straight-line bound ``d(start, goal) - r_goal``
+(``polygon_sides = 0``).
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from uav_rl.env.maps import MapSpec
+from uav_rl.env.maps.limits import VISIBILITY_MAX_NODES, VISIBILITY_MAX_TESTS
 
 
 @dataclass(frozen=True)
@@ -32,6 +39,16 @@ class LowerBound:
     """[K, 2] vertices of the relaxed shortest path, start first, goal centre last (only the start when
     ``length`` is inf: the goal is enclosed even in the relaxed space)."""
     polygon_sides: int
+    """Sides of each circle's polygon (0: too many obstacles for the graph, the straight-line bound)."""
+
+
+def affordable_sides(circles: int, boxes: int, polygon_sides: int) -> int:
+    """The most polygon sides, up to ``polygon_sides``, whose graph stays within the limits (0: not even 3)."""
+    for sides in range(polygon_sides, 2, -1):
+        nodes = 2 + sides * circles + 4 * boxes
+        if nodes <= VISIBILITY_MAX_NODES and nodes * (nodes - 1) // 2 * (circles + boxes) <= VISIBILITY_MAX_TESTS:
+            return sides
+    return 0
 
 
 def _segments_miss_discs(a: np.ndarray, b: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
@@ -85,6 +102,10 @@ def visibility_lower_bound(spec: MapSpec, *, polygon_sides: int = 32) -> LowerBo
     if polygon_sides < 3:
         raise ValueError(f"polygon_sides={polygon_sides}: must be >= 3")
     circles, boxes = _relevant(spec)
+    polygon_sides = affordable_sides(len(circles), len(boxes), polygon_sides)
+    if polygon_sides == 0:
+        straight = max(math.dist(spec.start, spec.goal) - spec.goal_radius, 0.0)
+        return LowerBound(length=straight, path=np.asarray([spec.start, spec.goal], dtype=float), polygon_sides=0)
     angles = 2 * math.pi * np.arange(polygon_sides) / polygon_sides
     ring = np.stack([np.cos(angles), np.sin(angles)], -1)  # [n, 2]
     polygon_vertices = (circles[:, None, :2] + circles[:, None, 2:3] * ring[None]).reshape(-1, 2)

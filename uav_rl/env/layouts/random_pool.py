@@ -9,12 +9,13 @@ import torch
 from tensordict import TensorDict
 
 from uav_rl.env.config import EnvConfig
-from uav_rl.env.fields import GeodesicField, geodesic_field, grid_shape
+from uav_rl.env.fields import GeodesicField, field_shape, geodesic_field
 from uav_rl.env.generator import random_layouts, random_patrols
+from uav_rl.env.geometry import real_circles, real_rectangles
 from uav_rl.env.layouts.curriculum import Curriculum
 from uav_rl.env.layouts.marcher import FIELD_CHUNK, FieldJob, FieldMarcher
 from uav_rl.env.layouts.source import LayoutSource, world_tensordict
-from uav_rl.env.maps import PAD_THRESHOLD, MapSpec, obstacle_tensors
+from uav_rl.env.maps import MapSpec, obstacle_tensors
 from uav_rl.env.moving import MovingTensors, moving_specs, moving_tensors
 from uav_rl.env.step import World
 
@@ -47,12 +48,10 @@ class RandomPool(LayoutSource):
         side = random.goal_distance[1] + 2 * (random.margin + WINDOW_PAD)
         (x_lo, x_hi), (y_lo, y_hi) = spec.bounds
         self._window_side = side if config.geodesic.window and side < min(x_hi - x_lo, y_hi - y_lo) else None
-        if config.needs_field:
-            resolution = config.geodesic.resolution
-            shape = (grid_shape(self.bounds, resolution) if self._window_side is None
-                     else (math.ceil(self._window_side / resolution),) * 2)
+        if config.needs_field:  # (the grid checked against geodesic.max_cells before it is allocated)
+            shape = field_shape(self.bounds, config.geodesic, side=self._window_side)
             self.field = GeodesicField(torch.full((num_envs, *shape), math.inf, device=device),
-                                       self.bounds[:, :2].repeat(num_envs, 1), resolution)
+                                       self.bounds[:, :2].repeat(num_envs, 1), config.geodesic.resolution)
 
     def _window(self, goal: torch.Tensor) -> tuple[torch.Tensor, float] | None:
         """Each layout's field window: a square around its start and goal (``WINDOW_PAD``), or None (the bounds)."""
@@ -182,8 +181,8 @@ class RandomPool(LayoutSource):
 
     def layout(self, index: int) -> MapSpec:
         row = World.from_tensordict(self._in_flight)
-        circles = [tuple(c) for c in row.circles[index].tolist() if c[2] > 0]
-        rectangles = [tuple(r) for r in row.rectangles[index].tolist() if r[0] < PAD_THRESHOLD]
+        circles = [tuple(c) for c in row.circles[index][real_circles(row.circles[index])].tolist()]
+        rectangles = [tuple(r) for r in row.rectangles[index][real_rectangles(row.rectangles[index])].tolist()]
         return MapSpec(
             start=self.spec.start,
             goal=tuple(row.goal[index].tolist()),

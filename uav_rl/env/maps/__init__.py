@@ -1,9 +1,11 @@
 """Maps: the built-in layouts, YAML/dict loading with validation, and the reachability check.
 
 One module per step from a map argument to the tensors the env steps on: ``spec`` (the :class:`MapSpec`
-record and :class:`MapError`), ``builtin`` (the paper's layouts), ``loading`` (names, files and dicts),
+record and :class:`MapError`), ``builtin`` (the paper's layouts), ``limits`` (what a file, a map and the grids
+over it may cost), ``loading`` (names, files and dicts, read within those limits),
 ``validation`` (whether a layout can be flown), ``reachability`` (whether its goal can be reached) and
-``tensors`` (layouts as padded obstacle tensors). The random-map generator is :mod:`uav_rl.env.generator`.
+``tensors`` (layouts as padded obstacle tensors, the padding told by its shape). The random-map generator is
+:mod:`uav_rl.env.generator`.
 """
 
 from uav_rl.env.maps.builtin import BUILTIN_MAPS, MAP_NAMES

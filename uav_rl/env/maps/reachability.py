@@ -9,15 +9,17 @@ hold a free cell.
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections import deque
 
+import numpy as np
 import torch
 
+from uav_rl.env import geometry
 from uav_rl.env.config import RandomMapConfig
-from uav_rl.env.maps.spec import MapSpec
-from uav_rl.env.maps.tensors import PAD_THRESHOLD, RandomLayouts
+from uav_rl.env.maps.limits import FLOOD_FILL_MAX_CELLS
+from uav_rl.env.maps.spec import MapError, MapSpec
+from uav_rl.env.maps.tensors import RandomLayouts
 
 Point = tuple[float, float]
 Box = tuple[float, float, float, float]
@@ -25,6 +27,11 @@ Box = tuple[float, float, float, float]
 Disc = tuple[float, float, float]
 """A disc (x, y, radius), m."""
 
+BROAD_PHASE_SLACK = 1e-3
+"""How much each obstacle's bounding box grows in the broad phase of :func:`unreachable_reason`, m: far above
+float64 rounding at any allowed coordinate, so no touching pair is missed (the exact test decides the rest)."""
+_SUM_ELEMENTS = 1 << 24
+"""Elements of the [B, K, X, Y] distance sums of :func:`_free_cells` computed at once (64 MB of float32)."""
 FRAME_WIDTH = 1.0
 """Width of the four boxes that stand for the outside of the bounds in :func:`unreachable_reason`, m (any
 width > 0 gives the same answer: they only need to close a frame around the bounds)."""
@@ -75,7 +82,7 @@ def _winding_apart(discs: tuple[Disc, ...], boxes: tuple[Box, ...], start: Point
     centres = [_centre(shape) for shape in shapes]
     # edges[i]: (j, turning angle seen from start, from goal) of the path centre i -> meeting point -> j.
     edges: list[list[tuple[int, float, float]]] = [[] for _ in shapes]
-    for i, j in itertools.combinations(range(len(shapes)), 2):
+    for i, j in _touching_candidates(shapes):
         meeting = _meeting_point(shapes[i], shapes[j])
         if meeting is None:
             continue
@@ -106,6 +113,22 @@ def _winding_apart(discs: tuple[Disc, ...], boxes: tuple[Box, ...], start: Point
                 if around_start != around_goal:
                     return around_start, around_goal
     return None
+
+
+def _touching_candidates(shapes: list[Disc | Box]) -> list[tuple[int, int]]:
+    """The pairs ``(i, j)``, ``i < j`` in :func:`itertools.combinations` order, whose bounding boxes (grown by
+    :data:`BROAD_PHASE_SLACK`) overlap: a superset of the pairs that touch, found with one vectorised test per
+    shape instead of a Python call per pair."""
+    if len(shapes) < 2:
+        return []
+    extent = np.array([(s[0] - s[2], s[1] - s[2], s[0] + s[2], s[1] + s[2]) if len(s) == 3 else s for s in shapes],
+                      dtype=np.float64)
+    low, high = extent[:, :2] - BROAD_PHASE_SLACK, extent[:, 2:] + BROAD_PHASE_SLACK
+    pairs: list[tuple[int, int]] = []
+    for i in range(len(shapes) - 1):
+        overlap = ((low[i + 1:] <= high[i]) & (high[i + 1:] >= low[i])).all(-1)
+        pairs.extend((i, int(j)) for j in np.flatnonzero(overlap) + i + 1)
+    return pairs
 
 
 def _centre(shape: Disc | Box) -> Point:
@@ -161,11 +184,21 @@ def _free_cells(xs: torch.Tensor, ys: torch.Tensor, layout: RandomLayouts, clear
     circles, rectangles = layout.circles, layout.rectangles
     dx2 = (gx - circles[..., 0:1]) ** 2  # [B, C, X]
     dy2 = (gy - circles[..., 1:2]) ** 2
-    reach2 = ((circles[..., 2:3] + clearance) ** 2)[..., None]  # [B, C, 1, 1]
-    near = (dx2[..., :, None] + dy2[..., None, :] <= reach2).any(1)
+    # Padding covers nothing: a squared reach of -1, and an infinite outside distance for a padding box.
+    radius = circles[..., 2:3]
+    reach2 = torch.where(radius > 0, (radius + clearance) ** 2, -1.0)[..., None]  # [B, C, 1, 1]
+    real_box = geometry.real_rectangles(rectangles).unsqueeze(-1)  # [B, R, 1]
     ox = torch.maximum(rectangles[..., 0:1] - gx, gx - rectangles[..., 2:3]).clamp(min=0)  # [B, R, X]
+    ox = torch.where(real_box, ox, torch.inf)
     oy = torch.maximum(rectangles[..., 1:2] - gy, gy - rectangles[..., 3:4]).clamp(min=0)
-    near |= (ox[..., :, None] ** 2 + oy[..., None, :] ** 2 <= clearance**2).any(1)
+    near = torch.zeros(xs.shape[0], xs.shape[1], ys.shape[1], dtype=torch.bool, device=xs.device)
+    # The [B, K, X, Y] sums, a few obstacle slots at a time: memory stays near the [B, X, Y] grid however many
+    # slots there are (the same cells either way).
+    step = max(1, _SUM_ELEMENTS // max(near.numel(), 1))
+    for k in range(0, circles.shape[1], step):
+        near |= (dx2[:, k:k + step, :, None] + dy2[:, k:k + step, None, :] <= reach2[:, k:k + step]).any(1)
+    for k in range(0, rectangles.shape[1], step):
+        near |= (ox[:, k:k + step, :, None] ** 2 + oy[:, k:k + step, None, :] ** 2 <= clearance**2).any(1)
     inside = ((xs > x_lo) & (xs < x_hi))[:, :, None] & ((ys > y_lo) & (ys < y_hi))[:, None, :]
     return inside & ~near
 
@@ -188,9 +221,9 @@ def reachable_on_grid(
     bound_lo = torch.tensor([x_lo, y_lo], device=device)
     bound_hi = torch.tensor([x_hi, y_hi], device=device)
     start_t = torch.tensor(start, dtype=torch.float32, device=device).expand(num, 2)
-    real_circle = (layout.circles[..., 2:] > 0).expand(-1, -1, 2)
+    real_circle = geometry.real_circles(layout.circles).unsqueeze(-1).expand(-1, -1, 2)
     centre, radius = layout.circles[..., :2], layout.circles[..., 2:]
-    real_rectangle = (layout.rectangles[..., :1] < PAD_THRESHOLD).expand(-1, -1, 2)
+    real_rectangle = geometry.real_rectangles(layout.rectangles).unsqueeze(-1).expand(-1, -1, 2)
     anchor = start_t.unsqueeze(1)  # padding slots fall back to the start: no effect on the extent
     lows = torch.cat([torch.where(real_circle, centre - radius, anchor),
                       torch.where(real_rectangle, layout.rectangles[..., :2], anchor),
@@ -201,6 +234,10 @@ def reachable_on_grid(
     low = torch.maximum(lows.amin(1) - 2 * cell, bound_lo)  # [B, 2]
     high = torch.minimum(highs.amax(1) + 2 * cell, bound_hi)
     nx, ny = (int(v) for v in torch.ceil((high - low).amax(0) / cell).tolist())
+    if nx * ny > FLOOD_FILL_MAX_CELLS:
+        raise MapError(f"random.grid_cell={cell!r}: the reachability grid of a random layout would have {nx} x {ny} = "
+                       f"{nx * ny:.3g} cells, more than {FLOOD_FILL_MAX_CELLS} (env.maps.limits.FLOOD_FILL_MAX_CELLS); "
+                       "raise random.grid_cell")
     xs = low[:, :1] + cell * (torch.arange(nx, device=device) + 0.5)  # [B, nx]
     ys = low[:, 1:] + cell * (torch.arange(ny, device=device) + 0.5)  # [B, ny]
     free = _free_cells(xs, ys, layout, cell * math.sqrt(0.5), bounds)

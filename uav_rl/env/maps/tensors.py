@@ -1,4 +1,10 @@
-"""Layouts as padded tensors: one batch of circles and rectangles, padding slots that never collide."""
+"""Layouts as padded tensors: one batch of circles and rectangles, padding slots that never collide.
+
+A padding slot is a zero-size obstacle. What marks it is its shape (radius 0; x_min = x_max), which no valid
+obstacle has: :func:`uav_rl.env.geometry.real_circles` and :func:`~uav_rl.env.geometry.real_rectangles` are the
+masks every test of the env applies, so padding never meets real geometry wherever a map lies. Its coordinates
+(:data:`PAD_COORDINATE`) only keep the stored tensors (checkpoints, replays) as they were.
+"""
 
 from __future__ import annotations
 
@@ -8,11 +14,11 @@ import torch
 
 from uav_rl.env.maps.spec import MapSpec
 
-# Padding for per-env obstacle tensors: a zero-size obstacle far outside any map, so padded slots need no
-# mask in the hot path (they never collide, never intersect a ray, never count as nearest).
 PAD_COORDINATE = 1.0e6
-# A rectangle whose x_min is at or beyond this is a padding slot (real maps stay far below it).
+"""Where padding slots are parked, m (any value would do: the masks, not the place, make them absent)."""
 PAD_THRESHOLD = PAD_COORDINATE / 2
+"""Deprecated: "x_min >= this" told padding boxes apart before the masks, which is wrong for maps beyond
+5e5 m; use :func:`uav_rl.env.geometry.real_rectangles`. Kept for the callers that have not moved yet."""
 
 
 def obstacle_tensors(

@@ -3,17 +3,56 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import torch
 
 from uav_rl.env import geometry
+from uav_rl.env.maps.limits import MAX_COORDINATE, MAX_OBSTACLES, MAX_PATROLS, MAX_WAYPOINTS
 from uav_rl.env.maps.reachability import unreachable_reason
 from uav_rl.env.maps.spec import MOVING_MODES, MapError, MapSpec, MovingObstacle
 from uav_rl.env.maps.tensors import obstacle_tensors
 
 
+def check_counts(circles: int, rectangles: int, moving: int) -> None:
+    """Raise :class:`MapError` for more obstacles than :mod:`uav_rl.env.maps.limits` allows."""
+    if circles + rectangles > MAX_OBSTACLES:
+        raise MapError(f"map: {circles} circles + {rectangles} rectangles = {circles + rectangles} static obstacles: "
+                       f"at most {MAX_OBSTACLES} (env.maps.limits.MAX_OBSTACLES)")
+    if moving > MAX_PATROLS:
+        raise MapError(f"map: {moving} moving obstacles: at most {MAX_PATROLS} (env.maps.limits.MAX_PATROLS)")
+
+
+def _check_extent(spec: MapSpec) -> None:
+    """Every coordinate and size a finite number within :data:`MAX_COORDINATE` m: beyond, the env's float32
+    arithmetic would misjudge collisions (and far beyond, overflow)."""
+    entries: list[tuple[str, tuple[Any, ...]]] = [
+        ("start", spec.start), ("goal", spec.goal), ("goal_radius", (spec.goal_radius,)),
+        ("bounds", (*spec.bounds[0], *spec.bounds[1])),
+        *((f"circles[{i}]", c) for i, c in enumerate(spec.circles)),
+        *((f"rectangles[{i}]", r) for i, r in enumerate(spec.rectangles)),
+        *((f"moving[{i}].waypoints[{j}]", w) for i, m in enumerate(spec.moving) for j, w in enumerate(m.waypoints)),
+        *((f"moving[{i}].radius", (m.radius,)) for i, m in enumerate(spec.moving)),
+    ]
+    for label, values in entries:
+        for value in values:
+            number = isinstance(value, (int, float)) and not isinstance(value, bool)
+            if not number or not math.isfinite(value):
+                raise MapError(f"map.{label}={list(values)}: must hold finite numbers")
+            if abs(value) > MAX_COORDINATE:
+                raise MapError(f"map.{label}={list(values)}: coordinates and sizes must lie within "
+                               f"{MAX_COORDINATE:,.0f} m of the origin (env.maps.limits.MAX_COORDINATE: the env computes "
+                               "in float32); shift the map towards the origin")
+
+
 def validate_map(spec: MapSpec) -> None:
     """Raise :class:`MapError` for a layout that cannot be flown."""
+    check_counts(len(spec.circles), len(spec.rectangles), len(spec.moving))
+    for i, obstacle in enumerate(spec.moving):
+        if len(obstacle.waypoints) > MAX_WAYPOINTS:
+            raise MapError(f"map.moving[{i}].waypoints: {len(obstacle.waypoints)} points: at most {MAX_WAYPOINTS} "
+                           "(env.maps.limits.MAX_WAYPOINTS)")
+    _check_extent(spec)
     (x_lo, x_hi), (y_lo, y_hi) = spec.bounds
     if not (x_lo < x_hi and y_lo < y_hi):
         raise MapError(f"map.bounds={[list(b) for b in spec.bounds]}: each range must be [low, high] with low < high")
@@ -84,8 +123,7 @@ def _polyline_distance(segments: list[tuple[tuple[float, float], tuple[float, fl
 
 
 def obstacle_distance_at(spec: MapSpec, point: tuple[float, float]) -> float:
-    """Signed distance from ``point`` to the nearest obstacle surface (about 1.4e6 m, the distance to the
-    padding slots, when the map has no obstacles)."""
+    """Signed distance from ``point`` to the nearest obstacle surface (inf when the map has no obstacles)."""
     circles, rectangles = obstacle_tensors([spec])
     p = torch.tensor([[point]], dtype=torch.float32)
     return float(geometry.obstacle_distance(p[:, 0], circles, rectangles)[0])
