@@ -98,3 +98,15 @@ def test_the_short_paths_preset_is_the_measured_recipe() -> None:
     overrides = make_config("env=dense", "env.observation=sensor_geodesic", "env.reward.shaping=geodesic",
                             "env.reward.step_cost=-1", "total_frames=200000")
     assert preset == overrides
+
+
+def test_a_refused_command_leaves_no_outputs_folder(tmp_path: Path) -> None:
+    # Hydra makes outputs/DATE/TIME_app before the app runs; refused input removes all three when they are empty.
+    (tmp_path / "outputs" / "keep").mkdir(parents=True)
+    done = subprocess.run([sys.executable, "-m", "uav_rl.fly", "map=random"], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 2 and done.stderr.startswith("error: map='random'")
+    assert sorted(p.name for p in (tmp_path / "outputs").iterdir()) == ["keep"]  # another run's folder stays
+    (tmp_path / "outputs" / "keep").rmdir()
+    subprocess.run([sys.executable, "-m", "uav_rl.fly", "map=random"], cwd=tmp_path, capture_output=True, timeout=300)
+    assert not (tmp_path / "outputs").exists()

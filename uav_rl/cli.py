@@ -148,6 +148,10 @@ def _remove_empty_run_dir(run_dir: Path) -> None:
     ours = {".hydra", "train.log", "evaluate.log", "plan.log"}
     if run_dir.is_dir() and all(p.name in ours or p.name.endswith(".log") for p in run_dir.iterdir()):
         shutil.rmtree(run_dir, ignore_errors=True)
+        if run_dir.parent.parent.name == "outputs":  # Hydra's default outputs/DATE/TIME_app: the folders it made too
+            for folder in (run_dir.parent, run_dir.parent.parent):
+                with contextlib.suppress(OSError):  # only while empty: another run's outputs stay
+                    folder.rmdir()
 
 
 def run_app(cfg: DictConfig, schema: type, main: Callable[[Any, Path, Inputs], Result], *,
