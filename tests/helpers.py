@@ -48,3 +48,15 @@ def cli(module: str, *args: str, cwd: Path = ROOT) -> subprocess.CompletedProces
     return subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True, cwd=cwd,
                           timeout=300)
 
+
+TIMED = ("collect_s", "fit_s", "wall_time_s", "phase_time_s")
+"""Wall-clock entries of distil.json and summaries: never compared between runs."""
+
+
+def untimed(value: object) -> object:
+    """``value`` without its wall-clock entries (at any depth)."""
+    if isinstance(value, dict):
+        return {k: untimed(v) for k, v in value.items() if k not in TIMED}
+    if isinstance(value, list):
+        return [untimed(v) for v in value]
+    return value

@@ -11,7 +11,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from tests.helpers import TINY, cli, make_config
+from tests.helpers import TINY, cli, make_config, untimed
 from uav_rl import checkpoint as ckpt
 from uav_rl.config import ConfigError, DistilConfig
 from uav_rl.distil import RESUME_KEY, Distiller, check_distil
@@ -82,18 +82,6 @@ class StopAfter:
     def received(self) -> int | None:
         self.reads += 1
         return 15 if self.reads > self.boundaries else None
-
-
-TIMED = ("collect_s", "fit_s", "wall_time_s", "phase_time_s")
-
-
-def untimed(value: object) -> object:
-    """``value`` without its wall-clock entries (at any depth)."""
-    if isinstance(value, dict):
-        return {k: untimed(v) for k, v in value.items() if k not in TIMED}
-    if isinstance(value, list):
-        return [untimed(v) for v in value]
-    return value
 
 
 def assert_same_policy_files(one: Path, other: Path) -> None:

@@ -21,13 +21,12 @@ from pathlib import Path
 import pytest
 import torch
 
-from tests.helpers import ROOT
+from tests.helpers import ROOT, untimed
 from uav_rl import checkpoint as ckpt
 from uav_rl.distil import RESUME_KEY
 
 MEMORY_CAP = 4 * 2**30  # bytes of address space per app process
 PATIENCE_S = 300  # a safety net only: a test that has not seen what it waits for by then fails saying what
-TIMED = ("collect_s", "fit_s", "wall_time_s", "phase_time_s")
 # A distillation that would run for minutes: it is stopped long before, and resumed (and run straight) to a few.
 DISTIL = ["steps=6", "num_envs=4", "eval_episodes=4", "progress=false"]
 # Every held-out map flown twice: about a tenth of a second a map, so a signal after the first row lands mid-suite.
@@ -74,14 +73,6 @@ def the_stop_line(stderr: str, signum: int) -> str:
     notice = f"{signal.Signals(signum).name} received: finishing this "
     assert len([line for line in lines if line.startswith(notice)]) == 1, stderr[-3000:]  # (between progress bars)
     return lines[-1]
-
-
-def untimed(value: object) -> object:
-    if isinstance(value, dict):
-        return {k: untimed(v) for k, v in value.items() if k not in TIMED}
-    if isinstance(value, list):
-        return [untimed(v) for v in value]
-    return value
 
 
 def json_iterations(path: Path) -> int:
