@@ -182,14 +182,13 @@ def _fly_batch(env: UAVEnv, policy: TensorDictModuleBase, exploration: Explorati
             episode_reward += torch.where(live, nxt["reward"].squeeze(-1), 0.0)
             omega = td["action"].clamp(-env.config.omega_max, env.config.omega_max).squeeze(-1)
             abs_omega += torch.where(live, omega.abs(), 0.0)
-            if paths:
+            if paths:  # only the batch whose paths are kept stores them
                 omegas.append(omega)
+                positions.append(torch.where(live[:, None], nxt["position"], positions[-1]))
             if SHIELDED_KEY in td.keys():
                 vetoed = td[SHIELDED_KEY].squeeze(-1) & live
                 shielded = vetoed.long() if shielded is None else shielded + vetoed
             separation = torch.where(live, torch.minimum(separation, nxt["moving_separation"].squeeze(-1)), separation)
-            if paths:
-                positions.append(torch.where(live[:, None], nxt["position"], positions[-1]))
             done_now = nxt["done"].squeeze(-1) & live
             for key in keys:
                 final[key] = torch.where(done_now, nxt[key].squeeze(-1), final[key])

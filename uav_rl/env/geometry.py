@@ -34,18 +34,20 @@ def circle_signed_distance(points: torch.Tensor, circles: torch.Tensor) -> torch
     # x and y as separate [..., C] tensors: reductions over a trailing dim of 2 are slow on CPU.
     dx = points[..., 0:1] - circles[..., 0]
     dy = points[..., 1:2] - circles[..., 1]
-    return torch.where(real_circles(circles), torch.sqrt(dx * dx + dy * dy) - circles[..., 2], torch.inf)
+    # Padding as a radius of -inf (a where on the [..., C] radii, not on the distances): its distance is inf.
+    return torch.sqrt(dx * dx + dy * dy) - torch.where(real_circles(circles), circles[..., 2], -torch.inf)
 
 
 def rectangle_signed_distance(points: torch.Tensor, rectangles: torch.Tensor) -> torch.Tensor:
     """Distance from each point to each rectangle's surface, negative inside (inf for padding): ``[..., R]``."""
     x, y = points[..., 0:1], points[..., 1:2]
+    # Padding as a box at +inf on every side (a where on the boxes, not on the distances): its distance is inf.
+    rectangles = torch.where(real_rectangles(rectangles).unsqueeze(-1), rectangles, torch.inf)
     # Per axis: positive outside the slab, negative inside (distance to the nearer face).
     qx = torch.maximum(rectangles[..., 0] - x, x - rectangles[..., 2])
     qy = torch.maximum(rectangles[..., 1] - y, y - rectangles[..., 3])
     ox, oy = qx.clamp(min=0), qy.clamp(min=0)
-    distance = torch.sqrt(ox * ox + oy * oy) + torch.maximum(qx, qy).clamp(max=0)
-    return torch.where(real_rectangles(rectangles), distance, torch.inf)
+    return torch.sqrt(ox * ox + oy * oy) + torch.maximum(qx, qy).clamp(max=0)
 
 
 def obstacle_distance(points: torch.Tensor, circles: torch.Tensor, rectangles: torch.Tensor) -> torch.Tensor:

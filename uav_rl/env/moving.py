@@ -193,7 +193,7 @@ def swept_clearance(
     r3y = torch.where(second, ends[..., 1:2] - (ahead.y + rest * ahead.dy), r1y)
     distance = torch.minimum(_origin_distance(r0x, r0y, r1x, r1y), _origin_distance(r2x, r2y, r3x, r3y))
     radius = moving.radius.unsqueeze(1)
-    return torch.where(radius > 0, distance - radius, torch.inf)
+    return distance - torch.where(radius > 0, radius, -torch.inf)  # padding: inf, masked on the [N, 1, M] radii
 
 
 NEAR = 50.0
