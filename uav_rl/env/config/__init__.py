@@ -1,0 +1,114 @@
+"""Parameters of the UAV world, each with its unit and its source.
+
+Plain dataclasses (no Hydra import): the training app registers them in Hydra's ConfigStore, and
+``UAVEnv(**params)`` accepts the same fields as keywords.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from uav_rl.env.config.checks import build as _build
+from uav_rl.env.config.checks import finite as _finite
+from uav_rl.env.config.checks import integer as _integer
+from uav_rl.env.config.checks import positive as _positive
+from uav_rl.env.config.geodesic import GeodesicConfig
+from uav_rl.env.config.random_maps import MIN_PATROL, CurriculumConfig, RandomMapConfig
+from uav_rl.env.config.reward import SHAPINGS, RewardConfig
+
+INTEGRATORS = ("rk4", "exact")
+OBSERVATIONS = ("paper", "sensor", "sensor_geodesic")
+
+__all__ = ["INTEGRATORS", "MIN_PATROL", "OBSERVATIONS", "SHAPINGS", "CurriculumConfig", "EnvConfig", "GeodesicConfig",
+           "RandomMapConfig", "RewardConfig"]
+
+
+@dataclass
+class EnvConfig:
+    """Parameters of :class:`uav_rl.env.UAVEnv`; Table 1 of the paper where it gives a value."""
+
+    speed: float = 15.0
+    """Constant airspeed v_p, m/s (Table 1)."""
+    omega_max: float = 1.0
+    """Yaw-rate bound; the action is clamped to [-omega_max, omega_max], rad/s (Table 1)."""
+    dt: float = 1.0
+    """Decision interval, s (ours: the paper does not give it)."""
+    max_steps: int = 200
+    """Decisions per episode before truncation (section V.A)."""
+    integrator: str = "rk4"
+    """``rk4`` (the paper's fourth-order Runge-Kutta, section IV.A) or ``exact`` (closed-form arc)."""
+    initial_heading: float | None = None
+    """Initial yaw, rad; ``None`` draws it uniformly in [0, 2π) per episode (Table 1)."""
+    observation: str = "paper"
+    """``paper`` (s = [s_p, s_o, s_g], section IV.B), ``sensor`` (goal bearing + range finder) or
+    ``sensor_geodesic`` (sensor + the geodesic distance to the goal and its descent direction, body frame)."""
+    position_scale: float = 300.0
+    """Positions and distances are divided by this in observations, m (ours: /300 learned, /1100 not)."""
+    n_rays: int = 16
+    """Range-finder rays over 360 deg for the ``sensor`` observation (ours)."""
+    ray_range: float = 150.0
+    """Range-finder reach, m (ours)."""
+    collision_substeps: int = 4
+    """Chords per step in the swept collision/goal test; arc-vs-chord error 15 m*(1-cos(1/(2*4))) ≈ 0.12 m.
+    Moving obstacles are tested exactly within each chord; each may turn at a waypoint at most once per chord."""
+    observed_moving: int = 0
+    """Nearest moving obstacles (within ``ray_range``) appended to the ``sensor`` observations, 5 entries each:
+    body-frame offset / position_scale, body-frame relative velocity / speed, radius / position_scale; empty
+    slots are 0 (ours, after NavRL). 0 keeps the observation of static maps."""
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    random: RandomMapConfig = field(default_factory=RandomMapConfig)
+    geodesic: GeodesicConfig = field(default_factory=GeodesicConfig)
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.reward, dict):
+            self.reward = _build(RewardConfig, self.reward, "reward")
+        if isinstance(self.random, dict):
+            self.random = _build(RandomMapConfig, self.random, "random")
+        if isinstance(self.geodesic, dict):
+            self.geodesic = _build(GeodesicConfig, self.geodesic, "geodesic")
+        if isinstance(self.curriculum, dict):
+            self.curriculum = _build(CurriculumConfig, self.curriculum, "curriculum")
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` naming the first field outside its allowed range."""
+        _positive("speed", self.speed)
+        _positive("omega_max", self.omega_max)
+        _positive("dt", self.dt)
+        _positive("position_scale", self.position_scale)
+        _positive("ray_range", self.ray_range)
+        if not _integer(self.max_steps) or self.max_steps < 1:
+            raise ValueError(f"max_steps={self.max_steps!r}: must be an integer >= 1")
+        if not _integer(self.collision_substeps) or self.collision_substeps < 1:
+            raise ValueError(f"collision_substeps={self.collision_substeps!r}: must be an integer >= 1")
+        if not _integer(self.observed_moving) or self.observed_moving < 0:
+            raise ValueError(f"observed_moving={self.observed_moving!r}: must be an integer >= 0")
+        if not _integer(self.n_rays) or self.n_rays < 1:
+            raise ValueError(f"n_rays={self.n_rays!r}: must be an integer >= 1")
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(f"integrator={self.integrator!r}: must be one of {INTEGRATORS}")
+        if self.observation not in OBSERVATIONS:
+            raise ValueError(f"observation={self.observation!r}: must be one of {OBSERVATIONS}")
+        if self.initial_heading is not None and not _finite(self.initial_heading):
+            raise ValueError(f"initial_heading={self.initial_heading!r}: must be a finite float or null")
+        self.random.validate()
+        chord = self.random.moving_speed[1] * self.dt / self.collision_substeps
+        if self.random.num_moving[1] > 0 and chord > MIN_PATROL:
+            raise ValueError(f"random.moving_speed={list(self.random.moving_speed)!r}: a patrol moves {chord:g} m per "
+                             f"collision chord (dt / collision_substeps), more than the {MIN_PATROL:g} m shortest "
+                             "patrol; raise collision_substeps")
+        self.geodesic.validate()
+        self.curriculum.validate()
+        self.reward.validate()
+
+    @property
+    def needs_field(self) -> bool:
+        """Whether the geodesic field is computed for each layout."""
+        return self.observation == "sensor_geodesic" or self.reward.shaping == "geodesic"
+
+    @classmethod
+    def from_kwargs(cls, params: dict[str, Any]) -> EnvConfig:
+        """Build from keyword arguments, rejecting unknown names with the list of allowed ones."""
+        return _build(cls, params, "env")
