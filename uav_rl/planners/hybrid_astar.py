@@ -75,6 +75,8 @@ def plan(
     initial_heading: float,
     env_config: EnvConfig | None = None,
     config: PlannerConfig | None = None,
+    start: tuple[float, float] | None = None,
+    start_step: int = 0,
 ) -> PlanResult:
     """Search a flyable path from ``spec.start`` with ``initial_heading`` into the goal circle.
 
@@ -83,6 +85,9 @@ def plan(
         initial_heading: yaw at the start, rad.
         env_config: kinematics, decision interval, swept-check resolution and step limit of the env.
         config: search parameters.
+        start: plan from here instead of ``spec.start`` (a replanning pilot's current position), m.
+        start_step: decisions already flown this episode: patrols are where they are at ``start_step * dt``, and the
+            plan ends by ``env_config.max_steps`` decisions in all.
     """
     env_config = env_config or EnvConfig()
     config = config or PlannerConfig()
@@ -108,11 +113,12 @@ def plan(
         return (*key, depth) if timed else key
 
     # Node arrays: position, heading, depth (decisions), parent index, yaw rate that led here.
+    origin = spec.start if start is None else start
     nodes: list[tuple[float, float, float, int, int, float]] = [
-        (spec.start[0], spec.start[1], initial_heading % TWO_PI, 0, -1, 0.0)
+        (float(origin[0]), float(origin[1]), initial_heading % TWO_PI, start_step, -1, 0.0)
     ]
-    best_cost = {bin_of(*nodes[0][:3], 0): 0.0}
-    frontier: list[tuple[float, int, bool]] = [(heuristic(*spec.start), 0, False)]
+    best_cost = {bin_of(*nodes[0][:3], start_step): 0.0}
+    frontier: list[tuple[float, int, bool]] = [(heuristic(*origin), 0, False)]
     expansions = 0
     while frontier and expansions < config.max_expansions:
         batch: list[int] = []
@@ -141,7 +147,7 @@ def plan(
             if failed[child] or (child_depth >= env_config.max_steps and not success[child]):
                 continue
             x, y = new_position[child]
-            cost = child_depth * step_length
+            cost = (child_depth - start_step) * step_length
             nodes.append((x, y, new_heading[child], child_depth, parent_index, float(omega[child])))
             if success[child]:
                 heapq.heappush(frontier, (cost, len(nodes) - 1, True))
@@ -152,7 +158,7 @@ def plan(
                 continue
             best_cost[key] = cost
             heapq.heappush(frontier, (cost + heuristic(x, y), len(nodes) - 1, False))
-    return PlanResult(False, np.asarray([spec.start]), plan_time_s=time.perf_counter() - started,
+    return PlanResult(False, np.asarray([origin]), plan_time_s=time.perf_counter() - started,
                       expansions=expansions)
 
 
