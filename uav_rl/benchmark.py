@@ -29,14 +29,14 @@ import torch
 from omegaconf import DictConfig
 from tqdm import tqdm
 
-from uav_rl import build
 from uav_rl import checkpoint as ckpt
+from uav_rl.api import Planner
 from uav_rl.cli import FAILED_FILE, command, exit_on_failure, run_app
 from uav_rl.config import CONF_DIR, BenchmarkConfig, ConfigError, register_configs
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.maps import MapSpec, load_map
-from uav_rl.evaluation import EpisodeResults, run_episodes
-from uav_rl.flight import episode_envs, flown_policy
+from uav_rl.evaluation import EpisodeResults
+from uav_rl.flight import resolve_device
 from uav_rl.interrupt import GracefulStop, Interrupted
 from uav_rl.planners import PlanResult, plan, visibility_lower_bound
 from uav_rl.plotting import plot_suite
@@ -106,15 +106,14 @@ def fly_map(record: ckpt.PolicyCheckpoint, spec: MapSpec, cfg: BenchmarkConfig,
             device: torch.device) -> tuple[dict[str, Any], EpisodeResults]:
     """One checkpoint on one map (its config flying that map): the per-map row of benchmark.json and the
     episodes."""
-    env = build.make_env(record.config, num_envs=episode_envs(cfg.episodes), seed=cfg.seed + SEED_OFFSET,
-                         device=device)
-    results = run_episodes(env, flown_policy(record, env, cfg), episodes=cfg.episodes)
+    results, env_config = Planner(record, cfg, device=device).episodes(spec, episodes=cfg.episodes,
+                                                                       seed=cfg.seed + SEED_OFFSET)
     metrics = results.metrics()
     bound = visibility_lower_bound(spec).length
     ok = results.success.nonzero().flatten().tolist()
     ratios = []
     for i in ok[: cfg.planner_episodes]:
-        reference = planner_length(spec, float(results.initial_heading[i]), env.config)
+        reference = planner_length(spec, float(results.initial_heading[i]), env_config)
         if reference is not None:
             ratios.append(float(results.path_length[i]) / reference)
     row = {
@@ -194,7 +193,7 @@ def benchmark(cfg: BenchmarkConfig, run_dir: Path, inputs: tuple[list[Path], lis
     """
     maps, records = inputs
     torch.set_num_threads(cfg.num_threads)
-    device = build.resolve_device(cfg.device)
+    device = resolve_device(cfg.device)
     settings = run_settings(cfg, maps, records)
     continued = load_partial(run_dir, settings, maps)
     report, panels = continued or ({"suite": cfg.suite, "episodes": cfg.episodes, "seed": cfg.seed,
@@ -348,7 +347,7 @@ def markdown_report(report: dict[str, Any]) -> str:
 
 def check_benchmark(cfg: BenchmarkConfig) -> tuple[list[Path], list[ckpt.PolicyCheckpoint]]:
     """The files: every map of the suite and every checkpoint, each read once (the checkpoints returned)."""
-    build.resolve_device(cfg.device)  # cuda on a machine without one: refused before anything runs
+    resolve_device(cfg.device)  # cuda on a machine without one: refused before anything runs
     maps = suite_maps(cfg.suite)
     for path in maps:
         load_map(path)

@@ -27,7 +27,7 @@ from uav_rl.cli import first_line
 from uav_rl.collectors import WORKER_SEED_STRIDE, Collection
 from uav_rl.config import AlgoConfig, ConfigError, TrainConfig
 from uav_rl.env import UAVEnv
-from uav_rl.flight import episode_envs, flight_policy
+from uav_rl.flight import episode_envs, flight_policy, make_env, resolve_device
 from uav_rl.interrupt import RunFailed
 from uav_rl.models import build_actor, build_critic, critic_width
 from uav_rl.planners.shield import ShieldedActions
@@ -49,37 +49,6 @@ __all__ = [
     "training_parts",
     "worker_env",
 ]
-
-
-def resolve_device(name: str) -> torch.device:
-    """``auto`` -> cuda when available, else cpu.
-
-    The apps call it in their ``check``, before anything runs: a device this machine does not have is refused there.
-
-    Raises:
-        ConfigError: ``cuda`` on a machine without CUDA, or ``cuda:N`` past its last GPU.
-    """
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if name.startswith("cuda") and not torch.cuda.is_available():
-        raise ConfigError(f"device={name!r}: CUDA is not available on this machine; use device=cpu or auto")
-    device = torch.device(name)
-    if device.type == "cuda" and device.index is not None and device.index >= torch.cuda.device_count():
-        raise ConfigError(f"device={name!r}: this machine has {torch.cuda.device_count()} CUDA device(s), "
-                          f"cuda:0 to cuda:{torch.cuda.device_count() - 1}")
-    return device
-
-
-def make_env(
-    cfg: TrainConfig, *, num_envs: int, seed: int, device: torch.device, reward_terms: bool = False,
-    training: bool = False,
-) -> UAVEnv:
-    """The UAV env described by ``cfg.env`` (every EnvConfig field passes through). ``env.curriculum`` applies
-    to the ``training`` env only: every other env (evaluation, benchmark, fly) flies the full ranges."""
-    fields = cfg.env.env_fields()
-    if not training:
-        fields["curriculum"] = replace(cfg.env.curriculum, enabled=False)
-    return UAVEnv(cfg.env.map, num_envs, seed=seed, device=device, reward_terms=reward_terms, **fields)
 
 
 def make_training_env(cfg: TrainConfig, device: torch.device) -> TransformedEnv:

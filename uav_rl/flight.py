@@ -1,23 +1,29 @@
 """The flight policy: a checkpoint's actor, flown bare, inside the lookahead shield, or inside the refiner.
 
-Every app that flies a policy builds it here: the trainer's evaluations, evaluate, fly, benchmark and distil.
-:func:`load_actor` puts a checkpoint's weights into the network its config describes for an env;
-:func:`flight_policy` wraps it as asked. See docs/ARCHITECTURE.md, "Data flow".
+Every app that flies a policy builds it here: the trainer's evaluations, evaluate, fly, benchmark, distil and the
+Python API. :func:`make_env` builds the env a config describes (here rather than in :mod:`uav_rl.build`, so that a
+flight imports no trainer: collectors, losses, weight sync); :func:`load_actor` puts a checkpoint's weights into the
+network its config describes for an env; :func:`flight_policy` wraps it as asked. See docs/ARCHITECTURE.md,
+"Data flow".
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
+
+import torch
 from tensordict.nn import TensorDictModuleBase
 from torchrl.modules import ProbabilisticActor
 
 from uav_rl.checkpoint import PolicyCheckpoint
 from uav_rl.config import ConfigError, FlightAppConfig, TrainConfig
 from uav_rl.env import UAVEnv
+from uav_rl.env.maps import MapSpec
 from uav_rl.models import build_actor
 from uav_rl.planners.shield import REFINE_FIELD, Refiner, Shield
 
-__all__ = ["EPISODE_BATCH", "episode_envs", "flight_policy", "flown_policy", "load_actor", "refiner_for",
-           "resolve_shield"]
+__all__ = ["EPISODE_BATCH", "episode_envs", "flight_policy", "flown_policy", "load_actor", "make_env", "refiner_for",
+           "resolve_device", "resolve_shield"]
 
 EPISODE_BATCH = 1024
 """Episodes flown at a time: an app flying more builds its env with this many UAVs and :func:`run_episodes` flies
@@ -30,6 +36,38 @@ def episode_envs(episodes: int, batch_size: int = EPISODE_BATCH) -> int:
     """The UAVs to build the env with for ``episodes`` episodes flown ``batch_size`` at a time."""
     return max(1, min(episodes, batch_size))
 
+
+def resolve_device(name: str) -> torch.device:
+    """``auto`` -> cuda when available, else cpu.
+
+    The apps call it in their ``check``, before anything runs: a device this machine does not have is refused there.
+
+    Raises:
+        ConfigError: ``cuda`` on a machine without CUDA, or ``cuda:N`` past its last GPU.
+    """
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name.startswith("cuda") and not torch.cuda.is_available():
+        raise ConfigError(f"device={name!r}: CUDA is not available on this machine; use device=cpu or auto")
+    device = torch.device(name)
+    if device.type == "cuda" and device.index is not None and device.index >= torch.cuda.device_count():
+        raise ConfigError(f"device={name!r}: this machine has {torch.cuda.device_count()} CUDA device(s), "
+                          f"cuda:0 to cuda:{torch.cuda.device_count() - 1}")
+    return device
+
+
+def make_env(
+    cfg: TrainConfig, *, num_envs: int, seed: int, device: torch.device, reward_terms: bool = False,
+    training: bool = False, map: MapSpec | None = None,
+) -> UAVEnv:
+    """The UAV env described by ``cfg.env`` (every EnvConfig field passes through). ``env.curriculum`` applies
+    to the ``training`` env only: every other env (evaluation, benchmark, fly) flies the full ranges. ``map``: a
+    layout already read (the Python API's dict or MapSpec) instead of ``cfg.env.map``."""
+    fields = cfg.env.env_fields()
+    if not training:
+        fields["curriculum"] = replace(cfg.env.curriculum, enabled=False)
+    return UAVEnv(cfg.env.map if map is None else map, num_envs, seed=seed, device=device,
+                  reward_terms=reward_terms, **fields)
 
 
 def load_actor(record: PolicyCheckpoint, env: UAVEnv) -> ProbabilisticActor:

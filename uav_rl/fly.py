@@ -16,62 +16,57 @@ import hydra
 import torch
 from omegaconf import DictConfig
 
-from uav_rl import build
 from uav_rl import checkpoint as ckpt
+from uav_rl.api import Planner, outcome
 from uav_rl.cli import command, exit_on_failure, run_app
 from uav_rl.config import CONF_DIR, FlyConfig, register_configs
 from uav_rl.env.maps import MapSpec, load_map
-from uav_rl.evaluation import run_episodes
-from uav_rl.flight import flown_policy
+from uav_rl.flight import resolve_device
 from uav_rl.planners import visibility_lower_bound
 from uav_rl.plotting import plot_map
 
 register_configs()
 
-
-def outcome(success: bool, collision: bool, out_of_bounds: bool) -> str:
-    return "success" if success else "collision" if collision else "out_of_bounds" if out_of_bounds else "timeout"
+__all__ = ["check_fly", "fly", "main", "outcome"]
 
 
-def fly(cfg: FlyConfig, run_dir: Path, inputs: tuple[ckpt.PolicyCheckpoint, MapSpec]) -> dict[str, Any]:
-    """One flight of the record's policy on the map; writes path.json and path.png."""
-    record, spec = inputs
+def fly(cfg: FlyConfig, run_dir: Path, inputs: tuple[Planner, MapSpec]) -> dict[str, Any]:
+    """One flight of the planner's policy on the map (:meth:`Planner.plan`); writes path.json and path.png."""
+    planner, spec = inputs
     torch.set_num_threads(cfg.num_threads)
-    record = record.with_changes({"env.map": cfg.map, "env.initial_heading": cfg.heading})
-    env = build.make_env(record.config, num_envs=1, seed=cfg.seed, device=build.resolve_device(cfg.device))
-    results = run_episodes(env, flown_policy(record, env, cfg))
-    result = outcome(bool(results.success[0]), bool(results.collision[0]), bool(results.out_of_bounds[0]))
+    flight = planner.plan(spec, heading=cfg.heading, seed=cfg.seed)
     bound = visibility_lower_bound(spec).length
     report = {
         "map": cfg.map,
-        "checkpoint": str(record.source),
-        "initial_heading": float(results.initial_heading[0]),
-        "success": result == "success",
-        "outcome": result,
-        "path_length": float(results.path_length[0]),
-        "steps": int(results.steps[0]),
+        "checkpoint": str(planner.record.source),
+        "initial_heading": flight.initial_heading,
+        "success": flight.success,
+        "outcome": flight.outcome,
+        "path_length": flight.length,
+        "steps": flight.steps,
         "lower_bound": round(bound, 2) if math.isfinite(bound) else None,
-        "path": results.trajectories[0].tolist(),
-        "yaw_rates": results.yaw_rates[0].tolist(),
-        **({"shielded": int(results.shielded[0])} if results.shielded is not None else {}),
+        "path": flight.positions.tolist(),
+        "yaw_rates": flight.yaw_rates.tolist(),
+        **({"shielded": flight.shielded} if flight.shielded is not None else {}),
     }
     ckpt.write_json(run_dir / "path.json", report)
-    plot_map(spec, trajectories=[results.trajectories[0]], successes=[report["success"]], path=run_dir / "path.png",
-             title=f"{spec.name}: {result}, {report['path_length']:.1f} m")
-    ratio = f" = {report['path_length'] / bound:.3f} x the lower bound {bound:.1f} m" if math.isfinite(bound) else ""
+    plot_map(spec, trajectories=[torch.from_numpy(flight.positions)], successes=[flight.success],
+             path=run_dir / "path.png", title=f"{spec.name}: {flight.outcome}, {flight.length:.1f} m")
+    ratio = f" = {flight.length / bound:.3f} x the lower bound {bound:.1f} m" if math.isfinite(bound) else ""
     by = "the refiner" if cfg.refine else "the shield"
-    vetoed = f" ({report['shielded']} of them changed by {by})" if "shielded" in report else ""
-    print(f"{result}: {report['path_length']:.1f} m in {report['steps']} steps{vetoed}{ratio} -> {run_dir} "
+    vetoed = f" ({flight.shielded} of them changed by {by})" if flight.shielded is not None else ""
+    print(f"{flight.outcome}: {flight.length:.1f} m in {flight.steps} steps{vetoed}{ratio} -> {run_dir} "
           "(path.json, path.png)")
     return report
 
 
-def check_fly(cfg: FlyConfig) -> tuple[ckpt.PolicyCheckpoint, MapSpec]:
+def check_fly(cfg: FlyConfig) -> tuple[Planner, MapSpec]:
     """The files: the map (a fixed layout) and the checkpoint, each read once and returned; the device."""
-    build.resolve_device(cfg.device)
+    resolve_device(cfg.device)
     spec = load_map(cfg.map)
     assert isinstance(spec, MapSpec)  # FlyConfig refuses map=random
-    return ckpt.load_policy(cfg.checkpoint), spec
+    return Planner.load(cfg.checkpoint, shield=cfg.shield, refine=cfg.refine, refine_slack=cfg.refine_slack,
+                        device=cfg.device, seed=cfg.seed), spec
 
 
 @command

@@ -1,0 +1,264 @@
+"""The planner as a library: :class:`Planner` loads a policy once, then plans whole paths or decides one yaw rate.
+
+``Planner.load(name | run dir | checkpoint file)`` reads the policy record (:mod:`uav_rl.checkpoint`) and how to
+fly it (bare, inside the lookahead shield, inside the refiner: :mod:`uav_rl.flight`). :meth:`Planner.plan` flies one
+episode on a map and returns the :class:`FlightPath` that ``python -m uav_rl.fly`` writes as ``path.json``;
+:meth:`Planner.decide` gives the yaw rate for one pose in a world, shield included, for a control loop at the
+decision rate. Both fly the env's own transition and observation, so a loop of ``decide`` over a planned path's
+poses gives the path's yaw rates bit for bit.
+
+Bad input raises the one-line exceptions the apps print: :class:`~uav_rl.checkpoint.CheckpointError` (an unknown
+policy name, an unreadable file), :class:`~uav_rl.env.maps.MapError` (a map that fails validation),
+:class:`~uav_rl.config.ConfigError` (a flight option out of range, an observation that does not fit the actor) and
+:class:`PoseError` (a pose outside the map's bounds). See docs/guide/api.md.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from uav_rl.checkpoint import PolicyCheckpoint, load_policy
+from uav_rl.config import ConfigError, FlightAppConfig
+from uav_rl.env import UAVEnv
+from uav_rl.env.dynamics import integrate, wrap_heading
+from uav_rl.env.maps import MapError, MapSpec, load_map
+from uav_rl.env.step import StepParams, UAVState, World, advance_world, observe
+from uav_rl.env.config import EnvConfig
+from uav_rl.evaluation import EpisodeResults, run_episodes
+from uav_rl.flight import episode_envs, flown_policy, make_env, resolve_device
+
+__all__ = ["DEFAULT", "FlightPath", "MapSource", "Planner", "Pose", "PoseError", "outcome"]
+
+DEFAULT = "default"
+"""The name :meth:`Planner.load` reads as the shipped default policy (``uav_rl.checkpoint.PRETRAINED``)."""
+
+MapSource = str | Path | dict[str, Any] | MapSpec
+"""A map as the API takes it: a YAML file, a built-in name, a dict in the map format, or a :class:`MapSpec`."""
+
+
+class PoseError(ValueError):
+    """A pose the planner cannot decide for: not finite, or outside the map's bounds (one line naming it)."""
+
+
+class Pose(NamedTuple):
+    """Where the UAV is: position in m, heading in rad (any value; taken modulo 2π)."""
+
+    x: float
+    y: float
+    heading: float
+
+
+def outcome(success: bool, collision: bool, out_of_bounds: bool) -> str:
+    """How an episode ended: ``success``, ``collision``, ``out_of_bounds`` or ``timeout``."""
+    return "success" if success else "collision" if collision else "out_of_bounds" if out_of_bounds else "timeout"
+
+
+@dataclass(frozen=True)
+class FlightPath:
+    """One flight of the policy on a map: what ``fly`` computes and writes as ``path.json``.
+
+    ``positions [T + 1, 2]`` (m) and ``headings [T + 1]`` (rad in [0, 2π)) from the start to where the episode
+    ended; ``yaw_rates [T]`` (rad/s, as flown: clamped to ``[-omega_max, omega_max]``, the shield's where it
+    replaced the policy's); ``length``: metres flown (speed x time); ``outcome``: :func:`outcome`'s word;
+    ``shielded``: decisions the shield or the refiner changed (None when flown bare).
+    """
+
+    map: MapSpec
+    positions: np.ndarray
+    headings: np.ndarray
+    yaw_rates: np.ndarray
+    length: float
+    outcome: str
+    steps: int
+    initial_heading: float
+    shielded: int | None
+
+    @property
+    def success(self) -> bool:
+        return self.outcome == "success"
+
+
+@dataclass
+class _Flight:
+    """What :meth:`Planner.decide` keeps for the world it flies: the env, its policy and a tensordict to fill."""
+
+    spec: MapSpec
+    env: UAVEnv
+    policy: TensorDictModuleBase
+    params: StepParams
+    template: TensorDictBase
+
+
+class Planner:
+    """A trained policy and how to fly it; build it with :meth:`load`.
+
+    Args:
+        record: the policy record (:func:`uav_rl.checkpoint.load_policy`).
+        flight: how to fly it (``shield``, ``refine``, ``refine_slack``, ``seed``, ``device``), validated.
+        device: the device already resolved from ``flight.device`` (default: resolved here).
+    """
+
+    def __init__(self, record: PolicyCheckpoint, flight: FlightAppConfig, *, device: torch.device | None = None) -> None:
+        self.record, self.flight = record, flight
+        self.device = resolve_device(flight.device) if device is None else device
+        self._decider: _Flight | None = None
+
+    @classmethod
+    def load(cls, source: str | Path | None = DEFAULT, *, shield: bool | None = None, refine: bool = False,
+             refine_slack: float = 3.0, device: str = "cpu", seed: int = 0) -> Planner:
+        """The policy of ``source`` ("default" or None: the shipped default; a shipped name such as
+        ``generalist_charge``; a run dir; a checkpoint file), flown as asked (``shield=None``: as it was trained).
+
+        Raises:
+            CheckpointError: the name, dir or file holds no policy we can read (the message lists the shipped names).
+            ConfigError: a flight option out of range (``refine=True`` with ``shield=False``, a device not here).
+        """
+        flight = FlightAppConfig(checkpoint=source, seed=seed, device=device, shield=shield, refine=refine,
+                                 refine_slack=refine_slack)
+        resolve_device(device)
+        return cls(load_policy(None if source in (None, DEFAULT) else source), flight)
+
+    @property
+    def name(self) -> str:
+        """How the policy was named (a shipped name stays a name), else its file."""
+        return self.record.name or str(self.record.source)
+
+    def plan(self, map: MapSource, *, heading: float | None, start: tuple[float, float] | None = None,
+             seed: int | None = None) -> FlightPath:
+        """One deterministic episode on ``map`` from ``start`` (default: the map's) at ``heading`` rad (None: drawn
+        from ``seed``, default the planner's), as ``python -m uav_rl.fly`` flies it.
+
+        Raises:
+            MapError: the map (or the map with this start) fails validation; ``map='random'`` is not one layout.
+            ConfigError: ``heading`` is not finite; the map's observation does not fit the actor.
+        """
+        spec = _layout(map, start)
+        if heading is not None and not math.isfinite(heading):
+            raise ConfigError(f"heading={heading!r}: must be a finite number of radians (or None)")
+        changes: dict[str, Any] = {"env.initial_heading": heading}
+        if isinstance(map, (str, Path)):
+            changes["env.map"] = str(map)  # the config names the map flown (the record's error messages read it)
+        record = self.record.with_changes(changes)
+        env = make_env(record.config, num_envs=1, seed=self.flight.seed if seed is None else seed,
+                       device=self.device, map=spec)
+        results = run_episodes(env, flown_policy(record, env, self.flight))
+        yaw_rates = results.yaw_rates[0]
+        return FlightPath(
+            map=spec,
+            positions=results.trajectories[0].cpu().numpy(),
+            headings=_headings(results.initial_heading[:1], yaw_rates, env),
+            yaw_rates=yaw_rates.cpu().numpy(),
+            length=float(results.path_length[0]),
+            outcome=outcome(bool(results.success[0]), bool(results.collision[0]), bool(results.out_of_bounds[0])),
+            steps=int(results.steps[0]),
+            initial_heading=float(results.initial_heading[0]),
+            shielded=int(results.shielded[0]) if results.shielded is not None else None,
+        )
+
+    def episodes(self, map: MapSource, *, episodes: int, seed: int | None = None,
+                 ) -> tuple[EpisodeResults, EnvConfig]:
+        """``episodes`` deterministic episodes on ``map`` from initial headings drawn from ``seed`` (default: the
+        planner's), flown ``flight.EPISODE_BATCH`` at a time, as ``python -m uav_rl.benchmark`` flies a map; and
+        the env settings they were flown with (what a reference planner needs to fly the same UAV).
+
+        Raises:
+            MapError: the map fails validation.
+        """
+        spec = _layout(map, None)
+        record = self.record.with_changes({"env.map": str(map)}) if isinstance(map, (str, Path)) else self.record
+        env = make_env(record.config, num_envs=episode_envs(episodes), seed=self.flight.seed if seed is None else seed,
+                       device=self.device, map=spec)
+        return run_episodes(env, flown_policy(record, env, self.flight), episodes=episodes), env.config
+
+    @torch.no_grad()
+    def decide(self, pose: Pose | tuple[float, float, float], world: MapSource, *, t: float = 0.0) -> float:
+        """The yaw rate (rad/s) to fly for ``pose`` (x m, y m, heading rad) in ``world``, ``t`` s into the flight
+        (patrols move with it; the env's clock counts decisions, so ``t`` is taken to the nearest one), shield or
+        refiner included. The world's env and field are built on the first call and kept while the same world is
+        passed (pass the :class:`MapSpec`, or the same file, in a loop).
+
+        Raises:
+            MapError: ``world`` fails validation.
+            PoseError: the pose is not finite or lies outside the world's bounds; ``t`` is negative or not finite.
+        """
+        flight = self._flight(world)
+        x, y, heading = (float(v) for v in pose)
+        (x_lo, x_hi), (y_lo, y_hi) = flight.spec.bounds
+        if not all(math.isfinite(v) for v in (x, y, heading)):
+            raise PoseError(f"pose=({x!r}, {y!r}, {heading!r}): must be finite (x m, y m, heading rad)")
+        if not (x_lo < x < x_hi and y_lo < y < y_hi):
+            raise PoseError(f"pose=({x!r}, {y!r}): must lie inside the map's bounds "
+                            f"[[{x_lo:g}, {x_hi:g}], [{y_lo:g}, {y_hi:g}]]")
+        if not (math.isfinite(t) and t >= 0):
+            raise PoseError(f"t={t!r}: must be a finite number of seconds >= 0")
+        env, device = flight.env, self.device
+        td = flight.template.clone()
+        position = torch.tensor([[x, y]], device=device)
+        # As the env keeps it: wrapped in float64 first (precise for large angles), then again in float32.
+        angle = wrap_heading(torch.tensor([[math.remainder(heading, 2 * math.pi) % (2 * math.pi)]], device=device))
+        step_count = torch.full((1, 1), round(t / env.config.dt), dtype=torch.int64, device=device)
+        world_now = World.from_tensordict(td.get("world"))
+        uav = UAVState(position, angle, step_count)
+        td.update({"position": position, "heading": angle, "step_count": step_count,
+                   "observation": observe(uav, world_now, advance_world(world_now, step_count.to(position.dtype)
+                                                                        * env.config.dt), flight.params)})
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            action = flight.policy(td).get("action")
+        return float(action.clamp(-env.config.omega_max, env.config.omega_max))
+
+    def _flight(self, world: MapSource) -> _Flight:
+        """The env and policy for ``world``, built once per world (the last one is kept)."""
+        if isinstance(world, MapSpec) and self._decider is not None and self._decider.spec == world:
+            return self._decider
+        spec = _layout(world, None)
+        if self._decider is None or self._decider.spec != spec:
+            record = self.record.with_changes({"env.initial_heading": 0.0})
+            env = make_env(record.config, num_envs=1, seed=self.flight.seed, device=self.device, map=spec)
+            params = StepParams.of(env.config, env.device, env.layout_source.field)
+            self._decider = _Flight(spec, env, flown_policy(record, env, self.flight), params, env.reset())
+        return self._decider
+
+
+def _layout(map: MapSource, start: tuple[float, float] | None) -> MapSpec:
+    """``map`` read and validated as one layout, its start replaced by ``start`` (validated again).
+
+    Raises:
+        MapError: it fails validation, or it is ``random`` (a generator, not a layout).
+    """
+    spec = load_map(map)
+    if not isinstance(spec, MapSpec):
+        raise MapError(f"map={map!r}: the planner needs one layout (a YAML file, a dict, a MapSpec or a built-in "
+                       "name), not the random generator")
+    if start is None:
+        return spec
+    try:
+        x, y = (float(v) for v in start)
+    except (TypeError, ValueError):
+        raise MapError(f"start={start!r}: must be [x, y] in metres") from None
+    if (x, y) == tuple(spec.start):
+        return spec
+    moved = load_map(replace(spec, start=(x, y)))  # validated again: the start must be free and reach the goal
+    assert isinstance(moved, MapSpec)
+    return moved
+
+
+def _headings(initial: torch.Tensor, yaw_rates: torch.Tensor, env: UAVEnv) -> np.ndarray:
+    """The headings along a flight, ``[T + 1]``: the start's, then each decision's through the env's own integrator
+    (the heading does not depend on the position, so these are the env's headings bit for bit)."""
+    config = env.config
+    heading = initial.reshape(1, 1)
+    headings = [heading]
+    origin = torch.zeros(1, 2, device=heading.device)
+    for omega in yaw_rates.reshape(-1, 1, 1):
+        _, heading = integrate(origin, heading, omega, speed=config.speed, dt=config.dt, integrator=config.integrator)
+        headings.append(heading)
+    return torch.cat(headings).reshape(-1).cpu().numpy()
