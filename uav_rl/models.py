@@ -144,4 +144,12 @@ def policy_scale(actor: ProbabilisticActor) -> StateIndependentScale:
     return next(m for m in actor.modules() if isinstance(m, StateIndependentScale))
 
 
-__all__ = ["BoundedTanhNormal", "StateIndependentScale", "build_actor", "build_critic", "critic_width", "policy_scale"]
+def policy_mean(actor: ProbabilisticActor) -> nn.Module:
+    """The network inside an actor built by :func:`build_actor` that maps an observation to ``loc`` (the
+    distribution's location before the tanh): the ``nn.Sequential(loc_net, scale)`` the actor's module wraps."""
+    sequential = next(m for m in actor.modules() if isinstance(m, nn.Sequential)
+                      and any(isinstance(part, StateIndependentScale) for part in m))
+    return sequential[0]
+
+
+__all__ = ["BoundedTanhNormal", "StateIndependentScale", "build_actor", "build_critic", "critic_width", "policy_mean", "policy_scale"]

@@ -16,6 +16,7 @@ from uav_rl.config.apps import (
     BenchmarkConfig,
     DistilConfig,
     EvaluateConfig,
+    ExportConfig,
     FlightAppConfig,
     FlyConfig,
     PlanConfig,
@@ -59,6 +60,7 @@ __all__ = [
     "DistilConfig",
     "EvalConfig",
     "EvaluateConfig",
+    "ExportConfig",
     "FDConfig",
     "FlightAppConfig",
     "FlyConfig",
@@ -85,6 +87,7 @@ def register_configs() -> None:
     store.store(name="base_benchmark", node=BenchmarkConfig)
     store.store(name="base_fly", node=FlyConfig)
     store.store(name="base_distil", node=DistilConfig)
+    store.store(name="base_export", node=ExportConfig)
     store.store(group="env", name="base_env", node=TrainEnvConfig)
     store.store(group="algo", name="base_algo", node=AlgoConfig)
     store.store(group="logger", name="base_logger", node=LoggerConfig)

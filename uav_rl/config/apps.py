@@ -184,6 +184,26 @@ class DistilConfig(PolicyAppConfig):
         check_slack(self.refine_slack)
 
 
+EXPORT_FORMATS = ("onnx", "pt2")
+
+
+@dataclass
+class ExportConfig(PolicyAppConfig):
+    """Top level of ``python -m uav_rl.export``: a policy's deterministic yaw rate as a file that runs without this
+    repository (``policy.onnx`` or ``policy.pt2``), its observation layout (``policy.json``) and the numpy
+    reference of the observation (``observation.py``)."""
+
+    format: str = "onnx"
+    """``onnx`` (ONNX Runtime, the deployment stacks' runtime) or ``pt2`` (``torch.export``, for PyTorch runtimes)."""
+    out: str = ""
+    """The directory the files are written into (made if missing; files of the same names are replaced)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check(self.format in EXPORT_FORMATS, "format", self.format, f"one of {list(EXPORT_FORMATS)}")
+        check(bool(str(self.out).strip()), "out", self.out, "a directory to write the export into")
+
+
 @dataclass
 class PlanConfig:
     """Top level of ``python -m uav_rl.plan``: the env (map, kinematics, initial_heading) and the search."""

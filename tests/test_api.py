@@ -1,0 +1,97 @@
+"""The Python API (uav_rl.api.Planner): the same path as ``fly``, ``decide`` in a loop reproduces ``plan``, and bad
+input raises the one-line errors the apps print."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import uav_rl
+from tests.helpers import ROOT, cli
+from uav_rl.api import FlightPath, Planner, PoseError
+from uav_rl.checkpoint import CheckpointError
+from uav_rl.config import ConfigError
+from uav_rl.env.maps import MapError, load_map
+
+HELDOUT = ROOT / "uav_rl" / "benchmarks" / "heldout"
+
+
+@pytest.fixture(scope="module")
+def planner() -> Planner:
+    return Planner.load()  # the shipped default, inside the shield as it was trained
+
+
+def test_plan_flies_the_path_fly_writes(planner: Planner, tmp_path: Path) -> None:
+    map_file = HELDOUT / "07_medium.yaml"
+    done = cli("uav_rl.fly", f"map={map_file}", "heading=0.5", f"hydra.run.dir={tmp_path}")
+    assert done.returncode == 0, done.stderr
+    written = json.loads((tmp_path / "path.json").read_text())
+    flight = planner.plan(map_file, heading=0.5)
+    assert flight.positions.tolist() == written["path"]
+    assert flight.yaw_rates.tolist() == written["yaw_rates"]
+    assert (flight.outcome, flight.length, flight.steps, flight.shielded) == (
+        written["outcome"], written["path_length"], written["steps"], written["shielded"])
+
+
+def test_decide_in_a_loop_reproduces_plan(planner: Planner) -> None:
+    spec = load_map(HELDOUT / "18_trap.yaml")
+    flight = planner.plan(spec, heading=2.0)
+    assert flight.steps == len(flight.yaw_rates) >= 10
+    decided = [planner.decide((*flight.positions[k], flight.headings[k]), spec, t=k * 1.0) for k in range(flight.steps)]
+    assert decided == flight.yaw_rates.tolist()  # bit for bit, the shield's decisions included
+
+
+def test_a_flight_path_holds_the_flown_kinematics(planner: Planner) -> None:
+    flight = planner.plan("simple", heading=0.0, start=(10.0, -5.0))
+    assert isinstance(flight, FlightPath) and flight.success
+    assert flight.positions[0].tolist() == [10.0, -5.0] and flight.headings[0] == 0.0
+    # Constant yaw rate over a decision of dt = 1 s: the heading advances by the yaw rate (eq. (15), psi' = omega).
+    expected = np.mod(flight.headings[:-1] + flight.yaw_rates, 2 * math.pi)
+    np.testing.assert_allclose(flight.headings[1:], expected, atol=1e-5)
+    # 15 m/s for 1 s per decision: each chord is at most 15 m, and the length is speed x time flown.
+    chords = np.linalg.norm(np.diff(flight.positions, axis=0), axis=-1)
+    assert chords.max() <= 15.0 + 1e-4 and flight.length == 15.0 * flight.steps
+
+
+def test_unknown_policy_is_the_line_the_cli_prints(tmp_path: Path) -> None:
+    with pytest.raises(CheckpointError) as raised:
+        Planner.load("no_such_policy")
+    done = cli("uav_rl.fly", "map=simple", "checkpoint=no_such_policy", f"hydra.run.dir={tmp_path}")
+    assert done.returncode == 2
+    assert done.stderr.strip() == f"error: {raised.value}"
+    assert "\n" not in str(raised.value) and "generalist_charge" in str(raised.value)
+
+
+def test_a_map_that_fails_validation_is_one_line(planner: Planner) -> None:
+    bad = {"start": [0, 0], "goal": [250, 250], "circles": [[250, 250, 30]]}
+    with pytest.raises(MapError, match=r"^map\.goal=.*inside") as raised:
+        planner.plan(bad, heading=0.0)
+    assert "\n" not in str(raised.value)
+    with pytest.raises(MapError, match="start"):
+        planner.plan("simple", heading=0.0, start=(1e9, 0.0))
+
+
+def test_a_pose_outside_the_bounds_is_refused(planner: Planner) -> None:
+    with pytest.raises(PoseError, match=r"^pose=\(900\.0, 0\.0\): must lie inside the map's bounds "
+                                        r"\[\[-300, 800\], \[-300, 800\]\]$"):
+        planner.decide((900.0, 0.0, 0.0), "simple")
+    with pytest.raises(PoseError, match="must be finite"):
+        planner.decide((0.0, math.nan, 0.0), "simple")
+
+
+def test_flight_options_are_checked() -> None:
+    with pytest.raises(ConfigError, match=r"^shield=False: must be true or null with refine=true"):
+        Planner.load(refine=True, shield=False)
+
+
+def test_import_uav_rl_stays_light() -> None:
+    code = "import sys, uav_rl; print('torch' in sys.modules); uav_rl.Planner; print('torch' in sys.modules)"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert done.stdout.split() == ["False", "True"]  # Planner is imported when first named
+    assert uav_rl.Planner is Planner

@@ -1,0 +1,333 @@
+"""The policy's observation for one UAV in pure numpy: what an exported policy (``policy.onnx``) takes as input.
+
+A reference for a vehicle: from its pose, its map and (optionally) its own range-finder scan, :func:`observe` builds
+the ``sensor`` / ``sensor_geodesic`` observation vector of the env (``uav_rl/env/step.py: observe``) in the order
+and with the scaling ``policy.json`` lists. The geodesic cue needs the map's distance-to-goal field: computed here by
+:func:`geodesic_field` with scikit-fmm, as the env marches it (``uav_rl/env/fields.py``), once per map.
+
+Standalone on purpose: it imports numpy and scikit-fmm only (no torch, no uav_rl), so ``python -m uav_rl.export``
+copies this file beside the model and a deployment takes the three files. The arithmetic follows the env's float32
+operations in the same order, so the vector matches the env's within 1e-5 (tests/test_export.py checks it on
+1,000 recorded decisions per shipped policy).
+
+Limits (refused with one line): the ``paper`` observation and ``observed_moving`` > 0 (the shipped policies use
+neither); a map whose field would exceed ``geodesic.max_cells`` cells (the env then marches a window around the
+obstacles). Patrols (``moving``) are not ray-cast: pass the vehicle's ``scan``, or add their circles where they
+are now to the world's ``circles``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import skfmm
+
+__all__ = ["Field", "Settings", "World", "geodesic_field", "observe"]
+
+F32 = np.float32
+TWO_PI = 2 * math.pi
+PARALLEL_EPS = 1e-12  # geometry._PARALLEL_EPS: a ray parallel to a slab or a bound
+DISTANCE_FLOOR = 1e-6  # step.observe: the goal distance the bearing divides by, m
+DESCENT_FLOOR = 1e-6  # fields.descent_of: a gradient below this has no direction
+SLOPE_CLIP = (-1.0, 3.0)  # step._geodesic_cue: the patch slopes' range
+FOLDED = 2  # the field's 4 x 4 search for a point whose 4 corners are all inside obstacles: -1 .. +2
+
+
+@dataclass(frozen=True)
+class Settings:
+    """The env settings the observation depends on: ``policy.json``'s ``env`` entry (units as there)."""
+
+    observation: str
+    position_scale: float
+    n_rays: int
+    ray_range: float
+    observed_moving: int
+    geodesic: dict[str, float]
+
+    @classmethod
+    def load(cls, path: str | Path) -> Settings:
+        """The settings of an exported policy's ``policy.json``.
+
+        Raises:
+            ValueError: an observation this reference cannot build (one line naming it).
+        """
+        return cls.from_dict(json.loads(Path(path).read_text())["env"])
+
+    @classmethod
+    def from_dict(cls, env: dict[str, Any]) -> Settings:
+        settings = cls(str(env["observation"]), float(env["position_scale"]), int(env["n_rays"]),
+                       float(env["ray_range"]), int(env.get("observed_moving", 0)), dict(env.get("geodesic", {})))
+        if settings.observation not in ("sensor", "sensor_geodesic"):
+            raise ValueError(f"observation={settings.observation!r}: the numpy reference builds 'sensor' and "
+                             "'sensor_geodesic' only")
+        if settings.observed_moving:
+            raise ValueError(f"observed_moving={settings.observed_moving}: the numpy reference does not observe "
+                             "patrols (0 only)")
+        return settings
+
+    @property
+    def patch(self) -> np.ndarray:
+        """The geodesic patch's points but the centre, (forward, left) m: ``[P, 2]`` (``[0, 2]`` without a patch)."""
+        k = int(self.geodesic.get("patch", 0))
+        if not k:
+            return np.zeros((0, 2), F32)
+        steps = np.arange(-(k // 2), k // 2 + 1, dtype=F32) * F32(self.geodesic["patch_spacing"])
+        grid = np.stack(np.meshgrid(steps, steps, indexing="ij"), axis=-1).reshape(-1, 2)
+        return grid[np.linalg.norm(grid, axis=-1) > 0]
+
+    def entries(self) -> list[dict[str, Any]]:
+        """The observation vector's layout, in order: each entry's name, unit, the divisor it is scaled by (or
+        the range it is clipped to) and what it is (``policy.json``'s ``observation``)."""
+        scale, reach = self.position_scale, self.ray_range
+        entries: list[dict[str, Any]] = [
+            {"name": "goal_distance", "unit": "m", "divided_by": scale, "what": "straight distance to the goal centre"},
+            {"name": "goal_forward", "unit": "1", "divided_by": 1.0,
+             "what": "goal direction in the body frame, along the heading (unit vector component)"},
+            {"name": "goal_left", "unit": "1", "divided_by": 1.0,
+             "what": "goal direction in the body frame, to the left of the heading"},
+            {"name": "heading_cos", "unit": "1", "divided_by": 1.0, "what": "cos(heading), heading from +x, ccw"},
+            {"name": "heading_sin", "unit": "1", "divided_by": 1.0, "what": "sin(heading)"},
+        ]
+        for i in range(self.n_rays):
+            entries.append({"name": f"ray_{i:02d}", "unit": "m", "divided_by": reach,
+                            "what": f"range to the first obstacle or bound along heading + {i} x 2pi/{self.n_rays} "
+                                    f"rad (ccw), capped at {reach:g} m; 0 from inside an obstacle"})
+        if self.observation == "sensor_geodesic":
+            entries += [
+                {"name": "geodesic_distance", "unit": "m", "divided_by": scale,
+                 "what": f"geodesic distance to the goal around the obstacles (the field, capped at "
+                         f"{self.geodesic['cap']:g} m)"},
+                {"name": "descent_forward", "unit": "1", "divided_by": 1.0,
+                 "what": "steepest-descent direction of the field, body frame, along the heading"},
+                {"name": "descent_left", "unit": "1", "divided_by": 1.0, "what": "the same, to the left"},
+            ]
+            for ahead, aside in self.patch.tolist():
+                entries.append({"name": f"slope_{ahead:+g}_{aside:+g}", "unit": "m/m", "clipped_to": list(SLOPE_CLIP),
+                                "what": f"(field at {ahead:g} m ahead, {aside:g} m left - field here) / "
+                                        f"{math.hypot(ahead, aside):.6g} m"})
+        return [{"index": i, **entry} for i, entry in enumerate(entries)]
+
+    @property
+    def size(self) -> int:
+        """Entries of the observation vector."""
+        geodesic = 3 + len(self.patch) if self.observation == "sensor_geodesic" else 0
+        return 5 + self.n_rays + geodesic
+
+
+@dataclass(frozen=True)
+class World:
+    """One map's static world as float32 arrays (the map format of docs/ARCHITECTURE.md; units m)."""
+
+    circles: np.ndarray  # [C, 3]: x, y, r
+    rectangles: np.ndarray  # [R, 4]: x_min, y_min, x_max, y_max
+    bounds: np.ndarray  # [4]: x_lo, y_lo, x_hi, y_hi
+    goal: np.ndarray  # [2]
+    goal_radius: float
+
+    @classmethod
+    def from_map(cls, data: dict[str, Any]) -> World:
+        """The world of a map dict (``yaml.safe_load`` of a map file); absent keys take the format's defaults."""
+        (x_lo, x_hi), (y_lo, y_hi) = data.get("bounds", [[-300.0, 800.0], [-300.0, 800.0]])
+        return cls(np.asarray(data.get("circles", []), F32).reshape(-1, 3),
+                   np.asarray(data.get("rectangles", []), F32).reshape(-1, 4),
+                   np.asarray([x_lo, y_lo, x_hi, y_hi], F32), np.asarray(data.get("goal", [250.0, 250.0]), F32),
+                   float(data.get("goal_radius", 12.0)))
+
+
+@dataclass(frozen=True)
+class Field:
+    """Geodesic distance to the goal surface, ``distance[i, j]`` at ``origin + (i + ½, j + ½) · resolution`` (m;
+    inf inside obstacles and where the front cannot reach)."""
+
+    distance: np.ndarray  # [NX, NY] float32
+    origin: np.ndarray  # [2] float32
+    resolution: float
+
+
+def geodesic_field(world: World, settings: Settings) -> Field:
+    """The field the env marches for a fixed map (``fields.geodesic_field``): fast marching from the goal circle,
+    the front at ``inflation_speed`` within ``inflation`` m of an obstacle, blocked inside one.
+
+    Raises:
+        ValueError: the grid would exceed ``geodesic.max_cells``.
+    """
+    g = settings.geodesic
+    resolution, inflation = float(g["resolution"]), float(g["inflation"])
+    x_lo, y_lo, x_hi, y_hi = (float(v) for v in world.bounds)
+    nx, ny = max(1, math.ceil((x_hi - x_lo) / resolution)), max(1, math.ceil((y_hi - y_lo) / resolution))
+    if nx * ny > int(g["max_cells"]):
+        raise ValueError(f"geodesic.max_cells={int(g['max_cells'])}: the field of this map needs {nx} x {ny} cells; "
+                         "the numpy reference marches whole bounds only")
+    origin = world.bounds[:2].copy()
+    xs = origin[0] + F32(resolution) * (np.arange(nx, dtype=F32) + F32(0.5))
+    ys = origin[1] + F32(resolution) * (np.arange(ny, dtype=F32) + F32(0.5))
+    blocked, slow = _covered(xs, ys, world, 0.0), _covered(xs, ys, world, inflation)
+    to_goal = np.sqrt((xs[:, None] - world.goal[0]) ** 2 + (ys[None, :] - world.goal[1]) ** 2)
+    level = (to_goal - F32(world.goal_radius)).astype(np.float64)
+    speed = np.where(slow, F32(g["inflation_speed"]), F32(1.0)).astype(np.float64)
+    return Field(_travel_time(level, speed, blocked, resolution).astype(F32), origin, resolution)
+
+
+def _covered(xs: np.ndarray, ys: np.ndarray, world: World, margin: float) -> np.ndarray:
+    """Cells whose centre lies within ``margin`` of an obstacle (inside one for 0): ``[NX, NY]`` bool."""
+    covered = np.zeros((len(xs), len(ys)), bool)
+    m = F32(margin)
+    for cx, cy, radius in world.circles[world.circles[:, 2] > 0]:
+        reach = (radius + m) ** 2
+        covered |= ((xs - cx) ** 2)[:, None] + ((ys - cy) ** 2)[None, :] < reach
+    real = (world.rectangles[:, 0] < world.rectangles[:, 2]) & (world.rectangles[:, 1] < world.rectangles[:, 3])
+    for x0, y0, x1, y1 in world.rectangles[real]:
+        covered |= ((xs > x0 - m) & (xs < x1 + m))[:, None] & ((ys > y0 - m) & (ys < y1 + m))[None, :]
+    return covered
+
+
+def _travel_time(level: np.ndarray, speed: np.ndarray, blocked: np.ndarray, resolution: float) -> np.ndarray:
+    """Fast-marching arrival times from the zero level of ``level`` (``fields._travel_time``)."""
+    if not ((level <= 0) & ~blocked).any():  # the goal circle within a cell or covered: start at the nearest free cell
+        candidates = np.where(blocked, np.inf, level)
+        if not np.isfinite(candidates).any():
+            return np.full(level.shape, np.inf)
+        level = level - level[np.unravel_index(np.argmin(candidates), level.shape)] - 1e-3 * resolution
+    try:
+        times = skfmm.travel_time(np.ma.MaskedArray(level, blocked), speed, dx=resolution, order=1)
+    except ValueError:  # every free cell at the goal is cut off
+        return np.full(level.shape, np.inf)
+    result = np.ma.filled(times.astype(np.float64), np.inf)
+    result[level <= 0] = 0.0
+    result[blocked] = np.inf
+    return result
+
+
+def sample(field: Field, points: np.ndarray, *, cap: float) -> np.ndarray:
+    """The field at ``points [P, 2]`` (``fields.sample``): bilinear over the finite corners, a point among four
+    obstacle corners the best free cell of the 4 x 4 around it plus the way there, ``cap`` if none, plus the
+    straight distance for points off the grid: ``[P]`` m."""
+    distance, h = field.distance, F32(field.resolution)
+    nx, ny = distance.shape
+    local = (points - field.origin) / h - F32(0.5)
+    clamped = np.stack([np.clip(local[:, 0], 0, nx - 1), np.clip(local[:, 1], 0, ny - 1)], axis=-1).astype(F32)
+    outside = np.linalg.norm(local - clamped, axis=-1).astype(F32) * h
+    i0 = np.minimum(np.floor(clamped[:, 0]), max(nx - 2, 0)).astype(np.int64)
+    j0 = np.minimum(np.floor(clamped[:, 1]), max(ny - 2, 0)).astype(np.int64)
+    fx, fy = clamped[:, 0] - i0.astype(F32), clamped[:, 1] - j0.astype(F32)
+    total, weight = np.zeros_like(fx), np.zeros_like(fx)
+    one = F32(1)
+    with np.errstate(invalid="ignore"):
+        for di, dj, w in ((0, 0, (one - fx) * (one - fy)), (1, 0, fx * (one - fy)), (0, 1, (one - fx) * fy),
+                          (1, 1, fx * fy)):
+            value = distance[np.minimum(i0 + di, nx - 1), np.minimum(j0 + dj, ny - 1)]
+            finite = np.isfinite(value)
+            total = total + np.where(finite, w * value, F32(0))
+            weight = weight + np.where(finite, w, F32(0))
+    inside = total / np.maximum(weight, F32(1e-9))
+    cornered = weight <= 1e-6
+    if cornered.any():
+        nearby = np.full(len(points), np.inf, F32)
+        for di in range(-1, FOLDED + 1):
+            for dj in range(-1, FOLDED + 1):
+                i, j = np.clip(i0 + di, 0, nx - 1), np.clip(j0 + dj, 0, ny - 1)
+                offset = np.stack([clamped[:, 0] - i, clamped[:, 1] - j], axis=-1).astype(F32)
+                nearby = np.minimum(nearby, distance[i, j] + np.linalg.norm(offset, axis=-1).astype(F32) * h)
+        inside = np.where(cornered, nearby, inside)
+    return (np.where(np.isfinite(inside), np.minimum(inside, F32(cap)), F32(cap)) + outside).astype(F32)
+
+
+def ray_distances(position: np.ndarray, directions: np.ndarray, world: World, max_range: float) -> np.ndarray:
+    """Distance along unit rays ``directions [K, 2]`` to the first circle, box or bound, capped at ``max_range``
+    (``geometry.ray_distances``): ``[K]`` m, 0 for a ray from inside an obstacle."""
+    ox, oy = position
+    ux, uy = directions[:, :1], directions[:, 1:]  # [K, 1]
+    circles = world.circles
+    with np.errstate(invalid="ignore", divide="ignore"):
+        fx, fy, radius = ox - circles[:, 0], oy - circles[:, 1], circles[:, 2]  # [C]
+        b = fx * ux + fy * uy  # [K, C]
+        c = np.where(radius > 0, fx * fx + fy * fy - radius * radius, np.inf).astype(F32)
+        disc = b * b - c
+        root = -b - np.sqrt(np.maximum(disc, 0))
+        t_circle = np.where(c <= 0, F32(0), np.where((disc >= 0) & (root >= 0), root, np.inf)).min(-1, initial=np.inf)
+        boxes = world.rectangles
+        real = (boxes[:, 0] < boxes[:, 2]) & (boxes[:, 1] < boxes[:, 3])
+        x_in, x_out = _axis_interval(ox, ux, boxes[:, 0], boxes[:, 2])
+        y_in, y_out = _axis_interval(oy, uy, boxes[:, 1], boxes[:, 3])
+        enter, leave = np.maximum(x_in, y_in), np.minimum(x_out, y_out)
+        hit = (enter <= leave) & (leave >= 0) & real
+        t_rect = np.where(hit, np.maximum(enter, 0), np.inf).min(-1, initial=np.inf)
+        walls = []
+        for axis, (o, u) in enumerate(((ox, ux[:, 0]), (oy, uy[:, 0]))):
+            wall = np.where(u > 0, world.bounds[axis + 2], world.bounds[axis])
+            walls.append(np.where(np.abs(u) < PARALLEL_EPS, np.inf, np.maximum((wall - o) / u, 0)))
+    return np.minimum(np.minimum(np.minimum(t_circle, t_rect), np.minimum(*walls)), F32(max_range)).astype(F32)
+
+
+def _axis_interval(start: np.float32, delta: np.ndarray, low: np.ndarray, high: np.ndarray,
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Parameters (t_in, t_out) where ``start + t · delta`` lies within [low, high] on one axis; a ray parallel to
+    the slab: all of it from inside, none from outside (``geometry._axis_interval``)."""
+    parallel = np.abs(delta) < PARALLEL_EPS
+    inverse = F32(1) / np.where(parallel, F32(1), delta)
+    t0, t1 = (low - start) * inverse, (high - start) * inverse
+    big = np.where((start >= low) & (start <= high), np.inf, -np.inf)
+    return np.where(parallel, -big, np.minimum(t0, t1)), np.where(parallel, big, np.maximum(t0, t1))
+
+
+def observe(settings: Settings, world: World, pose: tuple[float, float, float], *, field: Field | None = None,
+            scan: np.ndarray | None = None) -> np.ndarray:
+    """The observation vector ``[D]`` float32 for a UAV at ``pose`` (x m, y m, heading rad, counterclockwise from
+    +x), in ``policy.json``'s order: goal distance / position_scale, the goal's body-frame bearing (forward, left),
+    heading (cos, sin), each ray / ray_range; with ``sensor_geodesic`` the geodesic distance / position_scale, its
+    descent direction (forward, left) and each patch point's slope.
+
+    Args:
+        scan: the vehicle's own ranges ``[n_rays]`` m (ray i at heading + i · 2π / n_rays), used instead of casting
+            rays on ``world``; capped at ray_range.
+        field: :func:`geodesic_field` of ``world`` (``sensor_geodesic`` needs it).
+
+    Raises:
+        ValueError: ``sensor_geodesic`` without ``field``, or a ``scan`` of the wrong length.
+    """
+    scale = F32(settings.position_scale)
+    heading = F32(math.remainder(float(pose[2]), TWO_PI) % TWO_PI)
+    heading = heading - F32(TWO_PI) if heading >= F32(TWO_PI) else heading
+    position = np.asarray(pose[:2], F32)
+    cos_h, sin_h = np.cos(heading), np.sin(heading)
+    to_goal = world.goal - position
+    distance = max(np.linalg.norm(to_goal).astype(F32), F32(DISTANCE_FLOOR))
+    forward = (to_goal[0] * cos_h + to_goal[1] * sin_h) / distance
+    left = (to_goal[1] * cos_h - to_goal[0] * sin_h) / distance
+    if scan is None:
+        angles = heading + np.arange(settings.n_rays, dtype=F32) * F32(TWO_PI / settings.n_rays)
+        rays = ray_distances(position, np.stack([np.cos(angles), np.sin(angles)], axis=-1), world, settings.ray_range)
+    else:
+        rays = np.minimum(np.asarray(scan, F32).reshape(-1), F32(settings.ray_range))
+        if rays.shape != (settings.n_rays,):
+            raise ValueError(f"scan: must hold n_rays={settings.n_rays} ranges, got {rays.shape[0]}")
+    parts = [np.array([distance / scale, forward, left, cos_h, sin_h], F32), rays / F32(settings.ray_range)]
+    if settings.observation == "sensor_geodesic":
+        if field is None:
+            raise ValueError("field: observation='sensor_geodesic' needs the map's geodesic_field(world, settings)")
+        parts.append(_geodesic_cue(settings, field, position, cos_h, sin_h))
+    return np.concatenate(parts).astype(F32)
+
+
+def _geodesic_cue(settings: Settings, field: Field, position: np.ndarray, cos_h: np.float32,
+                  sin_h: np.float32) -> np.ndarray:
+    """The geodesic distance / position_scale, the descent direction (forward, left), the patch's slopes."""
+    h = F32(field.resolution)
+    offsets = np.array([[0, 0], [h, 0], [-h, 0], [0, h], [0, -h]], F32)
+    patch = settings.patch
+    ahead, aside = patch[:, 0], patch[:, 1]
+    around = np.stack([position[0] + ahead * cos_h - aside * sin_h, position[1] + ahead * sin_h + aside * cos_h], -1)
+    values = sample(field, np.concatenate([position + offsets, around]), cap=settings.geodesic["cap"])
+    gradient = np.array([values[1] - values[2], values[3] - values[4]], F32) / (F32(2) * h)
+    norm = np.linalg.norm(gradient).astype(F32)
+    direction = -gradient / max(norm, F32(DESCENT_FLOOR)) if norm > DESCENT_FLOOR else np.zeros(2, F32)
+    distance = values[0]
+    cue = [distance / F32(settings.position_scale), direction[0] * cos_h + direction[1] * sin_h,
+           direction[1] * cos_h - direction[0] * sin_h]
+    slopes = np.clip((values[5:] - distance) / np.linalg.norm(patch, axis=-1).astype(F32), *SLOPE_CLIP)
+    return np.concatenate([np.array(cue, F32), slopes.astype(F32)])
