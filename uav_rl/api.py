@@ -29,10 +29,10 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from uav_rl.checkpoint import PolicyCheckpoint, load_policy
 from uav_rl.config import ConfigError, FlightAppConfig
 from uav_rl.env import UAVEnv
+from uav_rl.env.config import EnvConfig
 from uav_rl.env.dynamics import integrate, wrap_heading
 from uav_rl.env.maps import MapError, MapSpec, load_map
 from uav_rl.env.step import StepParams, UAVState, World, advance_world, observe
-from uav_rl.env.config import EnvConfig
 from uav_rl.evaluation import EpisodeResults, run_episodes
 from uav_rl.flight import episode_envs, flown_policy, make_env, resolve_device
 

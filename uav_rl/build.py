@@ -25,7 +25,7 @@ import torchrl_fd as fd
 from uav_rl import value_norm as vn
 from uav_rl.cli import first_line
 from uav_rl.collectors import WORKER_SEED_STRIDE, Collection
-from uav_rl.config import AlgoConfig, ConfigError, TrainConfig
+from uav_rl.config import AlgoConfig, TrainConfig
 from uav_rl.env import UAVEnv
 from uav_rl.flight import episode_envs, flight_policy, make_env, resolve_device
 from uav_rl.interrupt import RunFailed
