@@ -18,6 +18,7 @@ are now to the world's ``circles``.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from dataclasses import dataclass
@@ -70,7 +71,7 @@ class Settings:
                              "patrols (0 only)")
         return settings
 
-    @property
+    @functools.cached_property
     def patch(self) -> np.ndarray:
         """The geodesic patch's points but the centre, (forward, left) m: ``[P, 2]`` (``[0, 2]`` without a patch)."""
         k = int(self.geodesic.get("patch", 0))
@@ -215,15 +216,15 @@ def sample(field: Field, points: np.ndarray, *, cap: float) -> np.ndarray:
     i0 = np.minimum(np.floor(clamped[:, 0]), max(nx - 2, 0)).astype(np.int64)
     j0 = np.minimum(np.floor(clamped[:, 1]), max(ny - 2, 0)).astype(np.int64)
     fx, fy = clamped[:, 0] - i0.astype(F32), clamped[:, 1] - j0.astype(F32)
-    total, weight = np.zeros_like(fx), np.zeros_like(fx)
     one = F32(1)
-    with np.errstate(invalid="ignore"):
-        for di, dj, w in ((0, 0, (one - fx) * (one - fy)), (1, 0, fx * (one - fy)), (0, 1, (one - fx) * fy),
-                          (1, 1, fx * fy)):
-            value = distance[np.minimum(i0 + di, nx - 1), np.minimum(j0 + dj, ny - 1)]
-            finite = np.isfinite(value)
-            total = total + np.where(finite, w * value, F32(0))
-            weight = weight + np.where(finite, w, F32(0))
+    weights = np.stack([(one - fx) * (one - fy), fx * (one - fy), (one - fx) * fy, fx * fy])  # [4, P]
+    corners = distance[np.minimum(i0 + np.array([[0], [1], [0], [1]]), nx - 1),
+                       np.minimum(j0 + np.array([[0], [0], [1], [1]]), ny - 1)]  # [4, P]
+    finite = np.isfinite(corners)
+    terms, shares = np.where(finite, corners, F32(0)) * weights, np.where(finite, weights, F32(0))
+    # Summed corner by corner in the env's order (float32 sums are not associative).
+    total = ((terms[0] + terms[1]) + terms[2]) + terms[3]
+    weight = ((shares[0] + shares[1]) + shares[2]) + shares[3]
     inside = total / np.maximum(weight, F32(1e-9))
     cornered = weight <= 1e-6
     if cornered.any():
@@ -243,24 +244,24 @@ def ray_distances(position: np.ndarray, directions: np.ndarray, world: World, ma
     ox, oy = position
     ux, uy = directions[:, :1], directions[:, 1:]  # [K, 1]
     circles = world.circles
-    with np.errstate(invalid="ignore", divide="ignore"):
-        fx, fy, radius = ox - circles[:, 0], oy - circles[:, 1], circles[:, 2]  # [C]
-        b = fx * ux + fy * uy  # [K, C]
-        c = np.where(radius > 0, fx * fx + fy * fy - radius * radius, np.inf).astype(F32)
-        disc = b * b - c
-        root = -b - np.sqrt(np.maximum(disc, 0))
-        t_circle = np.where(c <= 0, F32(0), np.where((disc >= 0) & (root >= 0), root, np.inf)).min(-1, initial=np.inf)
-        boxes = world.rectangles
-        real = (boxes[:, 0] < boxes[:, 2]) & (boxes[:, 1] < boxes[:, 3])
-        x_in, x_out = _axis_interval(ox, ux, boxes[:, 0], boxes[:, 2])
-        y_in, y_out = _axis_interval(oy, uy, boxes[:, 1], boxes[:, 3])
-        enter, leave = np.maximum(x_in, y_in), np.minimum(x_out, y_out)
-        hit = (enter <= leave) & (leave >= 0) & real
-        t_rect = np.where(hit, np.maximum(enter, 0), np.inf).min(-1, initial=np.inf)
-        walls = []
-        for axis, (o, u) in enumerate(((ox, ux[:, 0]), (oy, uy[:, 0]))):
-            wall = np.where(u > 0, world.bounds[axis + 2], world.bounds[axis])
-            walls.append(np.where(np.abs(u) < PARALLEL_EPS, np.inf, np.maximum((wall - o) / u, 0)))
+    fx, fy, radius = ox - circles[:, 0], oy - circles[:, 1], circles[:, 2]  # [C]
+    b = fx * ux + fy * uy  # [K, C]
+    c = np.where(radius > 0, fx * fx + fy * fy - radius * radius, np.inf).astype(F32)
+    disc = b * b - c
+    root = -b - np.sqrt(np.maximum(disc, 0))
+    t_circle = np.where(c <= 0, F32(0), np.where((disc >= 0) & (root >= 0), root, np.inf)).min(-1, initial=np.inf)
+    boxes = world.rectangles
+    real = (boxes[:, 0] < boxes[:, 2]) & (boxes[:, 1] < boxes[:, 3])
+    x_in, x_out = _axis_interval(ox, ux, boxes[:, 0], boxes[:, 2])
+    y_in, y_out = _axis_interval(oy, uy, boxes[:, 1], boxes[:, 3])
+    enter, leave = np.maximum(x_in, y_in), np.minimum(x_out, y_out)
+    hit = (enter <= leave) & (leave >= 0) & real
+    t_rect = np.where(hit, np.maximum(enter, 0), np.inf).min(-1, initial=np.inf)
+    walls = []
+    for axis, (o, u) in enumerate(((ox, ux[:, 0]), (oy, uy[:, 0]))):
+        wall = np.where(u > 0, world.bounds[axis + 2], world.bounds[axis])
+        parallel = np.abs(u) < PARALLEL_EPS
+        walls.append(np.where(parallel, np.inf, np.maximum((wall - o) / np.where(parallel, F32(1), u), 0)))
     return np.minimum(np.minimum(np.minimum(t_circle, t_rect), np.minimum(*walls)), F32(max_range)).astype(F32)
 
 
