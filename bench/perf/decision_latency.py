@@ -126,8 +126,7 @@ def main() -> None:
     if args.flies:
         cpu, wall = fly_cost(map_file, args.flies)
         lines += ["", f"`python -m uav_rl.fly map={map_file.relative_to(SUITES_DIR.parents[1])} heading=1.0`, end to end "
-                      f"in a fresh process (start-up, one flight of {flight.steps} decisions inside the shield, "
-                      f"path.json, path.png): median of {args.flies}, **{cpu:.2f} s CPU**, {wall:.2f} s wall."]
+                      f"in a fresh process (start-up, the flight inside the policy's shield, path.json, path.png): median of {args.flies}, **{cpu:.2f} s CPU**, {wall:.2f} s wall."]
         print(lines[-1], flush=True)
     body = "\n".join(lines) + (
         "\n\nThe shielded decision flies 5 rollouts of 4 decisions for the policy's yaw rate (and 9 x 5 more where "
