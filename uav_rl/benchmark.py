@@ -142,7 +142,7 @@ def benchmark_map(record: ckpt.PolicyCheckpoint, map_path: Path, cfg: BenchmarkC
                   device: torch.device) -> tuple[dict[str, Any], Panel]:
     """One checkpoint on one map file: its row of benchmark.json and the figure's panel."""
     spec = map_spec(map_path)
-    row, results = fly_map(record.with_changes({"env.map": str(map_path)}), spec, cfg, device)
+    row, results = fly_map(record.with_changes({"env.map": str(map_path), **cfg.env.changes()}), spec, cfg, device)
     shown = slice(0, cfg.paths_per_map)
     return row, (spec, results.trajectories[shown], results.success[shown].tolist(),
                  f"{spec.name}: {100 * row['success_rate']:.0f} %")
@@ -199,7 +199,7 @@ def benchmark(cfg: BenchmarkConfig, run_dir: Path, inputs: tuple[list[Path], lis
     continued = load_partial(run_dir, settings, maps)
     report, panels = continued or ({"suite": cfg.suite, "episodes": cfg.episodes, "seed": cfg.seed,
                                     "shield": cfg.shield, "refine": cfg.refine, "refine_slack": cfg.refine_slack,
-                                    "checkpoints": [], "partial": True}, [])
+                                    **disturbance_entry(cfg), "checkpoints": [], "partial": True}, [])
     entries = report["checkpoints"]
     for index, record in enumerate(records):
         if index == len(entries):
@@ -232,6 +232,12 @@ def benchmark(cfg: BenchmarkConfig, run_dir: Path, inputs: tuple[list[Path], lis
     return report
 
 
+def disturbance_entry(cfg: BenchmarkConfig) -> dict[str, Any]:
+    """The command line's ``env.disturbance`` knobs for benchmark.json and a resume's settings (none: no entry)."""
+    given = cfg.env.disturbance.given()
+    return {"disturbance": given} if given else {}
+
+
 def run_settings(cfg: BenchmarkConfig, maps: list[Path], records: list[ckpt.PolicyCheckpoint]) -> dict[str, Any]:
     """What a partial benchmark must share with the command that continues it: the settings that shape a row or
     the figure, each map file's contents and each checkpoint's weights (SHA-256 prefixes)."""
@@ -244,6 +250,7 @@ def run_settings(cfg: BenchmarkConfig, maps: list[Path], records: list[ckpt.Poli
 
     return {**{key: getattr(cfg, key) for key in ("suite", "episodes", "seed", "shield", "refine", "refine_slack",
                                                   "planner_episodes", "paths_per_map")},
+            **disturbance_entry(cfg),
             "maps": [[path.name, hashlib.sha256(path.read_bytes()).hexdigest()[:16]] for path in maps],
             "checkpoints": [[str(record.source), weights(record)] for record in records]}
 
@@ -352,7 +359,10 @@ def check_benchmark(cfg: BenchmarkConfig) -> tuple[list[Path], list[ckpt.PolicyC
     maps = suite_maps(cfg.suite)
     for path in maps:
         load_map(path)
-    return maps, [ckpt.load_policy(path) for path in checkpoints_of(cfg.checkpoint)]
+    records = [ckpt.load_policy(path) for path in checkpoints_of(cfg.checkpoint)]
+    for record in records:  # a disturbance the checkpoint's env refuses (e.g. ray noise without rays): refused now
+        record.with_changes(cfg.env.changes())
+    return maps, records
 
 
 @command

@@ -71,7 +71,7 @@ def check_fly(cfg: FlyConfig) -> tuple[ckpt.PolicyCheckpoint, MapSpec]:
     build.resolve_device(cfg.device)
     spec = load_map(cfg.map)
     assert isinstance(spec, MapSpec)  # FlyConfig refuses map=random
-    return ckpt.load_policy(cfg.checkpoint), spec
+    return ckpt.load_policy(cfg.checkpoint).with_changes(cfg.env.changes()), spec
 
 
 @command

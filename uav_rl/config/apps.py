@@ -9,7 +9,7 @@ only the checks that read files (the map, the checkpoint).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 from uav_rl.config.checks import (
@@ -23,6 +23,7 @@ from uav_rl.config.checks import (
     check_threads,
 )
 from uav_rl.config.train import EvalConfig, TrainEnvConfig, check_shaping_gamma
+from uav_rl.env.config import DisturbanceConfig
 from uav_rl.planners.hybrid_astar import PlannerConfig
 
 
@@ -73,6 +74,42 @@ class FlightAppConfig(PolicyAppConfig):
 
 
 @dataclass
+class DisturbanceOverrides:
+    """``env.disturbance`` of ``benchmark`` and ``fly``: each knob given replaces the checkpoint's stored one
+    (:class:`uav_rl.env.config.DisturbanceConfig`, its units and checks); null keeps the stored value (0 unless the
+    policy was trained with disturbances)."""
+
+    wind: float | None = None
+    """Steady wind, m/s (direction drawn per episode)."""
+    gust: float | None = None
+    """Largest gust, m/s (drawn per decision)."""
+    range_noise: float | None = None
+    """Beam noise standard deviation, m."""
+    dropout: float | None = None
+    """Share of beams returning max range, in [0, 1]."""
+    delay: int | None = None
+    """Command latency, decisions."""
+
+    def __post_init__(self) -> None:
+        DisturbanceConfig(**self.given())  # each given knob refused here in one line, as train's are
+
+    def given(self) -> dict[str, Any]:
+        """The knobs set on the command line."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) is not None}
+
+
+@dataclass
+class FlownEnvConfig:
+    """The ``env`` group of ``benchmark`` and ``fly``: what they may change of the checkpoint's env besides the map."""
+
+    disturbance: DisturbanceOverrides = field(default_factory=DisturbanceOverrides)
+
+    def changes(self) -> dict[str, Any]:
+        """The stored config's changes (dotted key -> value, for ``PolicyCheckpoint.with_changes``)."""
+        return {f"env.disturbance.{name}": value for name, value in self.disturbance.given().items()}
+
+
+@dataclass
 class EvaluateConfig(FlightAppConfig):
     """Top level of ``python -m uav_rl.evaluate``: the checkpoint's stored config is the default; the
     overrides given on the command line (``env=...``, ``env.*``, ``eval.*``, ``seed``) replace its values."""
@@ -102,6 +139,7 @@ class BenchmarkConfig(FlightAppConfig):
     """Paths drawn per panel of the grid figure (the first checkpoint's)."""
     seed: int = 0
     """Seeds the initial headings (episode i of every map and checkpoint starts from the same heading)."""
+    env: FlownEnvConfig = field(default_factory=FlownEnvConfig)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -118,6 +156,7 @@ class FlyConfig(FlightAppConfig):
     """A YAML map file or a built-in name (simple, mixed, dense)."""
     heading: float | None = None
     """Initial heading, rad; null draws one from ``seed``."""
+    env: FlownEnvConfig = field(default_factory=FlownEnvConfig)
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -1,7 +1,9 @@
 """Unicycle kinematics of eq. (15): x' = v cos(psi), y' = v sin(psi), psi' = omega.
 
 Pure functions on ``[..., 1]`` / ``[..., 2]`` tensors. The yaw rate is held constant over a step (zero-order
-hold), so the exact solution is a circular arc; RK4 is the paper's integrator (section IV.A).
+hold), so the exact solution is a circular arc; RK4 is the paper's integrator (section IV.A). A wind
+(``drift [..., 2]``, m/s, constant over the step) adds to the ground velocity: x' = v cos(psi) + w_x,
+y' = v sin(psi) + w_y; the heading does not depend on it, so its displacement is exactly drift * t, in RK4 too.
 """
 
 from __future__ import annotations
@@ -31,9 +33,11 @@ def rk4_step(
 
 
 def arc_points(
-    position: torch.Tensor, heading: torch.Tensor, omega: torch.Tensor, *, speed: float, times: torch.Tensor
+    position: torch.Tensor, heading: torch.Tensor, omega: torch.Tensor, *, speed: float, times: torch.Tensor,
+    drift: torch.Tensor | None = None,
 ) -> torch.Tensor:
-    """Exact positions on the constant-yaw-rate arc after each of ``times [S]``: ``[..., S, 2]``.
+    """Exact positions on the constant-yaw-rate arc after each of ``times [S]``: ``[..., S, 2]``; with a
+    ``drift [..., 2]`` (m/s), the arc carried by it (``drift * t`` added).
 
     Closed form: after t the UAV has moved along the chord of the arc, of length 2 v/omega sin(omega t / 2)
     = v t sinc(omega t / 2), in the direction of the mid-arc heading psi0 + omega t / 2. (The textbook form
@@ -45,7 +49,10 @@ def arc_points(
     mid_heading = heading + half_turn
     dx = chord * torch.cos(mid_heading)
     dy = chord * torch.sin(mid_heading)
-    return position.unsqueeze(-2) + torch.stack([dx, dy], dim=-1)
+    points = position.unsqueeze(-2) + torch.stack([dx, dy], dim=-1)
+    if drift is not None:
+        points = points + drift.unsqueeze(-2) * times.unsqueeze(-1)
+    return points
 
 
 def exact_step(
@@ -74,8 +81,15 @@ def integrate(
     speed: float,
     dt: float,
     integrator: str = "rk4",
+    drift: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Advance one decision with the named integrator; the returned heading is wrapped to [0, 2π)."""
+    """Advance one decision with the named integrator; the returned heading is wrapped to [0, 2π).
+
+    ``drift [..., 2]``: the wind over the step, m/s (None: still air). Its term of the derivative is constant, so
+    each integrator's displacement gains exactly ``drift * dt``.
+    """
     step = rk4_step if integrator == "rk4" else exact_step
     position, heading = step(position, heading, omega, speed=speed, dt=dt)
+    if drift is not None:
+        position = position + drift * dt
     return position, wrap_heading(heading)

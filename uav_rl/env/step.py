@@ -14,6 +14,7 @@ from tensordict import TensorDictBase
 
 from uav_rl.env import fields, geometry
 from uav_rl.env.config import EnvConfig
+from uav_rl.env.disturbance import Disturbance, perturb_rays
 from uav_rl.env.dynamics import TWO_PI, arc_points, integrate
 from uav_rl.env.fields import GeodesicField
 from uav_rl.env.moving import MovingTensors, centres_at, swept_clearance, swept_clearance_near
@@ -139,6 +140,7 @@ def swept_events(
     substep_times: torch.Tensor,
     chord: float,
     moving_centres: torch.Tensor | None = None,
+    drift: torch.Tensor | None = None,
 ) -> Events:
     """Success, collision and out-of-bounds flags ``[N, 1]`` from the path flown during the step.
 
@@ -147,9 +149,10 @@ def swept_events(
     goal wins (conservative). The step is not cut at the crossing. Moving obstacles are tested in relative
     motion over each chord (:func:`uav_rl.env.moving.swept_clearance`), from ``step_start [N, 1]`` s;
     ``moving_centres [N, M, 2]``, the patrols at the step's end, feed the broad phase (computed if not given).
+    ``drift [N, 2]``: the wind the path was flown in, m/s (the arc carried by it: :func:`arc_points`).
     """
     s = substep_times.shape[0]
-    points = arc_points(position, heading, omega, speed=speed, times=substep_times)  # [N, S, 2]
+    points = arc_points(position, heading, omega, speed=speed, times=substep_times, drift=drift)  # [N, S, 2]
     ends = torch.cat([points[:, :-1], new_position.unsqueeze(1)], dim=1)
     starts = torch.cat([position.unsqueeze(1), ends[:, :-1]], dim=1)
     hit = geometry.segment_hits_circles(starts, ends, world.circles.unsqueeze(1)).any(-1)
@@ -162,8 +165,9 @@ def swept_events(
         else:
             if moving_centres is None:
                 moving_centres = centres_at(world.moving, step_start + chord * s)[0]
-            clearance = swept_clearance_near(starts, ends, chord_start, chord, world.moving, reach=speed * chord * s,
-                                             centres=moving_centres)
+            ground_speed = speed if drift is None else speed + float(torch.linalg.vector_norm(drift, dim=-1).max())
+            clearance = swept_clearance_near(starts, ends, chord_start, chord, world.moving,
+                                             reach=ground_speed * chord * s, centres=moving_centres)
         moving_hit = (clearance <= 0).any(-1)  # [N, S]
         hit = hit | moving_hit
     bounds = world.bounds.unsqueeze(1)
@@ -191,11 +195,12 @@ def swept_events(
 
 
 def observe(uav: UAVState, world: World, obstacles: Obstacles, params: StepParams,
-            cue: CueValues | None = None) -> torch.Tensor:
+            cue: CueValues | None = None, disturbance: Disturbance | None = None) -> torch.Tensor:
     """The ``observation`` entry for ``config.observation`` (``paper``, ``sensor``, ``sensor_geodesic``): ``[N, D]``.
 
     ``obstacles`` is the world at the UAV's time (:func:`advance_world`): rays see moving obstacles where
     they are now. ``cue``: the field's values the geodesic cue reads, when the caller has looked them up.
+    ``disturbance``: its beam noise and dropout perturb the rays (:func:`perturb_rays`).
     """
     config = params.config
     position, heading = uav.position, uav.heading
@@ -212,6 +217,7 @@ def observe(uav: UAVState, world: World, obstacles: Obstacles, params: StepParam
         rays = geometry.ray_distances(
             position, directions, obstacles.circles, obstacles.rectangles, world.bounds, config.ray_range
         )
+        rays = perturb_rays(rays, disturbance, config.ray_range)
         sensor = [distance / scale, forward, left, cos_h, sin_h, rays / config.ray_range]
         if config.observation == "sensor_geodesic":
             sensor.append(_geodesic_cue(position, cos_h, sin_h, params, cue))
@@ -330,7 +336,8 @@ def geodesic_distance(points: torch.Tensor, params: StepParams) -> torch.Tensor:
     return fields.sample(params.field, points, cap=params.config.geodesic.cap)
 
 
-def transition(uav: UAVState, world: World, action: torch.Tensor, params: StepParams) -> Step:
+def transition(uav: UAVState, world: World, action: torch.Tensor, params: StepParams,
+               disturbance: Disturbance | None = None) -> Step:
     """Integrate eq. (15) over one decision, detect the step's events and score it with eq. (11)-(14).
 
     Args:
@@ -338,6 +345,7 @@ def transition(uav: UAVState, world: World, action: torch.Tensor, params: StepPa
         world: the episode's world; moving obstacles move with the UAV's clock.
         action: yaw rate ``[N, 1]``, clamped here to ``[-omega_max, omega_max]``.
         params: the env parameters, their derived constants and the geodesic field.
+        disturbance: the step's wind and ray perturbation (None: nominal); events and reward see the true flight.
 
     The reward's obstacle terms (d2, proximity) and the observation use the obstacles where they are at the
     end of the step.
@@ -346,14 +354,15 @@ def transition(uav: UAVState, world: World, action: torch.Tensor, params: StepPa
     position, heading = uav.position, uav.heading
     omega = action.clamp(-config.omega_max, config.omega_max)
     decisions = uav.step_count + 1
+    drift = None if disturbance is None else disturbance.drift
     new_position, new_heading = integrate(
-        position, heading, omega, speed=config.speed, dt=config.dt, integrator=config.integrator
+        position, heading, omega, speed=config.speed, dt=config.dt, integrator=config.integrator, drift=drift
     )
     step_start = uav.step_count.to(position.dtype) * config.dt
     after = advance_world(world, step_start + config.dt)
     events = swept_events(position, heading, omega, new_position, step_start, world, speed=config.speed,
                           substep_times=params.substep_times, chord=config.dt / config.collision_substeps,
-                          moving_centres=after.moving_centres)
+                          moving_centres=after.moving_centres, drift=drift)
     terms = heuristic_reward(
         goal_distance=torch.linalg.vector_norm(new_position - world.goal, dim=-1, keepdim=True),
         previous_goal_distance=torch.linalg.vector_norm(position - world.goal, dim=-1, keepdim=True),
@@ -386,6 +395,6 @@ def transition(uav: UAVState, world: World, action: torch.Tensor, params: StepPa
     if config.reward.scale != 1.0:
         terms = RewardTerms(*(term * config.reward.scale for term in terms))
     new_uav = UAVState(new_position, new_heading, decisions)
-    observation = observe(new_uav, world, after, params, cue)
+    observation = observe(new_uav, world, after, params, cue, disturbance)
     return Step(new_uav, events.success, events.collision, events.out_of_bounds, events.moving_collision,
                 events.moving_separation, terms, observation)

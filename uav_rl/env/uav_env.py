@@ -21,6 +21,7 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import make_composite_from_td
 
 from uav_rl.env.config import EnvConfig
+from uav_rl.env.disturbance import Disturbance, draw_decision, draw_rays, draw_wind
 from uav_rl.env.dynamics import TWO_PI, wrap_heading
 from uav_rl.env.layouts import LayoutSource, layout_source
 from uav_rl.env.maps import MapSpec, load_map
@@ -98,6 +99,9 @@ class UAVEnv(EnvBase):
         self._curriculum = self.layout_source.curriculum if config.curriculum.enabled else None  # what _step counts
         self.map_spec = self.layout_source.spec
         self._params = StepParams.of(config, self.device, self.layout_source.field)
+        disturbance = config.disturbance
+        # Each decision draws only when a knob asks (the default env steps and draws as before the knobs).
+        self._draws = disturbance.drifts or disturbance.perturbs_rays
         self._make_specs()
         if seed is None:
             seed = int(torch.empty((), dtype=torch.int64).random_().item())
@@ -150,6 +154,11 @@ class UAVEnv(EnvBase):
             "world": make_composite_from_td(self.layout_source.blank()),
             **{key: Categorical(**flag) for key in INFO_KEYS},
         }
+        disturbance = self.config.disturbance
+        if disturbance.wind > 0:
+            observation["wind"] = Unbounded((*n, 2), device=dev)
+        if disturbance.delay:
+            observation["action_queue"] = Unbounded((*n, disturbance.delay), device=dev)
         if self.write_reward_terms:
             observation["reward_terms"] = Composite(
                 {key: Unbounded((*n, 1), device=dev) for key in REWARD_TERM_KEYS}, shape=n, device=dev
@@ -202,7 +211,10 @@ class UAVEnv(EnvBase):
             heading = wrap_heading(torch.full((n, 1), wrapped, device=dev))
         position = torch.tensor([self.map_spec.start], device=dev).expand(n, 2).clone()
         step_count = torch.zeros(n, 1, dtype=torch.int64, device=dev)
-        observation = self._observe_reset(index, position, heading, step_count, world_td)
+        disturbance = cfg.disturbance
+        wind = draw_wind(disturbance, n, self._generator, dev)  # drawn for every row, as the headings are
+        rays = draw_rays(disturbance, n, cfg.n_rays, self._generator, dev) if disturbance.perturbs_rays else None
+        observation = self._observe_reset(index, position, heading, step_count, world_td, rays)
         false = torch.zeros(n, 1, dtype=torch.bool, device=dev)
         out: dict[str, Any] = {
             "position": position,
@@ -219,17 +231,23 @@ class UAVEnv(EnvBase):
         }
         if self.write_reward_terms:
             out["reward_terms"] = {key: torch.zeros(n, 1, device=dev) for key in REWARD_TERM_KEYS}
+        if wind is not None:
+            out["wind"] = wind
+        if disturbance.delay:
+            out["action_queue"] = torch.zeros(n, disturbance.delay, device=dev)  # the first decisions fly straight
         return TensorDict(out, batch_size=self.batch_size, device=dev)
 
     def _observe_reset(self, index: torch.Tensor | None, position: torch.Tensor, heading: torch.Tensor,
-                       step_count: torch.Tensor, world_td: TensorDictBase) -> torch.Tensor:
-        """The first observation of the envs being reset (``index``; None: all); the other rows are zeros
-        (TorchRL keeps their own)."""
+                       step_count: torch.Tensor, world_td: TensorDictBase,
+                       rays: Disturbance | None = None) -> torch.Tensor:
+        """The first observation of the envs being reset (``index``; None: all), its beams perturbed by ``rays``
+        (``[N, K]`` entries); the other rows are zeros (TorchRL keeps their own)."""
         n = self.num_envs
         if index is None or index.numel() == n:
             world = World.from_tensordict(world_td)
             uav = UAVState(position, heading, step_count)
-            return observe(uav, world, advance_world(world, step_count.to(position.dtype)), self._params)
+            return observe(uav, world, advance_world(world, step_count.to(position.dtype)), self._params,
+                           disturbance=rays)
         params = self._params
         if params.field is not None and params.field.distance.shape[0] == n:  # one field per env
             field = params.field
@@ -237,7 +255,9 @@ class UAVEnv(EnvBase):
             params = params._replace(field=field._replace(distance=field.distance[index], origin=origin))
         world = self.layout_source.worlds(index)
         uav = UAVState(position[index], heading[index], step_count[index])
-        rows = observe(uav, world, advance_world(world, uav.step_count.to(position.dtype)), params)
+        if rays is not None:
+            rays = Disturbance(*(None if t is None else t[index] for t in rays))
+        rows = observe(uav, world, advance_world(world, uav.step_count.to(position.dtype)), params, disturbance=rays)
         return rows.new_zeros(n, rows.shape[-1]).index_copy_(0, index, rows)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
@@ -249,7 +269,16 @@ class UAVEnv(EnvBase):
             raise ValueError(f"UAVEnv.step: the action holds NaN or Inf ({action.flatten()[:8].tolist()} ...)")
         world_td = tensordict.get("world")
         uav = UAVState(tensordict.get("position"), tensordict.get("heading"), tensordict.get("step_count"))
-        result = transition(uav, World.from_tensordict(world_td), action, self._params)
+        disturbance = cfg.disturbance
+        flown, queue = action, None
+        if disturbance.delay:  # the command latency: fly the oldest command queued, queue the new one
+            queue = tensordict.get("action_queue")
+            flown, queue = queue[:, :1], torch.cat([queue[:, 1:], action.to(queue.dtype)], dim=1)
+        drawn = None
+        if self._draws:
+            drawn = draw_decision(disturbance, tensordict.get("wind", None), self.num_envs, cfg.n_rays,
+                                  self._generator, self.device)
+        result = transition(uav, World.from_tensordict(world_td), flown, self._params, drawn)
         decisions = result.uav.step_count
         terminated = result.success | result.collision | result.out_of_bounds
         truncated = (decisions >= cfg.max_steps) & ~terminated
@@ -272,6 +301,10 @@ class UAVEnv(EnvBase):
         }
         if self.write_reward_terms:
             out["reward_terms"] = result.terms._asdict()
+        if disturbance.wind > 0:
+            out["wind"] = tensordict.get("wind")
+        if queue is not None:
+            out["action_queue"] = queue
         if self._curriculum is not None:
             self._curriculum.record(out["done"], result.success)
         return TensorDict(out, batch_size=self.batch_size, device=self.device)

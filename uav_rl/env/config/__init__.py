@@ -13,6 +13,7 @@ from uav_rl.env.config.checks import build as _build
 from uav_rl.env.config.checks import finite as _finite
 from uav_rl.env.config.checks import integer as _integer
 from uav_rl.env.config.checks import positive as _positive
+from uav_rl.env.config.disturbance import DisturbanceConfig
 from uav_rl.env.config.geodesic import GeodesicConfig
 from uav_rl.env.config.random_maps import MIN_PATROL, CurriculumConfig, RandomMapConfig
 from uav_rl.env.config.reward import SHAPINGS, RewardConfig
@@ -20,8 +21,8 @@ from uav_rl.env.config.reward import SHAPINGS, RewardConfig
 INTEGRATORS = ("rk4", "exact")
 OBSERVATIONS = ("paper", "sensor", "sensor_geodesic")
 
-__all__ = ["INTEGRATORS", "MIN_PATROL", "OBSERVATIONS", "SHAPINGS", "CurriculumConfig", "EnvConfig", "GeodesicConfig",
-           "RandomMapConfig", "RewardConfig"]
+__all__ = ["INTEGRATORS", "MIN_PATROL", "OBSERVATIONS", "SHAPINGS", "CurriculumConfig", "DisturbanceConfig", "EnvConfig",
+           "GeodesicConfig", "RandomMapConfig", "RewardConfig"]
 
 
 @dataclass
@@ -60,6 +61,7 @@ class EnvConfig:
     random: RandomMapConfig = field(default_factory=RandomMapConfig)
     geodesic: GeodesicConfig = field(default_factory=GeodesicConfig)
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+    disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
 
     def __post_init__(self) -> None:
         if isinstance(self.reward, dict):
@@ -70,6 +72,8 @@ class EnvConfig:
             self.geodesic = _build(GeodesicConfig, self.geodesic, "geodesic")
         if isinstance(self.curriculum, dict):
             self.curriculum = _build(CurriculumConfig, self.curriculum, "curriculum")
+        if isinstance(self.disturbance, dict):
+            self.disturbance = _build(DisturbanceConfig, self.disturbance, "disturbance")
         self.validate()
 
     def validate(self) -> None:
@@ -102,6 +106,11 @@ class EnvConfig:
         self.geodesic.validate()
         self.curriculum.validate()
         self.reward.validate()
+        self.disturbance.validate()
+        if self.disturbance.perturbs_rays and self.observation == "paper":
+            name = "range_noise" if self.disturbance.range_noise > 0 else "dropout"
+            raise ValueError(f"disturbance.{name}={getattr(self.disturbance, name)!r}: must be 0 with "
+                             "observation='paper' (it has no range finder to perturb)")
 
     @property
     def needs_field(self) -> bool:
