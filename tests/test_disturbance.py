@@ -142,7 +142,7 @@ def test_gusts_add_at_most_gust_to_the_steady_wind() -> None:
     drift = draw_decision(config, wind, 4000, 16, torch.Generator().manual_seed(0), "cpu").drift
     assert drift is not None
     gust = torch.linalg.vector_norm(drift - wind, dim=-1)
-    assert gust.max() <= 2.0 + 1e-6 and 1.9 < gust.max() and gust.min() < 0.1
+    assert 1.9 < gust.max() <= 2.0 + 1e-6 and gust.min() < 0.1
     assert abs(float(gust.mean()) - 1.0) < 0.05  # magnitude uniform in [0, 2]: mean 1
     # Uniform direction: the mean gust vector is near 0 (std of the mean ~ 1.15 / sqrt(2 * 4000) ~ 0.013).
     assert torch.linalg.vector_norm((drift - wind).mean(0)) < 0.06

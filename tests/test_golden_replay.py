@@ -18,7 +18,8 @@ from tests.golden_runs import CASES, GOLDEN, Case, run_case
 RECORDED = json.loads(GOLDEN.read_text())
 # Config fields added after the recording (a new field stores its default; the behaviour then): dropped from a
 # replayed checkpoint's stored configs before comparing. Nothing else may differ.
-ADDED_FIELDS = ("env.geodesic.max_cells",)
+ADDED_FIELDS = ("env.geodesic.max_cells",
+                *(f"env.disturbance.{knob}" for knob in ("wind", "gust", "range_noise", "dropout", "delay")))
 
 
 def _without_added_fields(files: dict[str, object]) -> dict[str, object]:
