@@ -5,6 +5,7 @@ refused in one line naming the field (the config and the command lines)."""
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +15,8 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from tests.test_hostile_cli import assert_one_line, case, run_children
+from uav_rl import benchmark as benchmark_app
+from uav_rl import fly as fly_app
 from uav_rl.config import BenchmarkConfig, FlyConfig
 from uav_rl.config.apps import DisturbanceOverrides, FlownEnvConfig
 from uav_rl.env import EnvConfig, UAVEnv
@@ -308,3 +311,25 @@ def test_benchmark_and_fly_override_only_the_knobs_given() -> None:
     assert BenchmarkConfig().env.changes() == {}
     with pytest.raises(ValueError, match=r"^disturbance.dropout=2.0: must be in \[0, 1\]"):
         DisturbanceOverrides(dropout=2.0)
+
+
+def test_fly_flies_the_checkpoint_with_the_knobs_given() -> None:
+    record, _ = fly_app.check_fly(FlyConfig(map="simple", env=FlownEnvConfig(DisturbanceOverrides(wind=5.0))))
+    assert record.config.env.disturbance.wind == 5.0 and record.config.env.disturbance.delay == 0
+
+
+def test_benchmark_flies_the_knobs_given_and_records_them(tmp_path: Path) -> None:
+    suite = tmp_path / "suite"
+    suite.mkdir()
+    shutil.copy(benchmark_app.SUITES_DIR / "heldout" / "00_sparse.yaml", suite)
+
+    def flown(name: str, **knobs: Any) -> dict[str, Any]:
+        cfg = BenchmarkConfig(checkpoint="generalist", suite=str(suite), episodes=3, planner_episodes=0,
+                              env=FlownEnvConfig(DisturbanceOverrides(**knobs)))
+        return benchmark_app.benchmark(cfg, tmp_path / name, benchmark_app.check_benchmark(cfg))
+
+    calm, windy = flown("calm"), flown("windy", wind=5.0, range_noise=1.0)
+    assert "disturbance" not in calm and windy["disturbance"] == {"wind": 5.0, "range_noise": 1.0}
+    (calm_row,), (windy_row,) = calm["checkpoints"][0]["maps"], windy["checkpoints"][0]["maps"]
+    assert calm_row["success_rate"] == windy_row["success_rate"] == 1.0  # a sparse map, flown in wind too
+    assert calm_row["path_length"] != windy_row["path_length"]

@@ -199,7 +199,8 @@ def benchmark(cfg: BenchmarkConfig, run_dir: Path, inputs: tuple[list[Path], lis
     continued = load_partial(run_dir, settings, maps)
     report, panels = continued or ({"suite": cfg.suite, "episodes": cfg.episodes, "seed": cfg.seed,
                                     "shield": cfg.shield, "refine": cfg.refine, "refine_slack": cfg.refine_slack,
-                                    **disturbance_entry(cfg), "checkpoints": [], "partial": True}, [])
+                                    **({"disturbance": settings["disturbance"]} if settings["disturbance"] else {}),
+                                    "checkpoints": [], "partial": True}, [])
     entries = report["checkpoints"]
     for index, record in enumerate(records):
         if index == len(entries):
@@ -232,12 +233,6 @@ def benchmark(cfg: BenchmarkConfig, run_dir: Path, inputs: tuple[list[Path], lis
     return report
 
 
-def disturbance_entry(cfg: BenchmarkConfig) -> dict[str, Any]:
-    """The command line's ``env.disturbance`` knobs for benchmark.json and a resume's settings (none: no entry)."""
-    given = cfg.env.disturbance.given()
-    return {"disturbance": given} if given else {}
-
-
 def run_settings(cfg: BenchmarkConfig, maps: list[Path], records: list[ckpt.PolicyCheckpoint]) -> dict[str, Any]:
     """What a partial benchmark must share with the command that continues it: the settings that shape a row or
     the figure, each map file's contents and each checkpoint's weights (SHA-256 prefixes)."""
@@ -250,7 +245,8 @@ def run_settings(cfg: BenchmarkConfig, maps: list[Path], records: list[ckpt.Poli
 
     return {**{key: getattr(cfg, key) for key in ("suite", "episodes", "seed", "shield", "refine", "refine_slack",
                                                   "planner_episodes", "paths_per_map")},
-            **disturbance_entry(cfg),
+            # The env.disturbance knobs given (None: none, as a partial benchmark written before the knobs reads).
+            "disturbance": cfg.env.disturbance.given() or None,
             "maps": [[path.name, hashlib.sha256(path.read_bytes()).hexdigest()[:16]] for path in maps],
             "checkpoints": [[str(record.source), weights(record)] for record in records]}
 
