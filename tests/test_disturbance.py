@@ -139,6 +139,23 @@ def test_the_env_flies_the_episodes_wind_and_keeps_it_over_the_episode(make_map)
     assert not torch.isclose(wind[:, 0], wind[:, 3]).all(-1).any()
 
 
+def test_a_partial_reset_draws_a_new_wind_and_an_empty_queue_for_the_reset_rows_only(make_map) -> None:
+    env = UAVEnv(make_map(), num_envs=4, seed=0, disturbance={"wind": 5.0, "delay": 2})
+    td = env.reset()
+    for rate in (0.5, -0.25):
+        td["action"] = torch.full((4, 1), rate)
+        td = env.step(td)["next"]
+    before = td.clone()
+    td["_reset"] = torch.tensor([[True], [False], [True], [False]])
+    after = env.reset(td)
+    kept, reset = [1, 3], [0, 2]
+    assert torch.equal(after["wind"][kept], before["wind"][kept])
+    assert torch.equal(after["action_queue"][kept], torch.tensor([[0.5, -0.25], [0.5, -0.25]]))
+    assert not torch.isclose(after["wind"][reset], before["wind"][reset]).all(-1).any()
+    torch.testing.assert_close(torch.linalg.vector_norm(after["wind"], dim=-1), torch.full((4,), 5.0))
+    assert after["action_queue"][reset].tolist() == [[0.0, 0.0], [0.0, 0.0]]
+
+
 def test_gusts_add_at_most_gust_to_the_steady_wind() -> None:
     config = EnvConfig(disturbance={"wind": 5.0, "gust": 2.0}).disturbance
     wind = torch.tensor([[5.0, 0.0]]).expand(4000, 2)
@@ -183,6 +200,9 @@ def test_dropout_one_gives_every_ray_at_max_range() -> None:
     td = env.rollout(10, Constant(0.0), break_when_any_done=False)
     assert torch.equal(td["observation"][..., RAYS], torch.ones(4, 10, 16))
     assert torch.equal(td["next", "observation"][..., RAYS], torch.ones(4, 10, 16))
+    state = td[:, -1]["next"].clone()
+    state["_reset"] = torch.tensor([[True], [False], [False], [True]])  # a partial reset observes its rows only
+    assert torch.equal(env.reset(state)["observation"][..., RAYS], torch.ones(4, 16))
 
 
 # ------------------------------------------------------------------ delay
