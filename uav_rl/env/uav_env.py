@@ -55,8 +55,9 @@ class UAVEnv(EnvBase):
         The tensordict carries, besides TorchRL's keys and the UAV state: ``world`` (the episode's obstacles,
         goal, bounds and patrols), ``moving_collision`` (the collision was with a patrol) and
         ``moving_separation`` (the least distance to a patrol's surface during the step, m; inf without
-        patrols). ``state_dict()`` holds the generator and the layout pool (an exact resume with the
-        collector's tensordict).
+        patrols). With ``disturbance.wind > 0`` it carries the episode's steady ``wind [N, 2]`` (m/s), with
+        ``disturbance.delay=d > 0`` the commands not yet flown, ``action_queue [N, d]`` (docs/guide/disturbances.md).
+        ``state_dict()`` holds the generator and the layout pool (an exact resume with the collector's tensordict).
 
         TorchRL's own ``compile=`` keyword (handled by ``EnvBase``'s metaclass) compiles
         ``step_and_maybe_reset`` with ``torch.compile``: ``UAVEnv("dense", 1024, compile={"warmup": 4})``
