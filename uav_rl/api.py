@@ -16,6 +16,7 @@ policy name, an unreadable file), :class:`~uav_rl.env.maps.MapError` (a map that
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -114,9 +115,13 @@ class Planner:
 
     @classmethod
     def load(cls, source: str | Path | None = DEFAULT, *, shield: bool | None = None, refine: bool = False,
-             refine_slack: float = 3.0, device: str = "cpu", seed: int = 0) -> Planner:
+             refine_slack: float = 3.0, device: str = "cpu", seed: int = 0,
+             changes: Mapping[str, Any] | None = None) -> Planner:
         """The policy of ``source`` ("default" or None: the shipped default; a shipped name such as
         ``generalist_charge``; a run dir; a checkpoint file), flown as asked (``shield=None``: as it was trained).
+
+        ``changes``: the stored training config's values to fly with instead, by dotted key (``{"env.uav_radius":
+        1.0, "env.disturbance.wind": 5.0}``: :meth:`PolicyCheckpoint.with_changes`).
 
         Raises:
             CheckpointError: the name, dir or file holds no policy we can read (the message lists the shipped names).
@@ -125,7 +130,8 @@ class Planner:
         flight = FlightAppConfig(checkpoint=source, seed=seed, device=device, shield=shield, refine=refine,
                                  refine_slack=refine_slack)
         resolve_device(device)
-        return cls(load_policy(None if source in (None, DEFAULT) else source), flight)
+        record = load_policy(None if source in (None, DEFAULT) else source)
+        return cls(record.with_changes(dict(changes)) if changes else record, flight)
 
     @property
     def name(self) -> str:

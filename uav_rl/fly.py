@@ -66,7 +66,7 @@ def check_fly(cfg: FlyConfig) -> tuple[Planner, MapSpec]:
     spec = load_map(cfg.map)
     assert isinstance(spec, MapSpec)  # FlyConfig refuses map=random
     return Planner.load(cfg.checkpoint, shield=cfg.shield, refine=cfg.refine, refine_slack=cfg.refine_slack,
-                        device=cfg.device, seed=cfg.seed), spec
+                        device=cfg.device, seed=cfg.seed, changes=cfg.env.changes()), spec
 
 
 @command
