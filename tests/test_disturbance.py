@@ -334,8 +334,8 @@ def test_benchmark_and_fly_override_only_the_knobs_given() -> None:
 
 
 def test_fly_flies_the_checkpoint_with_the_knobs_given() -> None:
-    record, _ = fly_app.check_fly(FlyConfig(map="simple", env=FlownEnvConfig(DisturbanceOverrides(wind=5.0))))
-    assert record.config.env.disturbance.wind == 5.0 and record.config.env.disturbance.delay == 0
+    planner, _ = fly_app.check_fly(FlyConfig(map="simple", env=FlownEnvConfig(DisturbanceOverrides(wind=5.0))))
+    assert planner.record.config.env.disturbance.wind == 5.0 and planner.record.config.env.disturbance.delay == 0
 
 
 def test_benchmark_flies_the_knobs_given_and_records_them(tmp_path: Path) -> None:
