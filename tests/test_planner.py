@@ -28,7 +28,8 @@ def replay(spec: MapSpec, heading: float, yaw_rates: list[float]) -> dict:
         out = env.step(td)["next"]
         if out["done"].item():
             return {key: bool(out[key].item()) for key in ("success", "collision", "out_of_bounds")} | {
-                "path_length": float(out["path_length"].item())}
+                "path_length": float(out["flown_path_length"].item()),
+                "decision_path_length": float(out["path_length"].item())}
         td = out
     return {"success": False, "collision": False, "out_of_bounds": False, "path_length": math.nan}
 
@@ -36,8 +37,10 @@ def replay(spec: MapSpec, heading: float, yaw_rates: list[float]) -> dict:
 def test_open_field_straight_ahead_is_straight() -> None:
     result = plan(OPEN, initial_heading=0.0)
     assert result.success
-    # Goal circle edge at 138 m: ten 15 m steps reach x = 150 - 12 within the tenth step (135 -> 150).
-    assert result.path_length == pytest.approx(15.0 * math.ceil((150 - 12) / 15))
+    # Goal circle edge at 138 m: ten 15 m steps reach x = 150 - 12 within the tenth step (135 -> 150); the length
+    # flown stops there, the whole decisions count the tenth in full.
+    assert result.path_length == pytest.approx(150 - 12, abs=1e-3)
+    assert result.decision_path_length == pytest.approx(15.0 * math.ceil((150 - 12) / 15))
     assert len(result.yaw_rates) == 10 and len(result.path) == 11
 
 
@@ -48,6 +51,7 @@ def test_planned_path_is_accepted_by_the_env() -> None:
         outcome = replay(WALL, heading, result.yaw_rates)
         assert outcome["success"] and not outcome["collision"]
         assert outcome["path_length"] == pytest.approx(result.path_length)
+        assert outcome["decision_path_length"] == pytest.approx(result.decision_path_length)
         # Around the obstacle, never shorter than the straight line to the goal circle.
         assert result.path_length >= 150 - 12
 

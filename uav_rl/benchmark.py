@@ -35,7 +35,7 @@ from uav_rl.cli import FAILED_FILE, command, exit_on_failure, run_app
 from uav_rl.config import CONF_DIR, BenchmarkConfig, ConfigError, register_configs
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.maps import MapSpec, load_map
-from uav_rl.evaluation import EpisodeResults, run_episodes
+from uav_rl.evaluation import CLEARANCE_KEYS, EpisodeResults, run_episodes
 from uav_rl.flight import episode_envs, flown_policy
 from uav_rl.interrupt import GracefulStop, Interrupted
 from uav_rl.planners import PlanResult, plan, visibility_lower_bound
@@ -110,7 +110,7 @@ def fly_map(record: ckpt.PolicyCheckpoint, spec: MapSpec, cfg: BenchmarkConfig,
                          device=device)
     results = run_episodes(env, flown_policy(record, env, cfg), episodes=cfg.episodes)
     metrics = results.metrics()
-    bound = visibility_lower_bound(spec).length
+    bound = visibility_lower_bound(spec, uav_radius=env.config.uav_radius).length
     ok = results.success.nonzero().flatten().tolist()
     ratios = []
     for i in ok[: cfg.planner_episodes]:
@@ -120,7 +120,8 @@ def fly_map(record: ckpt.PolicyCheckpoint, spec: MapSpec, cfg: BenchmarkConfig,
     row = {
         "map": spec.name,
         **{k: metrics[k] for k in ("episodes", "success_rate", "collision_rate", "out_of_bounds_rate",
-                                   "timeout_rate", "path_length", "moving_collision_rate", "min_separation")},
+                                   "timeout_rate", "path_length", "moving_collision_rate", "min_separation",
+                                   "decision_path_length", *CLEARANCE_KEYS)},
         "lower_bound": round(bound, 2) if math.isfinite(bound) else None,
         "path_ratio_lower_bound": float((results.path_length[ok] / bound).mean()) if ok and math.isfinite(bound)
         else None,
@@ -304,12 +305,21 @@ def _mean_row(rows: list[dict[str, Any]]) -> dict[str, Any]:
         values = [row[key] for row in rows if row.get(key) is not None]
         return sum(values) / len(values) if values else None
 
+    def least(key: str) -> float | None:
+        values = [row[key] for row in rows if row.get(key) is not None]
+        return min(values) if values else None
+
     keys = ("success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate", "path_length",
             "path_ratio_lower_bound", "path_ratio_planner", "spl", "moving_collision_rate")
     if any("shield_rate" in row for row in rows):
         keys += ("shield_rate",)
-    return {**{key: mean(key) for key in keys}, "maps_at_97_5": sum(row["success_rate"] >= 0.975 for row in rows),
-            "maps": len(rows)}
+    # The clearances of maps flown with them (a row written before they were reported has none): the mean of the
+    # maps' means, and the least of their minima.
+    clearances = {key: (least if key.endswith("_min") else mean)(key) for key in (
+        "decision_path_length", "static_clearance_mean", "static_clearance_min", "patrol_clearance_mean",
+        "patrol_clearance_min") if any(key in row for row in rows)}
+    return {**{key: mean(key) for key in keys}, **clearances,
+            "maps_at_97_5": sum(row["success_rate"] >= 0.975 for row in rows), "maps": len(rows)}
 
 
 def markdown_report(report: dict[str, Any]) -> str:
@@ -321,11 +331,20 @@ def markdown_report(report: dict[str, Any]) -> str:
     # On a suite with moving obstacles, the share of episodes that hit one (of all episodes) too.
     moving = any(m.get("min_separation") is not None for r in runs for m in r["maps"])
     shielded = any("shield_rate" in m for r in runs for m in r["maps"])
-    extra = (" · moving hit %" if moving else "") + (" · shielded % of decisions" if shielded else "")
+    clear = any("static_clearance_min" in m for r in runs for m in r["maps"])
+    extra = ((" · moving hit %" if moving else "") + (" · shielded % of decisions" if shielded else "")
+             + (" · clearance p5 / min m (static · patrols)" if clear else ""))
+
+    def clearance(m: dict[str, Any]) -> str:  # static, then the patrols' where there are any (a mean row: min only)
+        cells = [f"{fmt(m.get(f'{name}_p5'), '.1f') + ' / ' if 'maps' not in m else ''}"
+                 f"{fmt(m.get(f'{name}_min'), '.1f')}" for name in ("static_clearance", "patrol_clearance")
+                 if name == "static_clearance" or m.get(f"{name}_min") is not None]
+        return f" · {' · '.join(cells)}" if clear else ""
 
     def hit(m: dict[str, Any]) -> str:
         return ((f" · {100 * m.get('moving_collision_rate', 0.0):.1f}" if moving else "")
-                + ((f" · {100 * m['shield_rate']:.2f}" if "shield_rate" in m else " · –") if shielded else ""))
+                + ((f" · {100 * m['shield_rate']:.2f}" if "shield_rate" in m else " · –") if shielded else "")
+                + clearance(m))
 
     legend = [f"[{i + 1}] {r['checkpoint']} ({r['frames']} frames)" for i, r in enumerate(runs)]
     header = "| map | " + " | ".join(f"[{i + 1}] success % · path/bound · path/A* · SPL{extra}"

@@ -75,11 +75,13 @@ def make_env(
     training: bool = False,
 ) -> UAVEnv:
     """The UAV env described by ``cfg.env`` (every EnvConfig field passes through). ``env.curriculum`` applies
-    to the ``training`` env only: every other env (evaluation, benchmark, fly) flies the full ranges."""
+    to the ``training`` env only: every other env (evaluation, benchmark, fly) flies the full ranges and reports
+    the static clearance (``static_separation``, which training does not pay for)."""
     fields = cfg.env.env_fields()
     if not training:
         fields["curriculum"] = replace(cfg.env.curriculum, enabled=False)
-    return UAVEnv(cfg.env.map, num_envs, seed=seed, device=device, reward_terms=reward_terms, **fields)
+    return UAVEnv(cfg.env.map, num_envs, seed=seed, device=device, reward_terms=reward_terms, clearance=not training,
+                  **fields)
 
 
 def make_training_env(cfg: TrainConfig, device: torch.device) -> TransformedEnv:

@@ -34,18 +34,27 @@ class EpisodeResults:
     out_of_bounds: torch.Tensor
     timeout: torch.Tensor
     episode_reward: torch.Tensor  # [E]
-    path_length: torch.Tensor  # [E], m
+    path_length: torch.Tensor  # [E], m flown, the last decision up to where the goal circle was entered
     steps: torch.Tensor  # [E]
     mean_abs_omega: torch.Tensor  # [E], rad/s
     initial_heading: torch.Tensor  # [E], rad
     moving_collision: torch.Tensor | None = None  # [E] bool: the collision was with a moving obstacle
-    min_separation: torch.Tensor | None = None  # [E]: least distance to a moving obstacle's surface, m (inf: none)
+    min_separation: torch.Tensor | None = None  # [E]: least body clearance from a moving obstacle, m (inf: none)
+    min_static_clearance: torch.Tensor | None = None  # [E]: least body clearance from a static obstacle, m (inf: none)
+    decision_path_length: torch.Tensor | None = None  # [E]: whole decisions x speed x dt, m (the paper's count)
     trajectories: list[torch.Tensor] = field(default_factory=list)  # [T_e + 1, 2] each
     yaw_rates: list[torch.Tensor] = field(default_factory=list)  # [T_e] each, rad/s (clamped as flown)
     shielded: torch.Tensor | None = None  # [E]: decisions the shield changed (None: flown without one)
 
     def metrics(self) -> dict[str, float | int | None]:
-        """Table-2 metrics; path length and steps are means over successful episodes (None if none)."""
+        """Table-2 metrics; path length and steps are means over successful episodes (None if none).
+
+        ``path_length`` is the length flown up to the goal circle's edge; ``decision_path_length`` the paper's
+        whole decisions x speed x dt. The clearances (the body's least distance to a surface per episode, m;
+        ``env.uav_radius`` less than the centre's) are over every episode that met such an obstacle (a collision
+        gives <= 0): ``static_clearance_*`` from the static obstacles, ``patrol_clearance_*`` from the patrols (null
+        without any; ``min_separation`` and ``mean_min_separation`` are its min and mean under their older names).
+        """
         ok = self.success
         n = len(ok)
 
@@ -55,6 +64,8 @@ class EpisodeResults:
         moving = self.moving_collision if self.moving_collision is not None else torch.zeros_like(self.collision)
         separation = self.min_separation if self.min_separation is not None else torch.full((n,), torch.inf)
         near = separation[torch.isfinite(separation)]  # episodes that met a moving obstacle at all
+        decisions = self.decision_path_length if self.decision_path_length is not None else self.path_length
+        static = self.min_static_clearance
         return {
             "episodes": n,
             "success_rate": float(ok.float().mean()),
@@ -69,6 +80,9 @@ class EpisodeResults:
             "average_reward": float(self.episode_reward.mean()),
             "path_length": over_success(self.path_length),
             "path_length_std": float(self.path_length[ok].std(correction=0)) if ok.any() else None,
+            "decision_path_length": over_success(decisions),
+            **clearance_summary("static_clearance", static[torch.isfinite(static)] if static is not None else None),
+            **clearance_summary("patrol_clearance", near),
             "steps_to_goal": over_success(self.steps),
             "mean_abs_omega": float(self.mean_abs_omega.mean()),
             # flown with the lookahead shield: the share of decisions whose yaw rate it replaced
@@ -77,14 +91,37 @@ class EpisodeResults:
         }
 
 
+CLEARANCE_KEYS = tuple(f"{obstacle}_clearance_{stat}" for obstacle in ("static", "patrol") for stat in ("mean", "p5", "min"))
+"""The clearance metrics of :meth:`EpisodeResults.metrics`, m."""
+
+
+def clearance_summary(name: str, clearance: torch.Tensor | None) -> dict[str, float | None]:
+    """``{name}_mean``, ``{name}_p5`` (the 5th percentile, linear between ranks) and ``{name}_min`` of per-episode
+    clearances ``[E]`` m (None each when there are none)."""
+    if clearance is None or not len(clearance):
+        return {f"{name}_mean": None, f"{name}_p5": None, f"{name}_min": None}
+    values = clearance.double()
+    return {f"{name}_mean": float(values.mean()), f"{name}_p5": float(torch.quantile(values, 0.05)),
+            f"{name}_min": float(values.min())}
+
+
 def better(metrics: dict[str, Any], best: dict[str, Any] | None) -> bool:
     """Whether evaluation ``metrics`` beat ``best`` (None: nothing yet): higher success wins; at equal success, the
-    shorter mean path (RL Zoo's EvalCallback keeps the best too). What ``checkpoints/best.pt`` is chosen by."""
+    shorter mean path (RL Zoo's EvalCallback keeps the best too). What ``checkpoints/best.pt`` is chosen by.
+
+    The path compared is the whole-decision one (``decision_path_length``; an older record's ``path_length`` is
+    that): the choice stays the one made before the flown length was reported."""
     if best is None or metrics["success_rate"] > best["success_rate"]:
         return True
-    if metrics["success_rate"] < best["success_rate"] or metrics["path_length"] is None:
+    mine, theirs = _decision_path(metrics), _decision_path(best)
+    if metrics["success_rate"] < best["success_rate"] or mine is None:
         return False
-    return best["path_length"] is None or metrics["path_length"] < best["path_length"]
+    return theirs is None or mine < theirs
+
+
+def _decision_path(metrics: dict[str, Any]) -> float | None:
+    path: float | None = metrics.get("decision_path_length", metrics["path_length"])
+    return path
 
 
 class Evaluator:
@@ -165,9 +202,11 @@ def _fly_batch(env: UAVEnv, policy: TensorDictModuleBase, exploration: Explorati
     n, max_steps = env.num_envs, env.config.max_steps
     td = env.reset()
     finished = torch.zeros(n, dtype=torch.bool, device=env.device)
-    keys = ("success", "collision", "out_of_bounds", "moving_collision", "truncated", "path_length", "step_count")
+    keys = ("success", "collision", "out_of_bounds", "moving_collision", "truncated", "path_length",
+            "flown_path_length", "step_count")
     final = {key: torch.zeros_like(td[key].squeeze(-1)) for key in keys}
     separation = torch.full((n,), torch.inf, device=env.device)
+    static = torch.full((n,), torch.inf, device=env.device) if "static_separation" in td.keys() else None
     episode_reward = torch.zeros(n, device=env.device)
     abs_omega = torch.zeros(n, device=env.device)
     shielded = None
@@ -189,6 +228,8 @@ def _fly_batch(env: UAVEnv, policy: TensorDictModuleBase, exploration: Explorati
                 vetoed = td[SHIELDED_KEY].squeeze(-1) & live
                 shielded = vetoed.long() if shielded is None else shielded + vetoed
             separation = torch.where(live, torch.minimum(separation, nxt["moving_separation"].squeeze(-1)), separation)
+            if static is not None:
+                static = torch.where(live, torch.minimum(static, nxt["static_separation"].squeeze(-1)), static)
             done_now = nxt["done"].squeeze(-1) & live
             for key in keys:
                 final[key] = torch.where(done_now, nxt[key].squeeze(-1), final[key])
@@ -214,8 +255,10 @@ def _fly_batch(env: UAVEnv, policy: TensorDictModuleBase, exploration: Explorati
         timeout=first(final["truncated"]),
         moving_collision=first(final["moving_collision"]),
         min_separation=first(separation),
+        min_static_clearance=first(static) if static is not None else None,
         episode_reward=first(episode_reward),
-        path_length=first(final["path_length"]),
+        path_length=first(final["flown_path_length"]),
+        decision_path_length=first(final["path_length"]),
         steps=first(final["step_count"]),
         mean_abs_omega=first(abs_omega / steps),
         initial_heading=first(initial_heading),
@@ -237,13 +280,14 @@ def _merged(batches: list[EpisodeResults]) -> EpisodeResults:
 
 
 def optimality(env: UAVEnv, results: EpisodeResults, *, planner: bool) -> dict[str, Any]:
-    """Path lengths against references: the visibility-graph lower bound and, with ``planner``, hybrid A*.
+    """Path lengths (as flown, up to the goal circle's edge) against references: the visibility-graph lower bound
+    and, with ``planner``, hybrid A* (its plan measured the same way), both for the env's ``uav_radius``.
 
     ``path_ratio_lower_bound`` is the mean over successful episodes of path / lower bound (>= 1);
     ``path_ratio_planner`` the mean of path / hybrid-A* path from the episode's own start heading (can be
     below 1: the planner's bins and yaw-rate set make it near-optimal, not optimal).
     """
-    bound = visibility_lower_bound(env.map_spec).length
+    bound = visibility_lower_bound(env.map_spec, uav_radius=env.config.uav_radius).length
     ok = results.success.nonzero().flatten().tolist()
     paths = results.path_length
     finite = math.isfinite(bound)  # inf: the goal is enclosed (JSON has no inf: written as null)
@@ -284,6 +328,9 @@ def markdown_metrics(metrics: dict[str, Any]) -> str:
         *([f"\nmoving obstacles: {100 * metrics['moving_collision_rate']:.1f} % of episodes hit one "
            f"(static: {100 * metrics['static_collision_rate']:.1f} %); closest approach {fmt(metrics['min_separation'], 1)} m, "
            f"mean per episode {fmt(metrics['mean_min_separation'], 1)} m"] if metrics.get("min_separation") is not None else []),
+        *([f"\nclearance per episode (m): {clearance_line(metrics)}"] if clearance_line(metrics) else []),
+        *([f"path length in whole decisions (the paper's count): {fmt(metrics['decision_path_length'], 1)} m"]
+          if metrics.get("decision_path_length") is not None else []),
         *([f"\npath / lower bound ({fmt(metrics['path_length_lower_bound'], 1)} m): "
            f"{fmt(metrics['path_ratio_lower_bound'], 3)}"] if "path_length_lower_bound" in metrics else []),
         *([f"path / hybrid A* from the same heading: {fmt(metrics['path_ratio_planner'], 3)} "
@@ -291,3 +338,13 @@ def markdown_metrics(metrics: dict[str, Any]) -> str:
         *([f"inside the {flown_inside(metrics)}: it changed {100 * metrics['shield_rate']:.2f} % of the decisions"]
           if "shield_rate" in metrics else []),
     ])
+
+
+def clearance_line(metrics: dict[str, Any]) -> str:
+    """The clearances of ``metrics`` in one line: mean / 5th percentile / min, static and patrols ("" without any)."""
+    parts = []
+    for name, label in (("static_clearance", "static obstacles"), ("patrol_clearance", "patrols")):
+        if metrics.get(f"{name}_min") is not None:
+            parts.append(f"{label} {metrics[f'{name}_mean']:.2f} / {metrics[f'{name}_p5']:.2f} / "
+                         f"{metrics[f'{name}_min']:.2f}")
+    return "; ".join(parts) + " (mean / 5th percentile / min)" if parts else ""

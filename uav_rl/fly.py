@@ -41,14 +41,19 @@ def fly(cfg: FlyConfig, run_dir: Path, inputs: tuple[ckpt.PolicyCheckpoint, MapS
     env = build.make_env(record.config, num_envs=1, seed=cfg.seed, device=build.resolve_device(cfg.device))
     results = run_episodes(env, flown_policy(record, env, cfg))
     result = outcome(bool(results.success[0]), bool(results.collision[0]), bool(results.out_of_bounds[0]))
-    bound = visibility_lower_bound(spec).length
+    bound = visibility_lower_bound(spec, uav_radius=env.config.uav_radius).length
     report = {
         "map": cfg.map,
         "checkpoint": str(record.source),
         "initial_heading": float(results.initial_heading[0]),
         "success": result == "success",
         "outcome": result,
-        "path_length": float(results.path_length[0]),
+        "path_length": float(results.path_length[0]),  # flown, up to the goal circle's edge
+        "decision_path_length": float(results.decision_path_length[0]) if results.decision_path_length is not None
+        else None,  # whole decisions (the paper's count)
+        # The body's closest approach, m (null: no such obstacle on the map).
+        "static_clearance": _finite(results.min_static_clearance),
+        "patrol_clearance": _finite(results.min_separation),
         "steps": int(results.steps[0]),
         "lower_bound": round(bound, 2) if math.isfinite(bound) else None,
         "path": results.trajectories[0].tolist(),
@@ -64,6 +69,11 @@ def fly(cfg: FlyConfig, run_dir: Path, inputs: tuple[ckpt.PolicyCheckpoint, MapS
     print(f"{result}: {report['path_length']:.1f} m in {report['steps']} steps{vetoed}{ratio} -> {run_dir} "
           "(path.json, path.png)")
     return report
+
+
+def _finite(values: torch.Tensor | None) -> float | None:
+    """The first episode's value, None where it is missing or inf (JSON has no inf)."""
+    return float(values[0]) if values is not None and math.isfinite(float(values[0])) else None
 
 
 def check_fly(cfg: FlyConfig) -> tuple[ckpt.PolicyCheckpoint, MapSpec]:

@@ -37,12 +37,13 @@ def run(cfg: PlanConfig, run_dir: Path, spec: MapSpec) -> dict[str, Any]:
     torch.set_num_threads(cfg.num_threads)
     env_config = EnvConfig.from_kwargs(cfg.env.env_fields())
     result = plan(spec, initial_heading=float(cfg.env.initial_heading), env_config=env_config, config=cfg.planner)
-    bound = visibility_lower_bound(spec)
+    bound = visibility_lower_bound(spec, uav_radius=env_config.uav_radius)
     report = {
         "map": cfg.env.map,
         "initial_heading": cfg.env.initial_heading,
         "success": result.success,
-        "path_length": result.path_length,
+        "path_length": result.path_length,  # flown, up to the goal circle's edge
+        "decision_path_length": result.decision_path_length,  # whole decisions (the paper's count)
         # Visibility graph, no turn limit: any path is at least this long (null: the goal is enclosed).
         "lower_bound": round(bound.length, 2) if math.isfinite(bound.length) else None,
         "lower_bound_path": bound.path.tolist(),

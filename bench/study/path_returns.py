@@ -49,7 +49,7 @@ def fly(env: UAVEnv, act, gamma: float) -> dict[str, float]:
         for key in REWARD_TERM_KEYS:
             terms[key] += float(nxt["reward_terms", key])
         if bool(nxt["done"]):
-            return {"success": float(nxt["success"]), "path": float(nxt["path_length"]), "return": total,
+            return {"success": float(nxt["success"]), "path": float(nxt["flown_path_length"]), "return": total,
                     "discounted": discounted, **terms}
         td = step_mdp(td)
     raise RuntimeError("the episode did not end within max_steps")

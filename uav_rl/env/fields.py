@@ -83,8 +83,9 @@ def geodesic_field(
     config: GeodesicConfig,
     *,
     window: tuple[torch.Tensor, float] | None = None,
+    uav_radius: float = 0.0,
 ) -> GeodesicField:
-    """The field of each layout of a batch.
+    """The field of each layout of a batch (around the obstacles grown by ``uav_radius``).
 
     Args:
         circles: ``[B, C, 3]`` (padding slots have radius 0 far away, as everywhere in the env).
@@ -96,7 +97,11 @@ def geodesic_field(
             centre (moved inside ``bounds`` and onto their lattice) instead of the whole bounds. A random layout's obstacles
             and goal lie near its start, so its field there is the same at a fraction of the cells; off the
             window :func:`sample` adds the straight distance to it.
+        uav_radius: the body's radius, m: the field is marched around the obstacles it meets
+            (:func:`~uav_rl.env.geometry.grow`), ``inflation`` counted from their grown surfaces; the grid stays on
+            ``bounds``.
     """
+    circles, rectangles, _ = geometry.grow(circles, rectangles, bounds, uav_radius)
     device, resolution = goal.device, config.resolution
     if window is None:
         nx, ny = grid_shape(bounds, resolution)

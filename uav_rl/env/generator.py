@@ -28,11 +28,13 @@ def random_layouts(
     bounds: tuple[tuple[float, float], tuple[float, float]] = PAPER_BOUNDS,
     device: torch.device | str = "cpu",
     level: float = 1.0,
+    uav_radius: float = 0.0,
 ) -> RandomLayouts:
     """Sample ``num`` layouts with a reachable goal, batched (resampling only the failures).
 
     Obstacles that come within ``config.clearance`` of the start or goal are dropped (become padding);
-    reachability is a flood fill on an occupancy grid of ``config.grid_cell`` metres. ``level`` in (0, 1]
+    reachability is a flood fill on an occupancy grid of ``config.grid_cell`` metres, among the obstacles grown by
+    ``uav_radius`` m (the body's radius: a gap it cannot pass is shut). ``level`` in (0, 1]
     narrows every obstacle count range to :func:`count_range` (a curriculum, ``env.curriculum``); the layouts'
     slots stay those of the full ranges.
     """
@@ -42,7 +44,7 @@ def random_layouts(
     pending = torch.arange(num, device=device)
     for _ in range(config.max_tries):
         layout = _sample_layouts(len(pending), config, generator, start, bounds, device, level)
-        ok = reachable_on_grid(layout, config, start, bounds)
+        ok = reachable_on_grid(layout, config, start, bounds, uav_radius=uav_radius)
         accepted = pending[ok]
         goal[accepted], circles[accepted], rectangles[accepted] = (
             layout.goal[ok], layout.circles[ok], layout.rectangles[ok]

@@ -169,3 +169,75 @@ def ray_distances(
     t_bounds = torch.minimum(t_axes[0], t_axes[1])
 
     return torch.minimum(torch.minimum(t_circle, t_rect), t_bounds).clamp(max=max_range)
+
+
+def grow(circles: torch.Tensor, rectangles: torch.Tensor, bounds: torch.Tensor,
+         radius: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The obstacles and bounds a UAV of body ``radius`` m meets, as a point meets these (the Minkowski sum of each
+    obstacle and the disc of ``radius``; the bounds shrunk by it): ``(circles, rectangles, bounds)``.
+
+    A circle (x, y, r) becomes (x, y, r + radius); a box becomes the exact rounded box, as shapes every test here
+    handles: the box grown by ``radius`` along x only and along y only (``[..., 2R, 4]``: all the x-grown boxes,
+    then all the y-grown ones) and a circle of ``radius`` on each corner (``[..., C + 4R, 3]``: the circles, then the
+    corners of box 0 ... R-1, four each). Padding stays padding (radius 0; a degenerate box and zero-radius corners).
+    ``radius == 0`` returns the inputs themselves (the point UAV of the paper, bit for bit).
+    """
+    if radius == 0:
+        return circles, rectangles, bounds
+    grown_circles = torch.cat([circles[..., :2], grow_radii(circles[..., 2], radius).unsqueeze(-1)], dim=-1)
+    real_r = real_rectangles(rectangles).unsqueeze(-1)
+    x0, y0, x1, y1 = rectangles.unbind(-1)
+    wide = torch.where(real_r, torch.stack([x0 - radius, y0, x1 + radius, y1], -1), rectangles)
+    tall = torch.where(real_r, torch.stack([x0, y0 - radius, x1, y1 + radius], -1), rectangles)
+    corner_radius = real_r.squeeze(-1).to(rectangles.dtype) * radius
+    corners = torch.stack([torch.stack([x, y, corner_radius], -1) for x, y in ((x0, y0), (x1, y0), (x1, y1), (x0, y1))],
+                          dim=-2)  # [..., R, 4, 3]
+    corners = corners.flatten(-3, -2)
+    lead = torch.broadcast_shapes(grown_circles.shape[:-2], corners.shape[:-2])
+    grown_circles = torch.cat([grown_circles.expand(*lead, -1, 3), corners.expand(*lead, -1, 3)], dim=-2)
+    shrink = torch.tensor([radius, radius, -radius, -radius], dtype=bounds.dtype, device=bounds.device)
+    return grown_circles, torch.cat([wide, tall], dim=-2), bounds + shrink
+
+
+def grow_radii(radii: torch.Tensor, radius: float) -> torch.Tensor:
+    """Circle radii grown by a body of ``radius`` m (:func:`grow`; the patrols' too), padding (radius <= 0) kept."""
+    return torch.where(radii > 0, radii + radius, radii)
+
+
+def segment_circle_distance(start: torch.Tensor, end: torch.Tensor, circles: torch.Tensor) -> torch.Tensor:
+    """Distance from each segment to each circle's surface (negative: the segment passes within the disc; inf for
+    padding): ``[..., C]``."""
+    ex, ey = _segment_parameters(start, end, circles[..., 0], circles[..., 1])
+    radius = circles[..., 2]
+    return torch.sqrt(ex * ex + ey * ey) - torch.where(radius > 0, radius, -torch.inf)
+
+
+def segment_rectangle_distance(start: torch.Tensor, end: torch.Tensor, rectangles: torch.Tensor) -> torch.Tensor:
+    """Distance from each segment to each closed box (0 where they meet; inf for padding): ``[..., R]``.
+
+    Exact: two disjoint convex polygons are nearest at a vertex of one and a point of the other, so the distance is
+    the least of the segment's ends to the box and the box's corners to the segment.
+    """
+    ends = torch.stack([start, end], dim=-2)  # [..., 2, 2]
+    to_ends = rectangle_signed_distance(ends, rectangles.unsqueeze(-3)).clamp(min=0).amin(-2)  # [..., R]
+    x0, y0, x1, y1 = rectangles.unbind(-1)
+    corner_x = torch.stack([x0, x1, x1, x0], dim=-1)  # [..., R, 4]
+    corner_y = torch.stack([y0, y0, y1, y1], dim=-1)
+    ex, ey = _segment_parameters(start.unsqueeze(-2), end.unsqueeze(-2), corner_x, corner_y)
+    to_corners = torch.sqrt(ex * ex + ey * ey).amin(-1)
+    apart = torch.where(real_rectangles(rectangles), torch.minimum(to_ends, to_corners), torch.inf)
+    return torch.where(segment_hits_rectangles(start, end, rectangles), 0.0, apart)
+
+
+def segment_circle_entry(start: torch.Tensor, end: torch.Tensor, centre: torch.Tensor,
+                         radius: torch.Tensor) -> torch.Tensor:
+    """Where along each segment ``start -> end`` (``[..., 2]``) it first enters the closed disc ``centre [..., 2]``,
+    ``radius [..., 1]``: the parameter t in [0, 1] of the first root of |start + t (end - start) - centre| = radius,
+    ``[..., 1]`` (0 for a start inside; 1 for a segment that misses it)."""
+    d = end - start
+    f = start - centre
+    a = (d * d).sum(-1, keepdim=True).clamp(min=1e-12)
+    b = (f * d).sum(-1, keepdim=True)
+    c = (f * f).sum(-1, keepdim=True) - radius * radius
+    root = (-b - (b * b - a * c).clamp(min=0).sqrt()) / a
+    return torch.where(c <= 0, 0.0, root.clamp(0.0, 1.0))

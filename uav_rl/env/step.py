@@ -41,6 +41,15 @@ class World(NamedTuple):
         patrols = empty_moving(goal) if moving is None else MovingTensors(*(moving.get(k) for k in MovingTensors._fields))
         return cls(td.get("circles"), td.get("rectangles"), td.get("bounds"), goal, td.get("goal_radius"), patrols)
 
+    def grown(self, radius: float) -> World:
+        """The world a body of ``radius`` m meets as a point meets this one (:func:`~uav_rl.env.geometry.grow`: the
+        obstacles grown, the bounds shrunk, each patrol's radius grown); itself at 0."""
+        if radius == 0:
+            return self
+        circles, rectangles, bounds = geometry.grow(self.circles, self.rectangles, self.bounds, radius)
+        moving = self.moving._replace(radius=geometry.grow_radii(self.moving.radius, radius))
+        return self._replace(circles=circles, rectangles=rectangles, bounds=bounds, moving=moving)
+
     def to_dict(self) -> dict[str, torch.Tensor | dict[str, torch.Tensor]]:
         """The leaves of the ``world`` entry; a static world has no ``moving`` entry (fewer leaves to carry)."""
         static = {name: getattr(self, name) for name in ("circles", "rectangles", "bounds", "goal", "goal_radius")}
@@ -91,9 +100,11 @@ class StepParams(NamedTuple):
     ray_angles: torch.Tensor  # [K]: range-finder angles relative to the heading
     field: GeodesicField | None = None  # distance-to-goal grid [N|1, X, Y], when the config needs it
     patch: torch.Tensor | None = None  # [P, 2]: the cue's patch points but the centre, (forward, left) m
+    clearance: bool = False  # also measure the step's static_separation (a report: it costs a few % of a step)
 
     @classmethod
-    def of(cls, config: EnvConfig, device: torch.device | str = "cpu", field: GeodesicField | None = None) -> StepParams:
+    def of(cls, config: EnvConfig, device: torch.device | str = "cpu", field: GeodesicField | None = None, *,
+           clearance: bool = False) -> StepParams:
         substeps = torch.arange(1, config.collision_substeps + 1, device=device) * (
             config.dt / config.collision_substeps
         )
@@ -104,7 +115,7 @@ class StepParams(NamedTuple):
             steps = torch.arange(-half, half + 1, device=device, dtype=torch.float32) * config.geodesic.patch_spacing
             grid = torch.stack(torch.meshgrid(steps, steps, indexing="ij"), dim=-1).reshape(-1, 2)
             patch = grid[torch.linalg.vector_norm(grid, dim=-1) > 0]
-        return cls(config, substeps, rays, field, patch)
+        return cls(config, substeps, rays, field, patch, clearance)
 
 
 class Step(NamedTuple):
@@ -117,6 +128,9 @@ class Step(NamedTuple):
     # (exact up to moving.NEAR = 50 m; beyond, a lower bound above 50 m)
     terms: RewardTerms
     observation: torch.Tensor
+    static_separation: torch.Tensor | None  # [N, 1]: least distance to a static obstacle's surface during the step,
+    # m (with params.clearance; else None)
+    flown_length: torch.Tensor  # [N, 1]: metres flown this step up to the goal circle's edge (speed x dt if not entered)
 
 
 class Events(NamedTuple):
@@ -125,6 +139,8 @@ class Events(NamedTuple):
     out_of_bounds: torch.Tensor
     moving_collision: torch.Tensor
     moving_separation: torch.Tensor
+    static_separation: torch.Tensor | None  # [N, 1], m: exact (inf with no static obstacle); None unless asked
+    goal_crossing: torch.Tensor  # [N, 1]: the share of the step flown when the goal circle was entered (1: not)
 
 
 def swept_events(
@@ -139,14 +155,19 @@ def swept_events(
     substep_times: torch.Tensor,
     chord: float,
     moving_centres: torch.Tensor | None = None,
+    report_clearance: bool = False,
 ) -> Events:
     """Success, collision and out-of-bounds flags ``[N, 1]`` from the path flown during the step.
 
     The arc is cut into ``len(substep_times)`` chords ending at the integrator's end position; the first
     event along the path decides the outcome, and an obstacle or bound touched in the same chord as the
-    goal wins (conservative). The step is not cut at the crossing. Moving obstacles are tested in relative
-    motion over each chord (:func:`uav_rl.env.moving.swept_clearance`), from ``step_start [N, 1]`` s;
-    ``moving_centres [N, M, 2]``, the patrols at the step's end, feed the broad phase (computed if not given).
+    goal wins (conservative). The step is not cut at the crossing, but where it enters the goal circle is kept
+    (``goal_crossing``: the chords before it plus the entry point's share of its chord, over the chords). Moving
+    obstacles are tested in relative motion over each chord (:func:`uav_rl.env.moving.swept_clearance`), from
+    ``step_start [N, 1]`` s; ``moving_centres [N, M, 2]``, the patrols at the step's end, feed the broad phase
+    (computed if not given). The separations are over the chords flown (up to the one that ended the episode),
+    the static one only with ``report_clearance``; for a body, pass the world it meets (:meth:`World.grown`): they are
+    then the body's clearance.
     """
     s = substep_times.shape[0]
     points = arc_points(position, heading, omega, speed=speed, times=substep_times)  # [N, S, 2]
@@ -178,16 +199,27 @@ def swept_events(
     success = first_goal < torch.minimum(first_hit, first_out)
     collision = ~success & (first_hit < s) & (first_hit <= first_out)
     out_of_bounds = ~success & ~collision & (first_out < s)
+    # Up to the chord that ended the episode (the rest of the step is not flown).
+    last = torch.minimum(torch.minimum(first_hit, first_out), first_goal)
+    flown = order <= last  # [N, S]
+    static_separation = None
+    if report_clearance:
+        static_clearance = torch.minimum(
+            geometry.segment_circle_distance(starts, ends, world.circles.unsqueeze(1)).amin(-1),
+            geometry.segment_rectangle_distance(starts, ends, world.rectangles.unsqueeze(1)).amin(-1))  # [N, S]
+        static_separation = torch.where(flown, static_clearance, torch.inf).amin(-1, keepdim=True)
+    entered = first_goal.clamp(max=s - 1)  # [N, 1]
+    at = entered.unsqueeze(-1).expand(-1, 1, 2)
+    entry = geometry.segment_circle_entry(starts.gather(1, at).squeeze(1), ends.gather(1, at).squeeze(1), world.goal,
+                                          world.goal_radius)
+    goal_crossing = torch.where(success, (entered + entry) / s, 1.0)
     if moving_hit is None:
         moving_collision = torch.zeros_like(collision)
         separation = torch.full_like(position[:, :1], NO_SEPARATION)
     else:
-        # Up to the chord that ended the episode (the rest of the step is not flown).
-        last = torch.minimum(torch.minimum(first_hit, first_out), first_goal)
         moving_collision = collision & moving_hit.gather(1, first_hit.clamp(max=s - 1))
-        flown = (order <= last).unsqueeze(-1)
-        separation = torch.where(flown, clearance, torch.inf).amin(-1).amin(-1, keepdim=True)
-    return Events(success, collision, out_of_bounds, moving_collision, separation)
+        separation = torch.where(flown.unsqueeze(-1), clearance, torch.inf).amin(-1).amin(-1, keepdim=True)
+    return Events(success, collision, out_of_bounds, moving_collision, separation, static_separation, goal_crossing)
 
 
 def observe(uav: UAVState, world: World, obstacles: Obstacles, params: StepParams,
@@ -351,13 +383,15 @@ def transition(uav: UAVState, world: World, action: torch.Tensor, params: StepPa
     )
     step_start = uav.step_count.to(position.dtype) * config.dt
     after = advance_world(world, step_start + config.dt)
-    events = swept_events(position, heading, omega, new_position, step_start, world, speed=config.speed,
+    events = swept_events(position, heading, omega, new_position, step_start, world.grown(config.uav_radius),
+                          speed=config.speed,
                           substep_times=params.substep_times, chord=config.dt / config.collision_substeps,
-                          moving_centres=after.moving_centres)
+                          moving_centres=after.moving_centres, report_clearance=params.clearance)
     terms = heuristic_reward(
         goal_distance=torch.linalg.vector_norm(new_position - world.goal, dim=-1, keepdim=True),
         previous_goal_distance=torch.linalg.vector_norm(position - world.goal, dim=-1, keepdim=True),
-        obstacle_distance=geometry.obstacle_distance(new_position, after.circles, after.rectangles).unsqueeze(-1),
+        obstacle_distance=_clearance(geometry.obstacle_distance(new_position, after.circles, after.rectangles),
+                                     config.uav_radius).unsqueeze(-1),
         reached_goal=events.success,
         out_of_bounds=events.out_of_bounds,
         collided=events.collision,
@@ -388,4 +422,10 @@ def transition(uav: UAVState, world: World, action: torch.Tensor, params: StepPa
     new_uav = UAVState(new_position, new_heading, decisions)
     observation = observe(new_uav, world, after, params, cue)
     return Step(new_uav, events.success, events.collision, events.out_of_bounds, events.moving_collision,
-                events.moving_separation, terms, observation)
+                events.moving_separation, terms, observation, events.static_separation,
+                events.goal_crossing * (config.speed * config.dt))
+
+
+def _clearance(distance: torch.Tensor, uav_radius: float) -> torch.Tensor:
+    """The body's clearance from the distance to the surfaces (the distance itself for the point UAV)."""
+    return distance - uav_radius if uav_radius else distance

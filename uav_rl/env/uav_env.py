@@ -42,6 +42,8 @@ class UAVEnv(EnvBase):
         seed: seed of the env's generator (initial headings, random maps); ``None`` draws one.
         device: torch device of every tensor.
         reward_terms: also write each reward term under ``("reward_terms", name)`` for logging.
+        clearance: also write ``static_separation``, the body's least clearance from the static obstacles during
+            each step (what the evaluators report; it costs a few % of a step, so training leaves it off).
 
         config: an :class:`EnvConfig`; keyword ``params`` override its fields.
         **params: :class:`EnvConfig` fields (``speed``, ``dt``, ``observation``, ``reward={...}``, ...).
@@ -52,9 +54,11 @@ class UAVEnv(EnvBase):
 
     Note:
         The tensordict carries, besides TorchRL's keys and the UAV state: ``world`` (the episode's obstacles,
-        goal, bounds and patrols), ``moving_collision`` (the collision was with a patrol) and
-        ``moving_separation`` (the least distance to a patrol's surface during the step, m; inf without
-        patrols). ``state_dict()`` holds the generator and the layout pool (an exact resume with the
+        goal, bounds and patrols), ``moving_collision`` (the collision was with a patrol),
+        ``moving_separation`` and, with ``clearance``, ``static_separation`` (the body's least clearance from a
+        patrol's, a static obstacle's surface during the step, m; inf without any), ``path_length`` (whole decisions flown x speed x
+        dt, the paper's count) and ``flown_path_length`` (the same, but the last decision counted only up to where
+        the goal circle was entered). ``state_dict()`` holds the generator and the layout pool (an exact resume with the
         collector's tensordict).
 
         TorchRL's own ``compile=`` keyword (handled by ``EnvBase``'s metaclass) compiles
@@ -73,6 +77,7 @@ class UAVEnv(EnvBase):
         seed: int | None = None,
         device: torch.device | str = "cpu",
         reward_terms: bool = False,
+        clearance: bool = False,
         config: EnvConfig | None = None,
         **params: Any,
     ) -> None:
@@ -89,6 +94,7 @@ class UAVEnv(EnvBase):
         self.config = config
         self.num_envs = num_envs
         self.write_reward_terms = reward_terms
+        self.write_clearance = clearance
         layout = load_map(map)
         self.layout_source: LayoutSource = layout_source(layout, config, num_envs, self.device)
         self.is_random = self.layout_source.is_random
@@ -97,7 +103,7 @@ class UAVEnv(EnvBase):
                              f"counts), not map={self.layout_source.spec.name!r}")
         self._curriculum = self.layout_source.curriculum if config.curriculum.enabled else None  # what _step counts
         self.map_spec = self.layout_source.spec
-        self._params = StepParams.of(config, self.device, self.layout_source.field)
+        self._params = StepParams.of(config, self.device, self.layout_source.field, clearance=clearance)
         self._make_specs()
         if seed is None:
             seed = int(torch.empty((), dtype=torch.int64).random_().item())
@@ -146,10 +152,13 @@ class UAVEnv(EnvBase):
             "heading": Unbounded((*n, 1), device=dev),
             "step_count": Unbounded((*n, 1), dtype=torch.int64, device=dev),
             "path_length": Unbounded((*n, 1), device=dev),
+            "flown_path_length": Unbounded((*n, 1), device=dev),
             "moving_separation": Unbounded((*n, 1), device=dev),
             "world": make_composite_from_td(self.layout_source.blank()),
             **{key: Categorical(**flag) for key in INFO_KEYS},
         }
+        if self.write_clearance:
+            observation["static_separation"] = Unbounded((*n, 1), device=dev)
         if self.write_reward_terms:
             observation["reward_terms"] = Composite(
                 {key: Unbounded((*n, 1), device=dev) for key in REWARD_TERM_KEYS}, shape=n, device=dev
@@ -209,6 +218,7 @@ class UAVEnv(EnvBase):
             "heading": heading,
             "step_count": step_count,
             "path_length": torch.zeros(n, 1, device=dev),
+            "flown_path_length": torch.zeros(n, 1, device=dev),
             "moving_separation": torch.full((n, 1), math.inf, device=dev),
             "observation": observation,
             "world": world_td,
@@ -217,6 +227,8 @@ class UAVEnv(EnvBase):
             "truncated": false.clone(),
             **{key: false.clone() for key in INFO_KEYS},
         }
+        if self.write_clearance:
+            out["static_separation"] = torch.full((n, 1), math.inf, device=dev)
         if self.write_reward_terms:
             out["reward_terms"] = {key: torch.zeros(n, 1, device=dev) for key in REWARD_TERM_KEYS}
         return TensorDict(out, batch_size=self.batch_size, device=dev)
@@ -257,7 +269,8 @@ class UAVEnv(EnvBase):
             "position": result.uav.position,
             "heading": result.uav.heading,
             "step_count": decisions,
-            "path_length": tensordict.get("path_length") + cfg.speed * cfg.dt,
+            "path_length": tensordict.get("path_length") + cfg.speed * cfg.dt,  # whole decisions (the paper's)
+            "flown_path_length": tensordict.get("flown_path_length") + result.flown_length,  # up to the goal's edge
             "moving_separation": result.moving_separation,
             "observation": result.observation,
             "world": world_td,
@@ -270,6 +283,8 @@ class UAVEnv(EnvBase):
             "out_of_bounds": result.out_of_bounds,
             "moving_collision": result.moving_collision,
         }
+        if result.static_separation is not None:
+            out["static_separation"] = result.static_separation
         if self.write_reward_terms:
             out["reward_terms"] = result.terms._asdict()
         if self._curriculum is not None:

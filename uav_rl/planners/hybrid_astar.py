@@ -2,7 +2,9 @@
 
 States are continuous (x, y, heading) and binned for duplicate detection; each expansion flies one decision
 with a yaw rate from a small set through :func:`uav_rl.env.step.transition` (the env's RK4 and swept
-collision / goal tests, shared code, not a copy). The cost is path length; the heuristic
+collision / goal tests, shared code, not a copy; the obstacles grown by ``env_config.uav_radius``). The cost is
+path length, the last decision's counted up to where it enters the goal circle (as the env's ``flown_path_length``
+and the evaluators' ``path_length``); the heuristic
 max(0, |p - goal| - goal_radius) never overestimates it, so with ``batch_size=1`` the first path popped is the
 shortest over the binned search graph. Larger batches pop several of the best nodes per iteration and expand
 them in one tensor call: much faster, near-optimal.
@@ -64,7 +66,8 @@ class PlanResult:
     success: bool
     path: np.ndarray  # [T + 1, 2] positions, start first
     yaw_rates: list[float] = field(default_factory=list)
-    path_length: float | None = None  # m, speed x time flown; None without a path
+    path_length: float | None = None  # m flown, up to the goal circle's edge; None without a path
+    decision_path_length: float | None = None  # m, whole decisions x speed x dt (the paper's count)
     plan_time_s: float = 0.0
     expansions: int = 0
 
@@ -117,9 +120,9 @@ def plan(
     while frontier and expansions < config.max_expansions:
         batch: list[int] = []
         while frontier and len(batch) < config.batch_size:
-            _, index, is_goal = heapq.heappop(frontier)
+            cost, index, is_goal = heapq.heappop(frontier)
             if is_goal:
-                return _result(nodes, index, step_length, started, expansions)
+                return _result(nodes, index, cost, step_length, started, expansions)
             batch.append(index)
         if not batch:
             break
@@ -133,6 +136,7 @@ def plan(
         result = transition(UAVState(position, heading, depth), world, omega, params)
         failed = (result.collision | result.out_of_bounds).squeeze(-1).tolist()
         success = result.success.squeeze(-1).tolist()
+        flown = result.flown_length.squeeze(-1).tolist()
         new_position = result.uav.position.tolist()
         new_heading = result.uav.heading.squeeze(-1).tolist()
         for child in range(len(failed)):
@@ -143,8 +147,8 @@ def plan(
             x, y = new_position[child]
             cost = child_depth * step_length
             nodes.append((x, y, new_heading[child], child_depth, parent_index, float(omega[child])))
-            if success[child]:
-                heapq.heappush(frontier, (cost, len(nodes) - 1, True))
+            if success[child]:  # its cost: as flown, up to the goal circle's edge
+                heapq.heappush(frontier, ((child_depth - 1) * step_length + flown[child], len(nodes) - 1, True))
                 continue
             key = bin_of(x, y, new_heading[child], child_depth)
             if cost >= best_cost.get(key, math.inf):
@@ -156,7 +160,7 @@ def plan(
                       expansions=expansions)
 
 
-def _result(nodes, index: int, step_length: float, started: float, expansions: int) -> PlanResult:
+def _result(nodes, index: int, flown: float, step_length: float, started: float, expansions: int) -> PlanResult:
     points, rates = [], []
     while index >= 0:
         x, y, _, _, parent, rate = nodes[index]
@@ -165,5 +169,5 @@ def _result(nodes, index: int, step_length: float, started: float, expansions: i
         index = parent
     points.reverse()
     rates = rates[::-1][1:]
-    return PlanResult(True, np.asarray(points), rates, path_length=len(rates) * step_length,
+    return PlanResult(True, np.asarray(points), rates, path_length=flown, decision_path_length=len(rates) * step_length,
                       plan_time_s=time.perf_counter() - started, expansions=expansions)

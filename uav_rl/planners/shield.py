@@ -69,7 +69,8 @@ def rollouts(position: torch.Tensor, heading: torch.Tensor, start_time: torch.Te
     """Fly each candidate first yaw rate ``first [N, K]`` for one decision, then each constant yaw rate of
     ``continuations [C]`` for ``horizon - 1``, with the env's own swept test.
 
-    ``position [N, 2]``, ``heading [N, 1]``, ``start_time [N, 1]`` s: the UAVs now; ``world``: theirs.
+    ``position [N, 2]``, ``heading [N, 1]``, ``start_time [N, 1]`` s: the UAVs now; ``world``: theirs (as they are:
+    grown here by ``params.config.uav_radius``).
     ``record``: the decision after which ``Lookaheads.position`` is taken (default ``horizon``; safety is always
     over all ``horizon``).
     """
@@ -83,7 +84,7 @@ def rollouts(position: torch.Tensor, heading: torch.Tensor, start_time: torch.Te
     position = position.repeat_interleave(count, dim=0)
     heading = heading.repeat_interleave(count, dim=0)
     time = start_time.repeat_interleave(count, dim=0)
-    world = _repeat_world(world, n, count)
+    world = _repeat_world(world.grown(config.uav_radius), n, count)  # the obstacles the body meets
     rates = [first.unsqueeze(-1).expand(n, k, c).reshape(-1, 1),
              continuations.expand(n, k, c).reshape(-1, 1)]
     alive = torch.ones_like(heading, dtype=torch.bool)

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from uav_rl.env.maps import MapSpec
+from uav_rl.env.maps.tensors import grown_map
 from uav_rl.env.maps.limits import VISIBILITY_MAX_NODES, VISIBILITY_MAX_TESTS
 
 
@@ -97,10 +98,14 @@ def _relevant(spec: MapSpec) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(circles, dtype=float).reshape(-1, 3), np.asarray(boxes, dtype=float).reshape(-1, 4)
 
 
-def visibility_lower_bound(spec: MapSpec, *, polygon_sides: int = 32) -> LowerBound:
-    """The visibility-graph lower bound of ``spec`` (see the module docstring)."""
+def visibility_lower_bound(spec: MapSpec, *, polygon_sides: int = 32, uav_radius: float = 0.0) -> LowerBound:
+    """The visibility-graph lower bound of ``spec`` (see the module docstring) for a body of ``uav_radius`` m: the
+    bound of the map whose obstacles are grown by it (:func:`~uav_rl.env.maps.tensors.grown_map`: circles of
+    r + radius; each box as two boxes and four corner circles, the exact rounded box, which the relaxation above
+    keeps a lower bound)."""
     if polygon_sides < 3:
         raise ValueError(f"polygon_sides={polygon_sides}: must be >= 3")
+    spec = grown_map(spec, uav_radius)
     circles, boxes = _relevant(spec)
     polygon_sides = affordable_sides(len(circles), len(boxes), polygon_sides)
     if polygon_sides == 0:

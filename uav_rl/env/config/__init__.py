@@ -56,6 +56,12 @@ class EnvConfig:
     """Nearest moving obstacles (within ``ray_range``) appended to the ``sensor`` observations, 5 entries each:
     body-frame offset / position_scale, body-frame relative velocity / speed, radius / position_scale; empty
     slots are 0 (ours, after NavRL). 0 keeps the observation of static maps."""
+    uav_radius: float = 0.0
+    """Radius of the UAV's body, m (ours; 0: the paper's point UAV). Every collision and bounds test, the
+    reachability check, the geodesic field, hybrid A*, the visibility bound, the shield and the refiner meet the
+    obstacles grown by it (:func:`uav_rl.env.geometry.grow`); the sensors and the observation see them as they
+    are. The reward's proximity term d2 and the clearances reported (``static_separation``,
+    ``moving_separation``) are the body's clearance: the distance to the surfaces less this radius."""
     reward: RewardConfig = field(default_factory=RewardConfig)
     random: RandomMapConfig = field(default_factory=RandomMapConfig)
     geodesic: GeodesicConfig = field(default_factory=GeodesicConfig)
@@ -85,6 +91,8 @@ class EnvConfig:
             raise ValueError(f"collision_substeps={self.collision_substeps!r}: must be an integer >= 1")
         if not _integer(self.observed_moving) or self.observed_moving < 0:
             raise ValueError(f"observed_moving={self.observed_moving!r}: must be an integer >= 0")
+        if not _finite(self.uav_radius) or self.uav_radius < 0:
+            raise ValueError(f"uav_radius={self.uav_radius!r}: must be a finite number >= 0")
         if not _integer(self.n_rays) or self.n_rays < 1:
             raise ValueError(f"n_rays={self.n_rays!r}: must be an integer >= 1")
         if self.integrator not in INTEGRATORS:

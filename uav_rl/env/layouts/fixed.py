@@ -8,7 +8,7 @@ from tensordict import TensorDict
 from uav_rl.env.config import EnvConfig, GeodesicConfig
 from uav_rl.env.fields import GeodesicField, geodesic_field
 from uav_rl.env.layouts.source import LayoutSource, world_of, world_tensordict
-from uav_rl.env.maps import MapError, MapSpec
+from uav_rl.env.maps import MapError, MapSpec, validate_map
 from uav_rl.env.moving import MovingTensors, shortest_segment
 from uav_rl.env.step import World
 
@@ -18,6 +18,8 @@ class FixedLayout(LayoutSource):
 
     def __init__(self, spec: MapSpec, config: EnvConfig, num_envs: int, device: torch.device) -> None:
         super().__init__(spec, config, num_envs, device)
+        if config.uav_radius:  # (loading checked it for a point)
+            validate_map(spec, uav_radius=config.uav_radius)
         world = world_of(spec, device)
         _check_turns(world.moving, config, spec.name)
         self._world = world_tensordict(world)
@@ -43,7 +45,8 @@ class FixedLayout(LayoutSource):
     def planning_field(self, geodesic: GeodesicConfig) -> GeodesicField:
         """The map's field marched with ``geodesic`` (the planner's settings, not necessarily the policy's)."""
         world = World.from_tensordict(self._world)
-        return geodesic_field(world.circles, world.rectangles, world.goal, self.goal_radius, self.bounds, geodesic)
+        return geodesic_field(world.circles, world.rectangles, world.goal, self.goal_radius, self.bounds, geodesic,
+                              uav_radius=self.config.uav_radius)
 
 
 def _check_turns(moving: MovingTensors, config: EnvConfig, name: str) -> None:

@@ -11,6 +11,7 @@ from tensordict import TensorDict
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.fields import GeodesicField, field_shape, geodesic_field
 from uav_rl.env.generator import random_layouts, random_patrols
+from uav_rl.env import geometry
 from uav_rl.env.geometry import real_circles, real_rectangles
 from uav_rl.env.layouts.curriculum import Curriculum
 from uav_rl.env.layouts.marcher import FIELD_CHUNK, FieldJob, FieldMarcher
@@ -44,6 +45,10 @@ class RandomPool(LayoutSource):
         self._pool_next = 0
         self._in_flight = self._empty(num_envs)  # the worlds last handed to each env
         self.curriculum: Curriculum = Curriculum(config.curriculum, device)
+        if config.uav_radius >= config.random.clearance:  # the generator keeps obstacles this far from start and goal
+            raise ValueError(f"uav_radius={config.uav_radius!r}: must be less than random.clearance="
+                             f"{config.random.clearance!r} on map='random' (obstacles closer to the start or goal "
+                             "than the body's radius would hold them)")
         random = config.random
         side = random.goal_distance[1] + 2 * (random.margin + WINDOW_PAD)
         (x_lo, x_hi), (y_lo, y_hi) = spec.bounds
@@ -63,7 +68,7 @@ class RandomPool(LayoutSource):
     def _field_of(self, goal: torch.Tensor, circles: torch.Tensor, rectangles: torch.Tensor) -> GeodesicField:
         """Each layout's field, on its window."""
         return geodesic_field(circles, rectangles, goal, self.goal_radius, self.bounds, self.config.geodesic,
-                              window=self._window(goal))
+                              window=self._window(goal), uav_radius=self.config.uav_radius)
 
     def _pool_rows_field(self, start: int, stop: int) -> GeodesicField:
         """The fields of pool rows ``[start, stop)``, marched here."""
@@ -105,7 +110,10 @@ class RandomPool(LayoutSource):
             return
         for begin in range(start, self._pool.shape[0], FIELD_CHUNK):
             rows = self._pool[begin:begin + FIELD_CHUNK]
-            future = FieldMarcher.submit(rows["circles"], rows["rectangles"], rows["goal"], self.goal_radius,
+            # Grown here (the job marches what it is given): the same field as _field_of's.
+            circles, rectangles, _ = geometry.grow(rows["circles"], rows["rectangles"], self.bounds,
+                                                   self.config.uav_radius)
+            future = FieldMarcher.submit(circles, rectangles, rows["goal"], self.goal_radius,
                                          self.bounds, self.config.geodesic, self._window(rows["goal"]))
             if future is None:
                 return
@@ -164,7 +172,7 @@ class RandomPool(LayoutSource):
         spec, random, dev = self.spec, self.config.random, self.device
         level = self.curriculum.level
         layouts = random_layouts(count, random, generator=generator, start=spec.start, bounds=spec.bounds, device=dev,
-                                 level=level)
+                                 level=level, uav_radius=self.config.uav_radius)
         worlds = self._empty(count)
         worlds["goal"], worlds["circles"], worlds["rectangles"] = layouts.goal, layouts.circles, layouts.rectangles
         if random.moving_slots:

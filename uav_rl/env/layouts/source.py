@@ -83,4 +83,5 @@ class LayoutSource:
 
     def _field_of(self, goal: torch.Tensor, circles: torch.Tensor, rectangles: torch.Tensor) -> GeodesicField:
         # Static obstacles only: the field is the way around what stands still.
-        return geodesic_field(circles, rectangles, goal, self.goal_radius, self.bounds, self.config.geodesic)
+        return geodesic_field(circles, rectangles, goal, self.goal_radius, self.bounds, self.config.geodesic,
+                              uav_radius=self.config.uav_radius)

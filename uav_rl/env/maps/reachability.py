@@ -208,8 +208,13 @@ def reachable_on_grid(
     config: RandomMapConfig,
     start: tuple[float, float],
     bounds: tuple[tuple[float, float], tuple[float, float]],
+    *,
+    uav_radius: float = 0.0,
 ) -> torch.Tensor:
     """Flood fill from the start cell over free grid cells until the goal cell is reached; [B] bool.
+
+    With ``uav_radius`` m, among the obstacles and bounds a body of that radius meets
+    (:func:`~uav_rl.env.geometry.grow`).
 
     A cell (``config.grid_cell`` m) is free when it holds no obstacle at all, so every fill is a way a point
     UAV can fly; narrow gaps and a start or goal near an obstacle read as shut. The grid of each map covers
@@ -217,6 +222,12 @@ def reachable_on_grid(
     that window, so the answer equals a fill over the whole bounds at a fraction of the cells.
     """
     device, cell, num = layout.goal.device, config.grid_cell, layout.goal.shape[0]
+    if uav_radius:
+        (x_lo, x_hi), (y_lo, y_hi) = bounds
+        box = torch.tensor([x_lo, y_lo, x_hi, y_hi], dtype=layout.circles.dtype, device=device)
+        circles, rectangles, box = geometry.grow(layout.circles, layout.rectangles, box, uav_radius)
+        layout = layout._replace(circles=circles, rectangles=rectangles)
+        bounds = ((float(box[0]), float(box[2])), (float(box[1]), float(box[3])))
     (x_lo, x_hi), (y_lo, y_hi) = bounds
     bound_lo = torch.tensor([x_lo, y_lo], device=device)
     bound_hi = torch.tensor([x_hi, y_hi], device=device)

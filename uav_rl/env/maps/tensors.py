@@ -8,10 +8,12 @@ masks every test of the env applies, so padding never meets real geometry wherev
 
 from __future__ import annotations
 
+import dataclasses
 from typing import NamedTuple
 
 import torch
 
+from uav_rl.env import geometry
 from uav_rl.env.maps.spec import MapSpec
 
 PAD_COORDINATE = 1.0e6
@@ -45,3 +47,22 @@ class RandomLayouts(NamedTuple):
     goal: torch.Tensor  # [B, 2]
     circles: torch.Tensor  # [B, C, 3]
     rectangles: torch.Tensor  # [B, R, 4]
+
+
+def grown_map(spec: MapSpec, uav_radius: float) -> MapSpec:
+    """The map a body of ``uav_radius`` m meets as a point meets ``spec``: its static obstacles and bounds grown
+    by :func:`uav_rl.env.geometry.grow` (in float64: the exact checks of a loaded map stay exact) and each patrol's
+    radius grown; ``spec`` itself at 0. Its circles are ``spec``'s, then four corners per rectangle; its rectangles
+    each of ``spec``'s grown along x, then each grown along y."""
+    if uav_radius == 0:
+        return spec
+    (x_lo, x_hi), (y_lo, y_hi) = spec.bounds
+    circles = torch.tensor(spec.circles, dtype=torch.float64).reshape(-1, 3)
+    rectangles = torch.tensor(spec.rectangles, dtype=torch.float64).reshape(-1, 4)
+    bounds = torch.tensor([x_lo, y_lo, x_hi, y_hi], dtype=torch.float64)
+    circles, rectangles, bounds = geometry.grow(circles, rectangles, bounds, uav_radius)
+    b = bounds.tolist()
+    moving = tuple(dataclasses.replace(m, radius=m.radius + uav_radius) for m in spec.moving)
+    return dataclasses.replace(spec, circles=tuple(tuple(c) for c in circles.tolist()),
+                               rectangles=tuple(tuple(r) for r in rectangles.tolist()),
+                               bounds=((b[0], b[2]), (b[1], b[3])), moving=moving)

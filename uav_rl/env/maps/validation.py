@@ -11,7 +11,7 @@ from uav_rl.env import geometry
 from uav_rl.env.maps.limits import MAX_COORDINATE, MAX_OBSTACLES, MAX_PATROLS, MAX_WAYPOINTS
 from uav_rl.env.maps.reachability import unreachable_reason
 from uav_rl.env.maps.spec import MOVING_MODES, MapError, MapSpec, MovingObstacle
-from uav_rl.env.maps.tensors import obstacle_tensors
+from uav_rl.env.maps.tensors import grown_map, obstacle_tensors
 
 
 def check_counts(circles: int, rectangles: int, moving: int) -> None:
@@ -45,8 +45,10 @@ def _check_extent(spec: MapSpec) -> None:
                                "in float32); shift the map towards the origin")
 
 
-def validate_map(spec: MapSpec) -> None:
-    """Raise :class:`MapError` for a layout that cannot be flown."""
+def validate_map(spec: MapSpec, *, uav_radius: float = 0.0) -> None:
+    """Raise :class:`MapError` for a layout that cannot be flown, by a point or, with ``uav_radius`` m, by a body:
+    its start and goal then keep more than the radius from every obstacle and bound, no patrol covers the body
+    at the start at t = 0, and the goal is reachable among the grown obstacles (:func:`grown_map`)."""
     check_counts(len(spec.circles), len(spec.rectangles), len(spec.moving))
     for i, obstacle in enumerate(spec.moving):
         if len(obstacle.waypoints) > MAX_WAYPOINTS:
@@ -82,6 +84,38 @@ def validate_map(spec: MapSpec) -> None:
     if reason is not None:
         raise MapError(f"map {spec.name!r}: the goal {list(spec.goal)} cannot be reached from the start "
                        f"{list(spec.start)} ({reason})")
+    if uav_radius:
+        _validate_body(spec, uav_radius)
+
+
+def _validate_body(spec: MapSpec, uav_radius: float) -> None:
+    """The checks of :func:`validate_map` that a body of ``uav_radius`` m adds to a map a point can fly."""
+    (x_lo, x_hi), (y_lo, y_hi) = spec.bounds
+    body = f"uav_radius={uav_radius:g} m"
+    for label, point in (("start", spec.start), ("goal", spec.goal)):
+        x, y = point
+        p = torch.tensor([point], dtype=torch.float64)
+        if spec.circles:
+            circles = torch.tensor(spec.circles, dtype=torch.float64)
+            near = (geometry.circle_signed_distance(p, circles)[0] <= uav_radius).nonzero().flatten().tolist()
+            if near:
+                raise MapError(f"map.{label}={list(point)}: lies within {body} of circles[{near[0]}]")
+        if spec.rectangles:
+            boxes = torch.tensor(spec.rectangles, dtype=torch.float64)
+            near = (geometry.rectangle_signed_distance(p, boxes)[0] <= uav_radius).nonzero().flatten().tolist()
+            if near:
+                raise MapError(f"map.{label}={list(point)}: lies within {body} of rectangles[{near[0]}]")
+        if min(x - x_lo, x_hi - x, y - y_lo, y_hi - y) <= uav_radius:
+            raise MapError(f"map.{label}={list(point)}: lies within {body} of the bounds {[list(b) for b in spec.bounds]}")
+    for i, obstacle in enumerate(spec.moving):
+        at_start = math.dist(obstacle.position(0.0), spec.start)
+        if at_start <= obstacle.radius + uav_radius:
+            raise MapError(f"map.moving[{i}]: overlaps a body of {body} at the start {list(spec.start)} at t = 0 "
+                           f"(centre {at_start:.1f} m away, radius {obstacle.radius})")
+    reason = unreachable_reason(grown_map(spec, uav_radius))
+    if reason is not None:
+        raise MapError(f"map {spec.name!r}: the goal {list(spec.goal)} cannot be reached from the start "
+                       f"{list(spec.start)} by a body of {body} ({reason})")
 
 
 def _validate_moving(spec: MapSpec, obstacle: MovingObstacle, field: str) -> None:
