@@ -12,12 +12,12 @@ import torch
 
 from tests.helpers import TINY, cli, make_config
 from uav_rl.benchmark import SUITES_DIR, spl, suite_maps
-from uav_rl.evaluation import EpisodeResults
+from uav_rl.evaluation import CLEARANCE_KEYS, EpisodeResults
 from uav_rl.train import train
 
 MAP_KEYS = {"map", "episodes", "success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate", "path_length",
             "lower_bound", "path_ratio_lower_bound", "path_ratio_planner", "planner_episodes", "spl",
-            "moving_collision_rate", "min_separation"}
+            "moving_collision_rate", "min_separation", "decision_path_length", *CLEARANCE_KEYS}
 
 
 @pytest.fixture(scope="module")
@@ -121,7 +121,8 @@ def test_fly_writes_its_path_and_refuses_bad_input(run_dir: Path, tmp_path: Path
     assert {"success", "outcome", "path_length", "steps", "path", "yaw_rates"} <= set(report)
     assert report["initial_heading"] == pytest.approx(0.5)
     assert len(report["path"]) == report["steps"] + 1 and len(report["yaw_rates"]) == report["steps"]
-    assert report["path_length"] == pytest.approx(15.0 * report["steps"])
+    assert report["decision_path_length"] == pytest.approx(15.0 * report["steps"])
+    assert 15.0 * (report["steps"] - 1) < report["path_length"] <= report["decision_path_length"]
     assert (out / "path.png").is_file()
     assert result.stdout.startswith(f"{report['outcome']}: {report['path_length']:.1f} m in {report['steps']} steps")
     for bad, message in (("map=nowhere.yaml", "error: map='nowhere.yaml': file not found"),

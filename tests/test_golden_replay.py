@@ -4,6 +4,14 @@ tests/data/golden_runs.json was recorded by ``python -m tests.golden_runs`` on t
 (the shipped policies flown by fly, evaluate and benchmark, plain and inside the shield or the refiner; the
 planner; same-seed training of PPO and FD-PPO, a resume, a distillation). Each case is run again here and its
 outputs must match: every JSON value exactly (floats as written) and every checkpoint tensor by its SHA-256.
+
+One exception, by intent (issue #35): ``path_length`` now means the length flown up to the goal circle's edge,
+not whole decisions x speed x dt, so it and what is computed from it (``path_length_std``, the path ratios,
+``spl``) are left out of the comparison, as are the keys added with it (:data:`NEW_KEYS`: the whole-decision
+length, the clearances, the env's new entries). That the flights themselves are unchanged is then proven by
+the same test: wherever a ``path_length`` was recorded, the
+replayed ``decision_path_length`` beside it equals it exactly. (A checkpoint's tensors named ``path_length`` are
+the env's whole-decision count, unchanged, and are compared as before.)
 """
 
 from __future__ import annotations
@@ -14,11 +22,20 @@ from pathlib import Path
 import pytest
 
 from tests.golden_runs import CASES, GOLDEN, Case, run_case
+from uav_rl.evaluation import CLEARANCE_KEYS
 
 RECORDED = json.loads(GOLDEN.read_text())
 # Config fields added after the recording (a new field stores its default; the behaviour then): dropped from a
 # replayed checkpoint's stored configs before comparing. Nothing else may differ.
-ADDED_FIELDS = ("env.geodesic.max_cells",)
+ADDED_FIELDS = ("env.geodesic.max_cells", "env.uav_radius")
+CHANGED_MEANING = ("path_length", "path_length_std", "path_ratio_lower_bound", "path_ratio_planner", "spl",
+                   "expansions")
+"""Metrics whose meaning issue #35 changed (the flown length): not compared (their tensors, the env's, are).
+``expansions``: hybrid A* now ranks a goal node by its flown length, so it may stop sooner (plan-simple: the same
+path and yaw rates after 1206 expansions instead of 1302)."""
+NEW_KEYS = ("decision_path_length", *CLEARANCE_KEYS, "static_clearance", "patrol_clearance", "flown_path_length",
+            "static_separation")
+"""Keys added after the recording by issue #35, wherever they appear."""
 
 
 def _without_added_fields(files: dict[str, object]) -> dict[str, object]:
@@ -33,13 +50,42 @@ def _case(case: Case) -> object:
     return pytest.param(case, id=case.name, marks=[pytest.mark.slow] if case.slow else [])
 
 
+def _flat(value: object, prefix: str = "") -> dict[str, object]:
+    """A file's record as dotted keys (a checkpoint's record is flat already; JSON is flattened the same way)."""
+    if isinstance(value, dict):
+        return {k: v for key, item in value.items() for k, v in _flat(item, f"{prefix}.{key}" if prefix else key).items()}
+    if isinstance(value, list) and any(isinstance(item, (dict, list)) for item in value):
+        return {k: v for i, item in enumerate(value) for k, v in _flat(item, f"{prefix}[{i}]").items()}
+    return {prefix: value}
+
+
+def _leaf(key: str) -> str:
+    return key.rsplit(".", 1)[-1]
+
+
+def _is_tensor(value: object) -> bool:
+    return isinstance(value, str) and value.startswith("torch.")  # a checkpoint tensor's hash
+
+
+def _compared(record: dict[str, object]) -> dict[str, object]:
+    """The keys compared: all but :data:`NEW_KEYS` and the metrics of :data:`CHANGED_MEANING`."""
+    return {key: value for key, value in record.items() if _leaf(key) not in NEW_KEYS
+            and not (_leaf(key) in CHANGED_MEANING and not _is_tensor(value))}
+
+
 @pytest.mark.parametrize("case", [_case(c) for c in CASES])
 def test_the_app_writes_what_it_wrote_before(case: Case, tmp_path: Path) -> None:
     replayed = _without_added_fields(run_case(case, tmp_path))
     recorded = RECORDED[case.name]
     assert sorted(replayed) == sorted(recorded)  # the same files
     for name, expected in recorded.items():
-        assert replayed[name] == expected, f"{case.name}: {name} differs"
+        mine, theirs = _flat(replayed[name]), _flat(expected)
+        assert _compared(mine) == _compared(theirs), f"{case.name}: {name} differs"
+        # The flights are the recorded ones: the whole-decision length is what path_length was.
+        for key, value in theirs.items():
+            if _leaf(key) == "path_length" and not _is_tensor(value):
+                beside = key[: -len("path_length")] + "decision_path_length"
+                assert mine.get(beside) == value, f"{case.name}: {name}: {beside}={mine.get(beside)} != {value}"
 
 
 def test_a_resumed_run_ends_where_the_uninterrupted_one_does() -> None:

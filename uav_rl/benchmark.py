@@ -332,8 +332,8 @@ def markdown_report(report: dict[str, Any]) -> str:
     moving = any(m.get("min_separation") is not None for r in runs for m in r["maps"])
     shielded = any("shield_rate" in m for r in runs for m in r["maps"])
     clear = any("static_clearance_min" in m for r in runs for m in r["maps"])
-    extra = ((" · moving hit %" if moving else "") + (" · shielded % of decisions" if shielded else "")
-             + (" · clearance p5 / min m (static · patrols)" if clear else ""))
+    extra = ((" · clearance p5 / min m (static · patrols)" if clear else "") + (" · moving hit %" if moving else "")
+             + (" · shielded % of decisions" if shielded else ""))
 
     def clearance(m: dict[str, Any]) -> str:  # static, then the patrols' where there are any (a mean row: min only)
         cells = [f"{fmt(m.get(f'{name}_p5'), '.1f') + ' / ' if 'maps' not in m else ''}"
@@ -342,9 +342,8 @@ def markdown_report(report: dict[str, Any]) -> str:
         return f" · {' · '.join(cells)}" if clear else ""
 
     def hit(m: dict[str, Any]) -> str:
-        return ((f" · {100 * m.get('moving_collision_rate', 0.0):.1f}" if moving else "")
-                + ((f" · {100 * m['shield_rate']:.2f}" if "shield_rate" in m else " · –") if shielded else "")
-                + clearance(m))
+        return (clearance(m) + (f" · {100 * m.get('moving_collision_rate', 0.0):.1f}" if moving else "")
+                + ((f" · {100 * m['shield_rate']:.2f}" if "shield_rate" in m else " · –") if shielded else ""))
 
     legend = [f"[{i + 1}] {r['checkpoint']} ({r['frames']} frames)" for i, r in enumerate(runs)]
     header = "| map | " + " | ".join(f"[{i + 1}] success % · path/bound · path/A* · SPL{extra}"

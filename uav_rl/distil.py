@@ -59,7 +59,7 @@ from uav_rl.run_state import first_difference
 register_configs()
 
 PHASES = ("collect", "fit", "eval")  # timed into distil.json's phase_time_s (wall seconds)
-EVALUATION_KEYS = ("success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate", "path_length",
+EVALUATION_KEYS = ("success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate", "path_length", "decision_path_length",
                    "shield_rate")
 RESUME_KEY = "distil_resume"
 """The key of an interrupted run's last.pt that holds what an exact resume needs (the rest is the policy record)."""

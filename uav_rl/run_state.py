@@ -24,7 +24,7 @@ from uav_rl.run_logging import PhaseTimer, RunLogger
 # Fields a resumed run may change; any other difference from the checkpoint's config is an error.
 RESUMABLE_CHANGES = (*BOOKKEEPING_FIELDS, "total_frames")
 SUMMARY_METRICS = ("success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate", "average_reward",
-                   "path_length", "episodes", "moving_collision_rate", "min_separation")
+                   "path_length", "decision_path_length", "episodes", "moving_collision_rate", "min_separation")
 
 
 @dataclass
