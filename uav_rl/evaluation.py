@@ -52,7 +52,7 @@ class EpisodeResults:
         ``path_length`` is the length flown up to the goal circle's edge; ``decision_path_length`` the paper's
         whole decisions x speed x dt. The clearances (the body's least distance to a surface per episode, m;
         ``env.uav_radius`` less than the centre's) are over every episode that met such an obstacle (a collision
-        gives <= 0): ``static_clearance_*`` from the static obstacles, ``patrol_clearance_*`` from the patrols (null
+        gives 0 for a static obstacle, the depth below 0 for a patrol): ``static_clearance_*`` from the static obstacles, ``patrol_clearance_*`` from the patrols (null
         without any; ``min_separation`` and ``mean_min_separation`` are its min and mean under their older names).
         """
         ok = self.success

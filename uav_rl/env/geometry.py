@@ -193,7 +193,7 @@ def grow(circles: torch.Tensor, rectangles: torch.Tensor, bounds: torch.Tensor,
     corners = torch.stack([torch.stack([x, y, corner_radius], -1) for x, y in ((x0, y0), (x1, y0), (x1, y1), (x0, y1))],
                           dim=-2)  # [..., R, 4, 3]
     corners = corners.flatten(-3, -2)
-    lead = torch.broadcast_shapes(grown_circles.shape[:-2], corners.shape[:-2])
+    lead = (grown_circles[..., :1, :1] + corners[..., :1, :1]).shape[:-2]  # the leading dims both broadcast to
     grown_circles = torch.cat([grown_circles.expand(*lead, -1, 3), corners.expand(*lead, -1, 3)], dim=-2)
     shrink = torch.tensor([radius, radius, -radius, -radius], dtype=bounds.dtype, device=bounds.device)
     return grown_circles, torch.cat([wide, tall], dim=-2), bounds + shrink

@@ -129,7 +129,7 @@ class Step(NamedTuple):
     terms: RewardTerms
     observation: torch.Tensor
     static_separation: torch.Tensor | None  # [N, 1]: least distance to a static obstacle's surface during the step,
-    # m (with params.clearance; else None)
+    # m, >= 0 (0: touched or hit; with params.clearance, else None)
     flown_length: torch.Tensor  # [N, 1]: metres flown this step up to the goal circle's edge (speed x dt if not entered)
 
 
@@ -139,7 +139,7 @@ class Events(NamedTuple):
     out_of_bounds: torch.Tensor
     moving_collision: torch.Tensor
     moving_separation: torch.Tensor
-    static_separation: torch.Tensor | None  # [N, 1], m: exact (inf with no static obstacle); None unless asked
+    static_separation: torch.Tensor | None  # [N, 1], m >= 0: exact (inf with no static obstacle); None unless asked
     goal_crossing: torch.Tensor  # [N, 1]: the share of the step flown when the goal circle was entered (1: not)
 
 
@@ -207,7 +207,9 @@ def swept_events(
         static_clearance = torch.minimum(
             geometry.segment_circle_distance(starts, ends, world.circles.unsqueeze(1)).amin(-1),
             geometry.segment_rectangle_distance(starts, ends, world.rectangles.unsqueeze(1)).amin(-1))  # [N, S]
-        static_separation = torch.where(flown, static_clearance, torch.inf).amin(-1, keepdim=True)
+        # Clamped at 0 (touched or hit: the collision flag tells which): inside a grown box the distance is 0, not
+        # a depth, so no negative value would mean the same on every shape.
+        static_separation = torch.where(flown, static_clearance, torch.inf).amin(-1, keepdim=True).clamp(min=0)
     entered = first_goal.clamp(max=s - 1)  # [N, 1]
     at = entered.unsqueeze(-1).expand(-1, 1, 2)
     entry = geometry.segment_circle_entry(starts.gather(1, at).squeeze(1), ends.gather(1, at).squeeze(1), world.goal,

@@ -28,8 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from uav_rl.env.maps import MapSpec
-from uav_rl.env.maps.tensors import grown_map
 from uav_rl.env.maps.limits import VISIBILITY_MAX_NODES, VISIBILITY_MAX_TESTS
+from uav_rl.env.maps.tensors import grown_map
 
 
 @dataclass(frozen=True)

@@ -8,10 +8,10 @@ from typing import Any
 import torch
 from tensordict import TensorDict
 
+from uav_rl.env import geometry
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.fields import GeodesicField, field_shape, geodesic_field
 from uav_rl.env.generator import random_layouts, random_patrols
-from uav_rl.env import geometry
 from uav_rl.env.geometry import real_circles, real_rectangles
 from uav_rl.env.layouts.curriculum import Curriculum
 from uav_rl.env.layouts.marcher import FIELD_CHUNK, FieldJob, FieldMarcher
