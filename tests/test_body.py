@@ -151,6 +151,9 @@ def test_a_bad_radius_on_the_command_line_is_one_line(tmp_path: Path) -> None:
                  f"hydra.run.dir={tmp_path / 'run'}")
     assert result.returncode == 2
     assert result.stderr.strip().splitlines() == ["error: uav_radius=-1.0: must be a finite number >= 0"]
+    flown = cli("uav_rl.fly", "map=simple", "env.uav_radius=nan", f"hydra.run.dir={tmp_path / 'fly'}")
+    assert flown.returncode == 2
+    assert flown.stderr.strip().splitlines() == ["error: env.uav_radius=nan: must be a finite number >= 0 (or null)"]
 
 
 def test_a_start_within_the_radius_of_an_obstacle_is_refused() -> None:

@@ -143,7 +143,7 @@ def benchmark_map(record: ckpt.PolicyCheckpoint, map_path: Path, cfg: BenchmarkC
                   device: torch.device) -> tuple[dict[str, Any], Panel]:
     """One checkpoint on one map file: its row of benchmark.json and the figure's panel."""
     spec = map_spec(map_path)
-    row, results = fly_map(record.with_changes({"env.map": str(map_path)}), spec, cfg, device)
+    row, results = fly_map(record.with_changes({"env.map": str(map_path), **cfg.env.changes()}), spec, cfg, device)
     shown = slice(0, cfg.paths_per_map)
     return row, (spec, results.trajectories[shown], results.success[shown].tolist(),
                  f"{spec.name}: {100 * row['success_rate']:.0f} %")
@@ -245,6 +245,7 @@ def run_settings(cfg: BenchmarkConfig, maps: list[Path], records: list[ckpt.Poli
 
     return {**{key: getattr(cfg, key) for key in ("suite", "episodes", "seed", "shield", "refine", "refine_slack",
                                                   "planner_episodes", "paths_per_map")},
+            **cfg.env.changes(),
             "maps": [[path.name, hashlib.sha256(path.read_bytes()).hexdigest()[:16]] for path in maps],
             "checkpoints": [[str(record.source), weights(record)] for record in records]}
 

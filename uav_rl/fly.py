@@ -37,7 +37,7 @@ def fly(cfg: FlyConfig, run_dir: Path, inputs: tuple[ckpt.PolicyCheckpoint, MapS
     """One flight of the record's policy on the map; writes path.json and path.png."""
     record, spec = inputs
     torch.set_num_threads(cfg.num_threads)
-    record = record.with_changes({"env.map": cfg.map, "env.initial_heading": cfg.heading})
+    record = record.with_changes({"env.map": cfg.map, "env.initial_heading": cfg.heading, **cfg.env.changes()})
     env = build.make_env(record.config, num_envs=1, seed=cfg.seed, device=build.resolve_device(cfg.device))
     results = run_episodes(env, flown_policy(record, env, cfg))
     result = outcome(bool(results.success[0]), bool(results.collision[0]), bool(results.out_of_bounds[0]))

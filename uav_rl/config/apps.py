@@ -73,6 +73,24 @@ class FlightAppConfig(PolicyAppConfig):
 
 
 @dataclass
+class BodyOverride:
+    """The ``env`` group of ``fly`` and ``benchmark``: the env fields they let the command line change (the rest is
+    the checkpoint's)."""
+
+    uav_radius: float | None = None
+    """The UAV's body radius, m (``uav_rl.env.EnvConfig.uav_radius``); null: the checkpoint's."""
+
+    def __post_init__(self) -> None:
+        radius = self.uav_radius
+        finite = isinstance(radius, (int, float)) and not isinstance(radius, bool) and math.isfinite(radius)
+        check(radius is None or (finite and radius >= 0), "env.uav_radius", radius, "a finite number >= 0 (or null)")
+
+    def changes(self) -> dict[str, Any]:
+        """The overrides for ``PolicyCheckpoint.with_changes`` (none where null)."""
+        return {} if self.uav_radius is None else {"env.uav_radius": self.uav_radius}
+
+
+@dataclass
 class EvaluateConfig(FlightAppConfig):
     """Top level of ``python -m uav_rl.evaluate``: the checkpoint's stored config is the default; the
     overrides given on the command line (``env=...``, ``env.*``, ``eval.*``, ``seed``) replace its values."""
@@ -102,6 +120,7 @@ class BenchmarkConfig(FlightAppConfig):
     """Paths drawn per panel of the grid figure (the first checkpoint's)."""
     seed: int = 0
     """Seeds the initial headings (episode i of every map and checkpoint starts from the same heading)."""
+    env: BodyOverride = field(default_factory=BodyOverride)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -118,6 +137,7 @@ class FlyConfig(FlightAppConfig):
     """A YAML map file or a built-in name (simple, mixed, dense)."""
     heading: float | None = None
     """Initial heading, rad; null draws one from ``seed``."""
+    env: BodyOverride = field(default_factory=BodyOverride)
 
     def __post_init__(self) -> None:
         super().__post_init__()
