@@ -69,8 +69,10 @@ class FlightPath:
 
     ``positions [T + 1, 2]`` (m) and ``headings [T + 1]`` (rad in [0, 2π)) from the start to where the episode
     ended; ``yaw_rates [T]`` (rad/s, as flown: clamped to ``[-omega_max, omega_max]``, the shield's where it
-    replaced the policy's); ``length``: metres flown (speed x time); ``outcome``: :func:`outcome`'s word;
-    ``shielded``: decisions the shield or the refiner changed (None when flown bare).
+    replaced the policy's); ``length``: metres flown up to the goal circle's edge (speed x time), and
+    ``decision_length`` the whole decisions' (the paper's count); ``outcome``: :func:`outcome`'s word;
+    ``shielded``: decisions the shield or the refiner changed (None when flown bare); ``static_clearance`` and
+    ``patrol_clearance``: the body's closest approach to a static obstacle and to a patrol, m (None: none on the map).
     """
 
     map: MapSpec
@@ -82,6 +84,9 @@ class FlightPath:
     steps: int
     initial_heading: float
     shielded: int | None
+    decision_length: float | None = None
+    static_clearance: float | None = None
+    patrol_clearance: float | None = None
 
     @property
     def success(self) -> bool:
@@ -168,6 +173,10 @@ class Planner:
             steps=int(results.steps[0]),
             initial_heading=float(results.initial_heading[0]),
             shielded=int(results.shielded[0]) if results.shielded is not None else None,
+            decision_length=float(results.decision_path_length[0]) if results.decision_path_length is not None
+            else None,
+            static_clearance=_first_finite(results.min_static_clearance),
+            patrol_clearance=_first_finite(results.min_separation),
         )
 
     def episodes(self, map: MapSource, *, episodes: int, seed: int | None = None,
@@ -232,6 +241,11 @@ class Planner:
             params = StepParams.of(env.config, env.device, env.layout_source.field)
             self._decider = _Flight(spec, env, flown_policy(record, env, self.flight), params, env.reset())
         return self._decider
+
+
+def _first_finite(values: torch.Tensor | None) -> float | None:
+    """The first episode's value, None where it is missing or inf (JSON has no inf)."""
+    return float(values[0]) if values is not None and math.isfinite(float(values[0])) else None
 
 
 def _layout(map: MapSource, start: tuple[float, float] | None) -> MapSpec:

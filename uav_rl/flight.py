@@ -61,13 +61,14 @@ def make_env(
     training: bool = False, map: MapSpec | None = None,
 ) -> UAVEnv:
     """The UAV env described by ``cfg.env`` (every EnvConfig field passes through). ``env.curriculum`` applies
-    to the ``training`` env only: every other env (evaluation, benchmark, fly) flies the full ranges. ``map``: a
-    layout already read (the Python API's dict or MapSpec) instead of ``cfg.env.map``."""
+    to the ``training`` env only: every other env (evaluation, benchmark, fly) flies the full ranges and reports
+    the static clearance (``static_separation``, which training does not pay for). ``map``: a layout already read
+    (the Python API's dict or MapSpec) instead of ``cfg.env.map``."""
     fields = cfg.env.env_fields()
     if not training:
         fields["curriculum"] = replace(cfg.env.curriculum, enabled=False)
     return UAVEnv(cfg.env.map if map is None else map, num_envs, seed=seed, device=device,
-                  reward_terms=reward_terms, **fields)
+                  reward_terms=reward_terms, clearance=not training, **fields)
 
 
 def load_actor(record: PolicyCheckpoint, env: UAVEnv) -> ProbabilisticActor:

@@ -35,14 +35,18 @@ def fly(cfg: FlyConfig, run_dir: Path, inputs: tuple[Planner, MapSpec]) -> dict[
     planner, spec = inputs
     torch.set_num_threads(cfg.num_threads)
     flight = planner.plan(spec, heading=cfg.heading, seed=cfg.seed)
-    bound = visibility_lower_bound(spec).length
+    bound = visibility_lower_bound(spec, uav_radius=planner.record.config.env.uav_radius).length
     report = {
         "map": cfg.map,
         "checkpoint": str(planner.record.source),
         "initial_heading": flight.initial_heading,
         "success": flight.success,
         "outcome": flight.outcome,
-        "path_length": flight.length,
+        "path_length": flight.length,  # flown, up to the goal circle's edge
+        "decision_path_length": flight.decision_length,  # whole decisions (the paper's count)
+        # The body's closest approach, m (null: no such obstacle on the map).
+        "static_clearance": flight.static_clearance,
+        "patrol_clearance": flight.patrol_clearance,
         "steps": flight.steps,
         "lower_bound": round(bound, 2) if math.isfinite(bound) else None,
         "path": flight.positions.tolist(),

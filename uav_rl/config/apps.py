@@ -102,11 +102,19 @@ class DisturbanceOverrides:
 class FlownEnvConfig:
     """The ``env`` group of ``benchmark`` and ``fly``: what they may change of the checkpoint's env besides the map."""
 
+    uav_radius: float | None = None
+    """The UAV's body radius, m (``uav_rl.env.EnvConfig.uav_radius``); null: the checkpoint's."""
     disturbance: DisturbanceOverrides = field(default_factory=DisturbanceOverrides)
 
+    def __post_init__(self) -> None:
+        radius = self.uav_radius
+        finite = isinstance(radius, (int, float)) and not isinstance(radius, bool) and math.isfinite(radius)
+        check(radius is None or (finite and radius >= 0), "env.uav_radius", radius, "a finite number >= 0 (or null)")
+
     def changes(self) -> dict[str, Any]:
-        """The stored config's changes (dotted key -> value, for ``PolicyCheckpoint.with_changes``)."""
-        return {f"env.disturbance.{name}": value for name, value in self.disturbance.given().items()}
+        """The stored config's changes (dotted key -> value, for ``PolicyCheckpoint.with_changes``; none where null)."""
+        body = {} if self.uav_radius is None else {"env.uav_radius": self.uav_radius}
+        return {**body, **{f"env.disturbance.{name}": value for name, value in self.disturbance.given().items()}}
 
 
 @dataclass
