@@ -54,9 +54,11 @@ def test_a_flight_path_holds_the_flown_kinematics(planner: Planner) -> None:
     # Constant yaw rate over a decision of dt = 1 s: the heading advances by the yaw rate (eq. (15), psi' = omega).
     expected = np.mod(flight.headings[:-1] + flight.yaw_rates, 2 * math.pi)
     np.testing.assert_allclose(flight.headings[1:], expected, atol=1e-5)
-    # 15 m/s for 1 s per decision: each chord is at most 15 m, and the length is speed x time flown.
+    # 15 m/s for 1 s per decision: each chord is at most 15 m; the whole decisions count speed x time, and the length
+    # flown stops inside the last one, where the goal circle is entered.
     chords = np.linalg.norm(np.diff(flight.positions, axis=0), axis=-1)
-    assert chords.max() <= 15.0 + 1e-4 and flight.length == 15.0 * flight.steps
+    assert chords.max() <= 15.0 + 1e-4 and flight.decision_length == 15.0 * flight.steps
+    assert 15.0 * (flight.steps - 1) < flight.length <= flight.decision_length
 
 
 def test_unknown_policy_is_the_line_the_cli_prints(tmp_path: Path) -> None:

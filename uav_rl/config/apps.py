@@ -102,9 +102,9 @@ class DisturbanceOverrides:
 class FlownEnvConfig:
     """The ``env`` group of ``benchmark`` and ``fly``: what they may change of the checkpoint's env besides the map."""
 
+    disturbance: DisturbanceOverrides = field(default_factory=DisturbanceOverrides)
     uav_radius: float | None = None
     """The UAV's body radius, m (``uav_rl.env.EnvConfig.uav_radius``); null: the checkpoint's."""
-    disturbance: DisturbanceOverrides = field(default_factory=DisturbanceOverrides)
 
     def __post_init__(self) -> None:
         radius = self.uav_radius

@@ -1,4 +1,5 @@
-"""One decision of the UAV world as pure functions: the world, swept events, observations and the transition.
+"""One decision of the UAV world as pure functions: observations and the transition (the world: ``world.py``; the
+swept test: ``swept.py``).
 
 ``UAVEnv`` is glue around :func:`transition`; the planners call it too, so that a planned path is checked
 exactly as the env checks a flown one. Everything here is tensor-in, tensor-out (no Python loop over envs,
@@ -10,80 +11,19 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import torch
-from tensordict import TensorDictBase
 
 from uav_rl.env import fields, geometry
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.disturbance import Disturbance, perturb_rays
-from uav_rl.env.dynamics import TWO_PI, arc_points, integrate
+from uav_rl.env.dynamics import TWO_PI, integrate
 from uav_rl.env.fields import GeodesicField
-from uav_rl.env.moving import MovingTensors, centres_at, swept_clearance, swept_clearance_near
 from uav_rl.env.reward import RewardTerms, heuristic_reward, potential_shaping
+from uav_rl.env.swept import Events, swept_events
+from uav_rl.env.world import NO_SEPARATION, Obstacles, World, advance_world, empty_moving
 
-NO_SEPARATION = float("inf")
-"""``moving_separation`` of a step with no moving obstacle in the world."""
-
-
-class World(NamedTuple):
-    """The world of a batch of episodes: the env's ``world`` entry; leading dim N (or 1, shared by all)."""
-
-    circles: torch.Tensor  # [N, C, 3]
-    rectangles: torch.Tensor  # [N, R, 4]
-    bounds: torch.Tensor  # [N, 4] as (x_lo, y_lo, x_hi, y_hi)
-    goal: torch.Tensor  # [N, 2]
-    goal_radius: torch.Tensor  # [N, 1]
-    moving: MovingTensors  # M patrols per world (M = 0: static)
-
-    @classmethod
-    def from_tensordict(cls, td: TensorDictBase) -> World:
-        """Read the ``world`` sub-tensordict (the leaves :meth:`to_dict` writes)."""
-        goal = td.get("goal")
-        moving = td.get("moving", None)
-        patrols = empty_moving(goal) if moving is None else MovingTensors(*(moving.get(k) for k in MovingTensors._fields))
-        return cls(td.get("circles"), td.get("rectangles"), td.get("bounds"), goal, td.get("goal_radius"), patrols)
-
-    def grown(self, radius: float) -> World:
-        """The world a body of ``radius`` m meets as a point meets this one (:func:`~uav_rl.env.geometry.grow`: the
-        obstacles grown, the bounds shrunk, each patrol's radius grown); itself at 0."""
-        if radius == 0:
-            return self
-        circles, rectangles, bounds = geometry.grow(self.circles, self.rectangles, self.bounds, radius)
-        moving = self.moving._replace(radius=geometry.grow_radii(self.moving.radius, radius))
-        return self._replace(circles=circles, rectangles=rectangles, bounds=bounds, moving=moving)
-
-    def to_dict(self) -> dict[str, torch.Tensor | dict[str, torch.Tensor]]:
-        """The leaves of the ``world`` entry; a static world has no ``moving`` entry (fewer leaves to carry)."""
-        static = {name: getattr(self, name) for name in ("circles", "rectangles", "bounds", "goal", "goal_radius")}
-        return {**static, "moving": self.moving._asdict()} if self.moving.slots else static
-
-
-def empty_moving(like: torch.Tensor) -> MovingTensors:
-    """No patrols, for worlds of ``like.shape[0]`` (leading dim of ``like``)."""
-    n = like.shape[0]
-    zeros = like.new_zeros(n, 0)
-    return MovingTensors(zeros, zeros, zeros, zeros, like.new_zeros(n, 0, 1, 6),
-                         torch.zeros(n, 0, dtype=torch.bool, device=like.device))
-
-
-class Obstacles(NamedTuple):
-    """The obstacles of a :class:`World` frozen at one time (:func:`advance_world`)."""
-
-    circles: torch.Tensor  # [N, C + M, 3]: the static circles, then the moving ones where they are
-    rectangles: torch.Tensor  # [N, R, 4]
-    moving_centres: torch.Tensor  # [N, M, 2]
-    moving_velocities: torch.Tensor  # [N, M, 2], m/s
-
-
-def advance_world(world: World, t: torch.Tensor) -> Obstacles:
-    """Where every obstacle is at times ``t [N, 1]`` (s): the static world itself when nothing moves."""
-    if world.moving.slots == 0:
-        empty = world.circles.new_zeros(world.circles.shape[0], 0, 2)
-        return Obstacles(world.circles, world.rectangles, empty, empty)
-    centres, velocities = centres_at(world.moving, t)
-    moving = torch.cat([centres, world.moving.radius.unsqueeze(-1).expand(*centres.shape[:2], 1)], dim=-1)
-    circles = torch.cat([world.circles.expand(moving.shape[0], -1, -1), moving], dim=1)
-    return Obstacles(circles, world.rectangles, centres, velocities)
-
+__all__ = ["NO_SEPARATION", "CueValues", "Events", "Obstacles", "Step", "StepParams", "UAVState", "World",
+           "advance_world", "cue_points", "cue_values", "empty_moving", "geodesic_distance", "observe",
+           "obstacle_observation", "swept_events", "transition"]
 
 class UAVState(NamedTuple):
     """The UAV's entries of the tensordict."""
@@ -132,100 +72,6 @@ class Step(NamedTuple):
     static_separation: torch.Tensor | None  # [N, 1]: least distance to a static obstacle's surface during the step,
     # m, >= 0 (0: touched or hit; with params.clearance, else None)
     flown_length: torch.Tensor  # [N, 1]: metres flown this step up to the goal circle's edge (speed x dt if not entered)
-
-
-class Events(NamedTuple):
-    success: torch.Tensor
-    collision: torch.Tensor
-    out_of_bounds: torch.Tensor
-    moving_collision: torch.Tensor
-    moving_separation: torch.Tensor
-    static_separation: torch.Tensor | None  # [N, 1], m >= 0: exact (inf with no static obstacle); None unless asked
-    goal_crossing: torch.Tensor  # [N, 1]: the share of the step flown when the goal circle was entered (1: not)
-
-
-def swept_events(
-    position: torch.Tensor,
-    heading: torch.Tensor,
-    omega: torch.Tensor,
-    new_position: torch.Tensor,
-    step_start: torch.Tensor,
-    world: World,
-    *,
-    speed: float,
-    substep_times: torch.Tensor,
-    chord: float,
-    moving_centres: torch.Tensor | None = None,
-    drift: torch.Tensor | None = None,
-    report_clearance: bool = False,
-) -> Events:
-    """Success, collision and out-of-bounds flags ``[N, 1]`` from the path flown during the step.
-
-    The arc is cut into ``len(substep_times)`` chords ending at the integrator's end position; the first
-    event along the path decides the outcome, and an obstacle or bound touched in the same chord as the
-    goal wins (conservative). The step is not cut at the crossing, but where it enters the goal circle is kept
-    (``goal_crossing``: the chords before it plus the entry point's share of its chord, over the chords). Moving
-    obstacles are tested in relative motion over each chord (:func:`uav_rl.env.moving.swept_clearance`), from
-    ``step_start [N, 1]`` s; ``moving_centres [N, M, 2]``, the patrols at the step's end, feed the broad phase
-    (computed if not given). The separations are over the chords flown (up to the one that ended the episode),
-    the static one only with ``report_clearance``; for a body, pass the world it meets (:meth:`World.grown`): they are
-    then the body's clearance. ``drift [N, 2]``: the wind the path was flown in, m/s (the arc carried by it:
-    :func:`arc_points`).
-    """
-    s = substep_times.shape[0]
-    points = arc_points(position, heading, omega, speed=speed, times=substep_times, drift=drift)  # [N, S, 2]
-    ends = torch.cat([points[:, :-1], new_position.unsqueeze(1)], dim=1)
-    starts = torch.cat([position.unsqueeze(1), ends[:, :-1]], dim=1)
-    hit = geometry.segment_hits_circles(starts, ends, world.circles.unsqueeze(1)).any(-1)
-    hit |= geometry.segment_hits_rectangles(starts, ends, world.rectangles.unsqueeze(1)).any(-1)
-    moving_hit = None
-    if world.moving.slots:
-        chord_start = step_start + torch.cat([substep_times.new_zeros(1), substep_times[:-1]])  # [N, S]
-        if torch.compiler.is_compiling():  # one fused dense test: no data-dependent shapes
-            clearance = swept_clearance(starts, ends, chord_start, chord, world.moving)
-        else:
-            if moving_centres is None:
-                moving_centres = centres_at(world.moving, step_start + chord * s)[0]
-            ground_speed = speed if drift is None else speed + float(torch.linalg.vector_norm(drift, dim=-1).max())
-            clearance = swept_clearance_near(starts, ends, chord_start, chord, world.moving,
-                                             reach=ground_speed * chord * s, centres=moving_centres)
-        moving_hit = (clearance <= 0).any(-1)  # [N, S]
-        hit = hit | moving_hit
-    bounds = world.bounds.unsqueeze(1)
-    outside = ((ends <= bounds[..., :2]) | (ends >= bounds[..., 2:])).any(-1)
-    goal_distance = geometry.segment_point_distance(starts, ends, world.goal.unsqueeze(1).unsqueeze(1))
-    goal = goal_distance.squeeze(-1) <= world.goal_radius
-
-    order = torch.arange(s, device=position.device)
-    first_hit = torch.where(hit, order, s).amin(-1, keepdim=True)
-    first_out = torch.where(outside, order, s).amin(-1, keepdim=True)
-    first_goal = torch.where(goal, order, s).amin(-1, keepdim=True)
-    success = first_goal < torch.minimum(first_hit, first_out)
-    collision = ~success & (first_hit < s) & (first_hit <= first_out)
-    out_of_bounds = ~success & ~collision & (first_out < s)
-    # Up to the chord that ended the episode (the rest of the step is not flown).
-    last = torch.minimum(torch.minimum(first_hit, first_out), first_goal)
-    flown = order <= last  # [N, S]
-    static_separation = None
-    if report_clearance:
-        static_clearance = torch.minimum(
-            geometry.segment_circle_distance(starts, ends, world.circles.unsqueeze(1)).amin(-1),
-            geometry.segment_rectangle_distance(starts, ends, world.rectangles.unsqueeze(1)).amin(-1))  # [N, S]
-        # Clamped at 0 (touched or hit: the collision flag tells which): inside a grown box the distance is 0, not
-        # a depth, so no negative value would mean the same on every shape.
-        static_separation = torch.where(flown, static_clearance, torch.inf).amin(-1, keepdim=True).clamp(min=0)
-    entered = first_goal.clamp(max=s - 1)  # [N, 1]
-    at = entered.unsqueeze(-1).expand(-1, 1, 2)
-    entry = geometry.segment_circle_entry(starts.gather(1, at).squeeze(1), ends.gather(1, at).squeeze(1), world.goal,
-                                          world.goal_radius)
-    goal_crossing = torch.where(success, (entered + entry) / s, 1.0)
-    if moving_hit is None:
-        moving_collision = torch.zeros_like(collision)
-        separation = torch.full_like(position[:, :1], NO_SEPARATION)
-    else:
-        moving_collision = collision & moving_hit.gather(1, first_hit.clamp(max=s - 1))
-        separation = torch.where(flown.unsqueeze(-1), clearance, torch.inf).amin(-1).amin(-1, keepdim=True)
-    return Events(success, collision, out_of_bounds, moving_collision, separation, static_separation, goal_crossing)
 
 
 def observe(uav: UAVState, world: World, obstacles: Obstacles, params: StepParams,

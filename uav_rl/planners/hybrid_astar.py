@@ -154,7 +154,7 @@ def plan(
             cost = (child_depth - start_step) * step_length
             nodes.append((x, y, new_heading[child], child_depth, parent_index, float(omega[child])))
             if success[child]:  # its cost: as flown, up to the goal circle's edge
-                heapq.heappush(frontier, ((child_depth - 1) * step_length + flown[child], len(nodes) - 1, True))
+                heapq.heappush(frontier, (cost - step_length + flown[child], len(nodes) - 1, True))
                 continue
             key = bin_of(x, y, new_heading[child], child_depth)
             if cost >= best_cost.get(key, math.inf):
