@@ -14,10 +14,11 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
+import uav_rl
 from tests.test_hostile_cli import assert_one_line, case, run_children
 from uav_rl import benchmark as benchmark_app
 from uav_rl import fly as fly_app
-from uav_rl.config import BenchmarkConfig, FlyConfig
+from uav_rl.config import BenchmarkConfig, ConfigError, FlyConfig
 from uav_rl.config.apps import DisturbanceOverrides, FlownEnvConfig
 from uav_rl.env import EnvConfig, UAVEnv
 from uav_rl.env.disturbance import Disturbance, draw_decision, perturb_rays
@@ -353,3 +354,10 @@ def test_benchmark_flies_the_knobs_given_and_records_them(tmp_path: Path) -> Non
     (calm_row,), (windy_row,) = calm["checkpoints"][0]["maps"], windy["checkpoints"][0]["maps"]
     assert calm_row["success_rate"] == windy_row["success_rate"] == 1.0  # a sparse map, flown in wind too
     assert calm_row["path_length"] != windy_row["path_length"]
+
+
+def test_shield_margin_is_checked_and_reaches_the_planner() -> None:
+    with pytest.raises(ConfigError, match=r"^shield_margin=-1.0: must be a finite number >= 0"):
+        FlyConfig(map="simple", shield_margin=-1.0)
+    planner = uav_rl.Planner.load("default", shield_margin=3.0)
+    assert planner.flight.shield_margin == 3.0

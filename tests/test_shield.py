@@ -12,6 +12,7 @@ from torchrl.envs import TransformedEnv
 from uav_rl.env import UAVEnv, fields
 from uav_rl.env.step import StepParams, World
 from uav_rl.evaluation import run_episodes
+from uav_rl.flight import flight_policy
 from uav_rl.planners.shield import (
     REFINE_FIELD,
     SHIELDED_KEY,
@@ -239,3 +240,20 @@ def test_a_random_map_without_a_field_cannot_be_refined() -> None:
         UAVEnv("random", num_envs=2, seed=0, observation="sensor").layout_source.planning_field(REFINE_FIELD)
     pool = UAVEnv("random", num_envs=2, seed=0, observation="sensor_geodesic").layout_source
     assert pool.planning_field(REFINE_FIELD) is pool.field  # a pool plans on its own, kept current
+
+
+def test_a_margin_keeps_the_lookahead_that_much_further_from_the_obstacles(make_map) -> None:
+    """A straight flight passing 5 m from a circle's surface: the bare shield lets it pass, a shield with a 7 m margin
+    (planning for a 7 m body) turns it away (then flies straight on, as the policy asks), and the flight keeps at least
+    ~7 m (the nominal model is exact here)."""
+    spec = make_map(goal=[300.0, 0.0], circles=[[150.0, 35.0, 30.0]])
+    bare_env = UAVEnv(spec, num_envs=1, seed=0, initial_heading=0.0, clearance=True)
+    bare = run_episodes(bare_env, flight_policy(Constant(0.0), bare_env, shield=True))
+    assert bool(bare.success[0]) and int(bare.shielded[0]) == 0
+    assert float(bare.min_static_clearance[0]) == pytest.approx(5.0, abs=1e-3)
+    env = UAVEnv(spec, num_envs=1, seed=0, initial_heading=0.0, clearance=True)
+    policy = flight_policy(Constant(0.0), env, shield=True, margin=7.0)
+    assert policy.config.uav_radius == 7.0 and env.config.uav_radius == 0.0  # the env's body is unchanged
+    wide = run_episodes(env, policy)
+    assert not bool(wide.collision[0]) and int(wide.shielded[0]) > 0
+    assert float(wide.min_static_clearance[0]) >= 6.9

@@ -17,7 +17,7 @@ from torchrl.modules import ProbabilisticActor
 
 from uav_rl.checkpoint import PolicyCheckpoint
 from uav_rl.config import ConfigError, FlightAppConfig, TrainConfig
-from uav_rl.env import UAVEnv
+from uav_rl.env import EnvConfig, UAVEnv
 from uav_rl.env.maps import MapSpec
 from uav_rl.models import build_actor
 from uav_rl.planners.shield import REFINE_FIELD, Refiner, Shield
@@ -92,8 +92,9 @@ def load_actor(record: PolicyCheckpoint, env: UAVEnv) -> ProbabilisticActor:
     return actor
 
 
-def refiner_for(env: UAVEnv, *, slack: float) -> Refiner:
-    """The refiner over ``env``: on a fixed map's field marched with ``REFINE_FIELD``, or a random pool's own.
+def refiner_for(env: UAVEnv, *, slack: float, config: EnvConfig | None = None) -> Refiner:
+    """The refiner over ``env``: on a fixed map's field marched with ``REFINE_FIELD``, or a random pool's own;
+    ``config``: the model it plans with (default the env's).
 
     Raises:
         ConfigError: the map's field cannot be marched at the refiner's resolution.
@@ -104,17 +105,21 @@ def refiner_for(env: UAVEnv, *, slack: float) -> Refiner:
     except ValueError as error:
         raise ConfigError(f"refine=true: {error}") from None
     field = (lambda: source.field) if source.is_random else (lambda: planned)  # a pool's field changes in place
-    return Refiner(env.config, field, slack=slack)
+    return Refiner(env.config if config is None else config, field, slack=slack)
 
 
 def flight_policy(actor: TensorDictModuleBase, env: UAVEnv, *, shield: bool, refine: bool = False,
-                  slack: float = 3.0) -> TensorDictModuleBase:
+                  slack: float = 3.0, margin: float = 0.0) -> TensorDictModuleBase:
     """``actor`` as it flies ``env``: inside the :class:`~uav_rl.planners.shield.Refiner` (``refine``, with its
     ``slack`` in m; it keeps the shield's safety test), else inside the lookahead
-    :class:`~uav_rl.planners.shield.Shield` (``shield``), else bare."""
+    :class:`~uav_rl.planners.shield.Shield` (``shield``), else bare. ``margin``: metres the lookahead keeps clear
+    beyond the body (it plans for a body of ``env.uav_radius + margin``: its nominal model does not know the wind)."""
+    if not (refine or shield):
+        return actor
+    config = env.config if margin == 0 else replace(env.config, uav_radius=env.config.uav_radius + margin)
     if refine:
-        return Shield(actor, env.config, lookahead=refiner_for(env, slack=slack))
-    return Shield(actor, env.config) if shield else actor
+        return Shield(actor, config, lookahead=refiner_for(env, slack=slack, config=config))
+    return Shield(actor, config)
 
 
 def resolve_shield(requested: bool | None, trained: TrainConfig) -> bool:
@@ -124,6 +129,6 @@ def resolve_shield(requested: bool | None, trained: TrainConfig) -> bool:
 
 def flown_policy(record: PolicyCheckpoint, env: UAVEnv, app: FlightAppConfig) -> TensorDictModuleBase:
     """The record's actor on ``env``, flown as a flying app's config asks (``shield``, ``refine``,
-    ``refine_slack``; ``shield=null``: as the policy was trained)."""
+    ``refine_slack``, ``shield_margin``; ``shield=null``: as the policy was trained)."""
     return flight_policy(load_actor(record, env), env, shield=resolve_shield(app.shield, record.config),
-                         refine=app.refine, slack=app.refine_slack)
+                         refine=app.refine, slack=app.refine_slack, margin=app.shield_margin)

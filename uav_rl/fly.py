@@ -69,8 +69,9 @@ def check_fly(cfg: FlyConfig) -> tuple[Planner, MapSpec]:
     resolve_device(cfg.device)
     spec = load_map(cfg.map)
     assert isinstance(spec, MapSpec)  # FlyConfig refuses map=random
-    return Planner.load(cfg.checkpoint, shield=cfg.shield, refine=cfg.refine, refine_slack=cfg.refine_slack,
-                        device=cfg.device, seed=cfg.seed, changes=cfg.env.changes()), spec
+    planner = Planner.load(cfg.checkpoint, shield=cfg.shield, refine=cfg.refine, refine_slack=cfg.refine_slack,
+                           shield_margin=cfg.shield_margin, device=cfg.device, seed=cfg.seed, changes=cfg.env.changes())
+    return planner, spec
 
 
 @command

@@ -17,6 +17,7 @@ from uav_rl.config.checks import (
     check,
     check_at_least,
     check_device,
+    check_finite_at_least,
     check_positive_finite,
     check_seed,
     check_slack,
@@ -65,10 +66,15 @@ class FlightAppConfig(PolicyAppConfig):
     refine_slack: float = 3.0
     """With ``refine``: metres by which another yaw rate's lookahead must beat the policy's to replace it (0: the
     planner alone decides; larger: the policy flies more of its own decisions)."""
+    shield_margin: float = 0.0
+    """Metres the shield's (and the refiner's) lookahead keeps clear beyond the body: it plans for a body of
+    ``env.uav_radius + shield_margin``. Its model is the nominal one, which knows no wind: about (wind + gust) x dt
+    covers one decision's drift (ours; 0: the body only, as trained)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
         check_slack(self.refine_slack)
+        check_finite_at_least("shield_margin", self.shield_margin, 0)
         check(not (self.refine and self.shield is False), "shield", False,
               "true or null with refine=true (the refiner keeps the shield's safety test)")
 
