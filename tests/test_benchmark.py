@@ -176,6 +176,7 @@ def test_a_table_of_a_shielded_and_an_unshielded_policy_marks_the_missing_rate(r
     assert row.endswith(" · – |")  # the unshielded policy's cell, last: no rate
 
 
+@pytest.mark.slow  # ~60 s: three apps inside the refiner (CI runs it in make test-slow)
 def test_benchmark_fly_and_evaluate_inside_the_refiner(run_dir: Path, tmp_path: Path) -> None:
     # The tiny policy observes no field: the refiner marches the fixed map's own.
     suite = one_map_suite(tmp_path)
