@@ -83,6 +83,7 @@ def json_iterations(path: Path) -> int:
         return 0
 
 
+@pytest.mark.slow  # ~35 s of real app runs (CI runs it in make test-slow): the default suite stays under 10 min
 def test_sigterm_during_distil_keeps_the_iterations_and_the_resume_ends_as_the_straight_run(tmp_path: Path) -> None:
     run = tmp_path / "stopped"
     # distil.json is rewritten at every iteration boundary: with two entries the first iteration is done.
@@ -126,6 +127,7 @@ def rows(path: Path) -> int:
         return 0
 
 
+@pytest.mark.slow  # ~50 s of real app runs (CI runs it in make test-slow): the default suite stays under 10 min
 def test_sigterm_during_benchmark_keeps_the_rows_and_the_same_command_continues(tmp_path: Path) -> None:
     run = tmp_path / "stopped"
     command = [*BENCHMARK, f"hydra.run.dir={run}"]
