@@ -10,7 +10,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import torch
 from hydra import compose, initialize_config_dir
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
 
 from uav_rl.cli import to_dataclass
 from uav_rl.config import TrainConfig
@@ -60,3 +63,14 @@ def untimed(value: object) -> object:
     if isinstance(value, list):
         return [untimed(v) for v in value]
     return value
+
+
+class Constant(TensorDictModuleBase):
+    """A policy that always asks for the same yaw rate."""
+
+    def __init__(self, rate: float) -> None:
+        super().__init__()
+        self.in_keys, self.out_keys, self.rate = ["observation"], ["action"], rate
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        return td.set("action", torch.full((td.batch_size[0], 1), self.rate))

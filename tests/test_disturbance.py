@@ -15,6 +15,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 import uav_rl
+from tests.helpers import Constant
 from tests.test_hostile_cli import assert_one_line, case, run_children
 from uav_rl import benchmark as benchmark_app
 from uav_rl import fly as fly_app
@@ -34,16 +35,6 @@ RAYS = slice(5, 21)  # the sensor observation's 16 rays / ray_range
 # UAV flies y = 0 and passes 7.5 m away.
 BLOWN_INTO = [22.5, 7.5, 3.0]
 
-
-class Constant(TensorDictModuleBase):
-    """A policy that always asks for the same yaw rate."""
-
-    def __init__(self, rate: float) -> None:
-        super().__init__()
-        self.in_keys, self.out_keys, self.rate = ["observation"], ["action"], rate
-
-    def forward(self, td: TensorDictBase) -> TensorDictBase:
-        return td.set("action", torch.full((td.batch_size[0], 1), self.rate))
 
 
 class Steering(TensorDictModuleBase):

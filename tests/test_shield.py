@@ -5,10 +5,9 @@ from __future__ import annotations
 
 import pytest
 import torch
-from tensordict import TensorDictBase
-from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import TransformedEnv
 
+from tests.helpers import Constant
 from uav_rl.env import UAVEnv, fields
 from uav_rl.env.step import StepParams, World
 from uav_rl.evaluation import run_episodes
@@ -23,17 +22,6 @@ from uav_rl.planners.shield import (
     rollouts,
     viable,
 )
-
-
-class Constant(TensorDictModuleBase):
-    """A policy that always asks for the same yaw rate."""
-
-    def __init__(self, rate: float) -> None:
-        super().__init__()
-        self.in_keys, self.out_keys, self.rate = ["observation"], ["action"], rate
-
-    def forward(self, td: TensorDictBase) -> TensorDictBase:
-        return td.set("action", torch.full((td.batch_size[0], 1), self.rate))
 
 
 def wall_ahead(make_map) -> dict:

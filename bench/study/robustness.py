@@ -69,14 +69,15 @@ def fly_pilot(record: PolicyCheckpoint, spec_path: Path, mode: str, episodes: in
 def fly(source: str, suite: str, condition: str, flier: str, episodes: int, planner_episodes: int) -> dict[str, Any]:
     """One flier on every map of one suite under one condition: the pooled episodes' row."""
     torch.set_num_threads(1)
-    record = load_policy(source).with_changes(conditions()[condition]["overrides"])
+    settings = conditions()[condition]
+    record = load_policy(source).with_changes(settings["overrides"])
     pooled: dict[str, list[torch.Tensor]] = {"success": [], "collision": [], "moving": [], "static": [], "patrol": []}
     ratios, shielded, decisions, searches, search_s = [], 0, 0, 0, 0.0
     for path in suite_maps(suite):
         spec = map_spec(path)
         if flier in ("planner", "policy"):
             cfg = BenchmarkConfig(episodes=episodes, planner_episodes=0, shield=False if flier == "policy" else None,
-                                  shield_margin=float(conditions()[condition].get("shield_margin", 0.0)))
+                                  shield_margin=float(settings.get("shield_margin", 0.0)))
             _, results = fly_map(record.with_changes({"env.map": str(path)}), spec, cfg, torch.device("cpu"))
             if results.shielded is not None:
                 shielded += int(results.shielded.sum())
@@ -138,7 +139,8 @@ def cells(row: dict[str, Any]) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--suites", nargs="*", default=["heldout", "moving"])
-    parser.add_argument("--conditions", nargs="*", default=list(conditions()))
+    known = conditions()
+    parser.add_argument("--conditions", nargs="*", default=list(known))
     parser.add_argument("--fliers", nargs="*", default=list(FLIERS), choices=list(FLIERS))
     parser.add_argument("--checkpoint", default="generalist_distilled", help="a shipped name, checkpoint or run dir")
     parser.add_argument("--episodes", type=int, default=100, help="episodes per map of the planner and the policy")
@@ -149,9 +151,9 @@ def main() -> None:
     parser.add_argument("--section", default="robustness")
     parser.add_argument("--no-write", action="store_true")
     args = parser.parse_args()
-    unknown = sorted(set(args.conditions) - set(conditions()))
+    unknown = sorted(set(args.conditions) - set(known))
     if unknown:
-        raise SystemExit(f"--conditions {unknown}: not in {CONDITIONS_FILE.name} ({sorted(conditions())})")
+        raise SystemExit(f"--conditions {unknown}: not in {CONDITIONS_FILE.name} ({sorted(known)})")
     episodes = {"planner": args.episodes, "policy": args.episodes, "open_loop": args.open_loop_episodes,
                 "replan": args.replan_episodes}
     jobs = [(s, c, f) for s in args.suites for c in args.conditions for f in args.fliers]
@@ -165,7 +167,7 @@ def main() -> None:
              "static clearance m (mean / p5 / min) | patrol clearance m (mean / p5 / min) | path / hybrid A* | "
              "shielded % |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for suite, condition, flier in jobs:
-        lines.append(f"| {Path(suite).name} | {conditions()[condition]['label']} | {FLIERS[flier]} | "
+        lines.append(f"| {Path(suite).name} | {known[condition]['label']} | {FLIERS[flier]} | "
                      f"{cells(rows[(suite, condition, flier)])} |")
     lines += ["", "Episodes pooled over the suite's maps; clearance is the body's (distance to a surface less "
               "`uav_radius`), per episode its closest approach; path / hybrid A*: the flown length (to the goal "
