@@ -27,8 +27,9 @@ from uav_rl.evaluation import CLEARANCE_KEYS
 RECORDED = json.loads(GOLDEN.read_text())
 # Config fields added after the recording (a new field stores its default; the behaviour then): dropped from a
 # replayed checkpoint's stored configs before comparing. Nothing else may differ.
-ADDED_FIELDS = ("env.geodesic.max_cells", "env.uav_radius",
-                *(f"env.disturbance.{knob}" for knob in ("wind", "gust", "range_noise", "dropout", "delay")))
+ADDED_FIELDS = ("env.geodesic.max_cells", "env.uav_radius", "env.map_knowledge",
+                *(f"env.disturbance.{knob}" for knob in ("wind", "gust", "range_noise", "dropout", "delay")),
+                *(f"env.sensing.{knob}" for knob in ("prior", "rays", "range", "resolution", "refresh", "refresh_slack")))
 CHANGED_MEANING = ("path_length", "path_length_std", "path_ratio_lower_bound", "path_ratio_planner", "spl",
                    "expansions")
 """Metrics whose meaning issue #35 changed (the flown length): not compared (their tensors, the env's, are).

@@ -93,12 +93,20 @@ def load_actor(record: PolicyCheckpoint, env: UAVEnv) -> ProbabilisticActor:
 
 
 def refiner_for(env: UAVEnv, *, slack: float, config: EnvConfig | None = None) -> Refiner:
-    """The refiner over ``env``: on a fixed map's field marched with ``REFINE_FIELD``, or a random pool's own;
+    """The refiner over ``env``: on a fixed map's field marched with ``REFINE_FIELD``, or a random pool's own, or a
+    sensed map's known fields;
     ``config``: the model it plans with (default the env's).
 
     Raises:
         ConfigError: the map's field cannot be marched at the refiner's resolution.
     """
+    known = env.known_map
+    if known is not None:  # a sensed map: the refiner plans on the field of what each UAV knows, as the policy sees it
+        if known.field is None:
+            raise ConfigError("refine=true: on env.map_knowledge=sensed the refiner plans on the known map's field, "
+                              "which only a policy with env.observation=sensor_geodesic has")
+        known_field = known.field
+        return Refiner(env.config if config is None else config, lambda: known_field, slack=slack)
     source = env.layout_source
     try:
         planned = source.planning_field(REFINE_FIELD)

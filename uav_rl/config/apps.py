@@ -24,7 +24,7 @@ from uav_rl.config.checks import (
     check_threads,
 )
 from uav_rl.config.train import EvalConfig, TrainEnvConfig, check_shaping_gamma
-from uav_rl.env.config import DisturbanceConfig
+from uav_rl.env.config import MAP_KNOWLEDGE, DisturbanceConfig, SensingConfig
 from uav_rl.planners.hybrid_astar import PlannerConfig
 
 
@@ -105,21 +105,56 @@ class DisturbanceOverrides:
 
 
 @dataclass
+class SensingOverrides:
+    """``env.sensing`` of ``benchmark`` and ``fly`` (:class:`uav_rl.env.config.SensingConfig`, its units and checks):
+    each knob given replaces the checkpoint's stored one; null keeps it."""
+
+    prior: float | None = None
+    """Share of the static obstacles known before the flight, in [0, 1]."""
+    rays: int | None = None
+    """Beams of the mapping lidar."""
+    range: float | None = None
+    """Reach of the mapping lidar, m."""
+    resolution: float | None = None
+    """Cell size of the known-occupancy grid, m (null: the stored one, by default the field's)."""
+    refresh: int | None = None
+    """Decisions between two marches of a field, at least."""
+    refresh_slack: float | None = None
+    """How far off the field's shortest way a newly known cell still makes it stale, m."""
+
+    def __post_init__(self) -> None:
+        SensingConfig(**self.given())
+
+    def given(self) -> dict[str, Any]:
+        """The knobs set on the command line."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) is not None}
+
+
+@dataclass
 class FlownEnvConfig:
     """The ``env`` group of ``benchmark`` and ``fly``: what they may change of the checkpoint's env besides the map."""
 
     disturbance: DisturbanceOverrides = field(default_factory=DisturbanceOverrides)
     uav_radius: float | None = None
     """The UAV's body radius, m (``uav_rl.env.EnvConfig.uav_radius``); null: the checkpoint's."""
+    map_knowledge: str | None = None
+    """``full`` or ``sensed`` (``uav_rl.env.EnvConfig.map_knowledge``); null: the checkpoint's."""
+    sensing: SensingOverrides = field(default_factory=SensingOverrides)
 
     def __post_init__(self) -> None:
         radius = self.uav_radius
         finite = isinstance(radius, (int, float)) and not isinstance(radius, bool) and math.isfinite(radius)
         check(radius is None or (finite and radius >= 0), "env.uav_radius", radius, "a finite number >= 0 (or null)")
+        knowledge = self.map_knowledge
+        check(knowledge is None or knowledge in MAP_KNOWLEDGE, "env.map_knowledge", knowledge,
+              f"one of {list(MAP_KNOWLEDGE)} (or null)")
 
     def changes(self) -> dict[str, Any]:
         """The stored config's changes (dotted key -> value, for ``PolicyCheckpoint.with_changes``; none where null)."""
         body = {} if self.uav_radius is None else {"env.uav_radius": self.uav_radius}
+        if self.map_knowledge is not None:
+            body["env.map_knowledge"] = self.map_knowledge
+        body.update({f"env.sensing.{name}": value for name, value in self.sensing.given().items()})
         return {**body, **{f"env.disturbance.{name}": value for name, value in self.disturbance.given().items()}}
 
 

@@ -23,6 +23,7 @@ from torchrl.envs.utils import make_composite_from_td
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.disturbance import Disturbance, draw_decision, draw_rays, draw_wind
 from uav_rl.env.dynamics import TWO_PI, wrap_heading
+from uav_rl.env.known_map import KnownMap, world_rows
 from uav_rl.env.layouts import LayoutSource, layout_source
 from uav_rl.env.maps import MapSpec, load_map
 from uav_rl.env.reward import RewardTerms
@@ -106,7 +107,9 @@ class UAVEnv(EnvBase):
                              f"counts), not map={self.layout_source.spec.name!r}")
         self._curriculum = self.layout_source.curriculum if config.curriculum.enabled else None  # what _step counts
         self.map_spec = self.layout_source.spec
-        self._params = StepParams.of(config, self.device, self.layout_source.field, clearance=clearance)
+        # map_knowledge=sensed: what each UAV knows, and the fields marched from it (the observation's and shaping's).
+        self.known_map = KnownMap(config, self.layout_source, num_envs, self.device) if config.sensed else None
+        self._params = StepParams.of(config, self.device, self._field(), clearance=clearance)
         disturbance = config.disturbance
         # Each decision draws only when a knob asks (the default env steps and draws as before the knobs).
         self._draws = disturbance.drifts or disturbance.perturbs_rays
@@ -114,6 +117,10 @@ class UAVEnv(EnvBase):
         if seed is None:
             seed = int(torch.empty((), dtype=torch.int64).random_().item())
         self.set_seed(seed)
+
+    def _field(self) -> Any:
+        """The geodesic field the observation and the shaping read: the known maps' (sensed) or the layouts'."""
+        return self.known_map.field if self.known_map is not None else self.layout_source.field
 
     def compile(self, **kwargs: Any) -> UAVEnv:
         """TorchRL's ``EnvBase.compile`` (``torch.compile`` of ``step_and_maybe_reset``); fixed maps only."""
@@ -170,6 +177,8 @@ class UAVEnv(EnvBase):
             observation["action_queue"] = Unbounded((*n, disturbance.delay), device=dev)
         if self.write_clearance:
             observation["static_separation"] = Unbounded((*n, 1), device=dev)
+        if self.known_map is not None:
+            observation.update(self.known_map.specs())
         if self.write_reward_terms:
             observation["reward_terms"] = Composite(
                 {key: Unbounded((*n, 1), device=dev) for key in REWARD_TERM_KEYS}, shape=n, device=dev
@@ -195,12 +204,17 @@ class UAVEnv(EnvBase):
     def get_extra_state(self) -> dict[str, Any]:
         """What ``state_dict()`` holds beyond tensors: the generator and the layout source (pool, worlds in
         flight). With the collector's tensordict (the episodes in flight) this is an exact resume."""
-        return {"generator": self._generator.get_state(), "layouts": self.layout_source.state_dict()}
+        state = {"generator": self._generator.get_state(), "layouts": self.layout_source.state_dict()}
+        if self.known_map is not None:
+            state["known_map"] = self.known_map.state_dict()
+        return state
 
     def set_extra_state(self, state: dict[str, Any]) -> None:
         self._generator.set_state(state["generator"])
         self.layout_source.load_state_dict(state["layouts"])
-        self._params = self._params._replace(field=self.layout_source.field)
+        if self.known_map is not None:
+            self.known_map.load_state_dict(state.get("known_map", {}))
+        self._params = self._params._replace(field=self._field())
 
     # ------------------------------------------------------------------ reset / step
 
@@ -225,6 +239,11 @@ class UAVEnv(EnvBase):
         disturbance = cfg.disturbance
         wind = draw_wind(disturbance, n, self._generator, dev)  # drawn for every row, as the headings are
         rays = draw_rays(disturbance, n, cfg.n_rays, self._generator, dev) if disturbance.perturbs_rays else None
+        known: dict[str, torch.Tensor] = {}
+        if self.known_map is not None:  # the prior and the first scan, and the field marched from them
+            rows = torch.arange(n, device=dev) if index is None else index
+            known = self.known_map.reset(rows, world_rows(World.from_tensordict(world_td), rows), position[rows],
+                                         heading[rows], self._generator)
         observation = self._observe_reset(index, position, heading, step_count, world_td, rays)
         false = torch.zeros(n, 1, dtype=torch.bool, device=dev)
         out: dict[str, Any] = {
@@ -240,6 +259,7 @@ class UAVEnv(EnvBase):
             "terminated": false.clone(),
             "truncated": false.clone(),
             **{key: false.clone() for key in INFO_KEYS},
+            **known,
         }
         if self.write_clearance:
             out["static_separation"] = torch.full((n, 1), math.inf, device=dev)
@@ -292,8 +312,18 @@ class UAVEnv(EnvBase):
         if self._draws:
             drawn = draw_decision(disturbance, tensordict.get("wind", None), self.num_envs, cfg.n_rays,
                                   self._generator, self.device)
-        result = transition(uav, World.from_tensordict(world_td), flown, self._params, drawn)
+        world = World.from_tensordict(world_td)
+        result = transition(uav, world, flown, self._params, drawn)
         decisions = result.uav.step_count
+        observation, known = result.observation, {}
+        if self.known_map is not None:  # the new scan marked; a field it made stale is marched, and observed anew
+            known, remarched = self.known_map.step(tensordict, world, result.uav.position, result.uav.heading)
+            if remarched.numel():
+                again = self._observe_reset(remarched, result.uav.position, result.uav.heading, decisions, world_td,
+                                            drawn)
+                rows = torch.zeros(self.num_envs, 1, dtype=torch.bool, device=self.device)
+                rows[remarched] = True
+                observation = torch.where(rows, again, observation)
         terminated = result.success | result.collision | result.out_of_bounds
         truncated = (decisions >= cfg.max_steps) & ~terminated
         out: dict[str, Any] = {
@@ -303,7 +333,7 @@ class UAVEnv(EnvBase):
             "path_length": tensordict.get("path_length") + cfg.speed * cfg.dt,  # whole decisions (the paper's)
             "flown_path_length": tensordict.get("flown_path_length") + result.flown_length,  # up to the goal's edge
             "moving_separation": result.moving_separation,
-            "observation": result.observation,
+            "observation": observation,
             "world": world_td,
             "reward": result.terms.total,
             "done": terminated | truncated,
@@ -313,6 +343,7 @@ class UAVEnv(EnvBase):
             "collision": result.collision,
             "out_of_bounds": result.out_of_bounds,
             "moving_collision": result.moving_collision,
+            **known,
         }
         if result.static_separation is not None:
             out["static_separation"] = result.static_separation

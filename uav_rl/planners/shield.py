@@ -34,6 +34,7 @@ from uav_rl.env import fields
 from uav_rl.env.config import EnvConfig, GeodesicConfig
 from uav_rl.env.dynamics import integrate
 from uav_rl.env.fields import GeodesicField
+from uav_rl.env.known_map import planning_world
 from uav_rl.env.moving import MovingTensors
 from uav_rl.env.step import StepParams, World, swept_events
 
@@ -126,7 +127,7 @@ class Lookahead:
         continuations: constant yaw rates a rollout may continue with, evenly over the same range.
     """
 
-    in_keys = ("action", "position", "heading", "step_count", "world")
+    in_keys = ("action", "position", "heading", "step_count", "world")  # (+ the known map's keys on a sensed map)
 
     def __init__(self, config: EnvConfig, *, horizon: int = 4, fan: int = 9, continuations: int = 5) -> None:
         if horizon < 1 or fan < 2 or continuations < 1:
@@ -154,7 +155,7 @@ class Lookahead:
         params, rates, fan = self.constants(action.device)
         position, heading = td.get("position"), td.get("heading")
         start_time = td.get("step_count").to(position.dtype) * config.dt
-        world = World.from_tensordict(td.get("world"))
+        world = planning_world(td, config)  # a sensed map: what the UAV knows
         ok = viable(position, heading, start_time, world, wanted, rates, self.horizon, params).squeeze(-1)
         done = td.get("done", None)
         if done is not None:  # a finished episode's decisions are not flown: nothing to check
@@ -216,7 +217,7 @@ class Refiner(Lookahead):
         candidates = torch.cat([wanted, fan.expand(n, -1).to(wanted.dtype)], dim=1)  # [N, 1 + F]: the policy's first
         position, heading = td.get("position"), td.get("heading")
         start_time = td.get("step_count").to(position.dtype) * config.dt
-        world = World.from_tensordict(td.get("world"))
+        world = planning_world(td, config)  # a sensed map: what the UAV knows
         flown = rollouts(position, heading, start_time, world, candidates, rates, self.horizon + self.margin, params,
                          record=self.horizon)
         k, c = flown.safe.shape[1:]

@@ -17,12 +17,13 @@ from uav_rl.env.config.disturbance import DisturbanceConfig
 from uav_rl.env.config.geodesic import GeodesicConfig
 from uav_rl.env.config.random_maps import MIN_PATROL, CurriculumConfig, RandomMapConfig
 from uav_rl.env.config.reward import SHAPINGS, RewardConfig
+from uav_rl.env.config.sensing import MAP_KNOWLEDGE, SensingConfig
 
 INTEGRATORS = ("rk4", "exact")
 OBSERVATIONS = ("paper", "sensor", "sensor_geodesic")
 
-__all__ = ["INTEGRATORS", "MIN_PATROL", "OBSERVATIONS", "SHAPINGS", "CurriculumConfig", "DisturbanceConfig", "EnvConfig",
-           "GeodesicConfig", "RandomMapConfig", "RewardConfig"]
+__all__ = ["INTEGRATORS", "MAP_KNOWLEDGE", "MIN_PATROL", "OBSERVATIONS", "SHAPINGS", "CurriculumConfig", "DisturbanceConfig", "EnvConfig",
+           "GeodesicConfig", "RandomMapConfig", "RewardConfig", "SensingConfig"]
 
 
 @dataclass
@@ -63,11 +64,16 @@ class EnvConfig:
     obstacles grown by it (:func:`uav_rl.env.geometry.grow`); the sensors and the observation see them as they
     are. The reward's proximity term d2 and the clearances reported (``static_separation``,
     ``moving_separation``) are the body's clearance: the distance to the surfaces less this radius."""
+    map_knowledge: str = "full"
+    """What the UAV knows of the static obstacles: ``full`` (the whole map, the paper's) or ``sensed`` (the bounds,
+    start, goal and a ``sensing.prior`` share of the obstacles; the rest as the cells its mapping lidar has seen,
+    ``env.sensing``; docs/guide/sensed-maps.md). Physics, collisions and success always meet the true world (ours)."""
     reward: RewardConfig = field(default_factory=RewardConfig)
     random: RandomMapConfig = field(default_factory=RandomMapConfig)
     geodesic: GeodesicConfig = field(default_factory=GeodesicConfig)
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
     disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
+    sensing: SensingConfig = field(default_factory=SensingConfig)
 
     def __post_init__(self) -> None:
         if isinstance(self.reward, dict):
@@ -80,6 +86,8 @@ class EnvConfig:
             self.curriculum = _build(CurriculumConfig, self.curriculum, "curriculum")
         if isinstance(self.disturbance, dict):
             self.disturbance = _build(DisturbanceConfig, self.disturbance, "disturbance")
+        if isinstance(self.sensing, dict):
+            self.sensing = _build(SensingConfig, self.sensing, "sensing")
         self.validate()
 
     def validate(self) -> None:
@@ -115,6 +123,12 @@ class EnvConfig:
         self.curriculum.validate()
         self.reward.validate()
         self.disturbance.validate()
+        self.sensing.validate()
+        if self.map_knowledge not in MAP_KNOWLEDGE:
+            raise ValueError(f"map_knowledge={self.map_knowledge!r}: must be one of {MAP_KNOWLEDGE}")
+        if self.sensed and self.observation == "paper":
+            raise ValueError("map_knowledge='sensed': needs observation='sensor' or 'sensor_geodesic' (the paper "
+                             "observation lists every obstacle of the map)")
         if self.disturbance.perturbs_rays and self.observation == "paper":
             name = "range_noise" if self.disturbance.range_noise > 0 else "dropout"
             raise ValueError(f"disturbance.{name}={getattr(self.disturbance, name)!r}: must be 0 with "
@@ -124,6 +138,16 @@ class EnvConfig:
     def needs_field(self) -> bool:
         """Whether the geodesic field is computed for each layout."""
         return self.observation == "sensor_geodesic" or self.reward.shaping == "geodesic"
+
+    @property
+    def sensed(self) -> bool:
+        """Whether the UAV knows only what its mapping lidar has seen (``map_knowledge=sensed``, a prior below 1)."""
+        return self.map_knowledge == "sensed" and self.sensing.prior < 1
+
+    @property
+    def sensing_resolution(self) -> float:
+        """Cell size of the known-occupancy grid, m (``sensing.resolution``, else the field's)."""
+        return self.sensing.resolution if self.sensing.resolution is not None else self.geodesic.resolution
 
     @classmethod
     def from_kwargs(cls, params: dict[str, Any]) -> EnvConfig:

@@ -15,16 +15,10 @@ from uav_rl.env.generator import random_layouts, random_patrols
 from uav_rl.env.geometry import real_circles, real_rectangles
 from uav_rl.env.layouts.curriculum import Curriculum
 from uav_rl.env.layouts.marcher import FIELD_CHUNK, FieldJob, FieldMarcher
-from uav_rl.env.layouts.source import LayoutSource, world_tensordict
+from uav_rl.env.layouts.source import WINDOW_PAD, LayoutSource, world_tensordict
 from uav_rl.env.maps import MapSpec, obstacle_tensors
 from uav_rl.env.moving import MovingTensors, moving_specs, moving_tensors
 from uav_rl.env.step import World
-
-WINDOW_PAD = 60.0
-"""Free room, m, beyond the region where the generator places obstacles (the start-goal box grown by
-``random.margin``) that a random layout's field window keeps on every side: a 450 m goal gives a 690 m square,
-69² cells at 10 m instead of the bounds' 110² (fast marching costs about the cells)."""
-
 
 class RandomPool(LayoutSource):
     """A new generated map for every episode, drawn from a pool made ``random.batch`` maps at a time.
@@ -53,12 +47,17 @@ class RandomPool(LayoutSource):
         side = random.goal_distance[1] + 2 * (random.margin + WINDOW_PAD)
         (x_lo, x_hi), (y_lo, y_hi) = spec.bounds
         self._window_side = side if config.geodesic.window and side < min(x_hi - x_lo, y_hi - y_lo) else None
-        if config.needs_field:  # (the grid checked against geodesic.max_cells before it is allocated)
+        # A sensed map marches its fields from what each UAV knows (uav_rl.env.known_map), not from the true world.
+        if config.needs_field and not config.sensed:  # (the grid checked against geodesic.max_cells before it is allocated)
             shape = field_shape(self.bounds, config.geodesic, side=self._window_side)
             self.field = GeodesicField(torch.full((num_envs, *shape), math.inf, device=device),
                                        self.bounds[:, :2].repeat(num_envs, 1), config.geodesic.resolution)
 
-    def _window(self, goal: torch.Tensor) -> tuple[torch.Tensor, float] | None:
+    @property
+    def field_side(self) -> float | None:
+        return self._window_side
+
+    def field_window(self, goal: torch.Tensor) -> tuple[torch.Tensor, float] | None:
         """Each layout's field window: a square around its start and goal (``WINDOW_PAD``), or None (the bounds)."""
         if self._window_side is None:
             return None
@@ -68,7 +67,7 @@ class RandomPool(LayoutSource):
     def _field_of(self, goal: torch.Tensor, circles: torch.Tensor, rectangles: torch.Tensor) -> GeodesicField:
         """Each layout's field, on its window."""
         return geodesic_field(circles, rectangles, goal, self.goal_radius, self.bounds, self.config.geodesic,
-                              window=self._window(goal), uav_radius=self.config.uav_radius)
+                              window=self.field_window(goal), uav_radius=self.config.uav_radius)
 
     def _pool_rows_field(self, start: int, stop: int) -> GeodesicField:
         """The fields of pool rows ``[start, stop)``, marched here."""
@@ -114,7 +113,7 @@ class RandomPool(LayoutSource):
             circles, rectangles, _ = geometry.grow(rows["circles"], rows["rectangles"], self.bounds,
                                                    self.config.uav_radius)
             future = FieldMarcher.submit(circles, rectangles, rows["goal"], self.goal_radius,
-                                         self.bounds, self.config.geodesic, self._window(rows["goal"]))
+                                         self.bounds, self.config.geodesic, self.field_window(rows["goal"]))
             if future is None:
                 return
             self._pending.append((begin, begin + rows.shape[0], future))

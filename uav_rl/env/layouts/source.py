@@ -14,6 +14,11 @@ from uav_rl.env.maps import MapSpec, obstacle_tensors
 from uav_rl.env.moving import MovingTensors, moving_tensors
 from uav_rl.env.step import World
 
+WINDOW_PAD = 60.0
+"""Free room, m, that a field window keeps on every side beyond where the obstacles may lie (a random layout's: the
+start-goal box grown by ``random.margin``; a sensed fixed map's: its obstacles, start and goal): a 450 m random goal
+gives a 690 m square, 69² cells at 10 m instead of the bounds' 110² (fast marching costs about the cells)."""
+
 
 def world_tensordict(world: World) -> TensorDict:
     """A :class:`World` as the env's ``world`` entry (batch size = its leading dim)."""
@@ -74,6 +79,16 @@ class LayoutSource:
                              "for a policy that uses the field (env.observation=sensor_geodesic or "
                              "env.reward.shaping=geodesic)")
         return self.field
+
+    @property
+    def field_side(self) -> float | None:
+        """Side of the square window each layout's field is marched on, m; None: the bounds."""
+        return None
+
+    def field_window(self, goal: torch.Tensor) -> tuple[torch.Tensor, float] | None:
+        """The window of :func:`~uav_rl.env.fields.geodesic_field` for layouts with goals ``goal [B, 2]`` (None: the
+        bounds)."""
+        return None
 
     def state_dict(self) -> dict[str, Any]:
         return {}
