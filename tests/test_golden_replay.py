@@ -36,6 +36,7 @@ CHANGED_MEANING = ("path_length", "path_length_std", "path_ratio_lower_bound", "
 ``expansions``: hybrid A* now ranks a goal node by its flown length, so it may stop sooner (plan-simple: the same
 path and yaw rates after 1206 expansions instead of 1302)."""
 NEW_KEYS = ("decision_path_length", *CLEARANCE_KEYS, "static_clearance", "patrol_clearance", "flown_path_length",
+            "decision_time_ms", "discovered",
             "static_separation")
 """Keys added after the recording by issue #35, wherever they appear."""
 

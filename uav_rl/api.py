@@ -33,6 +33,7 @@ from uav_rl.env import UAVEnv
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.dynamics import integrate, wrap_heading
 from uav_rl.env.maps import MapError, MapSpec, load_map
+from uav_rl.env.sensing import KnownCells
 from uav_rl.env.step import StepParams, UAVState, World, advance_world, observe
 from uav_rl.evaluation import EpisodeResults, run_episodes
 from uav_rl.flight import episode_envs, flown_policy, make_env, resolve_device
@@ -87,6 +88,8 @@ class FlightPath:
     decision_length: float | None = None
     static_clearance: float | None = None
     patrol_clearance: float | None = None
+    known: KnownCells | None = None  # env.map_knowledge=sensed: the map as the UAV knew it when the flight ended
+    discovered: float | None = None  # sensed: the share of the map's obstacles it knew then
 
     @property
     def success(self) -> bool:
@@ -177,6 +180,8 @@ class Planner:
             else None,
             static_clearance=_first_finite(results.min_static_clearance),
             patrol_clearance=_first_finite(results.min_separation),
+            known=_known_cells(env, results),
+            discovered=float(results.discovered[0]) if results.discovered is not None else None,
         )
 
     def episodes(self, map: MapSource, *, episodes: int, seed: int | None = None,
@@ -241,6 +246,15 @@ class Planner:
             params = StepParams.of(env.config, env.device, env.layout_source.field)
             self._decider = _Flight(spec, env, flown_policy(record, env, self.flight), params, env.reset())
         return self._decider
+
+
+def _known_cells(env: UAVEnv, results: EpisodeResults) -> KnownCells | None:
+    """The first episode's known map at its end, to draw (None on a full map)."""
+    if env.known_map is None or not results.known_maps:
+        return None
+    grid = env.known_map.grid
+    origin = grid.origin[0].tolist()
+    return KnownCells(results.known_maps[0].numpy(), (origin[0], origin[1]), grid.resolution)
 
 
 def _first_finite(values: torch.Tensor | None) -> float | None:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,6 +21,8 @@ from tqdm import tqdm
 
 from uav_rl.checkpoint import PolicyCheckpoint, policy_from_state, save_policy
 from uav_rl.env import UAVEnv
+from uav_rl.env.sensing import discovered_share
+from uav_rl.env.world import World
 from uav_rl.planners import plan, visibility_lower_bound
 from uav_rl.planners.shield import SHIELDED_KEY
 
@@ -45,6 +48,10 @@ class EpisodeResults:
     trajectories: list[torch.Tensor] = field(default_factory=list)  # [T_e + 1, 2] each
     yaw_rates: list[torch.Tensor] = field(default_factory=list)  # [T_e] each, rad/s (clamped as flown)
     shielded: torch.Tensor | None = None  # [E]: decisions the shield changed (None: flown without one)
+    discovered: torch.Tensor | None = None  # [E]: share of the map's obstacles known at the end (sensed maps only)
+    known_maps: list[torch.Tensor] = field(default_factory=list)  # [X, Y] bool each: the known cells at the end
+    # (sensed maps; kept as the paths are)
+    decision_time_s: float | None = None  # the policy's wall time (its shield included) per UAV-decision, s (batched)
 
     def metrics(self) -> dict[str, float | int | None]:
         """Table-2 metrics; path length and steps are means over successful episodes (None if none).
@@ -88,6 +95,9 @@ class EpisodeResults:
             # flown with the lookahead shield: the share of decisions whose yaw rate it replaced
             **({"shield_rate": float(self.shielded.sum() / self.steps.sum().clamp(min=1))}
                if self.shielded is not None else {}),
+            # sensed maps: the mean share of the obstacles known (a priori or seen) when the episode ended
+            **({"discovered": float(self.discovered.mean())} if self.discovered is not None else {}),
+            **({"decision_time_ms": round(1e3 * self.decision_time_s, 4)} if self.decision_time_s is not None else {}),
         }
 
 
@@ -213,9 +223,17 @@ def _fly_batch(env: UAVEnv, policy: TensorDictModuleBase, exploration: Explorati
     initial_heading = td["heading"].squeeze(-1).clone()
     positions = [td["position"].clone()]
     omegas = []
+    sensed = "seen_obstacles" in td.keys()
+    known = torch.zeros_like(td["known_cells"]) if sensed and paths else None
+    discovered = torch.zeros(n, device=env.device) if sensed else None
+    deciding, decisions = 0.0, 0
     with set_exploration_type(exploration):
         for _ in range(max_steps):
-            td = env.step(policy(td))
+            started = time.perf_counter()
+            td = policy(td)
+            deciding += time.perf_counter() - started
+            decisions += int((~finished).sum())
+            td = env.step(td)
             nxt = td["next"]
             live = ~finished
             episode_reward += torch.where(live, nxt["reward"].squeeze(-1), 0.0)
@@ -233,6 +251,11 @@ def _fly_batch(env: UAVEnv, policy: TensorDictModuleBase, exploration: Explorati
             done_now = nxt["done"].squeeze(-1) & live
             for key in keys:
                 final[key] = torch.where(done_now, nxt[key].squeeze(-1), final[key])
+            if discovered is not None:
+                share = discovered_share(nxt["seen_obstacles"], World.from_tensordict(nxt["world"])).squeeze(-1)
+                discovered = torch.where(done_now, share, discovered)
+            if known is not None:
+                known = torch.where(done_now[:, None, None], nxt["known_cells"], known)
             finished |= done_now
             if bool(finished.all()):
                 break
@@ -265,6 +288,9 @@ def _fly_batch(env: UAVEnv, policy: TensorDictModuleBase, exploration: Explorati
         trajectories=trajectories,
         yaw_rates=yaw_rates,
         shielded=first(shielded) if shielded is not None else None,
+        discovered=first(discovered) if discovered is not None else None,
+        known_maps=[known[i].cpu() for i in range(count)] if known is not None else [],
+        decision_time_s=deciding / max(decisions, 1),
     )
 
 
@@ -274,9 +300,11 @@ def _merged(batches: list[EpisodeResults]) -> EpisodeResults:
         parts = [getattr(b, name) for b in batches]
         return None if any(p is None for p in parts) else torch.cat(parts)
 
-    tensors = {f.name: cat(f.name) for f in dataclasses.fields(EpisodeResults)
-               if f.name not in ("trajectories", "yaw_rates")}
-    return EpisodeResults(**tensors, trajectories=batches[0].trajectories, yaw_rates=batches[0].yaw_rates)
+    kept = ("trajectories", "yaw_rates", "known_maps", "decision_time_s")
+    tensors = {f.name: cat(f.name) for f in dataclasses.fields(EpisodeResults) if f.name not in kept}
+    timed = [b.decision_time_s for b in batches if b.decision_time_s is not None]
+    return EpisodeResults(**tensors, trajectories=batches[0].trajectories, yaw_rates=batches[0].yaw_rates,
+                          known_maps=batches[0].known_maps, decision_time_s=sum(timed) / len(timed) if timed else None)
 
 
 def optimality(env: UAVEnv, results: EpisodeResults, *, planner: bool) -> dict[str, Any]:

@@ -23,7 +23,7 @@ from uav_rl.config import CONF_DIR, FlyConfig, register_configs
 from uav_rl.env.maps import MapSpec, load_map
 from uav_rl.flight import resolve_device
 from uav_rl.planners import visibility_lower_bound
-from uav_rl.plotting import plot_map
+from uav_rl.plotting import plot_known_map, plot_map
 
 register_configs()
 
@@ -54,8 +54,14 @@ def fly(cfg: FlyConfig, run_dir: Path, inputs: tuple[Planner, MapSpec]) -> dict[
         **({"shielded": flight.shielded} if flight.shielded is not None else {}),
     }
     ckpt.write_json(run_dir / "path.json", report)
-    plot_map(spec, trajectories=[torch.from_numpy(flight.positions)], successes=[flight.success],
-             path=run_dir / "path.png", title=f"{spec.name}: {flight.outcome}, {flight.length:.1f} m")
+    title = f"{spec.name}: {flight.outcome}, {flight.length:.1f} m"
+    if flight.known is not None:  # a sensed flight: the map it knew at the end beside the true one
+        report["discovered"] = flight.discovered
+        plot_known_map(spec, flight.known, [torch.from_numpy(flight.positions)], successes=[flight.success],
+                       path=run_dir / "path.png", title=title)
+    else:
+        plot_map(spec, trajectories=[torch.from_numpy(flight.positions)], successes=[flight.success],
+                 path=run_dir / "path.png", title=title)
     ratio = f" = {flight.length / bound:.3f} x the lower bound {bound:.1f} m" if math.isfinite(bound) else ""
     by = "the refiner" if cfg.refine else "the shield"
     vetoed = f" ({flight.shielded} of them changed by {by})" if flight.shielded is not None else ""

@@ -84,6 +84,7 @@ def geodesic_field(
     *,
     window: tuple[torch.Tensor, float] | None = None,
     uav_radius: float = 0.0,
+    cells: CellObstacles | None = None,
 ) -> GeodesicField:
     """The field of each layout of a batch (around the obstacles grown by ``uav_radius``).
 
@@ -100,6 +101,9 @@ def geodesic_field(
         uav_radius: the body's radius, m: the field is marched around the obstacles it meets
             (:func:`~uav_rl.env.geometry.grow`), ``inflation`` counted from their grown surfaces; the grid stays on
             ``bounds``.
+        cells: obstacles that are whole cells of a grid on this field's lattice (a sensed map's known cells,
+            :class:`CellObstacles`): covered as the same cells as boxes would be, by a dilation rather than a test per
+            box.
     """
     circles, rectangles, _ = geometry.grow(circles, rectangles, bounds, uav_radius)
     device, resolution = goal.device, config.resolution
@@ -122,6 +126,10 @@ def geodesic_field(
     batch = goal.shape[0]
     blocked = _covered(xs, ys, circles, rectangles, 0.0)  # [B, NX, NY]
     slow = _covered(xs, ys, circles, rectangles, config.inflation)
+    if cells is not None:
+        occupied = cells.on(origin, (nx, ny), resolution)
+        blocked |= _dilated(occupied, resolution, uav_radius, 0.0)
+        slow |= _dilated(occupied, resolution, uav_radius, config.inflation)
     to_goal = torch.sqrt((xs[:, :, None] - goal[:, None, None, 0]) ** 2 + (ys[:, None, :] - goal[:, None, None, 1]) ** 2)
     level = (to_goal - goal_radius.reshape(-1, 1, 1)).double().cpu().numpy()  # zero on the goal circle
     speed = torch.where(slow, config.inflation_speed, 1.0).double().cpu().numpy()
@@ -130,6 +138,44 @@ def geodesic_field(
     for b in range(batch):
         out[b] = _travel_time(level[b], speed[b], blocked_np[b], resolution)
     return GeodesicField(torch.as_tensor(out, dtype=torch.float32, device=device), origin.expand(batch, 2).float().clone(), resolution)
+
+
+class CellObstacles(NamedTuple):
+    """Obstacles that are whole cells of a grid: ``occupied [B, GX, GY]`` bool, cell ``(i, j)`` spanning
+    ``origin + [i, i + 1) x [j, j + 1) x resolution`` (``origin [1, 2]``), on a field's lattice (the same resolution,
+    origins a whole number of cells apart)."""
+
+    occupied: torch.Tensor
+    origin: torch.Tensor
+    resolution: float
+
+    def on(self, origin: torch.Tensor, shape: tuple[int, int], resolution: float) -> torch.Tensor:
+        """The cells of a field's grid at ``origin [1|B, 2]`` of ``shape``: ``[B, NX, NY]`` (off the grid: free)."""
+        if abs(resolution - self.resolution) > 1e-9 * resolution:
+            raise ValueError(f"CellObstacles: a {self.resolution:g} m grid on a {resolution:g} m field")
+        b, nx, ny = self.occupied.shape[0], *shape
+        offset = torch.round((origin - self.origin) / resolution).long().expand(b, 2)  # [B, 2] cells
+        i = offset[:, :1, None] + torch.arange(nx, device=offset.device)[None, :, None]  # [B, NX, 1]
+        j = offset[:, 1:, None] + torch.arange(ny, device=offset.device)[None, None, :]  # [B, 1, NY]
+        gx, gy = self.occupied.shape[1:]
+        inside = (i >= 0) & (i < gx) & (j >= 0) & (j < gy)
+        rows = torch.arange(b, device=offset.device)[:, None, None]
+        cells = self.occupied[rows, i.clamp(0, gx - 1), j.clamp(0, gy - 1)]
+        return cells & inside
+
+
+def _dilated(occupied: torch.Tensor, resolution: float, uav_radius: float, margin: float) -> torch.Tensor:
+    """The cells whose centre lies within ``margin`` of an occupied cell grown by a body of ``uav_radius`` (as
+    :func:`_covered` tests a box, the box grown by :func:`~uav_rl.env.geometry.grow`): ``[B, X, Y]``. The test is
+    made once, on a kernel of offsets around one cell, and applied to every occupied cell by a convolution."""
+    reach = math.ceil((uav_radius + margin) / resolution) + 1
+    offsets = torch.arange(-reach, reach + 1, dtype=torch.float32, device=occupied.device)
+    centres = (offsets + 0.5) * resolution  # the kernel's cell centres, the occupied cell spanning [0, resolution)
+    cell = torch.tensor([[[0.0, 0.0, resolution, resolution]]], device=occupied.device)
+    circles, boxes, _ = geometry.grow(cell.new_zeros(1, 0, 3), cell, cell.new_zeros(1, 4), uav_radius)
+    kernel = _covered_one(centres, centres, circles[0], boxes[0], margin).float()
+    hits = torch.nn.functional.conv2d(occupied.unsqueeze(1).float(), kernel.flip(0, 1)[None, None], padding=reach)
+    return hits.squeeze(1) > 0
 
 
 def _obstacle_window(circles: torch.Tensor, rectangles: torch.Tensor, goal: torch.Tensor, goal_radius: torch.Tensor,

@@ -22,11 +22,11 @@ from typing import Any
 
 import torch
 from tensordict import TensorDictBase
-from torchrl.data import Categorical, Composite, Unbounded
+from torchrl.data import Categorical, Unbounded
 
 from uav_rl.env import sensing
 from uav_rl.env.config import EnvConfig
-from uav_rl.env.fields import GeodesicField, field_shape, geodesic_field
+from uav_rl.env.fields import CellObstacles, GeodesicField, field_shape, geodesic_field
 from uav_rl.env.layouts import LayoutSource
 from uav_rl.env.moving import MovingTensors
 from uav_rl.env.world import World
@@ -134,10 +134,17 @@ class KnownMap:
         """March the fields of envs ``rows`` from their known maps (``world``, ``known``, ``cells``: their rows)."""
         if self.field is None or not rows.numel():
             return
-        seen = sensing.known_world(world, known, cells, self.grid)
-        marched = geodesic_field(seen.circles, seen.rectangles, seen.goal, world.goal_radius[:1], self.source.bounds,
-                                 self.config.geodesic, window=self.source.field_window(seen.goal),
-                                 uav_radius=self.config.uav_radius)
+        seen = sensing.prior_world(world, known)
+        geodesic = self.config.geodesic
+        marked = sensing.close_gaps(cells)
+        if self.grid.resolution == geodesic.resolution:  # on the field's lattice: covered by a dilation
+            extra, rectangles = CellObstacles(marked, self.grid.origin, self.grid.resolution), seen.rectangles
+        else:  # another lattice: the cells as boxes
+            extra = None
+            rectangles = torch.cat([seen.rectangles, sensing.cell_boxes(marked, self.grid)], dim=1)
+        marched = geodesic_field(seen.circles, rectangles, seen.goal, world.goal_radius[:1], self.source.bounds,
+                                 geodesic, window=self.source.field_window(seen.goal),
+                                 uav_radius=self.config.uav_radius, cells=extra)
         self.field.distance[rows] = marched.distance
         self.field.origin[rows] = marched.origin
 

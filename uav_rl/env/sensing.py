@@ -17,7 +17,7 @@ not mapped; the sensors see them where they are, as with a full map.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import torch
 
@@ -37,6 +37,16 @@ class KnownGrid(NamedTuple):
     origin: torch.Tensor  # [1, 2]: the bounds' (x_lo, y_lo), m
     resolution: float  # m per cell
     shape: tuple[int, int]  # cells along x and y
+
+
+class KnownCells(NamedTuple):
+    """One env's known map as plain arrays, to draw or write: ``cells [X, Y]`` bool (numpy), cell ``(i, j)`` at
+    ``origin + (i, j) x resolution``."""
+
+    cells: Any
+    origin: tuple[float, float]
+    resolution: float
+    known_obstacles: Any = None  # [C + R] bool: the obstacles known before the flight (None: not kept)
 
 
 class Scan(NamedTuple):
@@ -123,7 +133,7 @@ def mark(cells: torch.Tensor, found: Scan, heading: torch.Tensor, grid: KnownGri
 def cell_boxes(cells: torch.Tensor, grid: KnownGrid) -> torch.Tensor:
     """Each run of marked cells along y, per column of the grid, as a box: ``[N, B, 4]`` (x_lo, y_lo, x_hi, y_hi),
     padded with degenerate boxes to the batch's most runs ``B`` (0 when nothing is marked)."""
-    n, nx, ny = cells.shape
+    n = cells.shape[0]
     before = torch.nn.functional.pad(cells[:, :, :-1], (1, 0))  # the cell below each, False off the grid
     after = torch.nn.functional.pad(cells[:, :, 1:], (0, 1))
     row, column, first = (cells & ~before).nonzero(as_tuple=True)  # ordered by (env, column, y): runs in order
@@ -160,12 +170,17 @@ def close_gaps(cells: torch.Tensor) -> torch.Tensor:
 def known_world(world: World, known_obstacles: torch.Tensor, cells: torch.Tensor, grid: KnownGrid) -> World:
     """The world as the UAV knows it: its known obstacles (the others as padding), then the runs of marked cells as
     boxes (:func:`cell_boxes`, after :func:`close_gaps`), with the true bounds, goal and patrols; leading dim N."""
-    cells = close_gaps(cells)
-    n, c = cells.shape[0], world.circles.shape[1]
+    prior = prior_world(world, known_obstacles)
+    boxes = cell_boxes(close_gaps(cells), grid).to(prior.rectangles.dtype)
+    return prior._replace(rectangles=torch.cat([prior.rectangles, boxes], dim=1))
+
+
+def prior_world(world: World, known_obstacles: torch.Tensor) -> World:
+    """``world`` with only the obstacles known before the flight (the others as padding); leading dim N."""
+    n, c = known_obstacles.shape[0], world.circles.shape[1]
     circles = world.circles.expand(n, -1, -1)
     circles = torch.cat([circles[..., :2], circles[..., 2:] * known_obstacles[:, :c, None]], dim=-1)
     rectangles = torch.where(known_obstacles[:, c:, None], world.rectangles.expand(n, -1, -1), 0.0)
-    rectangles = torch.cat([rectangles, cell_boxes(cells, grid).to(rectangles.dtype)], dim=1)
     return world._replace(circles=circles, rectangles=rectangles)
 
 
@@ -180,7 +195,8 @@ def stale(field: fields.GeodesicField, position: torch.Tensor, ends: torch.Tenso
     here = fields.sample(field, position.unsqueeze(1), cap=cap)  # [N, 1]
     there = fields.sample(field, ends, cap=cap)  # [N, K]
     through = there + torch.linalg.vector_norm(ends - position.unsqueeze(1), dim=-1)
-    return (newly & (through <= here + slack)).any(-1)
+    blocking: torch.Tensor = (newly & (through <= here + slack)).any(-1)
+    return blocking
 
 
 def discovered_share(seen: torch.Tensor, world: World) -> torch.Tensor:
@@ -192,5 +208,5 @@ def discovered_share(seen: torch.Tensor, world: World) -> torch.Tensor:
     return torch.where(count > 0, known / count.clamp(min=1), torch.ones_like(count, dtype=torch.float32)).float()
 
 
-__all__ = ["INSIDE", "KnownGrid", "Scan", "beam_directions", "cell_boxes", "cells_of", "close_gaps", "discovered_share",
-           "draw_prior", "known_grid", "known_world", "mark", "obstacle_slots", "scan", "stale"]
+__all__ = ["INSIDE", "KnownCells", "KnownGrid", "Scan", "beam_directions", "cell_boxes", "cells_of", "close_gaps", "discovered_share",
+           "draw_prior", "known_grid", "known_world", "mark", "obstacle_slots", "prior_world", "scan", "stale"]

@@ -315,7 +315,7 @@ class UAVEnv(EnvBase):
         world = World.from_tensordict(world_td)
         result = transition(uav, world, flown, self._params, drawn)
         decisions = result.uav.step_count
-        observation, known = result.observation, {}
+        observation, known = result.observation, dict[str, torch.Tensor]()
         if self.known_map is not None:  # the new scan marked; a field it made stale is marched, and observed anew
             known, remarched = self.known_map.step(tensordict, world, result.uav.position, result.uav.heading)
             if remarched.numel():

@@ -17,6 +17,7 @@ from uav_rl.plotting.comparison import (
     plot_performance_profile,
 )
 from uav_rl.plotting.episodes import GIF_FPS, GIF_MAX_FRAMES, animate_episodes, plot_episodes, plot_suite
+from uav_rl.plotting.known import plot_known_map
 from uav_rl.plotting.maps import (
     BOUNDS_COLOR,
     FAILED_PATH_COLOR,
@@ -61,6 +62,7 @@ __all__ = [
     "plot_distillation",
     "plot_episodes",
     "plot_flown_paths",
+    "plot_known_map",
     "plot_learning_curve",
     "plot_map",
     "plot_performance_profile",

@@ -16,8 +16,8 @@ from uav_rl.env.config import EnvConfig
 from uav_rl.env.layouts.curriculum import Curriculum
 from uav_rl.env.layouts.fixed import FixedLayout
 from uav_rl.env.layouts.marcher import FIELD_CHUNK, FieldJob, FieldMarcher
-from uav_rl.env.layouts.random_pool import WINDOW_PAD, RandomPool
-from uav_rl.env.layouts.source import LayoutSource, world_of, world_tensordict
+from uav_rl.env.layouts.random_pool import RandomPool
+from uav_rl.env.layouts.source import WINDOW_PAD, LayoutSource, world_of, world_tensordict
 from uav_rl.env.maps import MapSpec
 
 __all__ = [

@@ -20,6 +20,7 @@ from uav_rl.env.maps import MapSpec, obstacle_tensors
 from uav_rl.env.moving import MovingTensors, moving_specs, moving_tensors
 from uav_rl.env.step import World
 
+
 class RandomPool(LayoutSource):
     """A new generated map for every episode, drawn from a pool made ``random.batch`` maps at a time.
 
