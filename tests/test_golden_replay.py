@@ -29,7 +29,7 @@ RECORDED = json.loads(GOLDEN.read_text())
 # replayed checkpoint's stored configs before comparing. Nothing else may differ.
 ADDED_FIELDS = ("env.geodesic.max_cells", "env.uav_radius", "env.map_knowledge",
                 *(f"env.disturbance.{knob}" for knob in ("wind", "gust", "range_noise", "dropout", "delay")),
-                *(f"env.sensing.{knob}" for knob in ("prior", "rays", "range", "resolution", "refresh", "refresh_slack")))
+                *(f"env.sensing.{knob}" for knob in ("prior", "prior_max", "rays", "range", "resolution", "refresh", "refresh_slack")))
 CHANGED_MEANING = ("path_length", "path_length_std", "path_ratio_lower_bound", "path_ratio_planner", "spl",
                    "expansions")
 """Metrics whose meaning issue #35 changed (the flown length): not compared (their tensors, the env's, are).

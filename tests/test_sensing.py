@@ -158,6 +158,10 @@ def test_the_prior_share_is_drawn_per_episode() -> None:
     assert draws.shape == (4000, 2)
     assert 0.47 < draws.float().mean() < 0.53
     assert not sensing.draw_prior(world, 10, 0.0, torch.Generator().manual_seed(0)).any()
+    # A share drawn per episode in [0, 1]: half the obstacles on average, and some episodes knowing none or all.
+    spread = sensing.draw_prior(world, 4000, 0.0, torch.Generator().manual_seed(0), prior_max=1.0).float()
+    assert 0.47 < spread.mean() < 0.53
+    assert (spread.sum(-1) == 0).any() and (spread.sum(-1) == 2).any()
 
 
 def test_the_share_discovered_counts_real_obstacles_known_or_seen() -> None:
@@ -185,6 +189,7 @@ def test_resume_restores_the_known_fields() -> None:
     ({"map_knowledge": "sensed", "sensing": {"prior": 1.5}}, "sensing.prior=1.5"),
     ({"map_knowledge": "sensed", "sensing": {"prior": -0.1}}, "sensing.prior=-0.1"),
     ({"map_knowledge": "sensed", "sensing": {"refresh": 0}}, "sensing.refresh=0"),
+    ({"map_knowledge": "sensed", "sensing": {"prior": 0.5, "prior_max": 0.2}}, "sensing.prior_max=0.2"),
     ({"map_knowledge": "sensed"}, "map_knowledge='sensed': needs observation="),  # the paper observation
 ])
 def test_bad_values_are_refused_naming_the_field(params: dict[str, object], field: str) -> None:

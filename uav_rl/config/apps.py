@@ -111,6 +111,8 @@ class SensingOverrides:
 
     prior: float | None = None
     """Share of the static obstacles known before the flight, in [0, 1]."""
+    prior_max: float | None = None
+    """With a value, each episode draws its share uniformly in [prior, prior_max]."""
     rays: int | None = None
     """Beams of the mapping lidar."""
     range: float | None = None

@@ -92,7 +92,7 @@ class KnownMap:
         (their rows): the prior drawn, the first scan marked, the field marched. Full-size ``[N, ...]`` tensors whose
         other rows are zeros (TorchRL keeps the other envs' own)."""
         n, count, sensed = self.num_envs, rows.numel(), self.config.sensing
-        known = sensing.draw_prior(world, count, sensed.prior, generator)
+        known = sensing.draw_prior(world, count, sensed.prior, generator, prior_max=sensed.prior_max)
         cells = torch.zeros(count, *self.grid.shape, dtype=torch.bool, device=self.device)
         found = sensing.scan(position, heading, world, known, sensed)
         cells, _ = sensing.mark(cells, found, heading, self.grid, rays=sensed.rays)
@@ -134,7 +134,11 @@ class KnownMap:
         """March the fields of envs ``rows`` from their known maps (``world``, ``known``, ``cells``: their rows)."""
         if self.field is None or not rows.numel():
             return
-        seen = sensing.prior_world(world, known)
+        # Only the obstacle slots some row knows a priori (none at prior 0): the others would be tested as padding.
+        slots = known.any(0)
+        c = world.circles.shape[1]
+        seen = sensing.prior_world(world._replace(circles=world.circles[:, slots[:c]],
+                                                  rectangles=world.rectangles[:, slots[c:]]), known[:, slots])
         geodesic = self.config.geodesic
         marked = sensing.close_gaps(cells)
         if self.grid.resolution == geodesic.resolution:  # on the field's lattice: covered by a dilation

@@ -67,12 +67,17 @@ def obstacle_slots(world: World) -> int:
     return world.circles.shape[1] + world.rectangles.shape[1]
 
 
-def draw_prior(world: World, rows: int, prior: float, generator: torch.Generator) -> torch.Tensor:
-    """Which obstacle slots ``rows`` episodes know before the flight: each independently with probability ``prior``,
-    ``[rows, C + R]`` bool (padding slots may read True: they are not obstacles, whatever is known of them)."""
-    slots = obstacle_slots(world)
-    draw = torch.rand(rows, slots, generator=generator, device=world.goal.device)
-    return draw < prior
+def draw_prior(world: World, rows: int, prior: float, generator: torch.Generator, *,
+               prior_max: float | None = None) -> torch.Tensor:
+    """Which obstacle slots ``rows`` episodes know before the flight: each independently with probability ``prior``
+    (with ``prior_max``, a probability drawn per episode uniformly in [prior, prior_max]), ``[rows, C + R]`` bool
+    (padding slots may read True: they are not obstacles, whatever is known of them)."""
+    slots, device = obstacle_slots(world), world.goal.device
+    share: torch.Tensor | float = prior
+    if prior_max is not None:
+        share = prior + (prior_max - prior) * torch.rand(rows, 1, generator=generator, device=device)
+    draw = torch.rand(rows, slots, generator=generator, device=device)
+    return draw < share
 
 
 def beam_directions(heading: torch.Tensor, rays: int) -> torch.Tensor:

@@ -142,7 +142,7 @@ class EnvConfig:
     @property
     def sensed(self) -> bool:
         """Whether the UAV knows only what its mapping lidar has seen (``map_knowledge=sensed``, a prior below 1)."""
-        return self.map_knowledge == "sensed" and self.sensing.prior < 1
+        return self.map_knowledge == "sensed" and (self.sensing.prior < 1 or self.sensing.prior_max is not None)
 
     @property
     def sensing_resolution(self) -> float:

@@ -24,6 +24,9 @@ class SensingConfig:
     prior: float = 0.0
     """Share of the static obstacles known before the flight, in [0, 1]: each real obstacle is known, whole and
     exact, with this probability, drawn per episode (1: every obstacle, the ``full`` flight bit for bit)."""
+    prior_max: float | None = None
+    """With a value, each episode draws its prior share uniformly in [``prior``, ``prior_max``] (training on maps
+    known in part, from not at all to wholly); null: every episode's share is ``prior``."""
     rays: int = 64
     """Beams of the planar mapping lidar over 360 deg (not the observation's ``n_rays``)."""
     range: float = 150.0
@@ -45,6 +48,9 @@ class SensingConfig:
     def validate(self) -> None:
         if not _finite(self.prior) or not 0 <= self.prior <= 1:
             raise ValueError(f"sensing.prior={self.prior!r}: must be in [0, 1]")
+        if self.prior_max is not None and (not _finite(self.prior_max) or not self.prior <= self.prior_max <= 1):
+            raise ValueError(f"sensing.prior_max={self.prior_max!r}: must be in [sensing.prior={self.prior!r}, 1] "
+                             "(or null)")
         if not _integer(self.rays) or self.rays < 1:
             raise ValueError(f"sensing.rays={self.rays!r}: must be an integer >= 1")
         _positive("sensing.range", self.range)
