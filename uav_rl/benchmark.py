@@ -128,6 +128,8 @@ def fly_map(record: ckpt.PolicyCheckpoint, spec: MapSpec, cfg: BenchmarkConfig,
         "planner_episodes": len(ratios),
         "spl": spl(results, bound),
         **({"shield_rate": metrics["shield_rate"]} if "shield_rate" in metrics else {}),
+        # sensed maps: the share of the obstacles known at the end; the policy's time per decision (batched)
+        **{key: metrics[key] for key in ("discovered", "decision_time_ms") if key in metrics},
     }
     return row, results
 
@@ -316,8 +318,9 @@ def _mean_row(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
     keys = ("success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate", "path_length",
             "path_ratio_lower_bound", "path_ratio_planner", "spl", "moving_collision_rate")
-    if any("shield_rate" in row for row in rows):
-        keys += ("shield_rate",)
+    for key in ("shield_rate", "discovered", "decision_time_ms"):
+        if any(key in row for row in rows):
+            keys += (key,)
     # The clearances of maps flown with them (a row written before they were reported has none): the mean of the
     # maps' means, and the least of their minima.
     clearances = {key: (least if key.endswith("_min") else mean)(key) for key in (
@@ -337,8 +340,9 @@ def markdown_report(report: dict[str, Any]) -> str:
     moving = any(m.get("min_separation") is not None for r in runs for m in r["maps"])
     shielded = any("shield_rate" in m for r in runs for m in r["maps"])
     clear = any("static_clearance_min" in m for r in runs for m in r["maps"])
+    sensed = any("discovered" in m for r in runs for m in r["maps"])
     extra = ((" · clearance p5 / min m (static · patrols)" if clear else "") + (" · moving hit %" if moving else "")
-             + (" · shielded % of decisions" if shielded else ""))
+             + (" · shielded % of decisions" if shielded else "") + (" · discovered %" if sensed else ""))
 
     def clearance(m: dict[str, Any]) -> str:  # static, then the patrols' where there are any (a mean row: min only)
         cells = [f"{fmt(m.get(f'{name}_p5'), '.1f') + ' / ' if 'maps' not in m else ''}"
@@ -348,7 +352,8 @@ def markdown_report(report: dict[str, Any]) -> str:
 
     def hit(m: dict[str, Any]) -> str:
         return (clearance(m) + (f" · {100 * m.get('moving_collision_rate', 0.0):.1f}" if moving else "")
-                + ((f" · {100 * m['shield_rate']:.2f}" if "shield_rate" in m else " · –") if shielded else ""))
+                + ((f" · {100 * m['shield_rate']:.2f}" if "shield_rate" in m else " · –") if shielded else "")
+                + ((f" · {100 * m['discovered']:.1f}" if m.get("discovered") is not None else " · –") if sensed else ""))
 
     legend = [f"[{i + 1}] {r['checkpoint']} ({r['frames']} frames)" for i, r in enumerate(runs)]
     header = "| map | " + " | ".join(f"[{i + 1}] success % · path/bound · path/A* · SPL{extra}"

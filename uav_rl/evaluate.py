@@ -18,6 +18,7 @@ from uav_rl import build
 from uav_rl import checkpoint as ckpt
 from uav_rl.cli import command, exit_on_failure, run_app, task_override_keys
 from uav_rl.config import CONF_DIR, EvaluateConfig, register_configs, render_mode
+from uav_rl.env.sensing import KnownCells
 from uav_rl.env.maps import load_map
 from uav_rl.evaluation import markdown_metrics, optimality, run_episodes
 from uav_rl.flight import episode_envs, flown_policy
@@ -68,8 +69,13 @@ def evaluate_checkpoint(cfg: EvaluateConfig, run_dir: Path, record: ckpt.PolicyC
                          title=f"{config.algo.name} on {config.env.map}: evaluation paths")
     if mode == "gif":
         count = 1 if env.is_random else config.eval.gif_episodes
+        known = None
+        if env.known_map is not None and results.known_maps:  # a sensed map: the first UAV's known map filling in
+            origin = env.known_map.grid.origin[0].tolist()
+            known = KnownCells(results.known_maps[0].numpy(), (origin[0], origin[1]), env.known_map.grid.resolution)
         gif = animate_episodes(env.layout(0), results.trajectories[:count], results.success[:count].tolist(),
-                               path=run_dir / "trajectories.gif", dt=env.config.dt, title=config.env.map)
+                               path=run_dir / "trajectories.gif", dt=env.config.dt, title=config.env.map,
+                               known=known)
         print(f"animation: {gif}")
     return metrics
 

@@ -49,8 +49,8 @@ class EpisodeResults:
     yaw_rates: list[torch.Tensor] = field(default_factory=list)  # [T_e] each, rad/s (clamped as flown)
     shielded: torch.Tensor | None = None  # [E]: decisions the shield changed (None: flown without one)
     discovered: torch.Tensor | None = None  # [E]: share of the map's obstacles known at the end (sensed maps only)
-    known_maps: list[torch.Tensor] = field(default_factory=list)  # [X, Y] bool each: the known cells at the end
-    # (sensed maps; kept as the paths are)
+    known_maps: list[torch.Tensor] = field(default_factory=list)  # [X, Y] int16 each (sensed maps; kept as the
+    # paths are): the decision at which each cell of the known-occupancy grid became known (0: the first scan), -1: never
     decision_time_s: float | None = None  # the policy's wall time (its shield included) per UAV-decision, s (batched)
 
     def metrics(self) -> dict[str, float | int | None]:
@@ -224,11 +224,13 @@ def _fly_batch(env: UAVEnv, policy: TensorDictModuleBase, exploration: Explorati
     positions = [td["position"].clone()]
     omegas = []
     sensed = "seen_obstacles" in td.keys()
-    known = torch.zeros_like(td["known_cells"]) if sensed and paths else None
+    known = torch.full(td["known_cells"].shape, -1, dtype=torch.int16, device=env.device) if sensed and paths else None
+    if known is not None:
+        known[td["known_cells"]] = 0
     discovered = torch.zeros(n, device=env.device) if sensed else None
     deciding, decisions = 0.0, 0
     with set_exploration_type(exploration):
-        for _ in range(max_steps):
+        for decision in range(max_steps):
             started = time.perf_counter()
             td = policy(td)
             deciding += time.perf_counter() - started
@@ -254,8 +256,8 @@ def _fly_batch(env: UAVEnv, policy: TensorDictModuleBase, exploration: Explorati
             if discovered is not None:
                 share = discovered_share(nxt["seen_obstacles"], World.from_tensordict(nxt["world"])).squeeze(-1)
                 discovered = torch.where(done_now, share, discovered)
-            if known is not None:
-                known = torch.where(done_now[:, None, None], nxt["known_cells"], known)
+            if known is not None:  # the cells the decision's scan marked, in the episodes still flying
+                known[nxt["known_cells"] & (known < 0) & live[:, None, None]] = decision + 1
             finished |= done_now
             if bool(finished.all()):
                 break

@@ -99,7 +99,8 @@ def plan(
     # The planner needs no observation: the paper's is the cheapest to compute.
     # The search needs events, not observations or shaping (neither needs a geodesic field here).
     reward = dataclasses.replace(env_config.reward, shaping="none")
-    step_config = EnvConfig(**{**vars(env_config), "observation": "paper", "reward": reward})
+    # The whole map, as a search is given it (a sensed flight's rival plans on what it knows: PlannerPilot).
+    step_config = EnvConfig(**{**vars(env_config), "observation": "paper", "reward": reward, "map_knowledge": "full"})
     params = StepParams.of(step_config)
     rates = torch.tensor(config.yaw_rates, dtype=torch.float32) * env_config.omega_max
     step_length = env_config.speed * env_config.dt

@@ -13,6 +13,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from uav_rl.env.maps import MapSpec
+from uav_rl.env.sensing import KnownCells
+from uav_rl.plotting.known import draw_cells
 from uav_rl.plotting.maps import RENDER_DPI, RENDER_SIZE_IN, plot_map, trajectory_arrays, view_extent
 from uav_rl.plotting.png import save_png
 
@@ -48,12 +50,15 @@ def animate_episodes(
     dt: float = 1.0,
     title: str | None = None,
     fps: int = GIF_FPS,
+    known: KnownCells | None = None,
 ) -> Path:
     """An animated GIF of flown paths over ``layout`` with its moving obstacles moving (matplotlib + Pillow).
 
     One frame per decision (every k-th when an episode is longer than ``GIF_MAX_FRAMES``): each path grows to
     where its UAV is at that time, a dot marks the UAV, and the patrols are drawn where they are then. As
-    :func:`plot_episodes`, every path must belong to ``layout``.
+    :func:`plot_episodes`, every path must belong to ``layout``. ``known`` (a sensed flight; its ``cells`` the
+    decision at which each cell became known, -1: never): the cells the first episode's UAV knew at each frame, over
+    the map.
     """
     from matplotlib.animation import FuncAnimation, PillowWriter
 
@@ -78,6 +83,8 @@ def animate_episodes(
                  title=f"{name}  t = {frame * dt:.0f} s")
         for points in flown:
             ax.plot(*points[-1], marker="o", markersize=4, color="black", zorder=6)
+        if known is not None:  # the map filling in
+            draw_cells(ax, known._replace(cells=(known.cells >= 0) & (known.cells <= frame)))
         ax.set_xlim(*extent[0])
         ax.set_ylim(*extent[1])
         legend = ax.get_legend()

@@ -41,12 +41,18 @@ def draw_known(ax: Any, spec: MapSpec, known: KnownCells) -> None:
         for k, (a, b, c, d) in enumerate(spec.rectangles):
             if prior[len(spec.circles) + k]:
                 ax.add_patch(Rectangle((a, b), c - a, d - b, color="0.35", zorder=2))
-    i, j = np.nonzero(known.cells)
-    res = known.resolution
-    squares = [Rectangle((known.origin[0] + a * res, known.origin[1] + b * res), res, res) for a, b in zip(i, j, strict=True)]
-    ax.add_collection(PatchCollection(squares, facecolor=KNOWN_CELL_COLOR, edgecolor="none", alpha=0.8, zorder=2))
+    draw_cells(ax, known)
     ax.add_patch(Circle(spec.goal, spec.goal_radius, color=GOAL_COLOR, alpha=0.45, linewidth=0, zorder=3))
     ax.plot(*spec.start, marker="o", markersize=10, color=START_COLOR, markeredgecolor="darkgreen", zorder=5)
+
+
+def draw_cells(ax: Any, known: KnownCells) -> None:
+    """The marked cells of ``known`` (``cells`` bool) as blue squares."""
+    i, j = np.nonzero(np.asarray(known.cells))
+    res = known.resolution
+    squares = [Rectangle((known.origin[0] + a * res, known.origin[1] + b * res), res, res)
+               for a, b in zip(i, j, strict=True)]
+    ax.add_collection(PatchCollection(squares, facecolor=KNOWN_CELL_COLOR, edgecolor="none", alpha=0.8, zorder=3))
 
 
 def plot_known_map(spec: MapSpec, known: KnownCells, trajectories: Sequence[Any] | Any | None = None, *,
