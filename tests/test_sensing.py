@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 import torch
 
+from tests.helpers import Constant
 from uav_rl.env import UAVEnv, sensing
 from uav_rl.env.config import EnvConfig, GeodesicConfig, SensingConfig
 from uav_rl.env.fields import geodesic_field
 from uav_rl.env.known_map import planning_world
 from uav_rl.env.layouts import world_of
 from uav_rl.env.maps import MapSpec
+from uav_rl.evaluation import run_episodes
+from uav_rl.plotting import plot_known_map
 
 BOUNDS = ((-100.0, 400.0), (-100.0, 400.0))
 # A wall one 10 m cell thick, on the lattice of a 10 m grid from (-100, -100): cells i = 15, j = 5 ... 14.
@@ -201,3 +206,21 @@ def test_the_geodesic_config_of_a_sensed_grid_defaults_to_the_fields_lattice() -
     config = EnvConfig(observation="sensor", map_knowledge="sensed", geodesic=GeodesicConfig(resolution=7.5))
     assert config.sensing_resolution == 7.5
     assert EnvConfig(observation="sensor", map_knowledge="sensed", sensing={"resolution": 4.0}).sensing_resolution == 4.0  # type: ignore[arg-type]
+
+
+def test_an_evaluation_reports_what_was_discovered_and_when_each_cell_became_known(tmp_path: Path) -> None:
+    # Straight on at the wall from 195 m away with a 100 m lidar: nothing known at the first scan, the face by the end.
+    spec = _spec(start=(-95.0, 0.0))
+    env = _sensed_env(spec, sensing={"rays": 720, "range": 100.0})
+    results = run_episodes(env, Constant(0.0))
+    assert bool(results.collision[0])  # it flies into the wall it has come to know
+    assert results.discovered is not None and float(results.discovered[0]) == 0.5  # the wall, not the circle behind
+    assert results.metrics()["discovered"] == 0.5
+    times = results.known_maps[0]
+    assert times.dtype == torch.int16 and times.max() <= int(results.steps[0])
+    assert (times == 0).sum() == 0 and (times > 0).any()  # nothing at the first scan; the face later
+    known = times >= 0
+    assert known[15, 5:15].all()  # the face's cells, x in [50, 60), y in [-50, 50)
+    cells = sensing.KnownCells(known.numpy(), (-100.0, -100.0), 10.0)
+    plot_known_map(spec, cells, results.trajectories, successes=[False], path=tmp_path / "known.png")
+    assert (tmp_path / "known.png").stat().st_size > 0
