@@ -2,10 +2,18 @@
 
 Writes ``plan.json`` (success, path_length, plan_time_s, expansions, the path, and the visibility-graph
 lower bound with its relaxed path) and ``plan.png``.
+
+With ``env.map_knowledge=sensed`` (issue #33) it flies the replanning search instead: hybrid A* on what the mapping
+lidar has seen (``env.sensing.*``), flown through the env, searched anew whenever a newly known cell blocks the rest
+of its plan (:class:`uav_rl.planners.PlannerPilot`, ``mode="sensed"``; docs/guide/sensed-planner.md). ``plan.json``
+then holds the flight (success, the flown ``path_length``, the path) and the searches (``replans``,
+``replan_time_mean_s``, ``replan_time_max_s``, the first ``plan_time_s``); ``plan.png`` draws the known map beside
+the true one.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 from typing import Any
@@ -17,10 +25,14 @@ from omegaconf import DictConfig
 from uav_rl import checkpoint as ckpt
 from uav_rl.cli import command, exit_on_failure, run_app
 from uav_rl.config import CONF_DIR, PlanConfig, register_configs
+from uav_rl.env import UAVEnv, geometry, sensing
 from uav_rl.env.config import EnvConfig
+from uav_rl.env.layouts import world_of
 from uav_rl.env.maps import MapSpec, load_map
-from uav_rl.planners import plan, visibility_lower_bound
+from uav_rl.evaluation import run_episodes
+from uav_rl.planners import PlannerPilot, plan, visibility_lower_bound
 from uav_rl.plotting import plot_map
+from uav_rl.plotting.known import plot_known_map
 
 register_configs()
 
@@ -36,8 +48,10 @@ def run(cfg: PlanConfig, run_dir: Path, spec: MapSpec) -> dict[str, Any]:
     """Hybrid A* from ``env.initial_heading``; writes plan.json and plan.png."""
     torch.set_num_threads(cfg.num_threads)
     env_config = EnvConfig.from_kwargs(cfg.env.env_fields())
-    result = plan(spec, initial_heading=float(cfg.env.initial_heading), env_config=env_config, config=cfg.planner)
     bound = visibility_lower_bound(spec, uav_radius=env_config.uav_radius)
+    if env_config.map_knowledge == "sensed":
+        return run_sensed(cfg, run_dir, spec, env_config, bound.length)
+    result = plan(spec, initial_heading=float(cfg.env.initial_heading), env_config=env_config, config=cfg.planner)
     report = {
         "map": cfg.env.map,
         "initial_heading": cfg.env.initial_heading,
@@ -60,6 +74,64 @@ def run(cfg: PlanConfig, run_dir: Path, spec: MapSpec) -> dict[str, Any]:
           f"(lower bound {bound.length:.1f} m), "
           f"plan_time_s={result.plan_time_s:.2f}, expansions={result.expansions} -> {run_dir / 'plan.json'}")
     return report
+
+
+def run_sensed(cfg: PlanConfig, run_dir: Path, spec: MapSpec, env_config: EnvConfig,
+               lower_bound: float) -> dict[str, Any]:
+    """The replanning search flown once from ``env.initial_heading`` on ``env.map_knowledge=sensed``; writes
+    plan.json and plan.png (the known map at the last decision beside the true map)."""
+    # The pilot reads no observation and no reward: the cheapest (no geodesic field marched per known map).
+    reward = dataclasses.replace(env_config.reward, shaping="none")
+    flown = dataclasses.replace(env_config, observation="sensor", reward=reward)
+    env = UAVEnv(spec, 1, seed=0, config=flown, clearance=True)
+    pilot = PlannerPilot(env.layout, env_config, mode="sensed", planner=cfg.planner)
+    results = run_episodes(env, pilot)
+    stats, metrics = pilot.stats.summary(), results.metrics()
+    success = bool(results.success[0])
+    length = metrics["path_length"]
+    path = results.trajectories[0]
+    report = {
+        "map": cfg.env.map,
+        "initial_heading": cfg.env.initial_heading,
+        "map_knowledge": "sensed",
+        "sensing": dataclasses.asdict(env_config.sensing),
+        "success": success,
+        "collision": bool(results.collision[0]),
+        "path_length": length,  # flown, up to the goal circle's edge
+        "decision_path_length": metrics["decision_path_length"],  # whole decisions (the paper's)
+        "lower_bound": round(lower_bound, 2) if math.isfinite(lower_bound) else None,
+        "steps": int(results.steps[0]),
+        "static_clearance_min": metrics["static_clearance_min"],  # the body's least clearance from the true map, m
+        "plan_time_s": round(pilot.stats.plan_times_s[0], 4) if pilot.stats.plan_times_s else None,  # the first search
+        **{key: stats[key] for key in ("searches", "replans", "replan_time_mean_s", "replan_time_max_s", "checks",
+                                       "check_time_mean_s", "plan_failures")},
+        "path": path.tolist(),
+        "yaw_rates": results.yaw_rates[0].tolist(),
+    }
+    ckpt.write_json(run_dir / "plan.json", report)
+    circles, boxes = known_obstacles(spec, env_config, pilot)
+    shown = f"{length:.1f} m" if success else "failed"
+    plot_known_map(spec, circles, boxes, [path], path=run_dir / "plan.png", successes=[success],
+                   title=f"replanning hybrid A* on {cfg.env.map} (sensed): {shown}, {stats['replans']} replans")
+    print(f"{'reached' if success else 'failed'}: path_length={length} m, replans={stats['replans']}, "
+          f"replan_time_mean_s={stats['replan_time_mean_s']}, replan_time_max_s={stats['replan_time_max_s']} "
+          f"-> {run_dir / 'plan.json'}")
+    return report
+
+
+def known_obstacles(spec: MapSpec, env_config: EnvConfig,
+                    pilot: PlannerPilot) -> tuple[list[list[float]], list[list[float]]]:
+    """The circles and boxes the pilot's env 0 knew at the last decision it flew
+    (:func:`uav_rl.env.sensing.known_world`; the whole map with a prior of 1)."""
+    seen = world = world_of(spec)
+    known = pilot.last_known[0] if pilot.last_known else None
+    if known is not None:
+        obstacles, cells = known
+        grid = sensing.known_grid(world.bounds, env_config.sensing_resolution)
+        seen = sensing.known_world(world, obstacles.unsqueeze(0), cells.unsqueeze(0), grid)
+    circles = seen.circles[0][geometry.real_circles(seen.circles)[0]]
+    boxes = seen.rectangles[0][geometry.real_rectangles(seen.rectangles)[0]]
+    return circles.tolist(), boxes.tolist()
 
 
 @command

@@ -31,6 +31,7 @@ from uav_rl.env.dynamics import TWO_PI
 from uav_rl.env.layouts import world_of
 from uav_rl.env.maps import MapSpec
 from uav_rl.env.step import StepParams, UAVState, transition
+from uav_rl.env.world import World
 
 
 @dataclass
@@ -47,6 +48,12 @@ class PlannerConfig:
     """Frontier nodes expanded per tensor call (1 = textbook A*)."""
     max_expansions: int = 400_000
     """Give up after this many expanded nodes."""
+    sensed_margin: float = 10.0
+    """``env.map_knowledge=sensed`` only (the replanning pilot, ``PlannerPilot(mode="sensed")``): the search plans on
+    the known map for a body this much larger than ``env.uav_radius``, m, and falls back to the body itself where
+    that finds no path. A surface seen late (the far side of a circle, the back wall of a trap) then leaves room to
+    turn (ours: with 0, 4 of 4 headings on held-out map 18_trap flew into the trap's back wall; with 10, none did:
+    docs/guide/sensed-planner.md)."""
 
     def __post_init__(self) -> None:
         if self.batch_size < 1 or self.heading_bins < 1 or self.xy_resolution <= 0:
@@ -56,6 +63,9 @@ class PlannerConfig:
         # NaN passes the comparisons above (and inf the one of xy_resolution): the floats are checked finite too.
         if not math.isfinite(self.xy_resolution):
             raise ValueError(f"planner.xy_resolution={self.xy_resolution!r}: must be a finite number of metres > 0")
+        margin = self.sensed_margin
+        if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not math.isfinite(margin) or margin < 0:
+            raise ValueError(f"planner.sensed_margin={margin!r}: must be a finite number of metres >= 0")
         rates = list(self.yaw_rates)
         if not all(isinstance(r, (int, float)) and math.isfinite(r) and -1 <= r <= 1 for r in rates):
             raise ValueError(f"planner.yaw_rates={rates!r}: must be fractions of omega_max in [-1, 1]")
@@ -66,10 +76,20 @@ class PlanResult:
     success: bool
     path: np.ndarray  # [T + 1, 2] positions, start first
     yaw_rates: list[float] = field(default_factory=list)
+    headings: list[float] = field(default_factory=list)  # [T + 1] headings along the path, rad in [0, 2pi)
     path_length: float | None = None  # m flown, up to the goal circle's edge; None without a path
     decision_path_length: float | None = None  # m, whole decisions x speed x dt (the paper's count)
     plan_time_s: float = 0.0
     expansions: int = 0
+
+
+def search_params(env_config: EnvConfig) -> StepParams:
+    """The step parameters a search flies its expansions with: ``env_config``'s vehicle and swept test, with the
+    paper observation (the cheapest: a search needs events, not observations) and no shaping (no geodesic field)."""
+    reward = dataclasses.replace(env_config.reward, shaping="none")
+    # The search is handed the world it plans in (the known one of a sensed map): it knows no other.
+    changes = {"observation": "paper", "reward": reward, "map_knowledge": "full"}
+    return StepParams.of(EnvConfig(**{**vars(env_config), **changes}))
 
 
 def plan(
@@ -80,6 +100,7 @@ def plan(
     config: PlannerConfig | None = None,
     start: tuple[float, float] | None = None,
     start_step: int = 0,
+    world: World | None = None,
 ) -> PlanResult:
     """Search a flyable path from ``spec.start`` with ``initial_heading`` into the goal circle.
 
@@ -91,16 +112,15 @@ def plan(
         start: plan from here instead of ``spec.start`` (a replanning pilot's current position), m.
         start_step: decisions already flown this episode: patrols are where they are at ``start_step * dt``, and the
             plan ends by ``env_config.max_steps`` decisions in all.
+        world: search in this world (leading dim 1) instead of ``spec``'s: a sensed map's known world
+            (:func:`uav_rl.planners.known_world.search_world`); ``spec`` still gives the start, the goal and whether
+            the search is over time.
     """
     env_config = env_config or EnvConfig()
     config = config or PlannerConfig()
     started = time.perf_counter()
-    world = world_of(spec)
-    # The planner needs no observation: the paper's is the cheapest to compute.
-    # The search needs events, not observations or shaping (neither needs a geodesic field here).
-    reward = dataclasses.replace(env_config.reward, shaping="none")
-    step_config = EnvConfig(**{**vars(env_config), "observation": "paper", "reward": reward})
-    params = StepParams.of(step_config)
+    world = world_of(spec) if world is None else world
+    params = search_params(env_config)
     rates = torch.tensor(config.yaw_rates, dtype=torch.float32) * env_config.omega_max
     step_length = env_config.speed * env_config.dt
     goal = np.asarray(spec.goal, dtype=np.float64)
@@ -167,13 +187,14 @@ def plan(
 
 
 def _result(nodes, index: int, flown: float, step_length: float, started: float, expansions: int) -> PlanResult:
-    points, rates = [], []
+    points, headings, rates = [], [], []
     while index >= 0:
-        x, y, _, _, parent, rate = nodes[index]
+        x, y, heading, _, parent, rate = nodes[index]
         points.append((x, y))
+        headings.append(heading)
         rates.append(rate)
         index = parent
     points.reverse()
     rates = rates[::-1][1:]
-    return PlanResult(True, np.asarray(points), rates, path_length=flown, decision_path_length=len(rates) * step_length,
+    return PlanResult(True, np.asarray(points), rates, headings[::-1], path_length=flown, decision_path_length=len(rates) * step_length,
                       plan_time_s=time.perf_counter() - started, expansions=expansions)
