@@ -52,8 +52,8 @@ class PlannerConfig:
     """``env.map_knowledge=sensed`` only (the replanning pilot, ``PlannerPilot(mode="sensed")``): the search plans on
     the known map for a body this much larger than ``env.uav_radius``, m, and falls back to the body itself where
     that finds no path. A surface seen late (the far side of a circle, the back wall of a trap) then leaves room to
-    turn (ours: with 0, 4 of 4 headings on held-out map 18_trap flew into the trap's back wall; with 10, none did:
-    docs/guide/sensed-planner.md)."""
+    turn (ours: on held-out maps 18_trap and 06_medium, 4 headings each, 5 m cells, 3, 1, 0 and 0 of the 8 flights
+    collided with 0, 5, 10 and 15 m; 15 m flies 5 % longer than 10 m: docs/guide/sensed-planner.md)."""
 
     def __post_init__(self) -> None:
         if self.batch_size < 1 or self.heading_bins < 1 or self.xy_resolution <= 0:
