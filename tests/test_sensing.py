@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from tests.helpers import Constant
+from uav_rl.benchmark import markdown_report, replanning_rival
 from uav_rl.env import UAVEnv, sensing
 from uav_rl.env.config import EnvConfig, GeodesicConfig, SensingConfig
 from uav_rl.env.fields import geodesic_field
@@ -224,3 +225,24 @@ def test_an_evaluation_reports_what_was_discovered_and_when_each_cell_became_kno
     cells = sensing.KnownCells(known.numpy(), (-100.0, -100.0), 10.0)
     plot_known_map(spec, cells, results.trajectories, successes=[False], path=tmp_path / "known.png")
     assert (tmp_path / "known.png").stat().st_size > 0
+
+
+def test_the_replanning_rival_flies_from_the_policys_headings_and_the_table_shows_it() -> None:
+    # The wall map with a 100 m lidar: the rival sees the wall late, replans round it and arrives.
+    spec = _spec(start=(-95.0, 0.0), circles=())
+    config = EnvConfig(observation="sensor", map_knowledge="sensed", initial_heading=0.0,
+                       sensing=SensingConfig(rays=360, range=100.0), geodesic=GeodesicConfig(resolution=10.0))
+    flown = run_episodes(_sensed_env(spec, sensing={"rays": 360, "range": 100.0}), Constant(0.0))
+    flown.success[0] = True  # (as if the policy had arrived, at twice the straight distance)
+    flown.path_length[0] = 2 * 395.0
+    row = replanning_rival(spec, flown, config, episodes=4)
+    assert row["replanner_episodes"] == 1 and row["replanner_success_rate"] == 1.0
+    assert row["replan_time_mean_s"] is not None  # the wall made it search again
+    assert 1.5 < row["path_ratio_replanner"] < 2.0  # the rival's way round is longer than the straight 395 m
+    table = markdown_report({"checkpoints": [{"checkpoint": "x", "frames": 0, "maps": [
+        {"map": "wall", "success_rate": 1.0, "path_ratio_lower_bound": 1.0, "path_ratio_planner": None, "spl": 1.0,
+         "discovered": 0.5, "decision_time_ms": 2.0, **row}], "mean": {
+        "success_rate": 1.0, "maps_at_97_5": 1, "maps": 1, "path_ratio_lower_bound": 1.0, "path_ratio_planner": None,
+        "spl": 1.0, "discovered": 0.5, "decision_time_ms": 2.0, **row}}]})
+    assert "discovered % · path/replanning A* · decision ms / replan ms" in table
+    assert f"· 50.0 · {row['path_ratio_replanner']:.3f} · 2.0 / {1e3 * row['replan_time_mean_s']:.0f} |" in table

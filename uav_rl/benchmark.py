@@ -35,7 +35,7 @@ from uav_rl.cli import FAILED_FILE, command, exit_on_failure, run_app
 from uav_rl.config import CONF_DIR, BenchmarkConfig, ConfigError, register_configs
 from uav_rl.env.config import EnvConfig
 from uav_rl.env.maps import MapSpec, load_map
-from uav_rl.evaluation import CLEARANCE_KEYS, EpisodeResults
+from uav_rl.evaluation import CLEARANCE_KEYS, EpisodeResults, fly_replanning
 from uav_rl.flight import resolve_device
 from uav_rl.interrupt import GracefulStop, Interrupted
 from uav_rl.planners import PlanResult, plan, visibility_lower_bound
@@ -116,6 +116,7 @@ def fly_map(record: ckpt.PolicyCheckpoint, spec: MapSpec, cfg: BenchmarkConfig,
         reference = planner_length(spec, float(results.initial_heading[i]), env_config)
         if reference is not None:
             ratios.append(float(results.path_length[i]) / reference)
+    rival = replanning_rival(spec, results, env_config, episodes=cfg.planner_episodes) if env_config.sensed else {}
     row = {
         "map": spec.name,
         **{k: metrics[k] for k in ("episodes", "success_rate", "collision_rate", "out_of_bounds_rate",
@@ -130,8 +131,28 @@ def fly_map(record: ckpt.PolicyCheckpoint, spec: MapSpec, cfg: BenchmarkConfig,
         **({"shield_rate": metrics["shield_rate"]} if "shield_rate" in metrics else {}),
         # sensed maps: the share of the obstacles known at the end; the policy's time per decision (batched)
         **{key: metrics[key] for key in ("discovered", "decision_time_ms") if key in metrics},
+        **rival,
     }
     return row, results
+
+
+def replanning_rival(spec: MapSpec, results: EpisodeResults, env_config: EnvConfig, *,
+                     episodes: int) -> dict[str, Any]:
+    """A sensed map's classical rival from the headings of the first ``episodes`` episodes the policy flew to the goal
+    (:func:`~uav_rl.evaluation.fly_replanning`): its success, the policy's path over its path where both arrived,
+    and its searches' mean and max time after the first."""
+    ok = results.success.nonzero().flatten().tolist()[:episodes]
+    arrived, ratios, replans = 0, [], []
+    for i in ok:
+        flight, searches = fly_replanning(spec, env_config, heading=float(results.initial_heading[i]))
+        replans += searches.plan_times_s[1:]
+        if bool(flight.success[0]):
+            arrived += 1
+            ratios.append(float(results.path_length[i]) / float(flight.path_length[0]))
+    return {"replanner_episodes": len(ok), "replanner_success_rate": arrived / len(ok) if ok else None,
+            "path_ratio_replanner": sum(ratios) / len(ratios) if ratios else None,
+            "replan_time_mean_s": sum(replans) / len(replans) if replans else None,
+            "replan_time_max_s": max(replans) if replans else None}
 
 
 def map_spec(path: Path) -> MapSpec:
@@ -318,7 +339,8 @@ def _mean_row(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
     keys = ("success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate", "path_length",
             "path_ratio_lower_bound", "path_ratio_planner", "spl", "moving_collision_rate")
-    for key in ("shield_rate", "discovered", "decision_time_ms"):
+    for key in ("shield_rate", "discovered", "decision_time_ms", "path_ratio_replanner", "replanner_success_rate",
+                "replan_time_mean_s"):
         if any(key in row for row in rows):
             keys += (key,)
     # The clearances of maps flown with them (a row written before they were reported has none): the mean of the
@@ -341,8 +363,10 @@ def markdown_report(report: dict[str, Any]) -> str:
     shielded = any("shield_rate" in m for r in runs for m in r["maps"])
     clear = any("static_clearance_min" in m for r in runs for m in r["maps"])
     sensed = any("discovered" in m for r in runs for m in r["maps"])
+    rival = any(m.get("replanner_episodes") for r in runs for m in r["maps"])
     extra = ((" · clearance p5 / min m (static · patrols)" if clear else "") + (" · moving hit %" if moving else "")
-             + (" · shielded % of decisions" if shielded else "") + (" · discovered %" if sensed else ""))
+             + (" · shielded % of decisions" if shielded else "") + (" · discovered %" if sensed else "")
+             + (" · path/replanning A* · decision ms / replan ms" if rival else ""))
 
     def clearance(m: dict[str, Any]) -> str:  # static, then the patrols' where there are any (a mean row: min only)
         cells = [f"{fmt(m.get(f'{name}_p5'), '.1f') + ' / ' if 'maps' not in m else ''}"
@@ -353,7 +377,10 @@ def markdown_report(report: dict[str, Any]) -> str:
     def hit(m: dict[str, Any]) -> str:
         return (clearance(m) + (f" · {100 * m.get('moving_collision_rate', 0.0):.1f}" if moving else "")
                 + ((f" · {100 * m['shield_rate']:.2f}" if "shield_rate" in m else " · –") if shielded else "")
-                + ((f" · {100 * m['discovered']:.1f}" if m.get("discovered") is not None else " · –") if sensed else ""))
+                + ((f" · {100 * m['discovered']:.1f}" if m.get("discovered") is not None else " · –") if sensed else "")
+                + (f" · {fmt(m.get('path_ratio_replanner'), '.3f')} · {fmt(m.get('decision_time_ms'), '.1f')} / "
+                   f"{fmt(1e3 * m['replan_time_mean_s'] if m.get('replan_time_mean_s') else None, '.0f')}"
+                   if rival else ""))
 
     legend = [f"[{i + 1}] {r['checkpoint']} ({r['frames']} frames)" for i, r in enumerate(runs)]
     header = "| map | " + " | ".join(f"[{i + 1}] success % · path/bound · path/A* · SPL{extra}"

@@ -21,9 +21,13 @@ from tqdm import tqdm
 
 from uav_rl.checkpoint import PolicyCheckpoint, policy_from_state, save_policy
 from uav_rl.env import UAVEnv
+from uav_rl.env.config import DisturbanceConfig, EnvConfig
+from uav_rl.env.maps import MapSpec
 from uav_rl.env.sensing import discovered_share
 from uav_rl.env.world import World
-from uav_rl.planners import plan, visibility_lower_bound
+from uav_rl.planners import PlannerPilot, plan, visibility_lower_bound
+from uav_rl.planners.hybrid_astar import PlannerConfig
+from uav_rl.planners.pilot import PilotStats
 from uav_rl.planners.shield import SHIELDED_KEY
 
 
@@ -307,6 +311,20 @@ def _merged(batches: list[EpisodeResults]) -> EpisodeResults:
     timed = [b.decision_time_s for b in batches if b.decision_time_s is not None]
     return EpisodeResults(**tensors, trajectories=batches[0].trajectories, yaw_rates=batches[0].yaw_rates,
                           known_maps=batches[0].known_maps, decision_time_s=sum(timed) / len(timed) if timed else None)
+
+
+def fly_replanning(spec: MapSpec, env_config: EnvConfig, *, heading: float,
+                   planner: PlannerConfig | None = None) -> tuple[EpisodeResults, PilotStats]:
+    """The sensed flight's classical rival: hybrid A* replanned on the known map whenever a new cell blocks its plan
+    (:class:`~uav_rl.planners.PlannerPilot`, ``mode="sensed"``), flown once from ``heading`` through the env (the true
+    world judges it); ``env_config``'s vehicle, sensing and disturbance. Its episode and its searches."""
+    # The pilot reads no observation and no reward: the cheapest (no geodesic field marched per known map).
+    reward = dataclasses.replace(env_config.reward, shaping="none")
+    flown = dataclasses.replace(env_config, observation="sensor", reward=reward, initial_heading=heading)
+    env = UAVEnv(spec, 1, seed=0, config=flown, clearance=True)
+    nominal = dataclasses.replace(env_config, disturbance=DisturbanceConfig())  # it plans with the nominal model
+    pilot = PlannerPilot(env.layout, nominal, mode="sensed", planner=planner)
+    return run_episodes(env, pilot), pilot.stats
 
 
 def optimality(env: UAVEnv, results: EpisodeResults, *, planner: bool) -> dict[str, Any]:

@@ -25,12 +25,12 @@ from omegaconf import DictConfig
 from uav_rl import checkpoint as ckpt
 from uav_rl.cli import command, exit_on_failure, run_app
 from uav_rl.config import CONF_DIR, PlanConfig, register_configs
-from uav_rl.env import UAVEnv
 from uav_rl.env.config import EnvConfig
+from uav_rl.env.layouts import world_of
 from uav_rl.env.maps import MapSpec, load_map
-from uav_rl.env.sensing import KnownCells
-from uav_rl.evaluation import run_episodes
-from uav_rl.planners import PlannerPilot, plan, visibility_lower_bound
+from uav_rl.env.sensing import KnownCells, known_grid
+from uav_rl.evaluation import fly_replanning
+from uav_rl.planners import plan, visibility_lower_bound
 from uav_rl.plotting import plot_known_map, plot_map
 
 register_configs()
@@ -79,13 +79,9 @@ def run_sensed(cfg: PlanConfig, run_dir: Path, spec: MapSpec, env_config: EnvCon
                lower_bound: float) -> dict[str, Any]:
     """The replanning search flown once from ``env.initial_heading`` on ``env.map_knowledge=sensed``; writes
     plan.json and plan.png (the known map at the last decision beside the true map)."""
-    # The pilot reads no observation and no reward: the cheapest (no geodesic field marched per known map).
-    reward = dataclasses.replace(env_config.reward, shaping="none")
-    flown = dataclasses.replace(env_config, observation="sensor", reward=reward)
-    env = UAVEnv(spec, 1, seed=0, config=flown, clearance=True)
-    pilot = PlannerPilot(env.layout, env_config, mode="sensed", planner=cfg.planner)
-    results = run_episodes(env, pilot)
-    stats, metrics = pilot.stats.summary(), results.metrics()
+    assert cfg.env.initial_heading is not None  # PlanConfig refuses null
+    results, searches = fly_replanning(spec, env_config, heading=float(cfg.env.initial_heading), planner=cfg.planner)
+    stats, metrics = searches.summary(), results.metrics()
     success = bool(results.success[0])
     length = metrics["path_length"]
     path = results.trajectories[0]
@@ -101,16 +97,16 @@ def run_sensed(cfg: PlanConfig, run_dir: Path, spec: MapSpec, env_config: EnvCon
         "lower_bound": round(lower_bound, 2) if math.isfinite(lower_bound) else None,
         "steps": int(results.steps[0]),
         "static_clearance_min": metrics["static_clearance_min"],  # the body's least clearance from the true map, m
-        "plan_time_s": round(pilot.stats.plan_times_s[0], 4) if pilot.stats.plan_times_s else None,  # the first search
+        "plan_time_s": round(searches.plan_times_s[0], 4) if searches.plan_times_s else None,  # the first search
         **{key: stats[key] for key in ("searches", "replans", "replan_time_mean_s", "replan_time_max_s", "checks",
                                        "check_time_mean_s", "plan_failures")},
         "path": path.tolist(),
         "yaw_rates": results.yaw_rates[0].tolist(),
     }
     ckpt.write_json(run_dir / "plan.json", report)
-    grid = env.known_map.grid if env.known_map is not None else None
     known = None
-    if grid is not None and results.known_maps:  # (None with a prior of 1: the whole map)
+    if results.known_maps:  # (none with a prior of 1: the whole map)
+        grid = known_grid(world_of(spec).bounds, env_config.sensing_resolution)
         origin = grid.origin[0].tolist()
         known = KnownCells(results.known_maps[0].numpy() >= 0, (origin[0], origin[1]), grid.resolution)
     shown = f"{length:.1f} m" if success else "failed"
