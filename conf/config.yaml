@@ -4,7 +4,7 @@ defaults:
   - env: mixed
   - algo: fdppo
   - logger: wandb
-  - collector: single
+  - collector: auto
   - _self_
   - experiment: null
 

@@ -23,7 +23,7 @@ import torch
 
 ROOT = Path(__file__).resolve().parents[1]
 GOLDEN = Path(__file__).resolve().parent / "data" / "golden_runs.json"
-TINY = ["logger=none", "env.num_envs=8", "algo.frames_per_batch=256", "algo.minibatch_size=128", "algo.epochs=2",
+TINY = ["collector=single", "eval.background=false", "logger=none", "env.num_envs=8", "algo.frames_per_batch=256", "algo.minibatch_size=128", "algo.epochs=2",
         "eval.episodes=8", "eval.interval_frames=256", "progress=false", "device=cpu"]
 # Keys whose values are wall-clock times or machine-dependent (never compared).
 TIMED = ("wall_time_s", "phase_time_s", "plan_time_s", "collect_s", "fit_s")

@@ -20,8 +20,11 @@ from uav_rl.config import TrainConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"
-# A training run small enough for a test: 512 frames in two batches, one evaluation of 8 episodes, on the CPU.
+# A training run small enough for a test: 512 frames in two batches, one evaluation of 8 episodes, on the CPU, in
+# one process (today's loop, whatever the machine: collector=auto and eval.background=null would use its cores).
 TINY = [
+    "collector=single",
+    "eval.background=false",
     "logger=none",
     "env.num_envs=8",
     "algo.frames_per_batch=256",

@@ -27,7 +27,7 @@ from uav_rl.evaluation import CLEARANCE_KEYS
 RECORDED = json.loads(GOLDEN.read_text())
 # Config fields added after the recording (a new field stores its default; the behaviour then): dropped from a
 # replayed checkpoint's stored configs before comparing. Nothing else may differ.
-ADDED_FIELDS = ("env.geodesic.max_cells", "env.uav_radius",
+ADDED_FIELDS = ("env.geodesic.max_cells", "env.uav_radius", "eval.background",
                 *(f"env.disturbance.{knob}" for knob in ("wind", "gust", "range_noise", "dropout", "delay")))
 CHANGED_MEANING = ("path_length", "path_length_std", "path_ratio_lower_bound", "path_ratio_planner", "spl",
                    "expansions")
@@ -35,8 +35,8 @@ CHANGED_MEANING = ("path_length", "path_length_std", "path_ratio_lower_bound", "
 ``expansions``: hybrid A* now ranks a goal node by its flown length, so it may stop sooner (plan-simple: the same
 path and yaw rates after 1206 expansions instead of 1302)."""
 NEW_KEYS = ("decision_path_length", *CLEARANCE_KEYS, "static_clearance", "patrol_clearance", "flown_path_length",
-            "static_separation")
-"""Keys added after the recording by issue #35, wherever they appear."""
+            "static_separation", "layout")
+"""Keys added after the recording by issue #35 (and summary.json's ``layout``, issue #34), wherever they appear."""
 
 
 def _without_added_fields(files: dict[str, object]) -> dict[str, object]:

@@ -7,14 +7,18 @@ the value estimator (and the critic's width for ``critic_heads=per_segment``).
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import multiprocessing
+import signal
+from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from typing import Any
 
 import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
-from torchrl.collectors import Collector, MultiSyncCollector, RayWeightUpdater
+from torchrl.collectors import Collector, MultiAsyncCollector, MultiSyncCollector, RayWeightUpdater
 from torchrl.envs import Compose, EnvBase, RewardSum, TransformedEnv
 from torchrl.modules import ProbabilisticActor, ValueOperator
 from torchrl.objectives import ClipPPOLoss
@@ -24,7 +28,7 @@ from torchrl.weight_update import SharedMemWeightSyncScheme
 import torchrl_fd as fd
 from uav_rl import value_norm as vn
 from uav_rl.cli import first_line
-from uav_rl.collectors import WORKER_SEED_STRIDE, Collection
+from uav_rl.collectors import WORKER_SEED_STRIDE, Collection, resolve_layout
 from uav_rl.config import AlgoConfig, TrainConfig
 from uav_rl.env import UAVEnv
 from uav_rl.flight import episode_envs, flight_policy, make_env, resolve_device
@@ -42,6 +46,7 @@ __all__ = [
     "build_value_estimator",
     "build_value_transform",
     "compiled",
+    "env_process_env",
     "loss_input_keys",
     "make_env",
     "make_training_env",
@@ -213,6 +218,37 @@ def worker_env(cfg: TrainConfig, worker: int, num_workers: int) -> EnvBase:
     return make_training_env(replace(cfg, env=env, seed=cfg.seed + worker * WORKER_SEED_STRIDE), torch.device("cpu"))
 
 
+def env_process_env(cfg: TrainConfig) -> EnvBase:
+    """``collector=async``'s env, built in its env process (picklable factory): the trainer's training env, with
+    the actions it samples drawn from a generator seeded ``seed + WORKER_SEED_STRIDE``.
+
+    Its geodesic fields are marched in this process (``env.geodesic.background=false``): the marcher's state does
+    not survive a fork, and this process is the one beside the learner already (the fields are the same either way:
+    uav_rl.env.layouts.marcher). Ctrl-C is the trainer's to handle (its graceful stop finishes the batch it holds).
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    torch.set_num_threads(cfg.num_threads)
+    torch.manual_seed(cfg.seed + WORKER_SEED_STRIDE)
+    env = replace(cfg.env, geodesic=replace(cfg.env.geodesic, background=False))
+    return make_training_env(replace(cfg, env=env), torch.device("cpu"))
+
+
+@contextlib.contextmanager
+def process_start_method(method: str) -> Iterator[None]:
+    """Start the processes made inside this block with ``method`` (``fork`` where the platform has it, else as the
+    default). TorchRL's multi-process collectors start their workers with the global start method (checked against
+    torchrl 0.15: ``torchrl._utils._get_mp_ctx``); the one before is restored after."""
+    if method not in multiprocessing.get_all_start_methods():
+        yield
+        return
+    previous = multiprocessing.get_start_method(allow_none=True)
+    multiprocessing.set_start_method(method, force=True)
+    try:
+        yield
+    finally:
+        multiprocessing.set_start_method(previous, force=True)
+
+
 class ObjectStoreWeights(RayWeightUpdater):
     """The policy's weights to the Ray actors through Ray's object store, one ``ray.put`` per update.
 
@@ -234,13 +270,29 @@ RAY_ENDLESS = 2**62
 """RayCollector's ``total_frames`` for "until shut down" (it reads -1 as zero frames left); the trainer stops it."""
 
 
-def build_collector(cfg: TrainConfig, env: EnvBase, actor: torch.nn.Module, device: torch.device) -> Collection:
-    """The collector of ``cfg.collector`` over ``env`` (single) or over worker copies of it (multi_sync, ray)."""
-    algo, kind = cfg.algo, cfg.collector.kind
+def build_collector(cfg: TrainConfig, env: EnvBase, actor: torch.nn.Module, device: torch.device, *,
+                    kind: str | None = None) -> Collection:
+    """The collector of ``kind`` (default ``cfg.collector.kind``; ``auto`` resolved for this machine) over ``env``
+    (single) or over copies of it in other processes (async, multi_sync, ray)."""
+    algo = cfg.algo
+    kind = kind or resolve_layout(cfg, device).collector
     if kind == "single":
         collector = Collector(env, actor, frames_per_batch=algo.frames_per_batch, total_frames=-1, device=device,
                               auto_register_policy_transforms=False)
         return Collection(collector, kind, env.base_env if hasattr(env, "base_env") else env)
+    if kind == "async":
+        # Forked, not spawned: a spawned process spends seconds importing torch and torchrl before its first
+        # frame (4.6-7.9 s measured here on 2 busy cores, against 0.1 s forked), a lot of a 10 s run.
+        with process_start_method("fork"):
+            collector = MultiAsyncCollector(
+                [functools.partial(env_process_env, cfg)], actor, frames_per_batch=algo.frames_per_batch,
+                total_frames=-1, device=device, num_threads=cfg.num_threads, num_sub_threads=cfg.num_threads,
+                auto_register_policy_transforms=False, use_buffers=True,
+                # The learner's weights go over each time a batch is handed over, before the next one starts, and
+                # each frame is tagged with the version that collected it (Collection's policy_lag).
+                update_at_each_batch=True, track_policy_version=True,
+                weight_sync_schemes={"policy": SharedMemWeightSyncScheme(atomic=True)})
+        return Collection(collector, kind)
     workers = cfg.collector.num_workers
     factories = [functools.partial(worker_env, cfg, w, workers) for w in range(workers)]
     if kind == "ray":
@@ -295,9 +347,10 @@ class TrainingParts:
     collector: Collection
 
 
-def training_parts(cfg: TrainConfig, device: torch.device) -> TrainingParts:
+def training_parts(cfg: TrainConfig, device: torch.device, *, collector: str | None = None) -> TrainingParts:
     """The parts of a run of ``cfg`` on ``device``, built in a fixed order (the networks' initial weights come
-    from torch's global generator: same seed, same order, same weights)."""
+    from torch's global generator: same seed, same order, same weights); ``collector``: the kind of collector
+    (default: ``cfg.collector.kind``, ``auto`` resolved for this machine)."""
     algo = cfg.algo
     env = make_training_env(cfg, device)
     eval_env = make_env(cfg, num_envs=episode_envs(cfg.eval.episodes), seed=cfg.seed + cfg.eval.seed_offset,
@@ -314,4 +367,4 @@ def training_parts(cfg: TrainConfig, device: torch.device) -> TrainingParts:
                          value_transform=value_transform, advantage=advantage, loss=loss,
                          loss_step=compiled(loss) if algo.compile else loss,
                          optimizer=build_optimizer(algo, actor, critic), update_keys=loss_input_keys(loss),
-                         collector=build_collector(cfg, env, actor, device))
+                         collector=build_collector(cfg, env, actor, device, kind=collector))

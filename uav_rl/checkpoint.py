@@ -217,9 +217,11 @@ class PolicyCheckpoint:
         return replace(self, config=changed)
 
 
-def policy_record(config: TrainConfig, actor: torch.nn.Module, critic: torch.nn.Module | dict[str, torch.Tensor], *,
-                  frames: int | None, evaluation: dict[str, Any] | None, **extra: Any) -> PolicyCheckpoint:
-    """A record of ``actor`` and ``critic`` as they are now (detached CPU copies of their weights)."""
+def policy_record(config: TrainConfig, actor: torch.nn.Module | dict[str, torch.Tensor],
+                  critic: torch.nn.Module | dict[str, torch.Tensor], *, frames: int | None,
+                  evaluation: dict[str, Any] | None, **extra: Any) -> PolicyCheckpoint:
+    """A record of ``actor`` and ``critic`` (modules as they are now, or state dicts) as detached CPU copies of
+    their weights."""
     def weights(module: torch.nn.Module | dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         state = module if isinstance(module, dict) else module.state_dict()
         return {k: v.detach().cpu().clone() for k, v in state.items()}

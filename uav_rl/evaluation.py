@@ -145,11 +145,15 @@ class Evaluator:
         self.last_episodes: EpisodeResults | None = None
 
     def __call__(self, frames: int, wall_time_s: float) -> dict[str, Any]:
-        """Evaluate at ``frames``; the metrics as ``eval/*`` log entries."""
-        # Re-seeded every time: each evaluation flies the same initial headings (and random layouts), so
-        # evaluations are comparable over training and a resumed run evaluates as the uninterrupted one.
-        self.env.set_seed(self.seed)
-        results = run_episodes(self.env, self.policy, episodes=self.episodes)
+        """Evaluate the policy as it is now, at ``frames``; the metrics as ``eval/*`` log entries."""
+        results = evaluation_episodes(self.env, self.policy, seed=self.seed, episodes=self.episodes)
+        return self.add(frames, wall_time_s, results, self.record)
+
+    def add(self, frames: int, wall_time_s: float, results: EpisodeResults,
+            record: Callable[[dict[str, Any]], PolicyCheckpoint]) -> dict[str, Any]:
+        """Book ``results``, the evaluation of the policy at ``frames`` (``wall_time_s`` seconds trained): history,
+        frames_to_target, and best.pt, made by ``record(metrics)`` from that policy, when it beats the best so far.
+        Evaluations are booked in the order of their frames. The metrics as ``eval/*`` log entries."""
         self.last_episodes = results
         metrics = results.metrics()
         self.history.append({"frames": frames, "wall_time_s": round(wall_time_s, 2), **metrics})
@@ -157,7 +161,7 @@ class Evaluator:
             self.frames_to_target = frames
         if better(metrics, self.best):
             self.best = {"frames": frames, **metrics}
-            self.best_policy = self.record(self.best)
+            self.best_policy = record(self.best)
             save_policy(self.best_path, self.best_policy)
         return {f"eval/{k}": v for k, v in metrics.items() if v is not None}
 
@@ -173,6 +177,18 @@ class Evaluator:
         self.best_policy = None if best_policy is None else policy_from_state(best_policy, label="last.pt best_policy")
         if self.best_policy is not None:
             save_policy(self.best_path, self.best_policy)
+
+
+def evaluation_episodes(env: UAVEnv, policy: TensorDictModuleBase, *, seed: int,
+                        episodes: int | None) -> EpisodeResults:
+    """One evaluation: ``episodes`` deterministic episodes of ``policy`` on ``env`` re-seeded with ``seed``.
+
+    Re-seeded every time: each evaluation flies the same initial headings (and random layouts), so evaluations are
+    comparable over training, a resumed run evaluates as the uninterrupted one, and an evaluation flown in another
+    process (``eval.background``) is the one flown here.
+    """
+    env.set_seed(seed)
+    return run_episodes(env, policy, episodes=episodes)
 
 
 @torch.no_grad()

@@ -23,6 +23,14 @@ class RunFailed(RuntimeError):
     app prints it as one line and exits 1, recording it in the run dir."""
 
 
+def resume_hint(last: Path) -> str:
+    """What a failed run's one line says of its last checkpoint ``last`` (the run's last.pt): how to resume from it,
+    or that none was written yet."""
+    if last.is_file():
+        return f"the last checkpoint {last} is intact: resume with checkpoint.resume={last}"
+    return "no checkpoint was written yet"
+
+
 class Interrupted(Exception):
     """A run stopped by a signal after writing what it had finished; the message says what and how to resume.
 

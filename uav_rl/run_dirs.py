@@ -14,10 +14,11 @@ from typing import Any
 import yaml
 
 from uav_rl.cli import FAILED_FILE, override_key
-from uav_rl.config import BOOKKEEPING_FIELDS
+from uav_rl.config import BOOKKEEPING_FIELDS, LAYOUT_FIELDS
 
-IGNORED_OVERRIDES = ("seed", "hydra", *BOOKKEEPING_FIELDS)
-"""Overrides that do not tell runs apart (seeds and bookkeeping): a group is every run but for these."""
+IGNORED_OVERRIDES = ("seed", "hydra", *BOOKKEEPING_FIELDS, *LAYOUT_FIELDS)
+"""Overrides that do not tell runs apart (seeds, bookkeeping, where the work ran): a group is every run but for these
+(a name matches an override of that key or below it)."""
 
 __all__ = [
     "IGNORED_OVERRIDES","Run", "RunDirError", "UnfinishedRun", "find_runs", "find_unfinished", "unfinished_table"]
@@ -115,13 +116,17 @@ class Run:
     @property
     def group(self) -> str:
         """``ALGO on MAP``, plus the overrides other than :data:`IGNORED_OVERRIDES` that tell the runs apart."""
-        kept = [o for o in self.overrides
-                if override_key(o).split(".")[0] not in IGNORED_OVERRIDES and not override_key(o).startswith("hydra")]
+        kept = [o for o in self.overrides if not _ignored(override_key(o))]
         base = f"{self.summary.get('algo')} on {self.summary.get('env')}"
         # `algo=ppo` is already in the name; `algo=ppo_paper` (same algo.name, other preset) is not.
         named = {f"algo={self.summary.get('algo')}", f"env={self.summary.get('env')}"}
         extra = [o for o in kept if o not in named]
         return base + (f" ({', '.join(sorted(extra))})" if extra else "")
+
+
+def _ignored(key: str) -> bool:
+    parts = key.split(".")
+    return key.startswith("hydra") or any(".".join(parts[:i]) in IGNORED_OVERRIDES for i in range(1, len(parts) + 1))
 
 
 def find_runs(paths: list[Path]) -> list[Run]:

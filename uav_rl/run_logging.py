@@ -143,6 +143,19 @@ class RunLogger:
             self.logger = self._fall_back(error, "failed while logging")
             self._write(metrics, frames)  # the batch that failed goes to csv too
 
+    def log_evaluation(self, metrics: dict[str, Any], frames: int) -> None:
+        """Log an evaluation's ``eval/*`` entries at step = ``frames``, its own frame count (one flown in the
+        background arrives batches later), leaving the training metrics' schedule as it is."""
+        if self.logger is None:
+            return
+        try:
+            self._write(metrics, frames)
+        except Exception as error:
+            if isinstance(self.logger, CSVLogger):
+                raise
+            self.logger = self._fall_back(error, "failed while logging")
+            self._write(metrics, frames)
+
     def _write(self, metrics: dict[str, Any], frames: int) -> None:
         assert self.logger is not None
         for key, value in metrics.items():

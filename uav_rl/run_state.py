@@ -17,12 +17,12 @@ import torch
 
 from uav_rl import checkpoint as ckpt
 from uav_rl.build import TrainingParts
-from uav_rl.config import BOOKKEEPING_FIELDS, ConfigError, TrainConfig
+from uav_rl.config import BOOKKEEPING_FIELDS, LAYOUT_FIELDS, ConfigError, TrainConfig
 from uav_rl.evaluation import Evaluator
 from uav_rl.run_logging import PhaseTimer, RunLogger
 
 # Fields a resumed run may change; any other difference from the checkpoint's config is an error.
-RESUMABLE_CHANGES = (*BOOKKEEPING_FIELDS, "total_frames")
+RESUMABLE_CHANGES = (*BOOKKEEPING_FIELDS, *LAYOUT_FIELDS, "total_frames")
 SUMMARY_METRICS = ("success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate", "average_reward",
                    "path_length", "decision_path_length", "episodes", "moving_collision_rate", "min_separation")
 
@@ -78,15 +78,16 @@ def load_resume(config: TrainConfig) -> dict[str, Any]:
         key, old, new = difference
         raise ConfigError(
             f"checkpoint.resume: {key}={new!r} differs from the checkpoint's {key}={old!r}; resume with the "
-            "run's original overrides (only checkpoint.*, logger.*, total_frames, device, progress and "
-            "num_threads may change)"
+            "run's original overrides (only checkpoint.*, logger.*, total_frames, device, progress, num_threads "
+            "and eval.background may change)"
         )
     return state
 
 
 def save_run(path: Path, *, cfg: TrainConfig, parts: TrainingParts, progress: Progress, evaluator: Evaluator,
-             timer: PhaseTimer, logger: RunLogger) -> None:
-    """Atomically write last.pt: everything :func:`restore_run` needs to go on exactly."""
+             timer: PhaseTimer, logger: RunLogger, pending_evaluations: list[dict[str, Any]] | None = None) -> None:
+    """Atomically write last.pt: everything :func:`restore_run` needs to go on exactly (``pending_evaluations``:
+    with ``eval.background``, the snapshots whose evaluations were not back, flown again on resume)."""
     state = {
         "config": ckpt.config_as_dict(cfg),
         "actor": parts.actor.state_dict(),
@@ -103,6 +104,7 @@ def save_run(path: Path, *, cfg: TrainConfig, parts: TrainingParts, progress: Pr
         **parts.collector.state_dict(),
         "logger": logger.state_dict(),
         "value_transform": None if parts.value_transform is None else parts.value_transform.state_dict(),
+        **({} if pending_evaluations is None else {"pending_evaluations": pending_evaluations}),
     }
     ckpt.save_checkpoint(path, state)
 
@@ -128,18 +130,21 @@ def restore_run(state: dict[str, Any], *, parts: TrainingParts, evaluator: Evalu
 
 
 def write_outputs(run_dir: Path, cfg: TrainConfig, *, progress: Progress, evaluator: Evaluator, timer: PhaseTimer,
-                  curriculum_level: float | None, complete: bool) -> dict[str, Any]:
+                  curriculum_level: float | None, complete: bool,
+                  layout: dict[str, Any] | None = None) -> dict[str, Any]:
     """evaluations.json, and for a run that finished (not one stopped by a signal) summary.json; the summary."""
     ckpt.write_json(run_dir / "evaluations.json", {"evaluations": evaluator.history})
-    result = summary(cfg, progress=progress, evaluator=evaluator, timer=timer, curriculum_level=curriculum_level)
+    result = summary(cfg, progress=progress, evaluator=evaluator, timer=timer, curriculum_level=curriculum_level,
+                     layout=layout)
     if complete:
         ckpt.write_json(run_dir / "summary.json", result)
     return result
 
 
 def summary(cfg: TrainConfig, *, progress: Progress, evaluator: Evaluator, timer: PhaseTimer,
-            curriculum_level: float | None) -> dict[str, Any]:
-    """summary.json: the run's last evaluation, frames to the target, and the seconds per phase."""
+            curriculum_level: float | None, layout: dict[str, Any] | None = None) -> dict[str, Any]:
+    """summary.json: the run's last evaluation, frames to the target, the seconds per phase, and the ``layout``
+    the run used (who stepped the env and where evaluations flew: ``collector=auto`` decides it per machine)."""
     last = evaluator.history[-1] if evaluator.history else {}
     return {
         "algo": cfg.algo.name,
@@ -151,6 +156,7 @@ def summary(cfg: TrainConfig, *, progress: Progress, evaluator: Evaluator, timer
         "frames_to_target": evaluator.frames_to_target,
         **({"curriculum_level": curriculum_level} if curriculum_level is not None else {}),
         "phase_time_s": {k: round(v, 3) for k, v in timer.total.items()},
+        **({"layout": layout} if layout is not None else {}),
     }
 
 
@@ -177,10 +183,11 @@ def objective(summary: dict[str, Any]) -> float:
 
 
 def first_difference(old: Any, new: Any, ignored: tuple[str, ...], prefix: str = "") -> tuple[str, Any, Any] | None:
-    """The first dotted key whose value differs between two nested dicts (skipping ``ignored`` roots)."""
+    """The first dotted key whose value differs between two nested dicts (skipping the ``ignored`` dotted keys and
+    what lies below them)."""
     for key in sorted(set(old) | set(new)):
         name = f"{prefix}{key}"
-        if not prefix and key in ignored:
+        if name in ignored:
             continue
         a, b = old.get(key), new.get(key)
         if isinstance(a, dict) and isinstance(b, dict):

@@ -4,12 +4,19 @@ collect -> advantage on the whole [N, T] batch -> minibatch epochs of ClipPPOLos
 with deterministic evaluation every ``eval.interval_frames`` and atomic checkpoints. The parts come from
 :func:`uav_rl.build.training_parts`; FD-PPO differs from PPO only in the value estimator it builds. Evaluations
 and best.pt are :class:`uav_rl.evaluation.Evaluator`'s, last.pt and the summary :mod:`uav_rl.run_state`'s.
+
+Where a core is to spare (:func:`uav_rl.collectors.resolve_layout`), the env steps in a process of its own while
+the update runs (``collector=async``: each batch collected with the weights of the update before, its lag and
+importance ratios logged) and evaluations fly in another (``eval.background``: :mod:`uav_rl.evaluation_process`),
+so the loop below waits for neither except at the end (docs/guide/whole-machine.md).
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -22,10 +29,11 @@ from tqdm import tqdm
 from uav_rl import build, run_state
 from uav_rl import checkpoint as ckpt
 from uav_rl.cli import command, exit_on_failure, run_app
-from uav_rl.collectors import CollectorFailed, WorkerDied, check_available
+from uav_rl.collectors import LAG_KEY, CollectorFailed, WorkerDied, check_layout, resolve_layout
 from uav_rl.config import CONF_DIR, ConfigError, TrainConfig, register_configs
 from uav_rl.env.maps import load_map
-from uav_rl.evaluation import Evaluator
+from uav_rl.evaluation import Evaluator, evaluation_episodes
+from uav_rl.evaluation_process import EvaluationProcess, Snapshot
 from uav_rl.interrupt import GracefulStop, Interrupted
 from uav_rl.models import policy_scale
 from uav_rl.plotting import plot_training_run
@@ -53,7 +61,11 @@ class Trainer:
         torch.set_num_threads(cfg.num_threads)
         torch.manual_seed(cfg.seed)
         self.device = build.resolve_device(cfg.device)
-        self.parts = parts = build.training_parts(cfg, self.device)
+        self.layout = resolve_layout(cfg, self.device)
+        # Forked first: before the env process, the logger's threads and any field marcher of this process.
+        self.evaluations = (EvaluationProcess(cfg, last_checkpoint=run_dir / "checkpoints" / "last.pt")
+                            if self.layout.background_evaluation else None)
+        self.parts = parts = build.training_parts(cfg, self.device, collector=self.layout.collector)
         self.compile_pending = cfg.algo.compile  # the compiled loss is built on the first batch
         self.progress = run_state.Progress(frames=0, next_eval=cfg.eval.interval_frames,
                                            next_checkpoint=cfg.checkpoint.interval_frames)
@@ -72,6 +84,8 @@ class Trainer:
             self.progress = run_state.restore_run(resume, parts=parts, evaluator=self.evaluator, timer=self.timer,
                                                   logger=self.logger, device=self.device, seed=cfg.seed)
             self.schedule()
+            for state in resume.get("pending_evaluations", []):  # taken before the checkpoint, not back by then
+                self.evaluate_snapshot(Snapshot(**state))
 
     @property
     def frames(self) -> int:
@@ -81,7 +95,7 @@ class Trainer:
         cfg, progress, timer = self.cfg, self.progress, self.timer
         self._clock_start = time.perf_counter() - progress.wall_time_s
         with tqdm(total=cfg.total_frames, initial=progress.frames, unit="f", disable=not cfg.progress,
-                  dynamic_ncols=True, desc=f"{cfg.algo.name} {cfg.env.map}") as bar:
+                  dynamic_ncols=True, desc=f"{cfg.algo.name} {cfg.env.map}") as bar, self._cleanup_on_error():
             with GracefulStop() as stop:  # the loop only: a signal in the final save takes its default action
                 while progress.frames < cfg.total_frames:
                     with timer.phase("collect"):
@@ -89,20 +103,22 @@ class Trainer:
                     progress.frames += batch.numel()
                     with timer.phase("advantage"):
                         explained = self.prepare(batch)
+                        staleness = self.staleness(batch)
                     if self.compile_pending:
                         with timer.phase("compile"):
                             self.compile_loss(batch)
                     with timer.phase("update"):
-                        losses = {**self.update(batch), "train/explained_variance": explained}
+                        losses = {**self.update(batch), "train/explained_variance": explained, **staleness}
                         self.parts.collector.update_policy_weights_(self.parts.actor)
                     self.schedule()
                     evaluation = {}
                     if progress.eval_due(cfg.total_frames):
                         with timer.phase("eval"):
-                            evaluation = self.evaluator(progress.frames, self.elapsed())
+                            evaluation = self.evaluate()
                         progress.schedule_eval(cfg.eval.interval_frames)
                     with timer.phase("log"):
                         self.log(batch, losses, evaluation, bar)
+                        self.log_evaluations(wait=False)
                     progress.wall_time_s = self.elapsed()
                     if stop.received is not None:
                         self._finish(bar, complete=False)
@@ -112,6 +128,59 @@ class Trainer:
                             self.save()
                         progress.schedule_checkpoint(cfg.checkpoint.interval_frames)
             return self._finish(bar, complete=True)
+
+    def evaluate(self) -> dict[str, Any]:
+        """The evaluation at this frame count: flown here (its ``eval/*`` entries), or a snapshot of the weights sent
+        to the evaluation process (nothing to log yet)."""
+        if self.evaluations is None:
+            return self.evaluator(self.frames, self.elapsed())
+        self.evaluations.submit(Snapshot.of(self.parts.actor, self.parts.critic, frames=self.frames,
+                                            wall_time_s=self.elapsed()))
+        return {}
+
+    def evaluate_snapshot(self, snapshot: Snapshot) -> None:
+        """A resume's evaluation left pending in its checkpoint: sent to the evaluation process, or flown here with
+        the snapshot's weights in the actor for the while."""
+        if self.evaluations is not None:
+            self.evaluations.submit(snapshot)
+            return
+        actor, live = self.parts.actor, {k: v.clone() for k, v in self.parts.actor.state_dict().items()}
+        actor.load_state_dict(snapshot.actor)
+        try:
+            results = evaluation_episodes(self.parts.eval_env, self.parts.eval_policy, seed=self.evaluator.seed,
+                                          episodes=self.evaluator.episodes)
+        finally:
+            actor.load_state_dict(live)
+        self.evaluator.add(snapshot.frames, snapshot.wall_time_s, results, self._snapshot_record(snapshot))
+
+    def log_evaluations(self, *, wait: bool) -> None:
+        """Book and log the evaluation process's evaluations back by now (``wait``: all of them)."""
+        if self.evaluations is None:
+            return
+        for snapshot, results in self.evaluations.finished(frames=self.frames, wait=wait):
+            metrics = self.evaluator.add(snapshot.frames, snapshot.wall_time_s, results,
+                                         self._snapshot_record(snapshot))
+            self.logger.log_evaluation(metrics, snapshot.frames)
+
+    def _snapshot_record(self, snapshot: Snapshot) -> Any:
+        def record(evaluation: dict[str, Any]) -> ckpt.PolicyCheckpoint:  # best.pt: the weights at that frame
+            return ckpt.policy_record(self.cfg, snapshot.actor, snapshot.critic, frames=snapshot.frames,
+                                      evaluation=evaluation)
+        return record
+
+    @contextlib.contextmanager
+    def _cleanup_on_error(self) -> Iterator[None]:
+        """A run that fails (a dead process, a non-finite loss) leaves no process of its own behind."""
+        try:
+            yield
+        except Interrupted:  # _finish has ended them
+            raise
+        except BaseException:
+            if self.evaluations is not None:
+                self.evaluations.close()
+            if self.layout.collector == "async":
+                self.parts.collector.shutdown()
+            raise
 
     def next_batch(self) -> TensorDictBase:
         try:
@@ -131,6 +200,21 @@ class Trainer:
             transform.update(target)
             batch.set("value_target", transform.encode(target))
         return explained
+
+    @torch.no_grad()
+    def staleness(self, batch: TensorDictBase) -> dict[str, float]:
+        """``collector=async``: how stale the batch is for the learner about to update on it: the mean and largest
+        ``policy_lag`` (updates since the weights that collected each frame) and the spread of PPO's importance
+        ratio pi_now / pi_collected over the batch before the first step (std, and the largest |ratio - 1|; both 0
+        on-policy). Nothing for the other collectors, whose batches are on-policy by construction."""
+        if LAG_KEY not in batch.keys():
+            return {}
+        lag = batch.get(LAG_KEY).float()
+        log_prob = self.parts.actor.get_dist(batch).log_prob(batch.get("action"))
+        ratio = (log_prob - batch.get("action_log_prob")).exp()
+        values = torch.stack([lag.mean(), lag.max(), ratio.std(), (ratio - 1).abs().max()]).tolist()
+        return dict(zip(("train/policy_lag", "train/policy_lag_max", "train/ratio_std", "train/ratio_max_deviation"),
+                        values, strict=True))
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
         """``algo.epochs`` passes of minibatch ClipPPOLoss steps over the batch; mean losses as floats.
@@ -196,17 +280,28 @@ class Trainer:
         return time.perf_counter() - self._clock_start
 
     def save(self) -> None:
+        pending = None if self.evaluations is None else [s.state() for s in self.evaluations.pending]
         run_state.save_run(self.run_dir / "checkpoints" / "last.pt", cfg=self.cfg, parts=self.parts,
-                           progress=self.progress, evaluator=self.evaluator, timer=self.timer, logger=self.logger)
+                           progress=self.progress, evaluator=self.evaluator, timer=self.timer, logger=self.logger,
+                           pending_evaluations=pending)
 
     def _finish(self, bar: tqdm, *, complete: bool) -> dict[str, Any]:
-        """The end of a run, finished or interrupted: checkpoint, evaluations, and (finished) summary and figures."""
+        """The end of a run, finished or interrupted: checkpoint, evaluations, and (finished) summary and figures.
+        A finished run waits here for the evaluations still in the evaluation process (its wall time counts the
+        wait); an interrupted one keeps them pending in its checkpoint."""
         bar.close()
+        if complete and self.evaluations is not None:
+            with self.timer.phase("eval"):
+                self.log_evaluations(wait=True)
+            self.progress.wall_time_s = self.elapsed()
         self.save()
         self.parts.collector.shutdown()
+        if self.evaluations is not None:
+            self.evaluations.close()
         cfg, level = self.cfg, self.parts.collector.curriculum_level()
         summary = run_state.write_outputs(self.run_dir, cfg, progress=self.progress, evaluator=self.evaluator,
-                                          timer=self.timer, curriculum_level=level, complete=complete)
+                                          timer=self.timer, curriculum_level=level, complete=complete,
+                                          layout=self.layout.describe())
         if complete:
             plot_training_run(self.evaluator, cfg.eval, run_dir=self.run_dir, algo=cfg.algo.name,
                               title=f"{cfg.algo.name} on {cfg.env.map}, seed {cfg.seed}")
@@ -227,9 +322,8 @@ def check_train(config: TrainConfig) -> dict[str, Any] | None:
     """What can be refused before training starts and reads files: the map, the logger, a resume (returned:
     last.pt's contents, read once), and the machine (the device, the collector's packages). The config's ranges
     were checked as it was built."""
-    build.resolve_device(config.device)
+    check_layout(config, build.resolve_device(config.device))
     load_map(config.env.map)
-    check_available(config.collector.kind)
     if config.logger.backend == "tensorboard" and (missing := tensorboard_missing()):
         raise ConfigError(missing)
     return run_state.load_resume(config) if config.checkpoint.resume else None

@@ -33,8 +33,11 @@ LOGGERS = ("wandb", "csv", "tensorboard", "none")
 # Top-level fields that change how a run is run, logged or stored, not what it learns (resume may change them;
 # compare does not group runs by them).
 BOOKKEEPING_FIELDS = ("checkpoint", "logger", "progress", "device", "num_threads")
+# Fields below the top level that change where a run's work is done, not what it learns or reports (an evaluation
+# flown in the background is the one flown in-process): resume may change them; compare does not group by them.
+LAYOUT_FIELDS = ("eval.background",)
 CRITIC_LOSSES = ("l2", "l1", "smooth_l1")  # torchrl.objectives.utils.distance_loss
-COLLECTORS = ("single", "multi_sync", "ray")
+COLLECTORS = ("auto", "single", "async", "multi_sync", "ray")
 RENDER_MODES = ("none", "png", "gif", "true", "false")
 FLOAT32_MAX = 3.4028234663852886e38
 """torch.finfo(torch.float32).max."""
@@ -263,6 +266,11 @@ class EvalConfig:
     animation of the first ``gif_episodes`` paths with the obstacles moving); ``true`` / ``false`` mean png / none."""
     gif_episodes: int = 4
     """evaluate only: paths animated in trajectories.gif (one on a random map: each env flies its own)."""
+    background: bool | None = None
+    """train only: fly each evaluation in a process of its own, on a copy of the weights taken at its frame count,
+    while training goes on (evaluations.json, frames_to_target and best.pt mean what they mean in-process; the run
+    waits for them only at its end). null: on where the machine has a core beside the learner's ``num_threads``
+    and the run is on the CPU (uav_rl.collectors.resolve_layout); false: in the trainer's process."""
     planner: bool = False
     """evaluate only: the ratio of each successful path to the hybrid-A* path from the same start heading
     (one plan per successful episode, ~0.3-1 s each on one core; fixed maps only)."""
@@ -283,12 +291,15 @@ class EvalConfig:
 class CollectorConfig:
     """The ``collector`` group: who steps the training env (uav_rl.collectors)."""
 
-    kind: str = "single"
-    """``single`` (the trainer's process; exact mid-episode resume), ``multi_sync`` (``num_workers`` processes,
-    each ``env.num_envs / num_workers`` UAVs; a resume restarts the workers' episodes) or ``ray`` (the same split
-    over ``num_workers`` Ray actors, on a local Ray instance or the cluster at ``ray_address``)."""
+    kind: str = "auto"
+    """``auto`` (``async`` where the machine has a core beside the learner's ``num_threads`` and the run is on the
+    CPU, else ``single``: uav_rl.collectors.resolve_layout), ``single`` (the trainer's process; exact mid-episode
+    resume), ``async`` (one env process collecting the next batch while the learner updates on this one, with the
+    weights of the update before: docs/guide/whole-machine.md), ``multi_sync`` (``num_workers`` processes, each
+    ``env.num_envs / num_workers`` UAVs; a resume restarts the workers' episodes) or ``ray`` (the same split over
+    ``num_workers`` Ray actors, on a local Ray instance or the cluster at ``ray_address``)."""
     num_workers: int = 1
-    """multi_sync and ray: worker processes (Ray actors for ray)."""
+    """multi_sync and ray: worker processes (Ray actors for ray); async: 1 (one env process)."""
     ray_address: str | None = None
     """ray only: the cluster to join (``auto``, ``HOST:6379`` or ``ray://HOST:10001``); null starts a local Ray
     instance with ``num_workers`` CPUs."""
@@ -296,6 +307,8 @@ class CollectorConfig:
     def __post_init__(self) -> None:
         check(self.kind in COLLECTORS, "collector.kind", self.kind, f"one of {COLLECTORS}")
         check_at_least("collector.num_workers", self.num_workers, 1)
+        check(self.kind != "async" or self.num_workers == 1, "collector.num_workers", self.num_workers,
+              "1 with collector=async (one env process beside the learner)")
 
 
 @dataclass
@@ -356,7 +369,7 @@ class TrainConfig:
         check_seed("seed", self.seed)
         check(self.seed + self.eval.seed_offset <= MAX_SEED, "eval.seed_offset", self.eval.seed_offset,
               f"<= 2**63 - 1 - seed ({self.seed}): the evaluation env is seeded with seed + eval.seed_offset")
-        if collector.kind != "single":
+        if collector.kind in ("multi_sync", "ray", "async"):
             check(env.num_envs % collector.num_workers == 0, "collector.num_workers", collector.num_workers,
                   f"a divisor of env.num_envs ({env.num_envs}): each worker steps the same number of UAVs")
             check(not env.compile, "env.compile", True, f"false with collector={collector.kind} (compile in the "
