@@ -41,8 +41,10 @@ def machine() -> str:
     except (OSError, AttributeError):
         pass
     gpu = f", GPU {torch.cuda.get_device_name()}" if torch.cuda.is_available() else ""
+    # What else ran: numbers taken beside other work (a load near the core count or above) are contended.
+    load = f"; 1-min load average {os.getloadavg()[0]:.1f} when written (its own processes included)" if hasattr(os, "getloadavg") else ""
     return (f"{cpu}, {os.cpu_count()} cores{memory}{gpu}; Python {platform.python_version()}, "
-            f"torch {torch.__version__}, {torch.get_num_threads()} torch thread(s)")
+            f"torch {torch.__version__}, {torch.get_num_threads()} torch thread(s){load}")
 
 
 def shown_path(value: str | Path) -> str:
@@ -148,6 +150,11 @@ def write_section(name: str, body: str, *, path: Path | None = None, docs: Path 
     page.parent.mkdir(parents=True, exist_ok=True)
     page.write_text(text)
     return page
+
+
+ONE_PROCESS = ("collector=single", "eval.background=false")
+"""Overrides for the loop in one process (the default on one core; ``collector=auto`` uses a spare core): for the
+benches that time its phases or drive its parts."""
 
 
 def bench_config(*overrides: str) -> TrainConfig:

@@ -70,7 +70,7 @@ def _is_tensor(value: object) -> bool:
 
 def _compared(record: dict[str, object]) -> dict[str, object]:
     """The keys compared: all but :data:`NEW_KEYS` and the metrics of :data:`CHANGED_MEANING`."""
-    return {key: value for key, value in record.items() if _leaf(key) not in NEW_KEYS
+    return {key: value for key, value in record.items() if not set(key.split(".")) & set(NEW_KEYS)
             and not (_leaf(key) in CHANGED_MEANING and not _is_tensor(value))}
 
 

@@ -62,7 +62,7 @@ def test_generalist_variants_are_the_swept_overrides_seeds_aside() -> None:
 
 
 def test_the_stages_file_holds_every_stage_with_its_report() -> None:
-    assert len(STAGES) == 34
+    assert len(STAGES) == 35
     assert list(STAGES)[:3] == ["defaults", "paper", "ablation"]
     reports = {name: stage.report for name, stage in STAGES.items()}
     assert sum(report == "generalist" for report in reports.values()) == 22
@@ -75,6 +75,8 @@ def test_the_stages_file_holds_every_stage_with_its_report() -> None:
     # 3 k x 3 weights x 2 critics x 3 seeds; a list value's commas do not split it: 2 ray counts x 2 networks x 5
     assert STAGES["ablation"].runs == 54
     assert STAGES["generalist_capacity"].runs == 20
+    assert STAGES["update_size"].runs == 60 and STAGES["update_size"].varied() == [
+        "algo", "algo.minibatch_size", "algo.epochs"]
     assert expected_runs(["algo.hidden_sizes=[64,64],[128,128]", "seed=0,1,2"]) == 6
 
 

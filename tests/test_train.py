@@ -22,7 +22,7 @@ PHASES = ("collect", "advantage", "compile", "update", "eval", "log", "checkpoin
 SUMMARY_KEYS = {
     "algo", "env", "seed", "frames", "wall_time_s", "success_rate", "collision_rate", "out_of_bounds_rate",
     "timeout_rate", "average_reward", "path_length", "episodes", "frames_to_target", "phase_time_s",
-    "moving_collision_rate", "min_separation", "decision_path_length",
+    "moving_collision_rate", "min_separation", "decision_path_length", "layout",
 }
 
 

@@ -14,7 +14,7 @@ import torch
 
 from tests.helpers import TINY, make_config, untimed
 from uav_rl.checkpoint import load_checkpoint
-from uav_rl.collectors import LAG_KEY, resolve_layout
+from uav_rl.collectors import LAG_KEY, CollectorFailed, resolve_layout
 from uav_rl.config import ConfigError
 from uav_rl.evaluation import evaluation_episodes
 from uav_rl.evaluation_process import EvaluationFailed, Snapshot
@@ -139,3 +139,17 @@ def test_a_checkpoint_keeps_the_evaluations_not_back_and_a_resume_flies_them(tmp
     expected = evaluation_episodes(trainer.parts.eval_env, trainer.parts.eval_policy, seed=trainer.evaluator.seed,
                                    episodes=trainer.evaluator.episodes).metrics()
     assert again.evaluator.history == [{"frames": 256, "wall_time_s": 1.5, **expected}]
+
+
+def test_a_dead_env_process_stops_the_run_naming_it_and_the_last_checkpoint(tmp_path: Path) -> None:
+    trainer = Trainer(make_config(*ASYNC, "total_frames=1024"), tmp_path / "run")
+    trainer.parts.collector.next_batch()
+    trainer.save()
+    checkpoint = tmp_path / "run/checkpoints/last.pt"
+    os.kill(trainer.parts.collector.collector.procs[0].pid, signal.SIGKILL)
+    with pytest.raises(CollectorFailed) as failure:
+        trainer.run()
+    message = str(failure.value)
+    assert "\n" not in message
+    assert message.startswith("collector worker 0 (exit code -9) ended during collection at frame 0; ")
+    assert message.endswith(f"the last checkpoint {checkpoint} is intact: resume with checkpoint.resume={checkpoint}")

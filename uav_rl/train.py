@@ -77,6 +77,9 @@ class Trainer:
                                                          evaluation=evaluation),  # best.pt: no optimiser
             episodes=cfg.eval.episodes)
         self.logger = RunLogger(cfg, run_dir)
+        self.result_times: dict[int, float] = {}
+        """Seconds trained when each evaluation's result was in, by its frames (this segment's evaluations): a
+        background evaluation's arrives batches after its frame; the time-to-solve benches count these."""
         self._clock_start = time.perf_counter()
         if resume is None and cfg.checkpoint.resume:
             resume = run_state.load_resume(cfg)
@@ -133,7 +136,9 @@ class Trainer:
         """The evaluation at this frame count: flown here (its ``eval/*`` entries), or a snapshot of the weights sent
         to the evaluation process (nothing to log yet)."""
         if self.evaluations is None:
-            return self.evaluator(self.frames, self.elapsed())
+            metrics = self.evaluator(self.frames, self.elapsed())
+            self.result_times[self.frames] = self.elapsed()
+            return metrics
         self.evaluations.submit(Snapshot.of(self.parts.actor, self.parts.critic, frames=self.frames,
                                             wall_time_s=self.elapsed()))
         return {}
@@ -160,6 +165,7 @@ class Trainer:
         for snapshot, results in self.evaluations.finished(frames=self.frames, wait=wait):
             metrics = self.evaluator.add(snapshot.frames, snapshot.wall_time_s, results,
                                          self._snapshot_record(snapshot))
+            self.result_times[snapshot.frames] = self.elapsed()
             self.logger.log_evaluation(metrics, snapshot.frames)
 
     def _snapshot_record(self, snapshot: Snapshot) -> Any:

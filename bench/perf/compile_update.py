@@ -18,7 +18,7 @@ from pathlib import Path
 
 import torch
 
-from bench.common import bench_config, write_section
+from bench.common import ONE_PROCESS, bench_config, write_section
 from uav_rl.build import build_loss, build_optimizer, build_value_estimator
 from uav_rl.train import Trainer
 
@@ -40,7 +40,7 @@ def main() -> None:
     parser.add_argument("--no-write", action="store_true")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    trainer = Trainer(bench_config(), Path(tempfile.mkdtemp()))
+    trainer = Trainer(bench_config(*ONE_PROCESS), Path(tempfile.mkdtemp()))
     parts = trainer.parts
     batch = parts.collector.next_batch()
     trainer.prepare(batch)

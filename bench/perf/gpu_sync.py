@@ -18,7 +18,7 @@ from pathlib import Path
 
 import torch
 
-from bench.common import bench_config, write_section
+from bench.common import ONE_PROCESS, bench_config, write_section
 from uav_rl.env import UAVEnv
 from uav_rl.train import Trainer
 
@@ -63,7 +63,7 @@ def main() -> None:
         raise SystemExit("error: bench.perf.gpu_sync needs CUDA (torch.cuda.is_available() is False)")
     rows = [row for map_name in ("mixed", "random") for row in env_rows(map_name, args.num_envs, args.steps)]
     with tempfile.TemporaryDirectory() as tmp:
-        trainer = Trainer(bench_config("device=cuda", "algo=ppo"), Path(tmp))
+        trainer = Trainer(bench_config("device=cuda", "algo=ppo", *ONE_PROCESS), Path(tmp))
         collector = trainer.parts.collector
         batch = collector.next_batch()
         rows.append((f"one collector batch ({trainer.cfg.algo.frames_per_batch} frames)",

@@ -2,6 +2,7 @@
 
     pip install -e ".[bench]"
     python -m bench.perf.sb3_peer [--env mixed] [--seeds 0 1 2] [--sb3-max-frames 400000] [--sb3-max-seconds 240]
+        [--layouts defaults one-process]
 
 Every run is judged by the same evaluation: 200 deterministic episodes on ``UAVEnv(num_envs=200)`` seeded
 ``seed + eval.seed_offset`` (the headings our trainer evaluates on), every 8192 frames, until success first
@@ -9,8 +10,10 @@ reaches 97.5 %. SB3 trains on the gymnasium adapter (``UAVPathPlanning-v0``: the
 and reward, one UAV per gym env) with (a) SB3's PPO defaults, (b) our settings translated to SB3
 (16 envs x 128 steps = 2048 frames per update, minibatch 256, 10 epochs, lr 3e-4, initial std 0.6), and
 (c) the settings of (b) on a batched VecEnv adapter (one UAVEnv of 16 UAVs, see batched_vec_env);
-an SB3 run stops at the target or at its frame / wall-time cap. One torch thread everywhere.
-Writes docs/PERFORMANCE.md (section sb3-peer).
+an SB3 run stops at the target or at its frame / wall-time cap. One torch thread everywhere. Ours runs in each of
+``--layouts``: ``defaults`` (``collector=auto``, ``eval.background=null``: on two cores, the env and the evaluations
+each in a process beside the learner) and ``one-process`` (today's loop, what the defaults are on one core); our
+seconds are those at which the evaluation's result was in. Writes docs/PERFORMANCE.md (section sb3-peer).
 """
 
 from __future__ import annotations
@@ -25,11 +28,14 @@ from pathlib import Path
 import torch
 from tensordict.nn import TensorDictModule
 
-from bench.common import bench_config, write_section
+from bench.common import ONE_PROCESS, bench_config, write_section
 from bench.perf.time_to_solve import run as run_ours
 from uav_rl.build import make_env
 from uav_rl.evaluation import run_episodes
 from uav_rl.gym import UAVGymEnv
+
+LAYOUTS = {"defaults": (), "one-process": ONE_PROCESS}
+"""Our layouts (``--layouts``): their overrides."""
 
 
 def batched_vec_env(n: int, map_name: str, params: dict, seed: int, device: str = "cpu"):
@@ -166,6 +172,7 @@ def main() -> None:
     parser.add_argument("--ours", nargs="+", default=["ppo", "fdppo"])
     parser.add_argument("--sb3", nargs="+", default=["sb3-default", "sb3-tuned-batched"], choices=list(SB3_SETTINGS))
     parser.add_argument("--our-frames", type=int, default=100_000)
+    parser.add_argument("--layouts", nargs="+", default=list(LAYOUTS), choices=list(LAYOUTS))
     parser.add_argument("--sb3-max-frames", type=int, default=400_000)
     parser.add_argument("--sb3-max-seconds", type=float, default=240.0)
     parser.add_argument("--no-write", action="store_true")
@@ -174,11 +181,13 @@ def main() -> None:
     results: dict[str, list[dict]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for algo in args.ours:
-            results[f"uav-rl {algo}"] = [run_ours(algo, args.env, s, args.our_frames, Path(tmp) / f"{algo}{s}")
-                                         for s in args.seeds]
-            for r in results[f"uav-rl {algo}"]:
-                r["total_frames"] = args.our_frames
-            print(f"uav-rl {algo}: {results[f'uav-rl {algo}']}", flush=True)
+            for layout in args.layouts:
+                name = f"uav-rl {algo}" + ("" if layout == "defaults" else f" ({layout})")
+                results[name] = [run_ours(algo, args.env, s, args.our_frames, Path(tmp) / f"{algo}{layout}{s}",
+                                          LAYOUTS[layout]) for s in args.seeds]
+                for r in results[name]:
+                    r["total_frames"] = args.our_frames
+                print(f"{name}: {results[name]}", flush=True)
     for name in args.sb3:
         results[name] = [run_sb3(name, args.env, s, args.sb3_max_frames, args.sb3_max_seconds) for s in args.seeds]
 

@@ -28,8 +28,12 @@ def run(algo: str, env: str, seed: int, total_frames: int, run_dir: Path, overri
     summary = trainer.run()
     target = cfg.eval.target_success
     hit = next((h for h in trainer.evaluator.history if h["success_rate"] >= target), None)
-    return {"seed": seed, "frames": hit["frames"] if hit else None, "seconds": hit["wall_time_s"] if hit else None,
-            "final_success": summary["success_rate"], "total_s": summary["wall_time_s"]}
+    # The seconds trained when that evaluation's result was in (its own flight included, as SB3's callback counts
+    # it; an evaluation in the background process is known batches after its frame).
+    seconds = round(trainer.result_times.get(hit["frames"], hit["wall_time_s"]), 2) if hit else None
+    return {"seed": seed, "frames": hit["frames"] if hit else None, "seconds": seconds,
+            "final_success": summary["success_rate"], "total_s": summary["wall_time_s"],
+            "layout": summary["layout"]}
 
 
 def parse_variants(raw: list[list[str]] | None) -> dict[str, tuple[str, ...]]:
@@ -83,8 +87,11 @@ def main() -> None:
                          f"| {r['seconds'] or '–'} | {100 * r['final_success']:.1f} | {r['total_s']:.1f} |")
     medians = [median_line(f"{algo}" + (f" {name}" if args.variant else ""), runs) for (name, algo), runs in rows.items()]
     what = "; ".join(f"{n}: {' '.join(o) or 'defaults'}" for n, o in variants.items()) if args.variant else "defaults"
+    layouts = sorted({f"collector={r['layout']['collector']}, evaluations {r['layout']['evaluation']}"
+                      for runs in rows.values() for r in runs})
     body = (f"### Time to solve `{args.env}` ({what}; evaluation of 200 episodes every 8192 frames)\n\n"
-            + "\n".join(lines) + "\n\n" + "; ".join(medians) + ".")
+            + "\n".join(lines) + "\n\n" + "; ".join(medians) + f". Layout on this machine: {'; '.join(layouts)} "
+            "(wall s: when the evaluation's result was in).")
     print(body)
     if not args.no_write:
         write_section(args.section or f"time-to-solve-{args.env}" + ("-variants" if args.variant else ""), body)

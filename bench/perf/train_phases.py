@@ -13,12 +13,12 @@ import argparse
 import tempfile
 from pathlib import Path
 
-from bench.common import DOCS, bench_config, write_section
+from bench.common import DOCS, ONE_PROCESS, bench_config, write_section
 from uav_rl.train import PHASES, Trainer
 
 
 def run(algo: str, env: str, seed: int, total_frames: int, run_dir: Path) -> dict:
-    cfg = bench_config(f"algo={algo}", f"env={env}", f"seed={seed}", f"total_frames={total_frames}")
+    cfg = bench_config(*ONE_PROCESS, f"algo={algo}", f"env={env}", f"seed={seed}", f"total_frames={total_frames}")
     return Trainer(cfg, run_dir).run()
 
 

@@ -23,7 +23,7 @@ from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacem
 from torchrl.modules import ProbabilisticActor, TanhNormal
 from torchrl.objectives import ClipPPOLoss
 
-from bench.common import bench_config, write_section
+from bench.common import ONE_PROCESS, bench_config, write_section
 from bench.perf.bare_ppo import BarePPO
 from uav_rl.train import LOSS_KEYS, Trainer
 
@@ -35,7 +35,7 @@ def main() -> None:
     parser.add_argument("--no-write", action="store_true")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    cfg = bench_config("algo=ppo", f"algo.minibatch_size={args.minibatch}")
+    cfg = bench_config("algo=ppo", f"algo.minibatch_size={args.minibatch}", *ONE_PROCESS)
     trainer = Trainer(cfg, Path(tempfile.mkdtemp()))
     parts = trainer.parts
     batch = parts.collector.next_batch()
@@ -99,7 +99,7 @@ def main() -> None:
                 torch.stack([v.mean() for v in means.values()]).tolist()
         return run
 
-    compiled = Trainer(bench_config("algo=ppo", f"algo.minibatch_size={args.minibatch}", "algo.compile=true"),
+    compiled = Trainer(bench_config("algo=ppo", f"algo.minibatch_size={args.minibatch}", "algo.compile=true", *ONE_PROCESS),
                        Path(tempfile.mkdtemp()))
     start = time.perf_counter()
     compiled.compile_loss(batch)

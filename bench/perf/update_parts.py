@@ -20,7 +20,7 @@ from pathlib import Path
 
 import torch
 
-from bench.common import bench_config, write_section
+from bench.common import ONE_PROCESS, bench_config, write_section
 from uav_rl.train import LOSS_KEYS, Trainer
 
 PARTS = ("index", "forward", "sum", "zero_grad", "backward", "clip", "adam", "scalars")
@@ -28,7 +28,7 @@ PARTS = ("index", "forward", "sum", "zero_grad", "backward", "clip", "adam", "sc
 
 def trainer_for(compiled: bool) -> tuple[Trainer, object]:
     """A trainer on mixed with one batch collected and its advantages computed (the loss compiled if asked)."""
-    cfg = bench_config("algo=ppo", f"algo.compile={str(compiled).lower()}")
+    cfg = bench_config("algo=ppo", f"algo.compile={str(compiled).lower()}", *ONE_PROCESS)
     trainer = Trainer(cfg, Path(tempfile.mkdtemp()))
     batch = trainer.parts.collector.next_batch()
     trainer.prepare(batch)

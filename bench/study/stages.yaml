@@ -520,3 +520,19 @@ reward_bonus:
     - env.reward.goal_bonus=100,1000
     - seed=0,1,2,3,4
     - algo.minibatch_size=512
+
+update_size:
+  title: >-
+    the update at the size the machine likes (issue #34): FD-PPO and PPO on mixed with minibatches of 256 / 512 /
+    1024 frames x 4 / 10 epochs per 2048-frame batch, 5 seeds, 100k frames (frames to 97.5 % and final success;
+    wall time: bench.perf.time_to_solve --variant, one run at a time)
+  report: table
+  overrides:
+    - env=mixed
+    - algo=fdppo,ppo
+    - algo.minibatch_size=256,512,1024
+    - algo.epochs=4,10
+    - seed=0,1,2,3,4
+    # Two jobs at a time on two cores: each in one process (the learning, not the layout, is measured here).
+    - collector=single
+    - eval.background=false
