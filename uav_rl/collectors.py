@@ -30,6 +30,7 @@ What a resume restores:
 from __future__ import annotations
 
 import importlib.util
+import multiprocessing
 import os
 import re
 import signal
@@ -78,7 +79,8 @@ def resolve_layout(config: TrainConfig, device: torch.device, *, cores: int | No
     each take a core beside the learner's ``num_threads`` where there is one to spare (``cores``, default
     :func:`usable_cores`) and the run is on the CPU (``env.compile`` keeps the env in the trainer's process: compiling
     in a worker is not wired); elsewhere today's loop. The measurements behind the choice: docs/PERFORMANCE.md."""
-    spare = (usable_cores() if cores is None else cores) > config.num_threads and device.type == "cpu"
+    spare = ((usable_cores() if cores is None else cores) > config.num_threads and device.type == "cpu"
+             and not multiprocessing.current_process().daemon)  # a daemonic process may not start processes
     kind = config.collector.kind
     if kind == "auto":
         kind = "async" if spare and not config.env.compile else "single"
@@ -91,6 +93,9 @@ def check_layout(config: TrainConfig, device: torch.device) -> None:
     off the CPU (both fly on the CPU beside the learner). A check of the machine, made when a run starts, not of
     the config (a checkpoint trained on a Ray cluster flies anywhere)."""
     check_available(config.collector.kind)
+    if multiprocessing.current_process().daemon and (config.collector.kind == "async" or config.eval.background):
+        raise ConfigError("collector=async and eval.background=true start processes, which a daemonic process (this "
+                          "one) may not: use collector=single eval.background=false (or auto and null)")
     if device.type != "cpu":
         if config.collector.kind == "async":
             raise ConfigError(f"collector=async steps the env on the CPU beside the learner: with device={device} use "
@@ -129,6 +134,7 @@ class Collection:
         self.updates = 0
         """async: the learner's updates since this collector started (:meth:`update_policy_weights_` counts them)."""
         self._pushed: list[int] = []  # async: the learner's updates behind each weight version sent, oldest first
+        self._shut_down = False
         if kind == "ray":
             self._actor_ids = [actor._actor_id.hex() for actor in collector.remote_collectors]
 
@@ -256,7 +262,15 @@ class Collection:
         self.collector.set_seed(seed + frames)
 
     def shutdown(self) -> None:
+        """Stop the collector (again: nothing)."""
+        if self._shut_down:
+            return
+        self._shut_down = True
+        threads = torch.get_num_threads()
         self.collector.shutdown()  # ray: also shuts down a local Ray instance the collector started
+        # torchrl 0.15's multi-process collectors give this process their workers' threads back as they shut down
+        # (torch.set_num_threads(threads + workers)): the trainer's num_threads stays what it asked for.
+        torch.set_num_threads(threads)
 
 
 __all__ = ["LAG_KEY", "WORKER_SEED_STRIDE", "Collection", "Layout", "WorkerDied", "check_layout", "resolve_layout",
