@@ -25,4 +25,6 @@ hydra:
   job:
     config:
       override_dirname:
-        exclude_keys: [checkpoint.resume]
+        # The layout (collector, eval.background) is left out of a sweep's run dir names, which must stay within a
+        # file name (bench/study pins collector=single eval.background=false for every stage); overrides.yaml has it.
+        exclude_keys: [checkpoint.resume, collector, eval.background]

@@ -21,7 +21,7 @@ import sys
 
 import torch
 
-from bench.common import ROOT, git_revision
+from bench.common import ONE_PROCESS, ROOT, git_revision
 from bench.study.flown import report_generalist, report_paper_paths, report_suites
 from bench.study.reward import report_reward
 from bench.study.stages import STAGES, Study
@@ -67,8 +67,10 @@ def run_stage(study: Study, stage: str, *, force: bool = False, launcher: str = 
     if done >= spec.runs and not force:
         print(f"{stage}: all {done} runs present in {folder}, not rerun (--force to rerun)")
         return
+    # Each job in one process (ONE_PROCESS): the sweep's parallel jobs fill the cores already, and the study's
+    # numbers stay those of today's loop (collector=auto would collect one update stale on a spare core).
     command = [sys.executable, "-m", "uav_rl.train", "-m", *launcher_overrides(launcher, study.jobs),
-               "logger=csv", "progress=false", *spec.overrides, f"hydra.sweep.dir={folder}"]
+               "logger=csv", "progress=false", *ONE_PROCESS, *spec.overrides, f"hydra.sweep.dir={folder}"]
     print(" ".join(command[1:]), flush=True)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "REVISION").write_text(git_revision() + "\n")  # the code the runs were made with

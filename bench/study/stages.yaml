@@ -533,6 +533,3 @@ update_size:
     - algo.minibatch_size=256,512,1024
     - algo.epochs=4,10
     - seed=0,1,2,3,4
-    # Two jobs at a time on two cores: each in one process (the learning, not the layout, is measured here).
-    - collector=single
-    - eval.background=false
