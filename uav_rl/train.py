@@ -50,8 +50,9 @@ LOSS_KEYS = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_app
 
 class Trainer:
     """One run: :attr:`parts` (``uav_rl.build.TrainingParts``), :meth:`run` the loop; :meth:`prepare`,
-    :meth:`update`, :meth:`compile_loss`, :attr:`frames`, :attr:`timer` and :attr:`evaluator` are public for benches
-    and tests.
+    :meth:`update`, :meth:`staleness`, :meth:`compile_loss`, :attr:`frames`, :attr:`timer`, :attr:`evaluator`,
+    :attr:`layout` (where the env steps and evaluations fly) and :attr:`evaluations` (the evaluation process, with
+    ``eval.background``) are public for benches and tests.
 
     ``resume``: last.pt's contents (:func:`uav_rl.run_state.load_resume`); None reads ``checkpoint.resume``.
     """
