@@ -27,18 +27,19 @@ from uav_rl.evaluation import CLEARANCE_KEYS
 RECORDED = json.loads(GOLDEN.read_text())
 # Config fields added after the recording (a new field stores its default; the behaviour then): dropped from a
 # replayed checkpoint's stored configs before comparing. Nothing else may differ.
-ADDED_FIELDS = ("env.geodesic.max_cells", "env.uav_radius", "env.map_knowledge",
+ADDED_FIELDS = ("env.geodesic.max_cells", "env.uav_radius", "env.map_knowledge", "eval.background",
                 *(f"env.disturbance.{knob}" for knob in ("wind", "gust", "range_noise", "dropout", "delay")),
-                *(f"env.sensing.{knob}" for knob in ("prior", "prior_max", "rays", "range", "resolution", "refresh", "refresh_slack")))
+                *(f"env.sensing.{knob}" for knob in ("prior", "prior_max", "rays", "range", "resolution", "refresh",
+                                                     "refresh_slack")))
 CHANGED_MEANING = ("path_length", "path_length_std", "path_ratio_lower_bound", "path_ratio_planner", "spl",
                    "expansions")
 """Metrics whose meaning issue #35 changed (the flown length): not compared (their tensors, the env's, are).
 ``expansions``: hybrid A* now ranks a goal node by its flown length, so it may stop sooner (plan-simple: the same
 path and yaw rates after 1206 expansions instead of 1302)."""
 NEW_KEYS = ("decision_path_length", *CLEARANCE_KEYS, "static_clearance", "patrol_clearance", "flown_path_length",
-            "decision_time_ms", "discovered",
-            "static_separation")
-"""Keys added after the recording by issue #35, wherever they appear."""
+            "decision_time_ms", "discovered", "static_separation", "layout")
+"""Keys added after the recording by issues #33 and #35 (and summary.json's ``layout``, issue #34), wherever they
+appear."""
 
 
 def _without_added_fields(files: dict[str, object]) -> dict[str, object]:
@@ -72,7 +73,7 @@ def _is_tensor(value: object) -> bool:
 
 def _compared(record: dict[str, object]) -> dict[str, object]:
     """The keys compared: all but :data:`NEW_KEYS` and the metrics of :data:`CHANGED_MEANING`."""
-    return {key: value for key, value in record.items() if _leaf(key) not in NEW_KEYS
+    return {key: value for key, value in record.items() if not set(key.split(".")) & set(NEW_KEYS)
             and not (_leaf(key) in CHANGED_MEANING and not _is_tensor(value))}
 
 
