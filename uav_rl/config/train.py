@@ -13,7 +13,6 @@ import math
 from dataclasses import dataclass, field, fields
 from typing import Any
 
-from torchrl_fd import CRITIC_MODES, WEIGHT_SCHEMES
 from uav_rl.config.checks import (
     MAX_SEED,
     check,
@@ -36,6 +35,11 @@ BOOKKEEPING_FIELDS = ("checkpoint", "logger", "progress", "device", "num_threads
 CRITIC_LOSSES = ("l2", "l1", "smooth_l1")  # torchrl.objectives.utils.distance_loss
 COLLECTORS = ("single", "multi_sync", "ray")
 RENDER_MODES = ("none", "png", "gif", "true", "false")
+# What torchrl_fd accepts (torchrl_fd.CRITIC_MODES, torchrl_fd.WEIGHT_SCHEMES), spelled here rather than imported:
+# torchrl_fd imports torchrl.objectives, which an app that only flies a policy (fly, evaluate, the API) must not
+# pay for at start-up (issue #36). tests/test_config.py checks they are torchrl_fd's.
+CRITIC_HEADS = ("shared", "per_segment")
+WEIGHT_SCHEMES = ("geometric", "uniform", "sqrt")
 FLOAT32_MAX = 3.4028234663852886e38
 """torch.finfo(torch.float32).max."""
 MAX_HIDDEN_WIDTH = 2**16
@@ -102,7 +106,7 @@ class FDConfig:
         widest = int(math.log(FLOAT32_MAX) / math.log(self.k)) + 1
         check(self.num_segments <= widest, "algo.fd.num_segments", self.num_segments,
               f"<= {widest} with algo.fd.k={self.k:g} (k ** (num_segments - 1) must stay finite in float32)")
-        check(self.critic_heads in CRITIC_MODES, "algo.fd.critic_heads", self.critic_heads, f"one of {CRITIC_MODES}")
+        check(self.critic_heads in CRITIC_HEADS, "algo.fd.critic_heads", self.critic_heads, f"one of {CRITIC_HEADS}")
         weights = self.weights
         if isinstance(weights, str):
             check(weights.lower() in WEIGHT_SCHEMES, "algo.fd.weights", weights, f"one of {WEIGHT_SCHEMES} or a list")
