@@ -1,24 +1,19 @@
 """What one decision for one UAV costs: the policy alone and with its observation, through torch (eager, compiled)
-and through the exported files (numpy observation + ONNX Runtime), with and without the shield; and what one
-``python -m uav_rl.fly`` costs end to end.
+and through the exported files (numpy observation + ONNX Runtime), with and without the shield. What one
+``python -m uav_rl.fly`` costs end to end is :mod:`bench.perf.fly_cost`'s.
 
-    python -m bench.perf.decision_latency [--policy generalist_distilled] [--map 14_dense] [--calls 2000] [--flies 3]
-                                          [--no-write]
+    python -m bench.perf.decision_latency [--policy generalist_distilled] [--map 14_dense] [--calls 2000] [--no-write]
 
 The poses are those of the policy's own flight on a held-out map (``Planner.plan``, bare, heading 1 rad), cycled.
 Each way is called ``--calls`` times, one UAV per call, after 50 calls of warm-up; reports the median and the 90th
-percentile in µs (medians: the machine is shared and loaded, and a median is what a control loop meets most). The
-fly rows run the CLI ``--flies`` times in a fresh process each and report the median CPU (user + system) and wall
-time. Writes docs/PERFORMANCE.md section decision-latency.
+percentile in µs (medians: the machine is shared and loaded, and a median is what a control loop meets most).
+Writes docs/PERFORMANCE.md section decision-latency.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import statistics
-import subprocess
-import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -49,27 +44,11 @@ def timed(call: Callable[[int], object], calls: int, *, warmup: int = 50) -> tup
     return statistics.median(samples), float(np.percentile(samples, 90))
 
 
-def fly_cost(map_file: Path, runs: int) -> tuple[float, float]:
-    """Median CPU (user + system of the child) and wall seconds of ``python -m uav_rl.fly map=FILE heading=1``."""
-    cpu, wall = [], []
-    for _ in range(runs):
-        with tempfile.TemporaryDirectory() as out:
-            before = os.times()
-            start = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "uav_rl.fly", f"map={map_file}", "heading=1.0",
-                            f"hydra.run.dir={out}"], check=True, capture_output=True)
-            wall.append(time.perf_counter() - start)
-            after = os.times()
-            cpu.append(after.children_user + after.children_system - before.children_user - before.children_system)
-    return statistics.median(cpu), statistics.median(wall)
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--policy", default="generalist_distilled")
     parser.add_argument("--map", default="14_dense", help="a map of the held-out suite")
     parser.add_argument("--calls", type=int, default=2000)
-    parser.add_argument("--flies", type=int, default=3)
     parser.add_argument("--no-write", action="store_true")
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -122,11 +101,6 @@ def main() -> None:
              "| what | how | shield | median µs | p90 µs |", "|---|---|---|---|---|"]
     for what, how, shield, (median, p90) in rows:
         lines.append(f"| {what} | {how} | {shield} | {median:.1f} | {p90:.1f} |")
-        print(lines[-1], flush=True)
-    if args.flies:
-        cpu, wall = fly_cost(map_file, args.flies)
-        lines += ["", f"`python -m uav_rl.fly map={map_file.relative_to(SUITES_DIR.parents[1])} heading=1.0`, end to end "
-                      f"in a fresh process (start-up, the flight inside the policy's shield, path.json, path.png): median of {args.flies}, **{cpu:.2f} s CPU**, {wall:.2f} s wall."]
         print(lines[-1], flush=True)
     body = "\n".join(lines) + (
         "\n\nThe shielded decision flies 5 rollouts of 4 decisions for the policy's yaw rate (and 9 x 5 more where "
