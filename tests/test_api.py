@@ -92,30 +92,25 @@ def test_flight_options_are_checked() -> None:
         Planner.load(refine=True, shield=False)
 
 
-def test_import_uav_rl_stays_light() -> None:
-    code = "import sys, uav_rl; print('torch' in sys.modules); uav_rl.Planner; print('torch' in sys.modules)"
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
-    assert done.stdout.split() == ["False", "True"]  # Planner is imported when first named
-    assert uav_rl.Planner is Planner
-
-
 # What a flight has no use for (issue #36: fly's start-up): the FD transform and TorchRL's losses (training's
 # value estimators), the trainer's wiring and collectors, and, until a figure is drawn, matplotlib.
 TRAINING_ONLY = ("torchrl_fd", "torchrl.objectives", "torchrl.collectors", "uav_rl.build")
 DRAWING = ("matplotlib", "uav_rl.plotting")
 
 
-def test_a_flight_imports_no_trainer_and_draws_nothing() -> None:
-    code = ("import json, sys\n"
-            "from uav_rl.api import Planner\n"
-            "Planner.load(shield=False).plan('simple', heading=0.0)\n"
-            "flown = sorted(m for m in sys.modules if m.split('.')[0] in ('torchrl_fd', 'matplotlib')\n"
-            f"               or m.startswith({TRAINING_ONLY + DRAWING!r}))\n"
+def test_import_uav_rl_stays_light_and_a_flight_imports_no_trainer() -> None:
+    # One interpreter for both (each start imports torch: seconds of the suite's budget).
+    code = ("import json, sys, uav_rl\n"
+            "light = 'torch' in sys.modules\n"
+            "uav_rl.Planner.load(shield=False).plan('simple', heading=0.0)\n"
+            f"flown = sorted(m for m in sys.modules if m.startswith({TRAINING_ONLY + DRAWING!r}))\n"
             "import uav_rl.fly\n"
             f"fly = sorted(m for m in {TRAINING_ONLY + DRAWING!r} if m in sys.modules)\n"
-            "print(json.dumps([flown, fly]))\n")
+            "print(json.dumps([light, flown, fly]))\n")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
-    flown, fly = json.loads(done.stdout.strip().splitlines()[-1])
+    light, flown, fly = json.loads(done.stdout.strip().splitlines()[-1])
+    assert light is False  # Planner is imported when first named
+    assert uav_rl.Planner is Planner
     assert flown == []  # the planner as a library: no trainer, no figure
     assert fly == sorted(DRAWING)  # the app draws path.png: matplotlib, and still no trainer
