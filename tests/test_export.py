@@ -35,7 +35,8 @@ def recorded_decisions(name: str) -> tuple[list[tuple[str, np.ndarray, np.ndarra
     record = load_policy(name)
     recorded, yaw_rates = [], []
     for map_name in RECORDED_MAPS:
-        flying = record.with_changes({"env.map": str(HELDOUT / f"{map_name}.yaml")})
+        # The whole map known (a sensed policy's vehicle gives the numpy observation the map it knows: the same code)
+        flying = record.with_changes({"env.map": str(HELDOUT / f"{map_name}.yaml"), "env.map_knowledge": "full"})
         env = make_env(flying.config, num_envs=50, seed=7, device=torch.device("cpu"))
         actor = load_actor(flying, env)
         td = env.reset()
@@ -101,7 +102,7 @@ def test_the_numpy_observation_is_the_env_s(exported: tuple[str, Path]) -> None:
 def test_a_flight_by_onnx_runtime_and_numpy_follows_the_torch_flight(exported: tuple[str, Path]) -> None:
     name, out = exported
     map_file = HELDOUT / "16_dense.yaml"
-    planned = Planner.load(name, shield=False).plan(map_file, heading=1.0)
+    planned = Planner.load(name, shield=False, changes={"env.map_knowledge": "full"}).plan(map_file, heading=1.0)
     settings = numpy_observation.Settings.load(out / "policy.json")
     world = numpy_observation.World.from_map(yaml.safe_load(map_file.read_text()))
     field = numpy_observation.geodesic_field(world, settings)

@@ -61,3 +61,19 @@ def test_the_distilled_generalist_is_the_shielded_ones_recipe_distilled_with_the
     assert changed == {"checkpoint": "generalist_shielded", "seed": 3, "progress": False}
     assert distilled["critic"].keys() == start["critic"].keys()
     assert any(not torch.equal(distilled["actor"][k], start["actor"][k]) for k in start["actor"])
+
+
+def test_the_sensed_generalist_is_shipped_by_name_and_flies_a_map_it_has_to_discover() -> None:
+    # Made by ``python -m uav_rl.train experiment=generalist_sensed`` (seed 0; uav_rl/pretrained/README.md).
+    path = resolve_checkpoint("generalist_sensed")
+    assert path == PRETRAINED_DIR / "generalist_sensed.pt" and path.stat().st_size < 2_000_000
+    record = load_policy("generalist_sensed")
+    sensing = record.config.env.sensing
+    assert record.config.env.map_knowledge == "sensed" and (sensing.prior, sensing.prior_max) == (0.0, 1.0)
+    assert record.config.shield is True
+    flown = record.with_changes({"env.map": "mixed", "env.sensing.prior_max": 0.0})  # nothing known beforehand
+    env = build.make_env(flown.config, num_envs=4, seed=1, device=torch.device("cpu"))
+    assert env.known_map is not None
+    results = run_episodes(env, flown_policy(flown, env, FlyConfig(map="mixed")))
+    assert results.success.all()  # 4 seeded headings (the study measures the rates: docs/studies/sensed-maps.md)
+    assert results.discovered is not None and bool((results.discovered > 0).all())

@@ -129,8 +129,10 @@ def fly_map(record: ckpt.PolicyCheckpoint, spec: MapSpec, cfg: BenchmarkConfig,
         "planner_episodes": len(ratios),
         "spl": spl(results, bound),
         **({"shield_rate": metrics["shield_rate"]} if "shield_rate" in metrics else {}),
-        # sensed maps: the share of the obstacles known at the end; the policy's time per decision (batched)
-        **{key: metrics[key] for key in ("discovered", "decision_time_ms") if key in metrics},
+        # sensed maps: the share of the obstacles known at the end; the policy's time per decision (batched), against
+        # the replanning rival's searches (a timing: a resumed benchmark's differs from the straight run's)
+        **({"discovered": metrics["discovered"], "decision_time_ms": round(1e3 * (results.decision_time_s or 0.0), 3)}
+           if "discovered" in metrics else {}),
         **rival,
     }
     return row, results

@@ -101,7 +101,6 @@ class EpisodeResults:
                if self.shielded is not None else {}),
             # sensed maps: the mean share of the obstacles known (a priori or seen) when the episode ended
             **({"discovered": float(self.discovered.mean())} if self.discovered is not None else {}),
-            **({"decision_time_ms": round(1e3 * self.decision_time_s, 4)} if self.decision_time_s is not None else {}),
         }
 
 

@@ -66,16 +66,13 @@ def fly_pilot(record: PolicyCheckpoint, spec_path: Path, mode: str, episodes: in
     return run_episodes(env, pilot, episodes=episodes), pilot.stats
 
 
-def fly(source: str, suite: str, condition: str, flier: str, episodes: int, planner_episodes: int,
-        settings: dict[str, Any] | None = None) -> dict[str, Any]:
-    """One flier on every map of one suite under one condition (``settings``: its label and overrides; default the
-    condition of robustness.yaml): the pooled episodes' row."""
+def fly(source: str, suite: str, condition: str, flier: str, episodes: int, planner_episodes: int) -> dict[str, Any]:
+    """One flier on every map of one suite under one condition: the pooled episodes' row."""
     torch.set_num_threads(1)
-    settings = conditions()[condition] if settings is None else settings
+    settings = conditions()[condition]
     record = load_policy(source).with_changes(settings["overrides"])
-    pooled: dict[str, list[torch.Tensor]] = {"success": [], "collision": [], "moving": [], "static": [], "patrol": [],
-                                             "discovered": []}
-    ratios, shielded, decisions, searches, search_s, search_max, deciding = [], 0, 0, 0, 0.0, 0.0, 0.0
+    pooled: dict[str, list[torch.Tensor]] = {"success": [], "collision": [], "moving": [], "static": [], "patrol": []}
+    ratios, shielded, decisions, searches, search_s = [], 0, 0, 0, 0.0
     for path in suite_maps(suite):
         spec = map_spec(path)
         if flier in ("planner", "policy"):
@@ -88,11 +85,7 @@ def fly(source: str, suite: str, condition: str, flier: str, episodes: int, plan
             results, stats = fly_pilot(record, path, flier, episodes)
             searches += len(stats.plan_times_s)
             search_s += sum(stats.plan_times_s)
-            search_max = max([search_max, *stats.plan_times_s])
         decisions += int(results.steps.sum())
-        deciding += (results.decision_time_s or 0.0) * int(results.steps.sum())
-        if results.discovered is not None:
-            pooled["discovered"].append(results.discovered)
         env_config = record.with_changes({"env.map": str(path)}).config.env
         reference_config = nominal(EnvConfig.from_kwargs(env_config.env_fields()))
         for i in results.success.nonzero().flatten().tolist()[:planner_episodes]:
@@ -107,17 +100,14 @@ def fly(source: str, suite: str, condition: str, flier: str, episodes: int, plan
         nowhere = torch.full_like(results.path_length, math.inf)  # no such obstacle met
         pooled["static"].append(results.min_static_clearance if results.min_static_clearance is not None else nowhere)
         pooled["patrol"].append(results.min_separation if results.min_separation is not None else nowhere)
-    cat = {key: torch.cat(values) for key, values in pooled.items() if values}
+    cat = {key: torch.cat(values) for key, values in pooled.items()}
     row = {"episodes": len(cat["success"]), "success": float(cat["success"].float().mean()),
            "static_collision": float((cat["collision"] & ~cat["moving"]).float().mean()),
            "patrol_collision": float(cat["moving"].float().mean()),
            "static": spread(cat["static"]), "patrol": spread(cat["patrol"]),
            "path_ratio_planner": sum(ratios) / len(ratios) if ratios else None, "planner_episodes": len(ratios),
            "shield_rate": shielded / max(decisions, 1) if flier == "planner" else None,
-           "search_mean_s": search_s / searches if searches else None,
-           "search_max_s": search_max if searches else None,
-           "discovered": float(cat["discovered"].mean()) if "discovered" in cat else None,
-           "decision_ms": 1e3 * deciding / max(decisions, 1) if flier in ("planner", "policy") else None}
+           "search_mean_s": search_s / searches if searches else None}
     print(f"{Path(suite).name} · {condition} · {flier}: {cells(row)}", flush=True)
     return row
 

@@ -141,8 +141,9 @@ class EnvConfig:
 
     @property
     def sensed(self) -> bool:
-        """Whether the UAV knows only what its mapping lidar has seen (``map_knowledge=sensed``, a prior below 1)."""
-        return self.map_knowledge == "sensed" and (self.sensing.prior < 1 or self.sensing.prior_max is not None)
+        """Whether the UAV knows only what its mapping lidar has seen (``map_knowledge=sensed`` with a prior share that
+        can be below 1; ``prior=1`` leaves ``prior_max`` no room: the whole map)."""
+        return self.map_knowledge == "sensed" and self.sensing.prior < 1
 
     @property
     def sensing_resolution(self) -> float:
