@@ -113,6 +113,7 @@ def test_benchmark_writes_every_field_for_two_checkpoints(run_dir: Path, tmp_pat
     assert "| **mean** |" in result.stdout and str(out) in result.stdout
 
 
+@pytest.mark.slow  # ~25 s: fly's CLI five times (the default suite is at its 10 minutes; CI runs it in make test-slow)
 def test_fly_writes_its_path_and_refuses_bad_input(run_dir: Path, tmp_path: Path) -> None:
     out = tmp_path / "fly"
     result = cli("uav_rl.fly", "map=simple", "heading=0.5", f"checkpoint={run_dir}", f"hydra.run.dir={out}")

@@ -226,6 +226,7 @@ def test_distillation_fits_the_labels_and_keeps_the_best_evaluation(run_dir: Pat
     assert (tmp_path / "distil.png").stat().st_size > 0
 
 
+@pytest.mark.slow  # ~25 s: distil's CLI and three apps flying its output (the default suite is at its 10 minutes; CI runs it in make test-slow)
 def test_distil_cli_writes_a_checkpoint_the_other_apps_fly(run_dir: Path, tmp_path: Path) -> None:
     out = tmp_path / "distil"
     result = cli("uav_rl.distil", f"checkpoint={run_dir}", "iterations=1", "steps=6", "num_envs=2", "eval_episodes=2",
