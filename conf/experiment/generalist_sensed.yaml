@@ -7,10 +7,13 @@
 #   python -m uav_rl.train experiment=generalist_sensed [seed=N]
 defaults:
   - generalist
+  - override /collector: single  # as the shipped generalist_sensed was made (one process; collector=auto: async)
   - _self_
 
 seed: 0
 shield: true
+eval:
+  background: false
 env:
   map_knowledge: sensed
   sensing:
