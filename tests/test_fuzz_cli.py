@@ -18,6 +18,7 @@ from pathlib import Path
 from unittest import mock
 
 import numpy as np
+import pytest
 import torch
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -55,6 +56,7 @@ def assert_refused(code: int, stderr: str, run_dir: Path) -> None:
     assert not run_dir.exists(), sorted(p.name for p in run_dir.iterdir())
 
 
+@pytest.mark.slow  # ~28 s: 30 command lines (the default suite keeps its 10 minutes; CI runs it in make test-slow)
 @settings(max_examples=30, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(
     bad=st.lists(st.sampled_from(sorted(INVALID)), min_size=1, max_size=3, unique=True).flatmap(

@@ -41,6 +41,7 @@ def test_invalid_override_names_field_value_and_rule(key: str, value: str) -> No
         assert first_line(error.value.__cause__) == cause
 
 
+@pytest.mark.slow  # ~20 s: 40 composed configs (the default suite keeps its 10 minutes; CI runs it in make test-slow)
 @settings(max_examples=40, deadline=None, derandomize=True)
 @given(keys=st.lists(st.sampled_from(sorted(INVALID)), min_size=2, max_size=3, unique=True), data=st.data())
 def test_several_invalid_overrides_are_refused_naming_one_of_them(keys: list[str], data: st.DataObject) -> None:
