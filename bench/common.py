@@ -153,7 +153,7 @@ def write_section(name: str, body: str, *, path: Path | None = None, docs: Path 
 
 
 ONE_PROCESS = ("collector=single", "eval.background=false")
-"""Overrides for the loop in one process (the default on one core; ``collector=auto`` uses a spare core): for the
+"""Overrides for the loop in one process (the default on one core; on two, ``eval.background=null`` flies evaluations on the spare one): for the
 benches that time its phases or drive its parts."""
 
 

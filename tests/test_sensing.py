@@ -83,6 +83,39 @@ def test_runs_of_marked_cells_become_boxes_and_one_cell_gaps_close() -> None:
     assert sensing.cell_boxes(torch.zeros(2, 4, 5, dtype=torch.bool), grid).shape == (2, 0, 4)
 
 
+def test_a_planner_reads_only_the_known_boxes_within_its_reach() -> None:
+    boxes = torch.tensor([[[10.0, 0.0, 20.0, 10.0], [100.0, 0.0, 110.0, 10.0], [0.0, 0.0, 0.0, 0.0],
+                           [0.0, 40.0, 10.0, 50.0]],
+                          [[100.0, 0.0, 110.0, 10.0], [0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0],
+                           [0.0, 0.0, 0.0, 0.0]]])
+    position = torch.tensor([[0.0, 5.0], [0.0, 0.0]])
+    # env 0: the box 10 m away and the one 35 m away (not the one 100 m away, nor padding); env 1: none in 50 m
+    near = sensing.near_boxes(boxes, position, 50.0)
+    assert near.tolist() == [[[10.0, 0.0, 20.0, 10.0], [0.0, 40.0, 10.0, 50.0]], [[0.0, 0.0, 0.0, 0.0]] * 2]
+    assert sensing.near_boxes(boxes, position, 20.0).tolist() == [[[10.0, 0.0, 20.0, 10.0]], [[0.0, 0.0, 0.0, 0.0]]]
+    assert sensing.near_boxes(boxes, position, 1.0).shape == (2, 0, 4)
+
+
+def test_the_shield_decides_the_same_with_the_cells_out_of_its_reach_left_out() -> None:
+    from uav_rl.planners.shield import Lookahead, rollouts
+
+    env = _sensed_env(_spec(start=(20.0, 0.0)))
+    td = env.reset()
+    cells = td.get("known_cells").clone()
+    cells[0, 40, 5:15] = cells[0, 10:30, 30] = True  # known far off: a wall at x = 300 m, one along y = 200 m
+    td.set("known_cells", cells)
+    shield = Lookahead(env.config)
+    params, rates, fan = shield.constants(torch.device("cpu"))
+    position, heading = td.get("position"), td.get("heading")
+    start = td.get("step_count").float() * env.config.dt
+    whole, near = planning_world(td, env.config), planning_world(td, env.config, decisions=shield.horizon)
+    assert near.rectangles.shape[1] < whole.rectangles.shape[1]  # cells beyond 60 m were known and left out
+    candidates = fan.expand(1, -1)
+    a = rollouts(position, heading, start, whole, candidates, rates, shield.horizon, params)
+    b = rollouts(position, heading, start, near, candidates, rates, shield.horizon, params)
+    assert torch.equal(a.safe, b.safe) and not bool(a.safe.all())  # the wall ahead rules some rates out
+
+
 def _sensed_env(spec: MapSpec, **params: object) -> UAVEnv:
     fields = {"observation": "sensor_geodesic", "map_knowledge": "sensed", "initial_heading": 0.0,
               "geodesic": {"resolution": 10.0, "inflation": 0.0}, "sensing": {"rays": 720}}

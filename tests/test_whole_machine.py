@@ -19,7 +19,7 @@ from uav_rl.config import ConfigError
 from uav_rl.evaluation import evaluation_episodes
 from uav_rl.evaluation_process import EvaluationFailed, Snapshot
 from uav_rl.models import policy_scale
-from uav_rl.train import Trainer, check_train, train
+from uav_rl.train import STALE_WEIGHT_CAP, Trainer, check_train, train
 
 ASYNC = [*TINY, "collector=async"]  # (a later override wins over TINY's collector=single)
 BACKGROUND = [*TINY, "eval.background=true"]
@@ -40,9 +40,11 @@ def turn_hard_left(trainer: Trainer) -> float:
     return trainer.parts.env.base_env.config.omega_max
 
 
-def test_auto_uses_a_spare_core_for_the_env_and_the_evaluations_and_one_core_keeps_todays_loop() -> None:
+def test_auto_uses_a_spare_core_for_the_evaluations_and_one_core_keeps_todays_loop() -> None:
     cfg = make_config(*TINY, "collector=auto", "eval.background=null")
-    assert resolve_layout(cfg, CPU, cores=2).describe() == {"collector": "async", "evaluation": "background process"}
+    # the env stays in the trainer's process: async is asked for, never picked (its stale batches cost FD-PPO more
+    # frames to target than they save, docs/guide/whole-machine.md)
+    assert resolve_layout(cfg, CPU, cores=2).describe() == {"collector": "single", "evaluation": "background process"}
     assert resolve_layout(cfg, CPU, cores=1).describe() == {"collector": "single",
                                                               "evaluation": "in the trainer's process"}
     threads = make_config(*TINY, "collector=auto", "eval.background=null", "num_threads=2")
@@ -70,6 +72,31 @@ def test_weights_reach_the_env_process_one_batch_later_and_the_lag_says_so(tmp_p
         torch.testing.assert_close(third["action"], torch.full_like(third["action"], omega), atol=1e-3, rtol=0)
         staleness = trainer.staleness(third)
         assert staleness["train/policy_lag"] == staleness["train/policy_lag_max"] == 1.0
+    finally:
+        collection.shutdown()
+
+
+def test_a_stale_batch_is_clipped_around_the_learners_policy_and_weighted_by_the_ratio(tmp_path: Path) -> None:
+    """Decoupled PPO: after Trainer.decouple the batch's log-probabilities are the learner's (PPO's ratio starts the
+    update at 1) and each advantage is scaled by pi_learner / pi_collected, capped at STALE_WEIGHT_CAP."""
+    trainer = Trainer(make_config(*ASYNC), tmp_path)
+    collection = trainer.parts.collector
+    try:
+        collection.next_batch()
+        with torch.no_grad():  # "update 1": the learner's policy moves away from the one collecting
+            for parameter in trainer.parts.actor.parameters():
+                parameter.add_(0.05 * torch.randn_like(parameter))
+        collection.update_policy_weights_(trainer.parts.actor)
+        stale = collection.next_batch()  # collected with the initial weights
+        trainer.prepare(stale)
+        collected, advantage = stale["action_log_prob"].clone(), stale["advantage"].clone()
+        trainer.decouple(stale)
+        learner = trainer.parts.actor.get_dist(stale).log_prob(stale["action"])
+        torch.testing.assert_close(stale["action_log_prob"], learner)
+        assert (learner - collected).abs().max() > 1e-3  # the two policies differ: the test has something to show
+        weight = (learner - collected).exp().clamp(max=STALE_WEIGHT_CAP)
+        torch.testing.assert_close(stale["advantage"], advantage * weight.unsqueeze(-1))
+        assert float(stale["advantage"].abs().max()) <= STALE_WEIGHT_CAP * float(advantage.abs().max()) + 1e-6
     finally:
         collection.shutdown()
 

@@ -4,7 +4,7 @@
 ``collector=async`` steps it in one process of its own (TorchRL's ``MultiAsyncCollector`` with one worker): the
 env collects batch k + 1 while the learner updates on batch k, with the weights the learner had when it asked for
 batch k (so every batch but the first is one update stale: ``policy_lag``, docs/guide/whole-machine.md);
-``collector=auto`` (the default) is ``async`` where the machine has a core to spare and ``single`` elsewhere
+``collector=auto`` (the default) is ``single``, with evaluations in a process of their own where a core is spare
 (:func:`resolve_layout`); ``collector=multi_sync collector.num_workers=W`` steps W envs of ``env.num_envs / W`` UAVs each in W worker
 processes (TorchRL's ``MultiSyncCollector``; worker w is seeded ``seed + w * WORKER_SEED_STRIDE``), their
 batches concatenated along the env dimension; ``collector=ray`` makes the same split over W Ray actors (TorchRL's
@@ -75,15 +75,16 @@ class Layout:
 
 
 def resolve_layout(config: TrainConfig, device: torch.device, *, cores: int | None = None) -> Layout:
-    """``collector=auto`` and ``eval.background=null`` for this machine: the env process and the evaluation process
-    each take a core beside the learner's ``num_threads`` where there is one to spare (``cores``, default
-    :func:`usable_cores`) and the run is on the CPU (``env.compile`` keeps the env in the trainer's process: compiling
-    in a worker is not wired); elsewhere today's loop. The measurements behind the choice: docs/PERFORMANCE.md."""
+    """``collector=auto`` and ``eval.background=null`` for this machine: the evaluation process takes a core beside
+    the learner's ``num_threads`` where there is one to spare (``cores``, default :func:`usable_cores`) and the run is
+    on the CPU; the env stays in the trainer's process (``single``): ``async``'s one-update-stale batches cost FD-PPO
+    more frames to 97.5 % than the overlap saves in wall time (docs/guide/whole-machine.md, "Learning with stale
+    batches"), so it is asked for, never picked."""
     spare = ((usable_cores() if cores is None else cores) > config.num_threads and device.type == "cpu"
              and not multiprocessing.current_process().daemon)  # a daemonic process may not start processes
     kind = config.collector.kind
     if kind == "auto":
-        kind = "async" if spare and not config.env.compile else "single"
+        kind = "single"
     background = config.eval.background
     return Layout(kind, spare if background is None else background)
 

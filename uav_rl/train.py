@@ -45,6 +45,8 @@ register_configs()
 # ``compile`` is algo.compile's compilation of the loss, before the first update.
 PHASES = ("collect", "advantage", "compile", "update", "eval", "log", "checkpoint")
 # ClipPPOLoss outputs averaged over a batch's minibatches into the train/* metrics.
+STALE_WEIGHT_CAP = 2.0
+"""``collector=async``: the largest weight pi_prox / pi_collected a stale frame's advantage gets (decoupled PPO)."""
 LOSS_KEYS = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx", "clip_fraction")
 
 
@@ -108,6 +110,7 @@ class Trainer:
                     with timer.phase("advantage"):
                         explained = self.prepare(batch)
                         staleness = self.staleness(batch)
+                        self.decouple(batch)
                     if self.compile_pending:
                         with timer.phase("compile"):
                             self.compile_loss(batch)
@@ -222,6 +225,21 @@ class Trainer:
         values = torch.stack([lag.mean(), lag.max(), ratio.std(), (ratio - 1).abs().max()]).tolist()
         return dict(zip(("train/policy_lag", "train/policy_lag_max", "train/ratio_std", "train/ratio_max_deviation"),
                         values, strict=True))
+
+    @torch.no_grad()
+    def decouple(self, batch: TensorDictBase) -> None:
+        """``collector=async``, after :meth:`prepare`: decoupled PPO (Hilton et al., "Batch size-invariance for policy
+        optimization", 2022). The clip is taken around the learner's policy before this update (the proximal
+        policy), not around the stale one that collected the batch: each frame's ``action_log_prob`` becomes the
+        learner's, and its advantage is weighted by pi_learner / pi_collected (capped at :data:`STALE_WEIGHT_CAP`).
+        Clipping around the collecting policy spends the clip's range on the staleness (FD-PPO on ``simple``: 72-99 %
+        success after 49k frames where the decoupled update reaches 100 %; docs/guide/whole-machine.md)."""
+        if LAG_KEY not in batch.keys():
+            return
+        log_prob = self.parts.actor.get_dist(batch).log_prob(batch.get("action"))
+        weight = (log_prob - batch.get("action_log_prob")).exp().clamp(max=STALE_WEIGHT_CAP)
+        batch.set("advantage", batch.get("advantage") * weight.unsqueeze(-1))
+        batch.set("action_log_prob", log_prob)
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
         """``algo.epochs`` passes of minibatch ClipPPOLoss steps over the batch; mean losses as floats.

@@ -11,8 +11,8 @@ and reward, one UAV per gym env) with (a) SB3's PPO defaults, (b) our settings t
 (16 envs x 128 steps = 2048 frames per update, minibatch 256, 10 epochs, lr 3e-4, initial std 0.6), and
 (c) the settings of (b) on a batched VecEnv adapter (one UAVEnv of 16 UAVs, see batched_vec_env);
 an SB3 run stops at the target or at its frame / wall-time cap. One torch thread everywhere. Ours runs in each of
-``--layouts``: ``defaults`` (``collector=auto``, ``eval.background=null``: on two cores, the env and the evaluations
-each in a process beside the learner) and ``one-process`` (today's loop, what the defaults are on one core); our
+``--layouts``: ``defaults`` (``collector=auto``, ``eval.background=null``: on two cores, the evaluations in a
+process beside the learner) and ``one-process`` (today's loop, what the defaults are on one core); our
 seconds are those at which the evaluation's result was in. Writes docs/PERFORMANCE.md (section sb3-peer).
 """
 

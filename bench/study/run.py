@@ -68,7 +68,7 @@ def run_stage(study: Study, stage: str, *, force: bool = False, launcher: str = 
         print(f"{stage}: all {done} runs present in {folder}, not rerun (--force to rerun)")
         return
     # Each job in one process (ONE_PROCESS): the sweep's parallel jobs fill the cores already, and the study's
-    # numbers stay those of today's loop (collector=auto would collect one update stale on a spare core).
+    # numbers stay those of today's loop (eval.background=null would fly evaluations on a spare core).
     command = [sys.executable, "-m", "uav_rl.train", "-m", *launcher_overrides(launcher, study.jobs),
                "logger=csv", "progress=false", *ONE_PROCESS, *spec.overrides, f"hydra.sweep.dir={folder}"]
     print(" ".join(command[1:]), flush=True)

@@ -7,7 +7,7 @@
 #   python -m uav_rl.train experiment=generalist_sensed [seed=N]
 defaults:
   - generalist
-  - override /collector: single  # as the shipped generalist_sensed was made (one process; collector=auto: async)
+  - override /collector: single  # as the shipped generalist_sensed was made (one process)
   - _self_
 
 seed: 0

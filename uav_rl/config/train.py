@@ -296,8 +296,8 @@ class CollectorConfig:
     """The ``collector`` group: who steps the training env (uav_rl.collectors)."""
 
     kind: str = "auto"
-    """``auto`` (``async`` where the machine has a core beside the learner's ``num_threads`` and the run is on the
-    CPU, else ``single``: uav_rl.collectors.resolve_layout), ``single`` (the trainer's process; exact mid-episode
+    """``auto`` (``single``: async's stale batches cost FD-PPO more frames to target than they save in wall time;
+    uav_rl.collectors.resolve_layout), ``single`` (the trainer's process; exact mid-episode
     resume), ``async`` (one env process collecting the next batch while the learner updates on this one, with the
     weights of the update before: docs/guide/whole-machine.md), ``multi_sync`` (``num_workers`` processes, each
     ``env.num_envs / num_workers`` UAVs; a resume restarts the workers' episodes) or ``ray`` (the same split over

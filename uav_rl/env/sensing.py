@@ -172,12 +172,31 @@ def close_gaps(cells: torch.Tensor) -> torch.Tensor:
     return cells | between
 
 
-def known_world(world: World, known_obstacles: torch.Tensor, cells: torch.Tensor, grid: KnownGrid) -> World:
+def known_world(world: World, known_obstacles: torch.Tensor, cells: torch.Tensor, grid: KnownGrid, *,
+                near: tuple[torch.Tensor, float] | None = None) -> World:
     """The world as the UAV knows it: its known obstacles (the others as padding), then the runs of marked cells as
-    boxes (:func:`cell_boxes`, after :func:`close_gaps`), with the true bounds, goal and patrols; leading dim N."""
+    boxes (:func:`cell_boxes`, after :func:`close_gaps`), with the true bounds, goal and patrols; leading dim N.
+    ``near=(position [N, 2], reach)``: only the boxes within ``reach`` m of each position (:func:`near_boxes`), for a
+    planner whose rollouts never fly farther: the same answers at a fraction of the swept tests."""
     prior = prior_world(world, known_obstacles)
     boxes = cell_boxes(close_gaps(cells), grid).to(prior.rectangles.dtype)
+    if near is not None:
+        boxes = near_boxes(boxes, *near)
     return prior._replace(rectangles=torch.cat([prior.rectangles, boxes], dim=1))
+
+
+def near_boxes(boxes: torch.Tensor, position: torch.Tensor, reach: float) -> torch.Tensor:
+    """``boxes [N, B, 4]`` whose nearest point lies within ``reach`` m of ``position [N, 2]``, in their order, packed to
+    the front and padded with degenerate boxes to the batch's most kept: ``[N, B', 4]``, ``B' <= B``."""
+    low, high = boxes[..., :2], boxes[..., 2:]
+    point = position.unsqueeze(1)
+    gap = torch.maximum(low - point, point - high).clamp(min=0)  # per axis, 0 inside the box's extent
+    keep = (torch.linalg.vector_norm(gap, dim=-1) <= reach) & (high > low).all(-1)
+    counts = keep.sum(1)
+    most = int(counts.max()) if boxes.shape[0] else 0
+    order = torch.argsort((~keep).to(torch.int8), dim=1, stable=True)[:, :most]
+    packed = boxes.gather(1, order.unsqueeze(-1).expand(-1, -1, 4))
+    return packed.masked_fill((torch.arange(most, device=boxes.device) >= counts.unsqueeze(1)).unsqueeze(-1), 0.0)
 
 
 def prior_world(world: World, known_obstacles: torch.Tensor) -> World:

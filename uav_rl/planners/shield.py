@@ -155,7 +155,7 @@ class Lookahead:
         params, rates, fan = self.constants(action.device)
         position, heading = td.get("position"), td.get("heading")
         start_time = td.get("step_count").to(position.dtype) * config.dt
-        world = planning_world(td, config)  # a sensed map: what the UAV knows
+        world = planning_world(td, config, decisions=self.horizon)  # a sensed map: what the UAV knows
         ok = viable(position, heading, start_time, world, wanted, rates, self.horizon, params).squeeze(-1)
         done = td.get("done", None)
         if done is not None:  # a finished episode's decisions are not flown: nothing to check
@@ -217,7 +217,7 @@ class Refiner(Lookahead):
         candidates = torch.cat([wanted, fan.expand(n, -1).to(wanted.dtype)], dim=1)  # [N, 1 + F]: the policy's first
         position, heading = td.get("position"), td.get("heading")
         start_time = td.get("step_count").to(position.dtype) * config.dt
-        world = planning_world(td, config)  # a sensed map: what the UAV knows
+        world = planning_world(td, config, decisions=self.horizon + self.margin)  # a sensed map: what it knows
         flown = rollouts(position, heading, start_time, world, candidates, rates, self.horizon + self.margin, params,
                          record=self.horizon)
         k, c = flown.safe.shape[1:]
