@@ -115,6 +115,15 @@ def section_page(name: str, *, docs: Path = DOCS) -> Path | None:
     return pages[0] if pages else None
 
 
+def publish(name: str, lines: list[str], *, write: bool, path: Path | None = None) -> None:
+    """A bench's or study's generated text: printed, and written as section ``name`` (:func:`write_section`) unless
+    ``write`` is false (the scripts' ``--no-write``)."""
+    body = "\n".join(lines)
+    print(body)
+    if write:
+        write_section(name, body, path=path)
+
+
 def write_section(name: str, body: str, *, path: Path | None = None, docs: Path = DOCS) -> Path:
     """Rewrite the section between ``<!-- name:start -->`` and ``<!-- name:end -->`` where it lives.
 

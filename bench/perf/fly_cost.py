@@ -27,7 +27,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from bench.common import ROOT, write_section
+from bench.common import ROOT, publish
 from uav_rl.benchmark import SUITES_DIR
 
 FLOOR = [
@@ -111,10 +111,7 @@ def main() -> None:
                   f"and the map, flying inside the shield, path.json, path.png) costs {min(fly.cpu) - min(imports.cpu):.2f} "
                   f"s of CPU (best fly less best `import uav_rl.fly`); `import uav_rl.fly` is "
                   f"{min(imports.cpu) - min(floor[-1].cpu):.2f} s above the import floor's last row."]
-    body = "\n".join(lines)
-    print(body)
-    if not args.no_write:
-        write_section("fly-cost", body)
+    publish("fly-cost", lines, write=not args.no_write)
 
 
 if __name__ == "__main__":

@@ -16,7 +16,7 @@ import time
 
 import torch
 
-from bench.common import bench_config, write_section
+from bench.common import bench_config, publish
 from uav_rl.env import UAVEnv
 from uav_rl.env.config import GeodesicConfig, RandomMapConfig
 from uav_rl.env.fields import geodesic_field
@@ -76,10 +76,7 @@ def main() -> None:
                 seconds = best_of(args.repeats, lambda e=env: e.rollout(STEPS, break_when_any_done=False))
                 rates.append(n * STEPS / seconds)
             lines.append(f"| {label} | {n} | {rates[0]:,.0f} | {rates[1]:,.0f} | {rates[1] / rates[0]:.2f} |")
-    body = "\n".join(lines)
-    print(body)
-    if not args.no_write:
-        write_section("generalist-cost", body)
+    publish("generalist-cost", lines, write=not args.no_write)
 
 
 if __name__ == "__main__":

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from bench.common import ROOT, STUDIES, display_name, write_section
+from bench.common import ROOT, STUDIES, display_name, publish
 from bench.study.refine_suite import fly, fmt, row_cells
 from uav_rl.statistics import interval_estimates, score_matrix
 
@@ -124,10 +124,7 @@ def main() -> None:
               "`uav_rl.distil`'s own (`eval_episodes` episodes on the checkpoint's training map: random maps for a "
               "generalist, random headings for a per-map policy); best: the best of the iterations' evaluations on "
               "those same episodes."]
-    body = "\n".join(lines)
-    print(body)
-    if not args.no_write:
-        write_section(args.section, body, path=PAGE)
+    publish(args.section, lines, write=not args.no_write, path=PAGE)
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ from typing import Any
 
 import torch
 
-from bench.common import STUDIES, display_name, write_section
+from bench.common import STUDIES, display_name, publish
 from bench.study.field_paths import parse_field
 from uav_rl import flight
 from uav_rl.benchmark import benchmark_checkpoint, suite_maps
@@ -107,10 +107,7 @@ def main() -> None:
     lines += ["", "default: horizon 4 (+ a margin of 1 decision for safety), fan 17 (+ the policy's rate), "
               "continuations 5, the field on 2.5 m cells with a 2.5 m margin at front speed 0.25 (`REFINE_FIELD`); "
               "policy_field: the field of the policy's own env settings; path / hybrid A* over the first 4 successful episodes of each map."]
-    body = "\n".join(lines)
-    print(body)
-    if not args.no_write:
-        write_section(args.section, body, path=PAGE)
+    publish(args.section, lines, write=not args.no_write, path=PAGE)
 
 
 if __name__ == "__main__":

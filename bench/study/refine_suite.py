@@ -24,7 +24,7 @@ from typing import Any
 
 import torch
 
-from bench.common import STUDIES, display_name, write_section
+from bench.common import STUDIES, display_name, publish
 from uav_rl.benchmark import SUITES_DIR, benchmark_checkpoint, suite_maps
 from uav_rl.checkpoint import load_policy
 from uav_rl.config import BenchmarkConfig
@@ -133,10 +133,7 @@ def main() -> None:
             lines.append(f"| {name} | {len(means)} runs | {label} | {row_cells(average, spread)} |")
     lines += ["", "Flown with `uav_rl.benchmark`'s flights (`shield=true`, or `refine=true refine_slack=S`); "
               "decisions changed: the share of decisions whose yaw rate the shield or the refiner replaced."]
-    body = "\n".join(lines)
-    print(body)
-    if not args.no_write:
-        write_section(args.section, body, path=PAGE)
+    publish(args.section, lines, write=not args.no_write, path=PAGE)
 
 
 def _mean(values: list[float | None]) -> float | None:

@@ -31,7 +31,7 @@ from typing import Any
 import torch
 import yaml
 
-from bench.common import STUDIES, display_name, write_section
+from bench.common import STUDIES, display_name, publish
 from uav_rl import build
 from uav_rl.benchmark import SEED_OFFSET, fly_map, map_spec, planner_length, suite_maps
 from uav_rl.checkpoint import PolicyCheckpoint, load_policy
@@ -175,10 +175,7 @@ def main() -> None:
               f"over the first {args.planner_episodes} successful episodes of each map. Hybrid A* open loop flies "
               f"{args.open_loop_episodes} and replanned {args.replan_episodes} episodes per map (search time in "
               "brackets: mean per search)."]
-    body = "\n".join(lines)
-    print(body)
-    if not args.no_write:
-        write_section(args.section, body, path=PAGE)
+    publish(args.section, lines, write=not args.no_write, path=PAGE)
 
 
 if __name__ == "__main__":

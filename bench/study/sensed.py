@@ -28,7 +28,7 @@ from typing import Any
 
 import yaml
 
-from bench.common import STUDIES, display_name, write_section
+from bench.common import STUDIES, display_name, publish
 
 PAGE = STUDIES / "sensed-maps.md"
 CONDITIONS_FILE = Path(__file__).with_suffix(".yaml")
@@ -105,10 +105,7 @@ def main() -> None:
               "path / replanning A* where both arrived. Decision ms: the policy's wall time per UAV-decision, its "
               "shield included, batched over a map's episodes; replan ms: the replanning search's mean time per "
               "search after its first (max: the slowest on any map)."]
-    body = "\n".join(lines)
-    print(body)
-    if not args.no_write:
-        write_section(args.section, body, path=PAGE)
+    publish(args.section, lines, write=not args.no_write, path=PAGE)
 
 
 if __name__ == "__main__":

@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from bench.common import ROOT, STUDIES, write_section
-from bench.study.sensed import benchmark
+from bench.common import ROOT, STUDIES, publish
+from bench.study.sensed import benchmark, fmt
 from uav_rl.statistics import interval_estimates, score_matrix
 
 PAGE = STUDIES / "sensed-maps.md"
@@ -49,10 +49,6 @@ def train(name: str, overrides: list[str], out: Path) -> Path:
         print(" ".join(command), flush=True)
         subprocess.run(command, check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
     return run
-
-
-def fmt(value: float | None, spec: str, scale: float = 1.0) -> str:
-    return "–" if value is None else format(scale * value, spec)
 
 
 def interval(values: list[float], spec: str, scale: float = 1.0) -> str:
@@ -124,10 +120,7 @@ def main() -> None:
               "episodes (so their columns differ a little between policies). Seeds: `python -m uav_rl.train "
               "experiment=generalist_sensed seed=N`; reactive: `python -m uav_rl.train " + " ".join(REACTIVE) + "`. "
               "Training times from runs sharing the 2-core machine two at a time."]
-    body = "\n".join(lines)
-    print(body)
-    if not args.no_write:
-        write_section(args.section, body, path=PAGE)
+    publish(args.section, lines, write=not args.no_write, path=PAGE)
 
 
 if __name__ == "__main__":
