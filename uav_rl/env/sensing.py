@@ -172,14 +172,40 @@ def close_gaps(cells: torch.Tensor) -> torch.Tensor:
     return cells | between
 
 
+class CellBoxes:
+    """:func:`cell_boxes` of :func:`close_gaps` for a batch whose known maps change a few rows at a time (a planner
+    asked at every decision): the boxes of the rows whose cells are those of the last call are kept, the others
+    made anew. The same boxes per row as made from scratch (padding aside, which never counts)."""
+
+    def __init__(self) -> None:
+        self._cells: torch.Tensor | None = None
+        self._boxes = torch.zeros(0, 0, 4)
+
+    def __call__(self, cells: torch.Tensor, grid: KnownGrid) -> torch.Tensor:
+        if self._cells is None or self._cells.shape != cells.shape or self._cells.device != cells.device:
+            rows = torch.arange(cells.shape[0], device=cells.device)
+            self._boxes = torch.zeros(cells.shape[0], 0, 4, device=cells.device)
+        else:
+            rows = (self._cells != cells).flatten(1).any(1).nonzero().squeeze(-1)
+        if rows.numel():
+            new = cell_boxes(close_gaps(cells[rows]), grid)
+            width = max(new.shape[1], self._boxes.shape[1])
+            self._boxes = torch.nn.functional.pad(self._boxes, (0, 0, 0, width - self._boxes.shape[1]))
+            self._boxes[rows] = torch.nn.functional.pad(new, (0, 0, 0, width - new.shape[1]))
+        self._cells = cells.clone()
+        return self._boxes
+
+
 def known_world(world: World, known_obstacles: torch.Tensor, cells: torch.Tensor, grid: KnownGrid, *,
-                near: tuple[torch.Tensor, float] | None = None) -> World:
+                near: tuple[torch.Tensor, float] | None = None, boxes_of: CellBoxes | None = None) -> World:
     """The world as the UAV knows it: its known obstacles (the others as padding), then the runs of marked cells as
     boxes (:func:`cell_boxes`, after :func:`close_gaps`), with the true bounds, goal and patrols; leading dim N.
     ``near=(position [N, 2], reach)``: only the boxes within ``reach`` m of each position (:func:`near_boxes`), for a
-    planner whose rollouts never fly farther: the same answers at a fraction of the swept tests."""
+    planner whose rollouts never fly farther: the same answers at a fraction of the swept tests. ``boxes_of``: a
+    :class:`CellBoxes` that keeps the boxes of unchanged rows between calls."""
     prior = prior_world(world, known_obstacles)
-    boxes = cell_boxes(close_gaps(cells), grid).to(prior.rectangles.dtype)
+    boxes = (boxes_of(cells, grid) if boxes_of is not None else cell_boxes(close_gaps(cells), grid))
+    boxes = boxes.to(prior.rectangles.dtype)
     if near is not None:
         boxes = near_boxes(boxes, *near)
     return prior._replace(rectangles=torch.cat([prior.rectangles, boxes], dim=1))
@@ -232,5 +258,6 @@ def discovered_share(seen: torch.Tensor, world: World) -> torch.Tensor:
     return torch.where(count > 0, known / count.clamp(min=1), torch.ones_like(count, dtype=torch.float32)).float()
 
 
-__all__ = ["INSIDE", "KnownCells", "KnownGrid", "Scan", "beam_directions", "cell_boxes", "cells_of", "close_gaps", "discovered_share",
-           "draw_prior", "known_grid", "known_world", "mark", "obstacle_slots", "prior_world", "scan", "stale"]
+__all__ = ["INSIDE", "CellBoxes", "KnownCells", "KnownGrid", "Scan", "beam_directions", "cell_boxes", "cells_of",
+           "close_gaps", "discovered_share", "draw_prior", "known_grid", "known_world", "mark", "obstacle_slots",
+           "prior_world", "scan", "stale"]
