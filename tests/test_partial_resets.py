@@ -109,7 +109,7 @@ def test_the_compiled_training_env_collects_what_the_eager_one_does(tmp_path):
     def first_batches(compiled: bool):
         cfg = make_config("logger=none", "progress=false", "device=cpu", "env=simple", "env.num_envs=16",
                           "algo.frames_per_batch=512", f"env.compile={str(compiled).lower()}",
-                          "collector=single")  # both in this process (auto would put the eager env in a worker)
+                          "collector=single")  # both in this process, whatever the default layout
         trainer = Trainer(cfg, tmp_path / str(compiled))
         batches = iter(trainer.parts.collector)
         out = [next(batches).clone() for _ in range(2)]

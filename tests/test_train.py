@@ -208,8 +208,11 @@ def test_resume_with_other_overrides_is_a_clear_error(tmp_path: Path) -> None:
     train(make_config(*TINY, "total_frames=256"), tmp_path / "part")
     resume = f"checkpoint.resume={tmp_path / 'part/checkpoints/last.pt'}"
     check_train(make_config(*TINY, "total_frames=1024", resume))  # frames may change
+    check_train(make_config(*TINY, "collector=auto", resume))  # auto is the single it resolves to (runs before it)
     with pytest.raises(ConfigError, match=r"^checkpoint.resume: algo.fd=None differs from the checkpoint's algo.fd="):
         check_train(make_config(*TINY, "algo=ppo", resume))
+    with pytest.raises(ConfigError, match=r"^checkpoint.resume: collector.kind='async' differs"):
+        check_train(make_config(*TINY, "collector=async", resume))
 
 
 def test_same_seed_same_summary_other_seed_differs(tmp_path: Path) -> None:

@@ -1,6 +1,6 @@
 """Training on the whole machine (issue #34): ``collector=async`` (the env in a process of its own, one update
 stale) and ``eval.background`` (evaluations in a process of their own, on the weights at their frame count), and
-the ``auto`` layout that picks them. Tiny budgets, no timing: bench/perf/throughput.py measures the speed."""
+the ``auto`` layout (one process for the env, the evaluations on a spare core). Tiny budgets, no timing: bench/perf/throughput.py measures the speed."""
 
 from __future__ import annotations
 
@@ -49,7 +49,7 @@ def test_auto_uses_a_spare_core_for_the_evaluations_and_one_core_keeps_todays_lo
                                                               "evaluation": "in the trainer's process"}
     threads = make_config(*TINY, "collector=auto", "eval.background=null", "num_threads=2")
     assert resolve_layout(threads, CPU, cores=2) == resolve_layout(cfg, CPU, cores=1)  # the learner takes both
-    assert resolve_layout(cfg, torch.device("cuda"), cores=8).collector == "single"
+    assert not resolve_layout(cfg, torch.device("cuda"), cores=8).background_evaluation  # evaluations on the GPU
     assert resolve_layout(make_config(*ASYNC), CPU, cores=1).collector == "async"  # asked for: as asked
     with pytest.raises(ConfigError, match=r"^collector.num_workers=2: must be 1 with collector=async"):
         make_config(*ASYNC, "collector.num_workers=2")
@@ -85,7 +85,7 @@ def test_a_stale_batch_is_clipped_around_the_learners_policy_and_weighted_by_the
         collection.next_batch()
         with torch.no_grad():  # "update 1": the learner's policy moves away from the one collecting
             for parameter in trainer.parts.actor.parameters():
-                parameter.add_(0.05 * torch.randn_like(parameter))
+                parameter.add_(0.3 * torch.randn_like(parameter))
         collection.update_policy_weights_(trainer.parts.actor)
         stale = collection.next_batch()  # collected with the initial weights
         trainer.prepare(stale)
@@ -96,7 +96,10 @@ def test_a_stale_batch_is_clipped_around_the_learners_policy_and_weighted_by_the
         assert (learner - collected).abs().max() > 1e-3  # the two policies differ: the test has something to show
         weight = (learner - collected).exp().clamp(max=STALE_WEIGHT_CAP)
         torch.testing.assert_close(stale["advantage"], advantage * weight.unsqueeze(-1))
-        assert float(stale["advantage"].abs().max()) <= STALE_WEIGHT_CAP * float(advantage.abs().max()) + 1e-6
+        ratio = (learner - collected).exp()
+        assert bool((ratio > STALE_WEIGHT_CAP).any()) and bool((ratio < STALE_WEIGHT_CAP).any())  # both kinds occur
+        capped = ratio > STALE_WEIGHT_CAP
+        torch.testing.assert_close(stale["advantage"][capped], STALE_WEIGHT_CAP * advantage[capped])
     finally:
         collection.shutdown()
 
@@ -166,6 +169,25 @@ def test_a_checkpoint_keeps_the_evaluations_not_back_and_a_resume_flies_them(tmp
     expected = evaluation_episodes(trainer.parts.eval_env, trainer.parts.eval_policy, seed=trainer.evaluator.seed,
                                    episodes=trainer.evaluator.episodes).metrics()
     assert again.evaluator.history == [{"frames": 256, "wall_time_s": 1.5, **expected}]
+
+
+def test_queued_evaluations_come_back_in_order_one_in_the_pipe_at_a_time(tmp_path: Path) -> None:
+    """Evaluations submitted faster than they fly: one snapshot is in the pipe at a time (a queue in the pipe would
+    fill it while the process waits to send a reply: a deadlock), and all come back, oldest first."""
+    trainer = Trainer(make_config(*BACKGROUND, "eval.episodes=16", "eval.trajectories=16"), tmp_path / "run")
+    process = trainer.evaluations
+    assert process is not None
+    try:
+        sent = []
+        process._send = lambda snapshot, send=process._send: (sent.append(snapshot.frames), send(snapshot))[1]
+        for frames in range(256, 256 * 9, 256):
+            process.submit(Snapshot.of(trainer.parts.actor, trainer.parts.critic, frames=frames, wall_time_s=0.0))
+        assert sent == [256]  # the others wait in the trainer
+        done = process.finished(frames=2048, wait=True)
+        assert [snapshot.frames for snapshot, _ in done] == sent == list(range(256, 256 * 9, 256))
+        assert all(len(results.success) == 16 for _, results in done)
+    finally:
+        process.close()
 
 
 def test_a_dead_env_process_stops_the_run_naming_it_and_the_last_checkpoint(tmp_path: Path) -> None:

@@ -19,8 +19,7 @@ What a resume restores:
   episodes in flight (the collector's carry-over tensordict, the one private attribute read here, checked
   against torchrl 0.15).
 * ``async``: the learner exactly; the batch in flight is dropped and the env process starts fresh episodes,
-  reseeded with ``seed + frames``, as below. A resume whose layout differs from the checkpoint's (``auto`` on
-  another machine, or with other ``num_threads``) does the same.
+  reseeded with ``seed + frames``, as below.
 * ``multi_sync`` and ``ray``: the learner exactly (weights, optimiser, RNG, counters, schedules), not the
   workers' episodes: TorchRL's multi-process and Ray collectors do not serialise their workers' episodes in
   flight, so the resumed workers start fresh episodes, reseeded with ``seed + frames`` (a new stream, not a
@@ -243,7 +242,7 @@ class Collection:
             return
         if self.kind == "single" and "env_state" not in state and ("collector_state" in state
                                                                    or state.get("collector_kind") == "async"):
-            # Written with another layout (collector=auto elsewhere): fresh episodes, reseeded as multi_sync's.
+            # Written by the env process of collector=async: fresh episodes, reseeded as multi_sync's.
             self.collector.set_seed(seed + frames)
             self.collector.reset()
             return
@@ -257,8 +256,9 @@ class Collection:
             self.env.load_state_dict(state["env_state"])
             return
         if "collector_state" not in state:
-            raise ConfigError(f"checkpoint.resume: the checkpoint was written with collector=single; resume it with "
-                              f"collector=single (collector={self.kind} keeps other state)")
+            written = state.get("collector_kind", "single")
+            raise ConfigError(f"checkpoint.resume: the checkpoint was written with collector={written}; resume it with "
+                              f"collector={written} (collector={self.kind} keeps other state)")
         self.collector.load_state_dict(state["collector_state"])
         self.collector.set_seed(seed + frames)
 

@@ -80,11 +80,17 @@ class EvaluationProcess:
         child.close()
         self.last_checkpoint = last_checkpoint
         self.pending: deque[Snapshot] = deque()
-        """Submitted, not yet back, oldest first."""
+        """Submitted, not yet back, oldest first; only the first is in the pipe."""
 
     def submit(self, snapshot: Snapshot) -> None:
-        """Send ``snapshot``'s evaluation to the process (returns at once)."""
+        """Queue ``snapshot``'s evaluation (returns at once). One snapshot is in the pipe at a time, the next sent
+        when its predecessor's episodes are back: a queue of snapshots in the pipe would fill it while the process
+        waits to send a reply nobody reads (a deadlock)."""
         self.pending.append(snapshot)
+        if len(self.pending) == 1:
+            self._send(snapshot)
+
+    def _send(self, snapshot: Snapshot) -> None:
         try:
             self._conn.send_bytes(_to_bytes({"actor": snapshot.actor}))
         except OSError as error:  # a broken pipe: the process has ended
@@ -109,6 +115,8 @@ class EvaluationProcess:
                 raise EvaluationFailed(f"the evaluation process failed on the evaluation of frame {snapshot.frames} "
                                        f"({reply['error']}) at frame {frames}; {resume_hint(self.last_checkpoint)}")
             done.append((snapshot, EpisodeResults(**reply["episodes"])))
+            if self.pending:
+                self._send(self.pending[0])
         return done
 
     def _ready(self, frames: int, *, wait: bool) -> bool:

@@ -73,7 +73,7 @@ def load_resume(config: TrainConfig) -> dict[str, Any]:
                           "resume from the run's checkpoints/last.pt")
     # Over today's schema: a field newer than the checkpoint compares as its default (the behaviour then).
     stored = ckpt.config_as_dict(ckpt.stored_train_config(state["config"], label=f"checkpoint.resume={resume!r}"))
-    difference = first_difference(stored, ckpt.config_as_dict(config), RESUMABLE_CHANGES)
+    difference = first_difference(_resolved(stored), _resolved(ckpt.config_as_dict(config)), RESUMABLE_CHANGES)
     if difference is not None:
         key, old, new = difference
         raise ConfigError(
@@ -180,6 +180,15 @@ def objective(summary: dict[str, Any]) -> float:
     reached = summary["frames_to_target"]
     late = 1.0 if reached is None else reached / summary["frames"]
     return float(summary["success_rate"] or 0.0) - 0.01 * late
+
+
+def _resolved(config: dict[str, Any]) -> dict[str, Any]:
+    """A config as a resume compares it: ``collector.kind=auto`` as what it resolves to (``single``), so a run
+    written before ``auto`` was the default resumes with its own overrides (uav_rl.collectors.resolve_layout)."""
+    collector = config.get("collector")
+    if isinstance(collector, dict) and collector.get("kind") == "auto":
+        return {**config, "collector": {**collector, "kind": "single"}}
+    return config
 
 
 def first_difference(old: Any, new: Any, ignored: tuple[str, ...], prefix: str = "") -> tuple[str, Any, Any] | None:

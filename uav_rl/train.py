@@ -5,10 +5,10 @@ with deterministic evaluation every ``eval.interval_frames`` and atomic checkpoi
 :func:`uav_rl.build.training_parts`; FD-PPO differs from PPO only in the value estimator it builds. Evaluations
 and best.pt are :class:`uav_rl.evaluation.Evaluator`'s, last.pt and the summary :mod:`uav_rl.run_state`'s.
 
-Where a core is to spare (:func:`uav_rl.collectors.resolve_layout`), the env steps in a process of its own while
-the update runs (``collector=async``: each batch collected with the weights of the update before, its lag and
-importance ratios logged) and evaluations fly in another (``eval.background``: :mod:`uav_rl.evaluation_process`),
-so the loop below waits for neither except at the end (docs/guide/whole-machine.md).
+Where a core is to spare (:func:`uav_rl.collectors.resolve_layout`), evaluations fly in a process of their own
+(``eval.background``: :mod:`uav_rl.evaluation_process`), so the loop below waits for them only at the end; asked
+for, the env steps in another while the update runs (``collector=async``: each batch collected with the weights of
+the update before, its lag and importance ratios logged, the update decoupled PPO: docs/guide/whole-machine.md).
 """
 
 from __future__ import annotations
@@ -44,9 +44,9 @@ register_configs()
 # Phases of the loop timed into summary.json's phase_time_s (wall seconds; the final save is not included).
 # ``compile`` is algo.compile's compilation of the loss, before the first update.
 PHASES = ("collect", "advantage", "compile", "update", "eval", "log", "checkpoint")
-# ClipPPOLoss outputs averaged over a batch's minibatches into the train/* metrics.
 STALE_WEIGHT_CAP = 2.0
 """``collector=async``: the largest weight pi_prox / pi_collected a stale frame's advantage gets (decoupled PPO)."""
+# ClipPPOLoss outputs averaged over a batch's minibatches into the train/* metrics.
 LOSS_KEYS = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx", "clip_fraction")
 
 
@@ -233,7 +233,10 @@ class Trainer:
         policy), not around the stale one that collected the batch: each frame's ``action_log_prob`` becomes the
         learner's, and its advantage is weighted by pi_learner / pi_collected (capped at :data:`STALE_WEIGHT_CAP`).
         Clipping around the collecting policy spends the clip's range on the staleness (FD-PPO on ``simple``: 72-99 %
-        success after 49k frames where the decoupled update reaches 100 %; docs/guide/whole-machine.md)."""
+        success after 49k frames where the decoupled update reaches 100 %; docs/guide/whole-machine.md). With
+        ``algo.normalize_advantage`` the loss standardises the weighted advantages per minibatch, not the advantages
+        before weighting as Hilton et al. do: the weights' spread (std 0.04-0.12 of a batch) enters the mean and
+        scale, an approximation the measurement above includes."""
         if LAG_KEY not in batch.keys():
             return
         log_prob = self.parts.actor.get_dist(batch).log_prob(batch.get("action"))

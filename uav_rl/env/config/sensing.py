@@ -39,8 +39,8 @@ class SensingConfig:
     refresh_slack: float = 20.0
     """A newly known cell makes the field stale when it lies on a way from the UAV to the goal at most this much
     longer than the field's shortest (its field value plus its distance to the UAV within this of the UAV's
-    field value), m: the D* Lite test "a newly known cell blocks the plan"; cells off every near-shortest way
-    wait for the next cell that does not."""
+    field value), m: the D* Lite test "a newly known cell blocks the plan"; a cell off every near-shortest way
+    marches nothing (the field waits for a cell on one)."""
 
     def __post_init__(self) -> None:
         self.validate()
