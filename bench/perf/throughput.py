@@ -15,8 +15,8 @@ compiled env step (``env.compile=true``), the compiled loss (``algo.compile=true
 loop with both compiled (the ceiling of a compiled PyTorch loop on this env). Frames/s leave
 out ``algo.compile``'s compilation before the first update (its own column); the compiled env's compilation
 is inside its collection. Our runners train in one process (``collector=single``: today's loop) and, as
-``..., async``, with the env in a process of its own beside the learner (``collector=async``, the default where a
-core is spare: docs/guide/whole-machine.md); their frames/s is the learner's wall clock (the async collect
+``..., async``, with the env in a process of its own beside the learner (``collector=async``, asked for, never the
+default: docs/guide/whole-machine.md); their frames/s is the learner's wall clock (the async collect
 column is the time it waited for a batch). Runners interleave over ``--rounds`` rounds; the best round of
 each is reported; ``--runners`` keeps the runners named. Writes docs/PERFORMANCE.md (section throughput-<env>).
 """
