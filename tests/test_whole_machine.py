@@ -190,6 +190,18 @@ def test_queued_evaluations_come_back_in_order_one_in_the_pipe_at_a_time(tmp_pat
         process.close()
 
 
+def test_a_trainer_that_fails_to_build_leaves_no_evaluation_process(tmp_path: Path) -> None:
+    import multiprocessing
+    from unittest import mock
+
+    from uav_rl import train as trainer_module
+
+    with mock.patch.object(trainer_module.build, "training_parts", side_effect=RuntimeError("no parts")), \
+            pytest.raises(RuntimeError, match="no parts"):
+        Trainer(make_config(*BACKGROUND), tmp_path)
+    assert not [p for p in multiprocessing.active_children() if p.name == "uav-rl evaluation"]
+
+
 def test_a_dead_env_process_stops_the_run_naming_it_and_the_last_checkpoint(tmp_path: Path) -> None:
     trainer = Trainer(make_config(*ASYNC, "total_frames=1024"), tmp_path / "run")
     trainer.parts.collector.next_batch()

@@ -68,7 +68,12 @@ class Trainer:
         # Forked first: before the env process, the logger's threads and any field marcher of this process.
         self.evaluations = (EvaluationProcess(cfg, last_checkpoint=run_dir / "checkpoints" / "last.pt")
                             if self.layout.background_evaluation else None)
-        self.parts = parts = build.training_parts(cfg, self.device, collector=self.layout.collector)
+        try:
+            self.parts = parts = build.training_parts(cfg, self.device, collector=self.layout.collector)
+        except BaseException:  # (a bad map, memory): the evaluation process forked above ends with the trainer
+            if self.evaluations is not None:
+                self.evaluations.close()
+            raise
         self.compile_pending = cfg.algo.compile  # the compiled loss is built on the first batch
         self.progress = run_state.Progress(frames=0, next_eval=cfg.eval.interval_frames,
                                            next_checkpoint=cfg.checkpoint.interval_frames)
