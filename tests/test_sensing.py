@@ -278,9 +278,23 @@ def test_an_evaluation_reports_what_was_discovered_and_when_each_cell_became_kno
     assert (times == 0).sum() == 0 and (times > 0).any()  # nothing at the first scan; the face later
     known = times >= 0
     assert known[15, 5:15].all()  # the face's cells, x in [50, 60), y in [-50, 50)
-    cells = sensing.KnownCells(known.numpy(), (-100.0, -100.0), 10.0)
+    assert results.known_priors[0].tolist() == [False, False]  # prior 0: neither the circle nor the wall
+    cells = sensing.KnownCells(known.numpy(), (-100.0, -100.0), 10.0, results.known_priors[0].numpy())
     plot_known_map(spec, cells, results.trajectories, successes=[False], path=tmp_path / "known.png")
     assert (tmp_path / "known.png").stat().st_size > 0
+
+
+def test_the_obstacles_known_before_the_flight_are_kept_per_episode_and_drawn() -> None:
+    env = _sensed_env(_spec(start=(-95.0, 0.0)), sensing={"prior": 1.0 - 1e-6, "range": 100.0})
+    results = run_episodes(env, Constant(0.0))
+    assert results.known_priors[0].tolist() == [True, True]  # (prior < 1 keeps the sensed machinery on)
+    from matplotlib.patches import Circle, Rectangle
+
+    figure = plot_known_map(_spec(start=(-95.0, 0.0)), sensing.KnownCells(
+        results.known_maps[0].numpy() >= 0, (-100.0, -100.0), 10.0, results.known_priors[0].numpy()))
+    known_ax = figure.axes[1]
+    grey = [p for p in known_ax.patches if isinstance(p, (Circle, Rectangle)) and p.get_facecolor()[:3] == (0.35,) * 3]
+    assert len(grey) == 2  # the circle and the wall, drawn as known before the flight
 
 
 def test_the_replanning_rival_flies_from_the_policys_headings_and_the_table_shows_it() -> None:

@@ -254,7 +254,8 @@ def _known_cells(env: UAVEnv, results: EpisodeResults) -> KnownCells | None:
         return None
     grid = env.known_map.grid
     origin = grid.origin[0].tolist()
-    return KnownCells(results.known_maps[0].numpy() >= 0, (origin[0], origin[1]), grid.resolution)
+    prior = results.known_priors[0].numpy() if results.known_priors else None
+    return KnownCells(results.known_maps[0].numpy() >= 0, (origin[0], origin[1]), grid.resolution, prior)
 
 
 def _first_finite(values: torch.Tensor | None) -> float | None:

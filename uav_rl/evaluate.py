@@ -72,7 +72,9 @@ def evaluate_checkpoint(cfg: EvaluateConfig, run_dir: Path, record: ckpt.PolicyC
         known = None
         if env.known_map is not None and results.known_maps:  # a sensed map: the first UAV's known map filling in
             origin = env.known_map.grid.origin[0].tolist()
-            known = KnownCells(results.known_maps[0].numpy(), (origin[0], origin[1]), env.known_map.grid.resolution)
+            prior = results.known_priors[0].numpy() if results.known_priors else None
+            known = KnownCells(results.known_maps[0].numpy(), (origin[0], origin[1]), env.known_map.grid.resolution,
+                               prior)
         gif = animate_episodes(env.layout(0), results.trajectories[:count], results.success[:count].tolist(),
                                path=run_dir / "trajectories.gif", dt=env.config.dt, title=config.env.map,
                                known=known)

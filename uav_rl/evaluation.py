@@ -55,6 +55,8 @@ class EpisodeResults:
     discovered: torch.Tensor | None = None  # [E]: share of the map's obstacles known at the end (sensed maps only)
     known_maps: list[torch.Tensor] = field(default_factory=list)  # [X, Y] int16 each (sensed maps; kept as the
     # paths are): the decision at which each cell of the known-occupancy grid became known (0: the first scan), -1: never
+    known_priors: list[torch.Tensor] = field(default_factory=list)  # [C + R] bool each (sensed maps; kept as the
+    # paths are): the obstacles known before the flight (the prior share drawn for the episode)
     decision_time_s: float | None = None  # the policy's wall time (its shield included) per UAV-decision, s (batched)
 
     def metrics(self) -> dict[str, float | int | None]:
@@ -244,6 +246,7 @@ def _fly_batch(env: UAVEnv, policy: TensorDictModuleBase, exploration: Explorati
     omegas = []
     sensed = "seen_obstacles" in td.keys()
     known = torch.full(td["known_cells"].shape, -1, dtype=torch.int16, device=env.device) if sensed and paths else None
+    priors = td["known_obstacles"].clone() if known is not None else None
     if known is not None:
         known[td["known_cells"]] = 0
     discovered = torch.zeros(n, device=env.device) if sensed else None
@@ -311,6 +314,7 @@ def _fly_batch(env: UAVEnv, policy: TensorDictModuleBase, exploration: Explorati
         shielded=first(shielded) if shielded is not None else None,
         discovered=first(discovered) if discovered is not None else None,
         known_maps=[known[i].cpu() for i in range(count)] if known is not None else [],
+        known_priors=[priors[i].cpu() for i in range(count)] if priors is not None else [],
         decision_time_s=deciding / max(decisions, 1),
     )
 
@@ -321,11 +325,11 @@ def _merged(batches: list[EpisodeResults]) -> EpisodeResults:
         parts = [getattr(b, name) for b in batches]
         return None if any(p is None for p in parts) else torch.cat(parts)
 
-    kept = ("trajectories", "yaw_rates", "known_maps", "decision_time_s")
+    kept = ("trajectories", "yaw_rates", "known_maps", "known_priors", "decision_time_s")
     tensors = {f.name: cat(f.name) for f in dataclasses.fields(EpisodeResults) if f.name not in kept}
     timed = [b.decision_time_s for b in batches if b.decision_time_s is not None]
     return EpisodeResults(**tensors, trajectories=batches[0].trajectories, yaw_rates=batches[0].yaw_rates,
-                          known_maps=batches[0].known_maps, decision_time_s=sum(timed) / len(timed) if timed else None)
+                          known_maps=batches[0].known_maps, known_priors=batches[0].known_priors, decision_time_s=sum(timed) / len(timed) if timed else None)
 
 
 def fly_replanning(spec: MapSpec, env_config: EnvConfig, *, heading: float,

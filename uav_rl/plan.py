@@ -108,7 +108,8 @@ def run_sensed(cfg: PlanConfig, run_dir: Path, spec: MapSpec, env_config: EnvCon
     if results.known_maps:  # (none with a prior of 1: the whole map)
         grid = known_grid(world_of(spec).bounds, env_config.sensing_resolution)
         origin = grid.origin[0].tolist()
-        known = KnownCells(results.known_maps[0].numpy() >= 0, (origin[0], origin[1]), grid.resolution)
+        prior = results.known_priors[0].numpy() if results.known_priors else None
+        known = KnownCells(results.known_maps[0].numpy() >= 0, (origin[0], origin[1]), grid.resolution, prior)
     shown = f"{length:.1f} m" if success else "failed"
     title = f"replanning hybrid A* on {cfg.env.map} (sensed): {shown}, {stats['replans']} replans"
     if known is not None:
