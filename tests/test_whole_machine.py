@@ -90,7 +90,7 @@ def test_a_stale_batch_is_clipped_around_the_learners_policy_and_weighted_by_the
         stale = collection.next_batch()  # collected with the initial weights
         trainer.prepare(stale)
         collected, advantage = stale["action_log_prob"].clone(), stale["advantage"].clone()
-        trainer.decouple(stale)
+        capped_share = trainer.decouple(stale)["train/stale_weight_capped"]
         learner = trainer.parts.actor.get_dist(stale).log_prob(stale["action"])
         torch.testing.assert_close(stale["action_log_prob"], learner)
         assert (learner - collected).abs().max() > 1e-3  # the two policies differ: the test has something to show
@@ -100,6 +100,7 @@ def test_a_stale_batch_is_clipped_around_the_learners_policy_and_weighted_by_the
         assert bool((ratio > STALE_WEIGHT_CAP).any()) and bool((ratio < STALE_WEIGHT_CAP).any())  # both kinds occur
         capped = ratio > STALE_WEIGHT_CAP
         torch.testing.assert_close(stale["advantage"][capped], STALE_WEIGHT_CAP * advantage[capped])
+        assert capped_share == float(capped.float().mean())  # logged: how often the cap decided
     finally:
         collection.shutdown()
 

@@ -114,8 +114,7 @@ class Trainer:
                     progress.frames += batch.numel()
                     with timer.phase("advantage"):
                         explained = self.prepare(batch)
-                        staleness = self.staleness(batch)
-                        self.decouple(batch)
+                        staleness = {**self.staleness(batch), **self.decouple(batch)}
                     if self.compile_pending:
                         with timer.phase("compile"):
                             self.compile_loss(batch)
@@ -232,7 +231,7 @@ class Trainer:
                         values, strict=True))
 
     @torch.no_grad()
-    def decouple(self, batch: TensorDictBase) -> None:
+    def decouple(self, batch: TensorDictBase) -> dict[str, float]:
         """``collector=async``, after :meth:`prepare`: decoupled PPO (Hilton et al., "Batch size-invariance for policy
         optimization", 2022). The clip is taken around the learner's policy before this update (the proximal
         policy), not around the stale one that collected the batch: each frame's ``action_log_prob`` becomes the
@@ -241,13 +240,15 @@ class Trainer:
         success after 49k frames where the decoupled update reaches 100 %; docs/guide/whole-machine.md). With
         ``algo.normalize_advantage`` the loss standardises the weighted advantages per minibatch, not the advantages
         before weighting as Hilton et al. do: the weights' spread (std 0.04-0.12 of a batch) enters the mean and
-        scale, an approximation the measurement above includes."""
+        scale, an approximation the measurement above includes. Returns ``train/stale_weight_capped``, the share of
+        the batch's frames whose weight the cap cut (nothing for an on-policy batch)."""
         if LAG_KEY not in batch.keys():
-            return
+            return {}
         log_prob = self.parts.actor.get_dist(batch).log_prob(batch.get("action"))
-        weight = (log_prob - batch.get("action_log_prob")).exp().clamp(max=STALE_WEIGHT_CAP)
-        batch.set("advantage", batch.get("advantage") * weight.unsqueeze(-1))
+        ratio = (log_prob - batch.get("action_log_prob")).exp()
+        batch.set("advantage", batch.get("advantage") * ratio.clamp(max=STALE_WEIGHT_CAP).unsqueeze(-1))
         batch.set("action_log_prob", log_prob)
+        return {"train/stale_weight_capped": float((ratio > STALE_WEIGHT_CAP).float().mean())}
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
         """``algo.epochs`` passes of minibatch ClipPPOLoss steps over the batch; mean losses as floats.
