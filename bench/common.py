@@ -115,6 +115,11 @@ def section_page(name: str, *, docs: Path = DOCS) -> Path | None:
     return pages[0] if pages else None
 
 
+def fmt(value: float | None, spec: str = ".3f", scale: float = 1.0) -> str:
+    """A table cell: ``scale * value`` formatted with ``spec``, "–" for a missing value."""
+    return "–" if value is None else format(scale * value, spec)
+
+
 def publish(name: str, lines: list[str], *, write: bool, path: Path | None = None) -> None:
     """A bench's or study's generated text: printed, and written as section ``name`` (:func:`write_section`) unless
     ``write`` is false (the scripts' ``--no-write``)."""

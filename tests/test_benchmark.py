@@ -11,8 +11,9 @@ import pytest
 import torch
 
 from tests.helpers import TINY, cli, make_config
-from uav_rl.benchmark import SUITES_DIR, spl, suite_maps
+from uav_rl.benchmark import SUITES_DIR, suite_maps
 from uav_rl.evaluation import CLEARANCE_KEYS, EpisodeResults
+from uav_rl.references import spl
 from uav_rl.train import train
 
 MAP_KEYS = {"map", "episodes", "success_rate", "collision_rate", "out_of_bounds_rate", "timeout_rate", "path_length",
@@ -54,7 +55,7 @@ def test_checkpoint_lists_are_read_and_an_empty_one_is_refused() -> None:
 def test_the_hybrid_astar_reference_is_searched_once_per_map_and_heading(monkeypatch: pytest.MonkeyPatch) -> None:
     from types import SimpleNamespace
 
-    from uav_rl import benchmark
+    from uav_rl import references
     from uav_rl.env import EnvConfig
     from uav_rl.env.maps import load_map
 
@@ -64,14 +65,14 @@ def test_the_hybrid_astar_reference_is_searched_once_per_map_and_heading(monkeyp
         calls.append(initial_heading)
         return SimpleNamespace(success=initial_heading < 1.0, path_length=400.0 + initial_heading)
 
-    monkeypatch.setattr(benchmark, "plan", fake_plan)
-    monkeypatch.setattr(benchmark, "_PLANNED", {})
+    monkeypatch.setattr(references, "plan", fake_plan)
+    monkeypatch.setattr(references, "_PLANNED", {})
     spec = load_map("mixed")
-    assert benchmark.planner_length(spec, 0.5, EnvConfig()) == 400.5
-    assert benchmark.planner_length(spec, 0.5, EnvConfig()) == 400.5  # memoised
-    assert benchmark.planner_length(spec, 2.0, EnvConfig()) is None  # no path found is remembered too
-    assert benchmark.planner_length(spec, 2.0, EnvConfig()) is None
-    assert benchmark.planner_length(spec, 0.5, EnvConfig(speed=10.0)) == 400.5  # other kinematics: searched again
+    assert references.planner_length(spec, 0.5, EnvConfig()) == 400.5
+    assert references.planner_length(spec, 0.5, EnvConfig()) == 400.5  # memoised
+    assert references.planner_length(spec, 2.0, EnvConfig()) is None  # no path found is remembered too
+    assert references.planner_length(spec, 2.0, EnvConfig()) is None
+    assert references.planner_length(spec, 0.5, EnvConfig(speed=10.0)) == 400.5  # other kinematics: searched again
     assert calls == [0.5, 2.0, 0.5]
 
 

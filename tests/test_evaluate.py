@@ -76,8 +76,9 @@ def test_optimality_ratios_against_the_bound_and_the_planner() -> None:
     import torch
 
     from uav_rl.env import UAVEnv
-    from uav_rl.evaluation import EpisodeResults, optimality
+    from uav_rl.evaluation import EpisodeResults
     from uav_rl.planners import plan, visibility_lower_bound
+    from uav_rl.references import optimality
 
     env = UAVEnv("simple", 2)
     flags = torch.tensor([True, False])

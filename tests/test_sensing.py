@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from tests.helpers import Constant
-from uav_rl.benchmark import markdown_report, replanning_rival
+from uav_rl.benchmark import markdown_report
 from uav_rl.env import UAVEnv, geometry, sensing
 from uav_rl.env.config import EnvConfig, GeodesicConfig, SensingConfig
 from uav_rl.env.fields import geodesic_field
@@ -17,6 +17,7 @@ from uav_rl.env.layouts import world_of
 from uav_rl.env.maps import MapSpec
 from uav_rl.evaluation import run_episodes
 from uav_rl.plotting import plot_known_map
+from uav_rl.references import replanning_rival
 
 BOUNDS = ((-100.0, 400.0), (-100.0, 400.0))
 # A wall one 10 m cell thick, on the lattice of a 10 m grid from (-100, -100): cells i = 15, j = 5 ... 14.

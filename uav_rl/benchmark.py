@@ -33,13 +33,13 @@ from uav_rl import checkpoint as ckpt
 from uav_rl.api import Planner
 from uav_rl.cli import FAILED_FILE, command, exit_on_failure, run_app
 from uav_rl.config import CONF_DIR, BenchmarkConfig, ConfigError, register_configs
-from uav_rl.env.config import EnvConfig
 from uav_rl.env.maps import MapSpec, load_map
-from uav_rl.evaluation import CLEARANCE_KEYS, EpisodeResults, fly_replanning
+from uav_rl.evaluation import CLEARANCE_KEYS, EpisodeResults
 from uav_rl.flight import resolve_device
 from uav_rl.interrupt import GracefulStop, Interrupted
-from uav_rl.planners import PlanResult, plan, visibility_lower_bound
+from uav_rl.planners import visibility_lower_bound
 from uav_rl.plotting import plot_suite
+from uav_rl.references import planner_length, replanning_rival, spl
 
 register_configs()
 
@@ -71,35 +71,6 @@ def checkpoints_of(value: Any) -> list[str | None]:
             raise ConfigError("checkpoint=[]: give a checkpoint, a run dir, a list of them, or null (the shipped one)")
         return paths
     return [str(value)]
-
-
-def spl(results: EpisodeResults, bound: float) -> float | None:
-    """Success weighted by path length: mean of S_i · l / max(p_i, l) with l the lower bound."""
-    if not math.isfinite(bound):
-        return None
-    weights = bound / torch.clamp(results.path_length, min=bound)
-    return float((results.success.float() * weights).mean())
-
-
-_PLANNED: dict[tuple[MapSpec, float, str], PlanResult] = {}
-
-
-def reference_plan(spec: MapSpec, heading: float, env_config: EnvConfig) -> PlanResult:
-    """Hybrid A*'s search from ``heading``, memoised per process.
-
-    Several checkpoints flown on one suite start from the same seeded headings, so a side-by-side benchmark
-    or a study's report searches each (map, heading) once; the search is the slow part of a benchmark.
-    """
-    key = (spec, heading, repr(env_config))
-    if key not in _PLANNED:
-        _PLANNED[key] = plan(spec, initial_heading=heading, env_config=env_config)
-    return _PLANNED[key]
-
-
-def planner_length(spec: MapSpec, heading: float, env_config: EnvConfig) -> float | None:
-    """Hybrid A*'s path length from ``heading`` (:func:`reference_plan`), None if it finds none."""
-    reference = reference_plan(spec, heading, env_config)
-    return reference.path_length if reference.success else None
 
 
 def fly_map(record: ckpt.PolicyCheckpoint, spec: MapSpec, cfg: BenchmarkConfig,
@@ -136,25 +107,6 @@ def fly_map(record: ckpt.PolicyCheckpoint, spec: MapSpec, cfg: BenchmarkConfig,
         **rival,
     }
     return row, results
-
-
-def replanning_rival(spec: MapSpec, results: EpisodeResults, env_config: EnvConfig, *,
-                     episodes: int) -> dict[str, Any]:
-    """A sensed map's classical rival from the headings of the first ``episodes`` episodes the policy flew to the goal
-    (:func:`~uav_rl.evaluation.fly_replanning`): its success, the policy's path over its path where both arrived,
-    and its searches' mean and max time after the first."""
-    ok = results.success.nonzero().flatten().tolist()[:episodes]
-    arrived, ratios, replans = 0, [], []
-    for i in ok:
-        flight, searches = fly_replanning(spec, env_config, heading=float(results.initial_heading[i]))
-        replans += searches.plan_times_s[1:]
-        if bool(flight.success[0]):
-            arrived += 1
-            ratios.append(float(results.path_length[i]) / float(flight.path_length[0]))
-    return {"replanner_episodes": len(ok), "replanner_success_rate": arrived / len(ok) if ok else None,
-            "path_ratio_replanner": sum(ratios) / len(ratios) if ratios else None,
-            "replan_time_mean_s": sum(replans) / len(replans) if replans else None,
-            "replan_time_max_s": max(replans) if replans else None}
 
 
 def map_spec(path: Path) -> MapSpec:

@@ -20,9 +20,10 @@ from uav_rl.cli import command, exit_on_failure, run_app, task_override_keys
 from uav_rl.config import CONF_DIR, EvaluateConfig, register_configs, render_mode
 from uav_rl.env.maps import load_map
 from uav_rl.env.sensing import KnownCells
-from uav_rl.evaluation import markdown_metrics, optimality, run_episodes
+from uav_rl.evaluation import markdown_metrics, run_episodes
 from uav_rl.flight import episode_envs, flown_policy
 from uav_rl.plotting import animate_episodes, plot_flown_paths
+from uav_rl.references import optimality
 
 register_configs()
 

@@ -7,7 +7,6 @@ Used by the trainer, distil and the evaluation CLIs.
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -17,17 +16,11 @@ from typing import Any
 import torch
 from tensordict.nn import TensorDictModuleBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
-from tqdm import tqdm
 
 from uav_rl.checkpoint import PolicyCheckpoint, policy_from_state, save_policy
 from uav_rl.env import UAVEnv
-from uav_rl.env.config import DisturbanceConfig, EnvConfig
-from uav_rl.env.maps import MapSpec
 from uav_rl.env.sensing import discovered_share
 from uav_rl.env.world import World
-from uav_rl.planners import PlannerPilot, plan, visibility_lower_bound
-from uav_rl.planners.hybrid_astar import PlannerConfig
-from uav_rl.planners.pilot import PilotStats
 from uav_rl.planners.shield import SHIELDED_KEY
 
 
@@ -330,46 +323,6 @@ def _merged(batches: list[EpisodeResults]) -> EpisodeResults:
     timed = [b.decision_time_s for b in batches if b.decision_time_s is not None]
     return EpisodeResults(**tensors, trajectories=batches[0].trajectories, yaw_rates=batches[0].yaw_rates,
                           known_maps=batches[0].known_maps, known_priors=batches[0].known_priors, decision_time_s=sum(timed) / len(timed) if timed else None)
-
-
-def fly_replanning(spec: MapSpec, env_config: EnvConfig, *, heading: float,
-                   planner: PlannerConfig | None = None) -> tuple[EpisodeResults, PilotStats]:
-    """The sensed flight's classical rival: hybrid A* replanned on the known map whenever a new cell blocks its plan
-    (:class:`~uav_rl.planners.PlannerPilot`, ``mode="sensed"``), flown once from ``heading`` through the env (the true
-    world judges it); ``env_config``'s vehicle, sensing and disturbance. Its episode and its searches."""
-    # The pilot reads no observation and no reward: the cheapest (no geodesic field marched per known map).
-    reward = dataclasses.replace(env_config.reward, shaping="none")
-    flown = dataclasses.replace(env_config, observation="sensor", reward=reward, initial_heading=heading)
-    env = UAVEnv(spec, 1, seed=0, config=flown, clearance=True)
-    nominal = dataclasses.replace(env_config, disturbance=DisturbanceConfig())  # it plans with the nominal model
-    pilot = PlannerPilot(env.layout, nominal, mode="sensed", planner=planner)
-    return run_episodes(env, pilot), pilot.stats
-
-
-def optimality(env: UAVEnv, results: EpisodeResults, *, planner: bool) -> dict[str, Any]:
-    """Path lengths (as flown, up to the goal circle's edge) against references: the visibility-graph lower bound
-    and, with ``planner``, hybrid A* (its plan measured the same way), both for the env's ``uav_radius``.
-
-    ``path_ratio_lower_bound`` is the mean over successful episodes of path / lower bound (>= 1);
-    ``path_ratio_planner`` the mean of path / hybrid-A* path from the episode's own start heading (can be
-    below 1: the planner's bins and yaw-rate set make it near-optimal, not optimal).
-    """
-    bound = visibility_lower_bound(env.map_spec, uav_radius=env.config.uav_radius).length
-    ok = results.success.nonzero().flatten().tolist()
-    paths = results.path_length
-    finite = math.isfinite(bound)  # inf: the goal is enclosed (JSON has no inf: written as null)
-    out: dict[str, Any] = {"path_length_lower_bound": round(bound, 2) if finite else None,
-                           "path_ratio_lower_bound": float((paths[ok] / bound).mean()) if ok and finite else None}
-    if planner:
-        ratios, failures = [], 0
-        for i in tqdm(ok, desc="planner", unit="episode", disable=not ok):
-            reference = plan(env.map_spec, initial_heading=float(results.initial_heading[i]), env_config=env.config)
-            if reference.success:
-                ratios.append(float(paths[i]) / reference.path_length)
-            else:
-                failures += 1
-        out.update(path_ratio_planner=sum(ratios) / len(ratios) if ratios else None, planner_failures=failures)
-    return out
 
 
 def flown_inside(metrics: dict[str, Any]) -> str:

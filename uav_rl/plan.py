@@ -29,9 +29,9 @@ from uav_rl.env.config import EnvConfig
 from uav_rl.env.layouts import world_of
 from uav_rl.env.maps import MapSpec, load_map
 from uav_rl.env.sensing import KnownCells, known_grid
-from uav_rl.evaluation import fly_replanning
 from uav_rl.planners import plan, visibility_lower_bound
 from uav_rl.plotting import plot_known_map, plot_map
+from uav_rl.references import fly_replanning
 
 register_configs()
 

@@ -26,8 +26,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from bench.common import ROOT, STUDIES, display_name, publish
-from bench.study.refine_suite import fly, fmt, row_cells
+from bench.common import ROOT, STUDIES, display_name, fmt, publish
+from bench.study.refine_suite import fly, row_cells
 from uav_rl.statistics import interval_estimates, score_matrix
 
 PAGE = STUDIES / "planner.md"

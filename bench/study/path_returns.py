@@ -24,11 +24,11 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
 from bench.common import STUDIES, write_section
 from uav_rl import flight
-from uav_rl.benchmark import reference_plan
 from uav_rl.checkpoint import load_policy
 from uav_rl.env import UAVEnv
 from uav_rl.env.maps import load_map
 from uav_rl.env.uav_env import REWARD_TERM_KEYS
+from uav_rl.references import reference_plan
 
 PAGE = STUDIES / "planner.md"
 """Where this module's section goes when no docs page holds it yet."""

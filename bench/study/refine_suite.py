@@ -24,7 +24,7 @@ from typing import Any
 
 import torch
 
-from bench.common import STUDIES, display_name, publish
+from bench.common import STUDIES, display_name, fmt, publish
 from uav_rl.benchmark import SUITES_DIR, benchmark_checkpoint, suite_maps
 from uav_rl.checkpoint import load_policy
 from uav_rl.config import BenchmarkConfig
@@ -55,10 +55,6 @@ def fly(source: str, suite: str, settings: list[tuple[str, dict[str, Any]]], epi
         rows.append((label, entry["mean"]))
         print(f"{Path(suite).name} · {source} · {label}: {row_cells(entry['mean'])}", flush=True)
     return rows
-
-
-def fmt(value: float | None, spec: str = ".3f") -> str:
-    return "–" if value is None else format(value, spec)
 
 
 def row_cells(mean: dict[str, Any], spread: str = "") -> str:

@@ -31,9 +31,9 @@ from typing import Any
 import torch
 import yaml
 
-from bench.common import STUDIES, display_name, publish
+from bench.common import STUDIES, display_name, fmt, publish
 from uav_rl import build
-from uav_rl.benchmark import SEED_OFFSET, fly_map, map_spec, planner_length, suite_maps
+from uav_rl.benchmark import SEED_OFFSET, fly_map, map_spec, suite_maps
 from uav_rl.checkpoint import PolicyCheckpoint, load_policy
 from uav_rl.config import BenchmarkConfig
 from uav_rl.env.config import EnvConfig
@@ -41,6 +41,7 @@ from uav_rl.env.config.disturbance import DisturbanceConfig
 from uav_rl.evaluation import EpisodeResults, run_episodes
 from uav_rl.flight import episode_envs
 from uav_rl.planners import PlannerPilot
+from uav_rl.references import planner_length
 
 PAGE = STUDIES / "robustness.md"
 CONDITIONS_FILE = Path(__file__).with_suffix(".yaml")
@@ -118,10 +119,6 @@ def spread(clearance: torch.Tensor) -> dict[str, float] | None:
     if not len(finite):
         return None
     return {"mean": float(finite.mean()), "p5": float(torch.quantile(finite, 0.05)), "min": float(finite.min())}
-
-
-def fmt(value: float | None, spec: str = ".3f") -> str:
-    return "–" if value is None else format(value, spec)
 
 
 def clearance_cell(values: dict[str, float] | None) -> str:

@@ -28,7 +28,7 @@ from typing import Any
 
 import yaml
 
-from bench.common import STUDIES, display_name, publish
+from bench.common import STUDIES, display_name, fmt, publish
 
 PAGE = STUDIES / "sensed-maps.md"
 CONDITIONS_FILE = Path(__file__).with_suffix(".yaml")
@@ -52,10 +52,6 @@ def benchmark(suite: str, condition: str, checkpoints: list[str], episodes: int,
     report: dict[str, Any] = json.loads((run_dir / "benchmark.json").read_text())
     print(f"{Path(suite).name} · {condition}: done", flush=True)
     return report
-
-
-def fmt(value: float | None, spec: str, scale: float = 1.0) -> str:
-    return "–" if value is None else format(scale * value, spec)
 
 
 def row(suite: str, label: str, run: dict[str, Any]) -> str:

@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from bench.common import ROOT, STUDIES, publish
-from bench.study.sensed import benchmark, fmt
+from bench.common import ROOT, STUDIES, fmt, publish
+from bench.study.sensed import benchmark
 from uav_rl.statistics import interval_estimates, score_matrix
 
 PAGE = STUDIES / "sensed-maps.md"
