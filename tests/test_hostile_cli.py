@@ -52,7 +52,7 @@ DRIVER = textwrap.dedent('''
                 if len(calls) > spared:
                     raise OSError(errno.ENOSPC, "No space left on device")
                 return real(fd)
-            return mock.patch("uav_rl.checkpoint.os.fsync", fsync)
+            return mock.patch("uav_rl.files.os.fsync", fsync)
         if name == "bug":
             return mock.patch("uav_rl.fly.visibility_lower_bound", side_effect=RuntimeError("boom"))
         if name == "bug_in_a_sweep":

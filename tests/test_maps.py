@@ -269,7 +269,7 @@ def test_the_free_cells_per_axis_are_the_cells_far_from_every_obstacle_surface(c
     from uav_rl.env import geometry
     from uav_rl.env.generator import _sample_layouts
     from uav_rl.env.maps import PAPER_BOUNDS
-    from uav_rl.env.maps.reachability import _free_cells
+    from uav_rl.env.maps.flood_fill import _free_cells
 
     config = RandomMapConfig(num_circles=(0, 12), num_rectangles=(0, 5), num_structures=(0, 2),
                              goal_angle=(0.0, 2 * math.pi), goal_distance=(250.0, 450.0))

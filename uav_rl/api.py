@@ -19,7 +19,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 import torch
@@ -37,64 +37,12 @@ from uav_rl.env.sensing import KnownCells
 from uav_rl.env.step import StepParams, UAVState, World, advance_world, observe
 from uav_rl.evaluation import EpisodeResults, run_episodes
 from uav_rl.flight import episode_envs, flown_policy, make_env, resolve_device
+from uav_rl.flight_path import FlightPath, MapSource, Pose, PoseError, outcome
 
 __all__ = ["DEFAULT", "FlightPath", "MapSource", "Planner", "Pose", "PoseError", "outcome"]
 
 DEFAULT = "default"
 """The name :meth:`Planner.load` reads as the shipped default policy (``uav_rl.checkpoint.PRETRAINED``)."""
-
-MapSource = str | Path | dict[str, Any] | MapSpec
-"""A map as the API takes it: a YAML file, a built-in name, a dict in the map format, or a :class:`MapSpec`."""
-
-
-class PoseError(ValueError):
-    """A pose the planner cannot decide for: not finite, or outside the map's bounds (one line naming it)."""
-
-
-class Pose(NamedTuple):
-    """Where the UAV is: position in m, heading in rad (any value; taken modulo 2π)."""
-
-    x: float
-    y: float
-    heading: float
-
-
-def outcome(success: bool, collision: bool, out_of_bounds: bool) -> str:
-    """How an episode ended: ``success``, ``collision``, ``out_of_bounds`` or ``timeout``."""
-    return "success" if success else "collision" if collision else "out_of_bounds" if out_of_bounds else "timeout"
-
-
-@dataclass(frozen=True)
-class FlightPath:
-    """One flight of the policy on a map: what ``fly`` computes and writes as ``path.json``.
-
-    ``positions [T + 1, 2]`` (m) and ``headings [T + 1]`` (rad in [0, 2π)) from the start to where the episode
-    ended; ``yaw_rates [T]`` (rad/s, as flown: clamped to ``[-omega_max, omega_max]``, the shield's where it
-    replaced the policy's); ``length``: metres flown up to the goal circle's edge (speed x time), and
-    ``decision_length`` the whole decisions' (the paper's count); ``outcome``: :func:`outcome`'s word;
-    ``shielded``: decisions the shield or the refiner changed (None when flown bare); ``static_clearance`` and
-    ``patrol_clearance``: the body's closest approach to a static obstacle and to a patrol, m (None: none on the map).
-    """
-
-    map: MapSpec
-    positions: np.ndarray
-    headings: np.ndarray
-    yaw_rates: np.ndarray
-    length: float
-    outcome: str
-    steps: int
-    initial_heading: float
-    shielded: int | None
-    decision_length: float | None = None
-    static_clearance: float | None = None
-    patrol_clearance: float | None = None
-    known: KnownCells | None = None  # env.map_knowledge=sensed: the map as the UAV knew it when the flight ended
-    discovered: float | None = None  # sensed: the share of the map's obstacles it knew then
-
-    @property
-    def success(self) -> bool:
-        return self.outcome == "success"
-
 
 @dataclass
 class _Flight:
@@ -140,6 +88,16 @@ class Planner:
         resolve_device(device)
         record = load_policy(None if source in (None, DEFAULT) else source)
         return cls(record.with_changes(dict(changes)) if changes else record, flight)
+
+    @property
+    def source(self) -> str:
+        """The checkpoint file the policy was read from."""
+        return str(self.record.source)
+
+    @property
+    def uav_radius(self) -> float:
+        """The body the policy flies, m (its config's ``env.uav_radius``, changes included)."""
+        return float(self.record.config.env.uav_radius)
 
     @property
     def name(self) -> str:

@@ -31,7 +31,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
 
-import torch
 from hydra.core.hydra_config import HydraConfig
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.errors import HydraException, MissingConfigException, OverrideParseException
@@ -39,10 +38,10 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException
 
-from uav_rl.checkpoint import CheckpointError, WriteError
 from uav_rl.config import ConfigError
 from uav_rl.config.schema import check_known_keys, unknown_key_message
 from uav_rl.env.maps import MapError
+from uav_rl.files import CheckpointError, WriteError
 from uav_rl.interrupt import Interrupted, RunFailed
 
 Inputs = TypeVar("Inputs")
@@ -275,7 +274,8 @@ def unexpected_line(error: BaseException, run_dir: Path | None) -> str:
 
 def out_of_memory(error: BaseException) -> bool:
     """Whether ``error`` is an allocation that failed (Python's MemoryError, torch's on the CPU or a GPU)."""
-    if isinstance(error, (MemoryError, torch.OutOfMemoryError)):
+    torch = sys.modules.get("torch")  # an app that never imported torch (fly) cannot have failed in it
+    if isinstance(error, MemoryError) or (torch is not None and isinstance(error, torch.OutOfMemoryError)):
         return True
     return isinstance(error, RuntimeError) and "can't allocate memory" in str(error)
 

@@ -16,7 +16,7 @@ from uav_rl.env.config import DisturbanceConfig, EnvConfig
 from uav_rl.env.maps import MapSpec
 from uav_rl.evaluation import EpisodeResults, run_episodes
 from uav_rl.planners import PlannerPilot, PlanResult, plan, visibility_lower_bound
-from uav_rl.planners.hybrid_astar import PlannerConfig
+from uav_rl.planners.config import PlannerConfig
 from uav_rl.planners.pilot import PilotStats
 
 

@@ -21,8 +21,6 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-VALUE_NORMS = ("none", "returns", "popart", "symlog")
-
 
 class ValueTransform(nn.Module):
     """f and its inverse over the critic's ``width`` outputs; stateless unless it keeps running statistics."""
@@ -146,5 +144,5 @@ def output_layer(critic: nn.Module) -> nn.Linear:
     return layers[-1]
 
 
-__all__ = ["VALUE_NORMS", "Bounded", "RunningNorm", "Symlog", "ValueTransform", "match_initial_values", "output_layer",
+__all__ = ["Bounded", "RunningNorm", "Symlog", "ValueTransform", "match_initial_values", "output_layer",
            "segment_bounds", "value_bound"]

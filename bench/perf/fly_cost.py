@@ -1,5 +1,6 @@
-"""What one ``python -m uav_rl.fly`` costs end to end, start-up included, and the floor of imports under it: CPU
-seconds (user + system) of a fresh process.
+"""What one ``python -m uav_rl.fly`` costs end to end, start-up included, through the exported runtime (as typed)
+and through the env (``runtime=torch``), and the floor of imports under them: CPU seconds (user + system) of a fresh
+process.
 
     python -m bench.perf.fly_cost [--map 14_dense] [--runs 5] [--baseline DIR] [--no-write]
 
@@ -72,12 +73,18 @@ class Row:
         self.cpu.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
 
 
-def app_rows(tree: Path, map_file: str, label: str) -> list[Row]:
-    """``import uav_rl.api``, ``import uav_rl.fly`` and the flight end to end, importing ``tree``'s uav_rl."""
+def app_rows(tree: Path, map_file: str, label: str, *, runtimes: bool = True) -> list[Row]:
+    """``import uav_rl.api``, ``import uav_rl.fly`` and the flight end to end (as a user types it: ``runtime=auto``,
+    the exported runtime for the shipped default; and ``runtime=torch``, the env), importing ``tree``'s uav_rl;
+    ``runtimes=False``: a tree from before ``fly`` had a runtime (its one flight)."""
     fly = ["-m", "uav_rl.fly", f"map={map_file}", "heading=1.0", "hydra.run.dir={run_dir}"]
-    return [Row(f"`import uav_rl.api`{label}", ["-c", "import uav_rl.api"], tree),
+    rows = [Row(f"`import uav_rl.api`{label}", ["-c", "import uav_rl.api"], tree),
             Row(f"`import uav_rl.fly`{label}", ["-c", "import uav_rl.fly"], tree),
             Row(f"**`python -m uav_rl.fly map=... heading=1.0`**{label}", fly, tree)]
+    if runtimes:
+        rows.append(Row(f"`python -m uav_rl.fly map=... heading=1.0 runtime=torch`{label}", [*fly, "runtime=torch"],
+                        tree))
+    return rows
 
 
 def main() -> None:
@@ -85,17 +92,19 @@ def main() -> None:
     parser.add_argument("--map", default="14_dense", help="a map of the held-out suite")
     parser.add_argument("--runs", type=int, default=5)
     parser.add_argument("--baseline", type=Path, help="a source tree of another revision, measured beside this one")
+    parser.add_argument("--baseline-runtimes", action="store_true",
+                        help="the baseline's fly has runtime= (else it is measured as one flight)")
     parser.add_argument("--no-write", action="store_true")
     args = parser.parse_args()
     map_file = f"uav_rl/benchmarks/heldout/{args.map}.yaml"  # relative: each tree flies its own copy
     if not (SUITES_DIR / "heldout" / f"{args.map}.yaml").is_file():
         raise SystemExit(f"--map {args.map!r}: no such map in {SUITES_DIR / 'heldout'}")
     floor = [Row(what, ["-c", code], ROOT) for what, code in FLOOR]
-    _, imports, fly = ours = app_rows(ROOT, map_file, "")
+    _, imports, fly, torch_fly = ours = app_rows(ROOT, map_file, "")
     rows = [*floor, *ours, Row(TORCH_FREE[0], ["-c", TORCH_FREE[1]], ROOT)]
     if args.baseline is not None:
         baseline = args.baseline.resolve()
-        rows += app_rows(baseline, map_file, f", baseline `{baseline.name}`")
+        rows += app_rows(baseline, map_file, f", baseline `{baseline.name}`", runtimes=args.baseline_runtimes)
     with tempfile.TemporaryDirectory() as scratch:
         for round_ in range(args.runs):
             for row in rows:
@@ -107,10 +116,12 @@ def main() -> None:
     for row in rows:
         lines.append(f"| {row.what} | {min(row.cpu):.2f} | {statistics.median(row.cpu):.2f} | "
                      f"{statistics.median(row.wall):.2f} |")
-    lines += ["", f"The flight after start-up (composing the config, reading the policy "
-                  f"and the map, flying inside the shield, path.json, path.png) costs {min(fly.cpu) - min(imports.cpu):.2f} "
-                  f"s of CPU (best fly less best `import uav_rl.fly`); `import uav_rl.fly` is "
-                  f"{min(imports.cpu) - min(floor[-1].cpu):.2f} s above the import floor's last row."]
+    lines += ["", f"`fly` as typed flies the shipped default through its exported files (no torch imported): "
+                  f"{min(fly.cpu):.2f} s of CPU at best, {min(fly.cpu) / min(torch_fly.cpu):.2f}x the "
+                  f"{min(torch_fly.cpu):.2f} s of the same flight through the env (`runtime=torch`); the flight after "
+                  f"start-up (composing the config, reading the policy and the map, marching its field, flying inside "
+                  f"the shield, path.json, path.png) costs {min(fly.cpu) - min(imports.cpu):.2f} s of it (best fly less "
+                  f"best `import uav_rl.fly`)."]
     publish("fly-cost", lines, write=not args.no_write)
 
 

@@ -25,7 +25,7 @@ from uav_rl.config.checks import (
 )
 from uav_rl.config.train import EvalConfig, TrainEnvConfig, check_shaping_gamma
 from uav_rl.env.config import MAP_KNOWLEDGE, DisturbanceConfig, SensingConfig
-from uav_rl.planners.hybrid_astar import PlannerConfig
+from uav_rl.planners.config import PlannerConfig
 
 
 @dataclass
@@ -199,6 +199,10 @@ class BenchmarkConfig(FlightAppConfig):
         check_at_least("planner_episodes", self.planner_episodes, 0)
 
 
+RUNTIMES = ("auto", "exported", "torch")
+"""``fly``'s ``runtime``: see :attr:`FlyConfig.runtime`."""
+
+
 @dataclass
 class FlyConfig(FlightAppConfig):
     """Top level of ``python -m uav_rl.fly``: one episode of a policy on one map."""
@@ -208,9 +212,15 @@ class FlyConfig(FlightAppConfig):
     heading: float | None = None
     """Initial heading, rad; null draws one from ``seed``."""
     env: FlownEnvConfig = field(default_factory=FlownEnvConfig)
+    runtime: str = "auto"
+    """What flies the policy: ``exported`` (its exported files, ``policy.onnx`` through ONNX Runtime with the numpy
+    observation and shield of :mod:`uav_rl.export`: no torch, the flight a fraction of a second), ``torch`` (the
+    env and the checkpoint), or ``auto``: exported where that flies the same flight (a shipped policy or an export
+    dir, a given heading, the whole map known, no refiner, no env changes), else torch."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        check(self.runtime in RUNTIMES, "runtime", self.runtime, f"one of {list(RUNTIMES)}")
         if self.map == "random":
             raise ConfigError("map='random': fly needs a fixed layout (a YAML file or simple, mixed, dense)")
         check(self.heading is None or math.isfinite(self.heading), "heading", self.heading,

@@ -24,7 +24,6 @@ from uav_rl.config.checks import (
     check_threads,
 )
 from uav_rl.env.config import EnvConfig
-from uav_rl.value_norm import VALUE_NORMS
 
 ALGORITHMS = ("ppo", "fdppo")
 POLICIES = ("tanh_normal", "gaussian")
@@ -38,6 +37,7 @@ LAYOUT_FIELDS = ("eval.background",)
 CRITIC_LOSSES = ("l2", "l1", "smooth_l1")  # torchrl.objectives.utils.distance_loss
 COLLECTORS = ("auto", "single", "async", "multi_sync", "ray")
 RENDER_MODES = ("none", "png", "gif", "true", "false")
+VALUE_NORMS = ("none", "returns", "popart", "symlog")  # the transforms of uav_rl.value_norm (build.py builds them)
 # What torchrl_fd accepts (torchrl_fd.CRITIC_MODES, torchrl_fd.WEIGHT_SCHEMES), spelled here rather than imported:
 # torchrl_fd imports torchrl.objectives, which an app that only flies a policy (fly, evaluate, the API) must not
 # pay for at start-up (issue #36). tests/test_config.py checks they are torchrl_fd's.

@@ -13,7 +13,9 @@ import torch
 
 from uav_rl.env import geometry
 from uav_rl.env.config import MIN_PATROL, RandomMapConfig
-from uav_rl.env.maps import PAD_COORDINATE, PAPER_BOUNDS, MapError, RandomLayouts, reachable_on_grid
+from uav_rl.env.maps import PAPER_BOUNDS, MapError
+from uav_rl.env.maps.flood_fill import reachable_on_grid
+from uav_rl.env.maps.tensors import PAD_COORDINATE, RandomLayouts
 from uav_rl.env.moving import MovingTensors
 
 __all__ = ["STRUCTURE_KINDS", "count_range", "random_layouts", "random_patrols"]

@@ -29,7 +29,6 @@ import numpy as np
 
 from uav_rl.env.maps import MapSpec
 from uav_rl.env.maps.limits import VISIBILITY_MAX_NODES, VISIBILITY_MAX_TESTS
-from uav_rl.env.maps.tensors import grown_map
 
 
 @dataclass(frozen=True)
@@ -105,7 +104,10 @@ def visibility_lower_bound(spec: MapSpec, *, polygon_sides: int = 32, uav_radius
     keeps a lower bound)."""
     if polygon_sides < 3:
         raise ValueError(f"polygon_sides={polygon_sides}: must be >= 3")
-    spec = grown_map(spec, uav_radius)
+    if uav_radius:
+        from uav_rl.env.maps.tensors import grown_map  # torch: a point's bound (fly's) does without it
+
+        spec = grown_map(spec, uav_radius)
     circles, boxes = _relevant(spec)
     polygon_sides = affordable_sides(len(circles), len(boxes), polygon_sides)
     if polygon_sides == 0:

@@ -6,8 +6,12 @@ imports this package; the gymnasium adapter (``uav_rl.gym``) sits above it.
 
 One module per kind of figure: ``maps`` (a layout and its paths, an RGB frame), ``episodes`` (evaluated
 episodes, their GIF, a suite's grid), ``training`` (a run's learning curve, a distillation), ``comparison``
-(groups of runs: banded curves, performance profiles); ``png`` saves them all.
+(groups of runs: banded curves, performance profiles), ``run`` (a training run's figures); ``png`` saves them all.
+The figures need matplotlib and numpy only; ``run``'s (which fly evaluation episodes: torch) are imported when
+first named, so that ``python -m uav_rl.fly`` draws its path without torch.
 """
+
+from typing import TYPE_CHECKING, Any
 
 from uav_rl.plotting.comparison import (
     PROFILE_MIN_SIZE_PX,
@@ -35,8 +39,10 @@ from uav_rl.plotting.maps import (
     render_rgb,
 )
 from uav_rl.plotting.png import SAVE_DPI, save_png
-from uav_rl.plotting.run import plot_flown_paths, plot_training_run
 from uav_rl.plotting.training import plot_distillation, plot_learning_curve
+
+if TYPE_CHECKING:
+    from uav_rl.plotting.run import plot_flown_paths, plot_training_run
 
 __all__ = [
     "BOUNDS_COLOR",
@@ -71,3 +77,12 @@ __all__ = [
     "render_rgb",
     "save_png",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    # Lazy for start-up cost only (see the module docstring).
+    if name in ("plot_flown_paths", "plot_training_run"):
+        from uav_rl.plotting import run
+
+        return getattr(run, name)
+    raise AttributeError(f"module 'uav_rl.plotting' has no attribute {name!r}")

@@ -7,16 +7,18 @@ import os
 import uuid
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from uav_rl.env.maps import MapSpec
-from uav_rl.env.sensing import KnownCells
 from uav_rl.plotting.known import draw_cells
 from uav_rl.plotting.maps import RENDER_DPI, RENDER_SIZE_IN, plot_map, trajectory_arrays, view_extent
 from uav_rl.plotting.png import save_png
+
+if TYPE_CHECKING:  # torch: a figure of a known map needs only its arrays
+    from uav_rl.env.sensing import KnownCells
 
 GIF_MAX_FRAMES = 120
 """Most frames of an animated GIF; longer episodes are drawn every k-th decision."""

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -13,7 +13,6 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
 from uav_rl.env.maps import MapSpec
-from uav_rl.env.sensing import KnownCells
 from uav_rl.plotting.maps import (
     BOUNDS_COLOR,
     FIGURE_SIZE_IN,
@@ -24,6 +23,9 @@ from uav_rl.plotting.maps import (
     view_extent,
 )
 from uav_rl.plotting.png import save_png
+
+if TYPE_CHECKING:  # torch: a figure of a known map needs only its arrays
+    from uav_rl.env.sensing import KnownCells
 
 KNOWN_CELL_COLOR = "tab:blue"
 

@@ -5,13 +5,11 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import torch
+import numpy as np
 
-from uav_rl.env import geometry
 from uav_rl.env.maps.limits import MAX_COORDINATE, MAX_OBSTACLES, MAX_PATROLS, MAX_WAYPOINTS
 from uav_rl.env.maps.reachability import unreachable_reason
 from uav_rl.env.maps.spec import MOVING_MODES, MapError, MapSpec, MovingObstacle
-from uav_rl.env.maps.tensors import grown_map, obstacle_tensors
 
 
 def check_counts(circles: int, rectangles: int, moving: int) -> None:
@@ -94,17 +92,12 @@ def _validate_body(spec: MapSpec, uav_radius: float) -> None:
     body = f"uav_radius={uav_radius:g} m"
     for label, point in (("start", spec.start), ("goal", spec.goal)):
         x, y = point
-        p = torch.tensor([point], dtype=torch.float64)
-        if spec.circles:
-            circles = torch.tensor(spec.circles, dtype=torch.float64)
-            near = (geometry.circle_signed_distance(p, circles)[0] <= uav_radius).nonzero().flatten().tolist()
-            if near:
-                raise MapError(f"map.{label}={list(point)}: lies within {body} of circles[{near[0]}]")
-        if spec.rectangles:
-            boxes = torch.tensor(spec.rectangles, dtype=torch.float64)
-            near = (geometry.rectangle_signed_distance(p, boxes)[0] <= uav_radius).nonzero().flatten().tolist()
-            if near:
-                raise MapError(f"map.{label}={list(point)}: lies within {body} of rectangles[{near[0]}]")
+        near = [i for i, circle in enumerate(spec.circles) if _circle_distance(point, circle) <= uav_radius]
+        if near:
+            raise MapError(f"map.{label}={list(point)}: lies within {body} of circles[{near[0]}]")
+        near = [i for i, box in enumerate(spec.rectangles) if _box_distance(point, box) <= uav_radius]
+        if near:
+            raise MapError(f"map.{label}={list(point)}: lies within {body} of rectangles[{near[0]}]")
         if min(x - x_lo, x_hi - x, y - y_lo, y_hi - y) <= uav_radius:
             raise MapError(f"map.{label}={list(point)}: lies within {body} of the bounds {[list(b) for b in spec.bounds]}")
     for i, obstacle in enumerate(spec.moving):
@@ -112,6 +105,8 @@ def _validate_body(spec: MapSpec, uav_radius: float) -> None:
         if at_start <= obstacle.radius + uav_radius:
             raise MapError(f"map.moving[{i}]: overlaps a body of {body} at the start {list(spec.start)} at t = 0 "
                            f"(centre {at_start:.1f} m away, radius {obstacle.radius})")
+    from uav_rl.env.maps.tensors import grown_map  # torch: only a body's check pays for it
+
     reason = unreachable_reason(grown_map(spec, uav_radius))
     if reason is not None:
         raise MapError(f"map {spec.name!r}: the goal {list(spec.goal)} cannot be reached from the start "
@@ -150,14 +145,52 @@ def _validate_moving(spec: MapSpec, obstacle: MovingObstacle, field: str) -> Non
 
 def _polyline_distance(segments: list[tuple[tuple[float, float], tuple[float, float]]],
                        point: tuple[float, float]) -> float:
-    starts = torch.tensor([a for a, _ in segments], dtype=torch.float64)
-    ends = torch.tensor([b for _, b in segments], dtype=torch.float64)
-    target = torch.tensor([[point]], dtype=torch.float64)
-    return float(geometry.segment_point_distance(starts, ends, target.expand(len(segments), 1, 2)).min())
+    """Distance from ``point`` to the nearest of ``segments``, m (float64)."""
+    return min(_segment_distance(a, b, point) for a, b in segments)
+
+
+# The distances below are the env's own (uav_rl/env/geometry.py), for one point, written out in the same operations
+# in the same order so that they are the same numbers to the last bit: validation runs before torch is imported
+# (``python -m uav_rl.fly`` never imports it).
+
+def _segment_distance(start: tuple[float, float], end: tuple[float, float], point: tuple[float, float]) -> float:
+    """``geometry.segment_point_distance`` in float64."""
+    dx, dy = end[0] - start[0], end[1] - start[1]
+    fx, fy = point[0] - start[0], point[1] - start[1]
+    inverse_length_sq = 1.0 / max(dx * dx + dy * dy, 1e-12)
+    t = min(max((fx * dx + fy * dy) * inverse_length_sq, 0.0), 1.0)
+    ex, ey = fx - t * dx, fy - t * dy
+    return math.sqrt(ex * ex + ey * ey)
+
+
+def _circle_distance(point: tuple[float, float], circle: tuple[float, float, float]) -> float:
+    """``geometry.circle_signed_distance`` in float64 (negative inside)."""
+    dx, dy = point[0] - circle[0], point[1] - circle[1]
+    return math.sqrt(dx * dx + dy * dy) - circle[2]
+
+
+def _box_distance(point: tuple[float, float], box: tuple[float, float, float, float]) -> float:
+    """``geometry.rectangle_signed_distance`` in float64 (negative inside)."""
+    qx = max(box[0] - point[0], point[0] - box[2])
+    qy = max(box[1] - point[1], point[1] - box[3])
+    ox, oy = max(qx, 0.0), max(qy, 0.0)
+    return math.sqrt(ox * ox + oy * oy) + min(max(qx, qy), 0.0)
 
 
 def obstacle_distance_at(spec: MapSpec, point: tuple[float, float]) -> float:
-    """Signed distance from ``point`` to the nearest obstacle surface (inf when the map has no obstacles)."""
-    circles, rectangles = obstacle_tensors([spec])
-    p = torch.tensor([[point]], dtype=torch.float32)
-    return float(geometry.obstacle_distance(p[:, 0], circles, rectangles)[0])
+    """Signed distance from ``point`` to the nearest obstacle surface (inf when the map has no obstacles), in the
+    env's float32 (``geometry.obstacle_distance``): 0 exactly where the env's tests count a touch."""
+    f32 = np.float32
+    x, y = f32(point[0]), f32(point[1])
+    nearest = f32(np.inf)
+    if spec.circles:
+        circles = np.asarray(spec.circles, f32)
+        dx, dy = x - circles[:, 0], y - circles[:, 1]
+        nearest = min(nearest, (np.sqrt(dx * dx + dy * dy) - circles[:, 2]).min())
+    if spec.rectangles:
+        boxes = np.asarray(spec.rectangles, f32)
+        qx = np.maximum(boxes[:, 0] - x, x - boxes[:, 2])
+        qy = np.maximum(boxes[:, 1] - y, y - boxes[:, 3])
+        ox, oy = np.maximum(qx, f32(0)), np.maximum(qy, f32(0))
+        nearest = min(nearest, (np.sqrt(ox * ox + oy * oy) + np.minimum(np.maximum(qx, qy), f32(0))).min())
+    return float(nearest)
