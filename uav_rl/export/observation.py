@@ -12,8 +12,9 @@ operations in the same order, so the vector matches the env's within 1e-5 (tests
 
 Limits (refused with one line): the ``paper`` observation and ``observed_moving`` > 0 (the shipped policies use
 neither); a map whose field would exceed ``geodesic.max_cells`` cells (the env then marches a window around the
-obstacles). Patrols (``moving``) are not ray-cast: pass the vehicle's ``scan``, or add their circles where they
-are now to the world's ``circles``.
+obstacles). :func:`observe` casts its rays on the world's static ``circles`` and ``rectangles``: a world's patrols
+(``World.moving``) are seen where they are once their circles are added to ``circles`` (``flight.py`` does so each
+decision), or through the vehicle's own ``scan``.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from typing import Any
 import numpy as np
 import skfmm
 
-__all__ = ["Field", "Settings", "World", "geodesic_field", "observe"]
+__all__ = ["Field", "Patrol", "Settings", "World", "geodesic_field", "grow", "observe"]
 
 F32 = np.float32
 TWO_PI = 2 * math.pi
@@ -121,14 +122,40 @@ class Settings:
 
 
 @dataclass(frozen=True)
+class Patrol:
+    """A circle patrolling its waypoints at constant speed (a map's ``moving`` entry; m, m/s): to the last waypoint
+    and back for ``pingpong``, around the closed polyline for ``loop``, ``offset`` m along that cycle at t = 0
+    (``uav_rl/env/maps/spec.py: MovingObstacle``)."""
+
+    radius: float
+    speed: float
+    waypoints: tuple[tuple[float, float], ...]
+    offset: float = 0.0
+    mode: str = "pingpong"
+
+    @classmethod
+    def from_map(cls, entry: dict[str, Any]) -> Patrol:
+        """One ``moving`` entry of a map dict; ``offset`` and ``mode`` take the format's defaults."""
+        return cls(float(entry["radius"]), float(entry["speed"]),
+                   tuple((float(x), float(y)) for x, y in entry["waypoints"]), float(entry.get("offset", 0.0)),
+                   str(entry.get("mode", "pingpong")))
+
+    def cycle(self) -> tuple[tuple[float, float], ...]:
+        """The closed cycle's vertices, the first repeated at the end (``MovingObstacle.cycle``)."""
+        points = self.waypoints
+        return (*points, points[0]) if self.mode == "loop" else (*points, *points[-2::-1])
+
+
+@dataclass(frozen=True)
 class World:
-    """One map's static world as float32 arrays (the map format of docs/ARCHITECTURE.md; units m)."""
+    """One map's world as float32 arrays (the map format of docs/ARCHITECTURE.md; units m) and its patrols."""
 
     circles: np.ndarray  # [C, 3]: x, y, r
     rectangles: np.ndarray  # [R, 4]: x_min, y_min, x_max, y_max
     bounds: np.ndarray  # [4]: x_lo, y_lo, x_hi, y_hi
     goal: np.ndarray  # [2]
     goal_radius: float
+    moving: tuple[Patrol, ...] = ()
 
     @classmethod
     def from_map(cls, data: dict[str, Any]) -> World:
@@ -137,7 +164,29 @@ class World:
         return cls(np.asarray(data.get("circles", []), F32).reshape(-1, 3),
                    np.asarray(data.get("rectangles", []), F32).reshape(-1, 4),
                    np.asarray([x_lo, y_lo, x_hi, y_hi], F32), np.asarray(data.get("goal", [250.0, 250.0]), F32),
-                   float(data.get("goal_radius", 12.0)))
+                   float(data.get("goal_radius", 12.0)),
+                   tuple(Patrol.from_map(entry) for entry in data.get("moving") or ()))
+
+
+def grow(circles: np.ndarray, rectangles: np.ndarray, bounds: np.ndarray,
+         radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The obstacles and bounds a body of ``radius`` m meets as a point meets these (``geometry.grow``, in its
+    float32 operations): each circle's radius grown; each box as the box grown along x, the box grown along y
+    (``[2R, 4]``: the x-grown ones first) and a circle of ``radius`` on each corner (``[C + 4R, 3]``: the circles,
+    then four corners per box); the bounds shrunk. The inputs themselves at 0."""
+    if radius == 0:
+        return circles, rectangles, bounds
+    r = F32(radius)
+    real_c = circles[:, 2] > 0
+    grown = np.concatenate([circles[:, :2], np.where(real_c, circles[:, 2] + r, circles[:, 2])[:, None]], axis=-1)
+    real_r = ((rectangles[:, 0] < rectangles[:, 2]) & (rectangles[:, 1] < rectangles[:, 3]))[:, None]
+    x0, y0, x1, y1 = rectangles.T
+    wide = np.where(real_r, np.stack([x0 - r, y0, x1 + r, y1], -1), rectangles)
+    tall = np.where(real_r, np.stack([x0, y0 - r, x1, y1 + r], -1), rectangles)
+    corner = real_r[:, 0].astype(F32) * r
+    corners = np.stack([np.stack([x, y, corner], -1) for x, y in ((x0, y0), (x1, y0), (x1, y1), (x0, y1))], axis=-2)
+    return (np.concatenate([grown, corners.reshape(-1, 3)]).astype(F32), np.concatenate([wide, tall]).astype(F32),
+            (bounds + np.array([r, r, -r, -r], F32)).astype(F32))
 
 
 @dataclass(frozen=True)
@@ -150,9 +199,11 @@ class Field:
     resolution: float
 
 
-def geodesic_field(world: World, settings: Settings) -> Field:
+def geodesic_field(world: World, settings: Settings, *, uav_radius: float = 0.0) -> Field:
     """The field the env marches for a fixed map (``fields.geodesic_field``): fast marching from the goal circle,
-    the front at ``inflation_speed`` within ``inflation`` m of an obstacle, blocked inside one.
+    the front at ``inflation_speed`` within ``inflation`` m of an obstacle, blocked inside one; for a body of
+    ``uav_radius`` m, around the obstacles grown by it (:func:`grow`; the grid stays on the bounds). The static
+    obstacles only: patrols are not in the field.
 
     Raises:
         ValueError: the grid would exceed ``geodesic.max_cells``.
@@ -167,22 +218,24 @@ def geodesic_field(world: World, settings: Settings) -> Field:
     origin = world.bounds[:2].copy()
     xs = origin[0] + F32(resolution) * (np.arange(nx, dtype=F32) + F32(0.5))
     ys = origin[1] + F32(resolution) * (np.arange(ny, dtype=F32) + F32(0.5))
-    blocked, slow = _covered(xs, ys, world, 0.0), _covered(xs, ys, world, inflation)
+    circles, rectangles, _ = grow(world.circles, world.rectangles, world.bounds, uav_radius)
+    blocked, slow = _covered(xs, ys, circles, rectangles, 0.0), _covered(xs, ys, circles, rectangles, inflation)
     to_goal = np.sqrt((xs[:, None] - world.goal[0]) ** 2 + (ys[None, :] - world.goal[1]) ** 2)
     level = (to_goal - F32(world.goal_radius)).astype(np.float64)
     speed = np.where(slow, F32(g["inflation_speed"]), F32(1.0)).astype(np.float64)
     return Field(_travel_time(level, speed, blocked, resolution).astype(F32), origin, resolution)
 
 
-def _covered(xs: np.ndarray, ys: np.ndarray, world: World, margin: float) -> np.ndarray:
+def _covered(xs: np.ndarray, ys: np.ndarray, circles: np.ndarray, rectangles: np.ndarray,
+             margin: float) -> np.ndarray:
     """Cells whose centre lies within ``margin`` of an obstacle (inside one for 0): ``[NX, NY]`` bool."""
     covered = np.zeros((len(xs), len(ys)), bool)
     m = F32(margin)
-    for cx, cy, radius in world.circles[world.circles[:, 2] > 0]:
+    for cx, cy, radius in circles[circles[:, 2] > 0]:
         reach = (radius + m) ** 2
         covered |= ((xs - cx) ** 2)[:, None] + ((ys - cy) ** 2)[None, :] < reach
-    real = (world.rectangles[:, 0] < world.rectangles[:, 2]) & (world.rectangles[:, 1] < world.rectangles[:, 3])
-    for x0, y0, x1, y1 in world.rectangles[real]:
+    real = (rectangles[:, 0] < rectangles[:, 2]) & (rectangles[:, 1] < rectangles[:, 3])
+    for x0, y0, x1, y1 in rectangles[real]:
         covered |= ((xs > x0 - m) & (xs < x1 + m))[:, None] & ((ys > y0 - m) & (ys < y1 + m))[None, :]
     return covered
 
@@ -252,8 +305,8 @@ def ray_distances(position: np.ndarray, directions: np.ndarray, world: World, ma
     t_circle = np.where(c <= 0, F32(0), np.where((disc >= 0) & (root >= 0), root, np.inf)).min(-1, initial=np.inf)
     boxes = world.rectangles
     real = (boxes[:, 0] < boxes[:, 2]) & (boxes[:, 1] < boxes[:, 3])
-    x_in, x_out = _axis_interval(ox, ux, boxes[:, 0], boxes[:, 2])
-    y_in, y_out = _axis_interval(oy, uy, boxes[:, 1], boxes[:, 3])
+    x_in, x_out = axis_interval(ox, ux, boxes[:, 0], boxes[:, 2])
+    y_in, y_out = axis_interval(oy, uy, boxes[:, 1], boxes[:, 3])
     enter, leave = np.maximum(x_in, y_in), np.minimum(x_out, y_out)
     hit = (enter <= leave) & (leave >= 0) & real
     t_rect = np.where(hit, np.maximum(enter, 0), np.inf).min(-1, initial=np.inf)
@@ -265,14 +318,14 @@ def ray_distances(position: np.ndarray, directions: np.ndarray, world: World, ma
     return np.minimum(np.minimum(np.minimum(t_circle, t_rect), np.minimum(*walls)), F32(max_range)).astype(F32)
 
 
-def _axis_interval(start: np.float32, delta: np.ndarray, low: np.ndarray, high: np.ndarray,
-                   ) -> tuple[np.ndarray, np.ndarray]:
-    """Parameters (t_in, t_out) where ``start + t · delta`` lies within [low, high] on one axis; a ray parallel to
-    the slab: all of it from inside, none from outside (``geometry._axis_interval``)."""
+def axis_interval(start: np.float32 | np.ndarray, delta: np.ndarray, low: np.ndarray, high: np.ndarray,
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Parameters (t_in, t_out) where ``start + t · delta`` lies within [low, high] on one axis; a ray or segment
+    parallel to the slab: all of it from inside, none from outside (``geometry._axis_interval``)."""
     parallel = np.abs(delta) < PARALLEL_EPS
     inverse = F32(1) / np.where(parallel, F32(1), delta)
     t0, t1 = (low - start) * inverse, (high - start) * inverse
-    big = np.where((start >= low) & (start <= high), np.inf, -np.inf)
+    big = np.where((start >= low) & (start <= high), F32(np.inf), F32(-np.inf))
     return np.where(parallel, -big, np.minimum(t0, t1)), np.where(parallel, big, np.maximum(t0, t1))
 
 
@@ -282,6 +335,9 @@ def observe(settings: Settings, world: World, pose: tuple[float, float, float], 
     +x), in ``policy.json``'s order: goal distance / position_scale, the goal's body-frame bearing (forward, left),
     heading (cos, sin), each ray / ray_range; with ``sensor_geodesic`` the geodesic distance / position_scale, its
     descent direction (forward, left) and each patch point's slope.
+
+    The rays see ``world.circles`` and ``world.rectangles`` (not ``world.moving``: add the patrols' circles where
+    they are now to ``circles`` first).
 
     Args:
         scan: the vehicle's own ranges ``[n_rays]`` m (ray i at heading + i · 2π / n_rays), used instead of casting
