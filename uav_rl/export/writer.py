@@ -5,7 +5,8 @@ its observation layout.
 yaw rate ``[B, 1]``, rad/s): the mean network, then TanhNormal's deterministic sample (the safe tanh, clamped
 ``1 - eps`` short of the bounds, scaled onto ``[-omega_max, omega_max]``), which is what the apps fly.
 :func:`export` writes it (``policy.onnx``, opset :data:`OPSET`, or ``policy.pt2``), ``policy.json`` (:func:`manifest`)
-and a copy of :mod:`uav_rl.export.observation`. See docs/guide/api.md, "Export".
+and copies of :mod:`uav_rl.export.observation` and :mod:`uav_rl.export.flight` (the flight inside the shield, numpy
+and ONNX Runtime only). See docs/guide/api.md, "Export".
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from torch import nn
 from uav_rl.checkpoint import PolicyCheckpoint, atomic_write_bytes, write_json
 from uav_rl.config import ConfigError
 from uav_rl.env.config import EnvConfig
-from uav_rl.export import observation
+from uav_rl.export import flight, observation
 from uav_rl.flight import load_actor, make_env
 from uav_rl.models import policy_mean
 
@@ -70,10 +71,15 @@ def settings_of(config: EnvConfig) -> observation.Settings:
 
 
 def env_entry(config: EnvConfig) -> dict[str, Any]:
-    """``policy.json``'s ``env``: the settings the observation and the action depend on (m, s, rad)."""
+    """``policy.json``'s ``env``: the settings the observation, the action and the flight depend on (m, s, rad):
+    what :class:`observation.Settings` and :class:`flight.Kinematics` read, and the map knowledge and disturbance
+    the policy was trained with (the numpy flight refuses a sensed map or a disturbance)."""
     return {"observation": config.observation, "position_scale": config.position_scale, "n_rays": config.n_rays,
             "ray_range": config.ray_range, "observed_moving": config.observed_moving, "speed": config.speed,
             "dt": config.dt, "omega_max": config.omega_max, "integrator": config.integrator,
+            "collision_substeps": config.collision_substeps, "max_steps": config.max_steps,
+            "uav_radius": config.uav_radius, "map_knowledge": config.map_knowledge,
+            "disturbance": dataclasses.asdict(config.disturbance),
             "geodesic": {key: value for key, value in dataclasses.asdict(config.geodesic).items()
                          if key not in ("window", "background")}}
 
@@ -122,8 +128,8 @@ def manifest(record: PolicyCheckpoint, config: EnvConfig, *, model: str, fmt: st
 
 
 def export(record: PolicyCheckpoint, out: Path, *, fmt: str) -> list[Path]:
-    """Write the record's policy into ``out`` as ``fmt`` (``onnx`` or ``pt2``), with ``policy.json`` and
-    ``observation.py``; the files written.
+    """Write the record's policy into ``out`` as ``fmt`` (``onnx`` or ``pt2``), with ``policy.json``,
+    ``observation.py`` and ``flight.py``; the files written.
 
     Raises:
         ConfigError: the record's observation cannot be exported.
@@ -146,7 +152,9 @@ def export(record: PolicyCheckpoint, out: Path, *, fmt: str) -> list[Path]:
             program = torch.export.export(policy, (example,), dynamic_shapes=({0: torch.export.Dim("batch")},))
             atomic_write_bytes(model, lambda handle: torch.export.save(program, handle))
     write_json(out / "policy.json", manifest(record, config, model=model.name, fmt=fmt))
-    reference = Path(observation.__file__)
-    source = reference.read_bytes()
-    atomic_write_bytes(out / reference.name, lambda handle: handle.write(source))
-    return [model, out / "policy.json", out / reference.name]
+    written = [model, out / "policy.json"]
+    for module in (observation, flight):  # standalone numpy modules: they run beside the model
+        source = Path(module.__file__).read_bytes()
+        written.append(out / Path(module.__file__).name)
+        atomic_write_bytes(written[-1], lambda handle, source=source: handle.write(source))
+    return written
