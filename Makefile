@@ -20,7 +20,7 @@ endif
 PYTHON := $(ENV_DIR)/bin/python
 STAMP := $(ENV_DIR)/.uav-rl-installed
 
-.PHONY: train test test-slow test-all bench lint install dist test-wheel test-newest
+.PHONY: train test test-slow test-all bench lint install dist test-wheel test-newest exports
 
 $(PYTHON):
 	$(PYTHON_BOOTSTRAP) -m venv $(ENV_DIR)
@@ -54,6 +54,11 @@ test-all: $(STAMP)
 # full benches are the modules of bench/perf/ (python -m bench.perf.NAME, each writes its docs section).
 bench: $(STAMP)
 	$(PYTHON) -m bench.perf.env_throughput --quick $(ARGS)
+
+# The shipped policies' ONNX exports (uav_rl/pretrained/exported/NAME/): fly flies them without torch. Rerun after a
+# shipped .pt changes (tests/test_export_runtime.py checks that each export is of the file shipped beside it).
+exports: $(STAMP)
+	$(PYTHON) -m uav_rl.export.writer $(ARGS)
 
 # All three run even when one fails (every report in one go); the target fails if any of them did.
 lint: $(STAMP)

@@ -29,7 +29,9 @@ def planner() -> Planner:
 
 def test_plan_flies_the_path_fly_writes(planner: Planner, tmp_path: Path) -> None:
     map_file = HELDOUT / "07_medium.yaml"
-    done = cli("uav_rl.fly", f"map={map_file}", "heading=0.5", f"hydra.run.dir={tmp_path}")
+    # The env's flight, bit for bit (fly as typed flies the export, the same to float32 rounding:
+    # tests/test_export_runtime.py).
+    done = cli("uav_rl.fly", f"map={map_file}", "heading=0.5", "runtime=torch", f"hydra.run.dir={tmp_path}")
     assert done.returncode == 0, done.stderr
     written = json.loads((tmp_path / "path.json").read_text())
     flight = planner.plan(map_file, heading=0.5)

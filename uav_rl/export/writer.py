@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import io
+import sys
 import warnings
 from pathlib import Path
 from typing import Any
@@ -21,7 +22,7 @@ from typing import Any
 import torch
 from torch import nn
 
-from uav_rl.checkpoint import PolicyCheckpoint, atomic_write_bytes, write_json
+from uav_rl.checkpoint import PRETRAINED_DIR, PolicyCheckpoint, atomic_write_bytes, load_policy, write_json
 from uav_rl.config import ConfigError
 from uav_rl.env.config import EnvConfig
 from uav_rl.export import flight, observation
@@ -98,6 +99,16 @@ def deterministic_policy(record: PolicyCheckpoint) -> tuple[DeterministicPolicy,
     return DeterministicPolicy(policy_mean(actor), -omega, omega).eval(), env.config
 
 
+def _source_name(source: Path | None) -> str | None:
+    """The checkpoint file as ``policy.json`` names it: a shipped policy's relative to the package
+    (``uav_rl/pretrained/NAME.pt``, the same on every machine), any other as given."""
+    if source is None:
+        return None
+    if source.resolve().parent == PRETRAINED_DIR:
+        return f"uav_rl/pretrained/{source.name}"
+    return str(source)
+
+
 def file_digest(path: Path) -> str:
     """SHA-256 of a file's bytes."""
     digest = hashlib.sha256()
@@ -113,7 +124,7 @@ def manifest(record: PolicyCheckpoint, config: EnvConfig, *, model: str, fmt: st
     settings = settings_of(config)
     return {
         "format": FORMAT,
-        "checkpoint": {"name": record.name, "file": str(record.source), "frames": record.frames,
+        "checkpoint": {"name": record.name, "file": _source_name(record.source), "frames": record.frames,
                        "sha256": file_digest(record.source) if record.source is not None else None,
                        "trained_with_shield": record.config.shield},
         "model": {"file": model, "format": fmt, **({"opset": OPSET} if fmt == "onnx" else {}),
@@ -127,9 +138,10 @@ def manifest(record: PolicyCheckpoint, config: EnvConfig, *, model: str, fmt: st
     }
 
 
-def export(record: PolicyCheckpoint, out: Path, *, fmt: str) -> list[Path]:
+def export(record: PolicyCheckpoint, out: Path, *, fmt: str, sources: bool = True) -> list[Path]:
     """Write the record's policy into ``out`` as ``fmt`` (``onnx`` or ``pt2``), with ``policy.json``,
-    ``observation.py`` and ``flight.py``; the files written.
+    ``observation.py`` and ``flight.py`` (``sources=False``: without the two modules, as the shipped exports that
+    :mod:`uav_rl.export.runtime` flies from inside the package); the files written.
 
     Raises:
         ConfigError: the record's observation cannot be exported.
@@ -153,8 +165,24 @@ def export(record: PolicyCheckpoint, out: Path, *, fmt: str) -> list[Path]:
             atomic_write_bytes(model, lambda handle: torch.export.save(program, handle))
     write_json(out / "policy.json", manifest(record, config, model=model.name, fmt=fmt))
     written = [model, out / "policy.json"]
-    for module in (observation, flight):  # standalone numpy modules: they run beside the model
+    for module in (observation, flight) if sources else ():  # standalone numpy modules: they run beside the model
         source = Path(module.__file__).read_bytes()
         written.append(out / Path(module.__file__).name)
         atomic_write_bytes(written[-1], lambda handle, source=source: handle.write(source))
     return written
+
+
+def export_shipped(names: list[str] | None = None) -> list[Path]:
+    """Export the shipped policies (default: every ``uav_rl/pretrained/*.pt``) as ONNX into
+    ``uav_rl/pretrained/exported/<name>/`` (``make exports``); the dirs written."""
+    written = []
+    for name in names or sorted(path.stem for path in PRETRAINED_DIR.glob("*.pt")):
+        out = PRETRAINED_DIR / "exported" / name
+        export(load_policy(name), out, fmt="onnx", sources=False)
+        written.append(out)
+    return written
+
+
+if __name__ == "__main__":  # make exports
+    for directory in export_shipped(sys.argv[1:]):
+        print(f"exported {directory.name} -> {directory}")
