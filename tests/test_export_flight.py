@@ -18,7 +18,7 @@ import yaml
 from tests.helpers import ROOT
 from uav_rl.api import Planner
 from uav_rl.checkpoint import load_policy
-from uav_rl.export import flight
+from uav_rl.export import flight, transition
 from uav_rl.export import observation as numpy_observation
 from uav_rl.export.writer import export
 
@@ -46,10 +46,10 @@ def world_of(**entries: object) -> numpy_observation.World:
     return numpy_observation.World.from_map({"goal": [500.0, 500.0], **entries})
 
 
-def step(body: flight.Body, start: tuple[float, float], end: tuple[float, float],
-         kinematics: flight.Kinematics = KINEMATICS) -> flight.Events:
+def step(body: transition.Body, start: tuple[float, float], end: tuple[float, float],
+         kinematics: flight.Kinematics = KINEMATICS) -> transition.Events:
     """The swept test of one straight decision from ``start`` to ``end`` (along +x, 15 m) at t = 0."""
-    return flight.swept_events(np.array([start], F32), np.zeros(1, F32), np.zeros(1, F32), np.array([end], F32),
+    return transition.swept_events(np.array([start], F32), np.zeros(1, F32), np.zeros(1, F32), np.array([end], F32),
                                np.zeros(1, F32), body, kinematics, report_clearance=True)
 
 
@@ -77,8 +77,8 @@ def test_rk4_is_simpson_s_rule_and_the_exact_step_the_closed_form_arc() -> None:
     """From heading 0.3 at 0.5 rad/s for 1 s: the arc is 30 (sin 0.8 - sin 0.3, cos 0.3 - cos 0.8); RK4, whose
     derivative does not depend on the position, is Simpson's rule on it, 0.3 mm off the arc."""
     origin, heading, omega = np.zeros((1, 2), F32), np.array([0.3], F32), np.array([0.5], F32)
-    rk4, rk4_heading = flight.integrate(origin, heading, omega, KINEMATICS)
-    exact, exact_heading = flight.integrate(origin, heading, omega, flight.Kinematics(15.0, 1.0, 1.0, "exact", 4, 200))
+    rk4, rk4_heading = transition.integrate(origin, heading, omega, KINEMATICS)
+    exact, exact_heading = transition.integrate(origin, heading, omega, flight.Kinematics(15.0, 1.0, 1.0, "exact", 4, 200))
     arc = 30 * np.array([math.sin(0.8) - math.sin(0.3), math.cos(0.3) - math.cos(0.8)])
     simpson = 15 / 6 * np.array([math.cos(0.3) + 4 * math.cos(0.55) + math.cos(0.8),
                                  math.sin(0.3) + 4 * math.sin(0.55) + math.sin(0.8)])
@@ -91,28 +91,28 @@ def test_rk4_is_simpson_s_rule_and_the_exact_step_the_closed_form_arc() -> None:
 @pytest.mark.parametrize("obstacle", [{"circles": [[0.0, 0.0, 5.0]]}, {"rectangles": [[-5.0, -5.0, 5.0, 5.0]]}])
 def test_a_body_of_radius_2_hits_what_it_passes_1_5_m_from_and_clears_2_5_m_by_0_5(obstacle: dict) -> None:
     world = world_of(**obstacle)
-    body = flight.Body.of(world, flight.Patrols.of((), KINEMATICS), 2.0)
+    body = transition.Body.of(world, transition.Patrols.of((), KINEMATICS), 2.0)
     near, far = step(body, (-7.5, 6.5), (7.5, 6.5)), step(body, (-7.5, 7.5), (7.5, 7.5))
     assert bool(near.collision[0]) and near.static_separation is not None and near.static_separation[0] == 0
     assert not far.collision[0] and far.static_separation is not None
     assert far.static_separation[0] == pytest.approx(0.5, abs=1e-5)
-    point = step(flight.Body.of(world, flight.Patrols.of((), KINEMATICS), 0.0), (-7.5, 6.5), (7.5, 6.5))
+    point = step(transition.Body.of(world, transition.Patrols.of((), KINEMATICS), 0.0), (-7.5, 6.5), (7.5, 6.5))
     assert not point.collision[0] and point.static_separation is not None
     assert point.static_separation[0] == pytest.approx(1.5, abs=1e-5)  # the point UAV passes the same chord
 
 
 def test_a_patrol_is_where_its_cycle_puts_it_and_is_hit_in_relative_motion() -> None:
     there_and_back = numpy_observation.Patrol(2.0, 2.0, ((0.0, 0.0), (10.0, 0.0)))  # a 20 m cycle, 10 s
-    table = flight.Patrols.of((there_and_back,), KINEMATICS)
+    table = transition.Patrols.of((there_and_back,), KINEMATICS)
     centres = table.centres_at(np.array([0.0, 2.5, 7.5, 11.0], F32))[:, 0]
     np.testing.assert_allclose(centres, [[0, 0], [5, 0], [5, 0], [2, 0]], atol=1e-6)
     # Crossing the UAV's path (0, 0) -> (15, 0): at t = 0.5 s both are at (7.5, 0), yet 10.6 m apart at either end.
     crossing = numpy_observation.Patrol(2.0, 15.0, ((7.5, -7.5), (7.5, 100.0)))
-    body = flight.Body.of(world_of(), flight.Patrols.of((crossing,), KINEMATICS), 0.0)
+    body = transition.Body.of(world_of(), transition.Patrols.of((crossing,), KINEMATICS), 0.0)
     events = step(body, (0.0, 0.0), (15.0, 0.0))
     assert bool(events.collision[0]) and events.moving_separation[0] == pytest.approx(-2.0, abs=1e-5)
     late = numpy_observation.Patrol(2.0, 15.0, ((7.5, -30.0), (7.5, 100.0)))  # nearest at the step's end: (7.5, 15)
-    events = step(flight.Body.of(world_of(), flight.Patrols.of((late,), KINEMATICS), 0.0), (0.0, 0.0), (15.0, 0.0))
+    events = step(transition.Body.of(world_of(), transition.Patrols.of((late,), KINEMATICS), 0.0), (0.0, 0.0), (15.0, 0.0))
     assert not events.collision[0] and events.moving_separation[0] == pytest.approx(math.hypot(7.5, 15) - 2, abs=1e-4)
 
 
@@ -121,7 +121,7 @@ def test_the_shield_vetoes_a_rate_into_a_wall_and_keeps_a_safe_one() -> None:
     does ±0.25 rad/s; from ±0.5 rad/s the full turn clears it (22 m). The fan's nearest safe rate replaces the policy's
     (0 -> -0.5: a tie goes to the lower; 0.3 -> 0.5); a safe rate is kept, and with no safe rate the policy's."""
     wall = world_of(rectangles=[[25.0, -200.0, 45.0, 200.0]])
-    lookahead = flight.Lookahead(KINEMATICS, flight.Body.of(wall, flight.Patrols.of((), KINEMATICS), 0.0))
+    lookahead = flight.Lookahead(KINEMATICS, transition.Body.of(wall, transition.Patrols.of((), KINEMATICS), 0.0))
     here = np.zeros(2, F32)
     safe = lookahead.viable(here, F32(0), F32(0), lookahead.fan)
     assert safe.tolist() == [True, True, True, False, False, False, True, True, True]
@@ -138,7 +138,8 @@ def test_the_shield_vetoes_a_rate_into_a_wall_and_keeps_a_safe_one() -> None:
 def exported(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("default")
     written = export(load_policy(None), out, fmt="onnx")
-    assert [path.name for path in written] == ["policy.onnx", "policy.json", "observation.py", "flight.py"]
+    assert [path.name for path in written] == ["policy.onnx", "policy.json", "observation.py", "transition.py",
+                                               "flight.py"]
     assert (out / "flight.py").read_bytes() == Path(flight.__file__).read_bytes()
     return out
 
@@ -236,13 +237,14 @@ def test_a_wrong_observation_width_and_a_patrol_too_fast_for_its_chords_are_one_
 # ---------------------------------------------------------------- standalone
 
 def test_the_copied_files_fly_without_this_repository_or_torch(exported: Path) -> None:
-    """flight.py beside policy.onnx finds observation.py there when uav_rl cannot be imported."""
+    """flight.py beside policy.onnx finds observation.py and transition.py there when uav_rl cannot be imported."""
     code = f"""
 import sys
 sys.modules["uav_rl"] = None  # as on a vehicle: no repository
 sys.path.insert(0, {str(exported)!r})
 import flight, observation, yaml
 assert flight.observation is observation and observation.__file__.startswith({str(exported)!r})
+assert flight.transition.__file__.startswith({str(exported)!r})
 policy, settings, kinematics = flight.load({str(exported)!r})
 data = yaml.safe_load(open({str(HELDOUT / "14_dense.yaml")!r}))
 flown = flight.fly(policy, settings, kinematics, observation.World.from_map(data), tuple(data["start"]), 1.0)
