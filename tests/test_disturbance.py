@@ -22,7 +22,7 @@ from uav_rl import fly as fly_app
 from uav_rl.config import BenchmarkConfig, ConfigError, FlyConfig
 from uav_rl.config.apps import DisturbanceOverrides, FlownEnvConfig
 from uav_rl.env import EnvConfig, UAVEnv
-from uav_rl.env.disturbance import Disturbance, draw_decision, perturb_rays
+from uav_rl.env.disturbance import MEASURED_DRIFT, Disturbance, draw_decision, perturb_rays
 from uav_rl.env.dynamics import arc_points, integrate
 from uav_rl.env.step import StepParams, World, swept_events
 from uav_rl.evaluation import run_episodes
@@ -257,6 +257,44 @@ def test_the_shield_predicts_the_nominal_step_and_misses_the_wind(make_map) -> N
     # looks ahead, while this wind blows a straight flight into it on the second (the test above).
     action, shielded = lookahead(td)
     assert action.tolist() == [[0.0]] and not bool(shielded)
+
+
+def test_the_measured_drift_is_the_mean_drift_of_the_decisions_flown(make_map) -> None:
+    env = UAVEnv(make_map(), num_envs=4, seed=3, initial_heading=0.0, disturbance={"wind": 5.0, "gust": 2.0})
+    td = env.rollout(4, Constant(0.0), break_when_any_done=False)
+    # Each decision's drift as the vehicle measures it: its displacement less the nominal 15 m along +x, over dt.
+    drifts = (td["next", "position"] - td["position"] - torch.tensor([SPEED, 0.0])) / DT  # [N, T, 2]
+    running_mean = drifts.cumsum(1) / torch.arange(1, 5).view(1, 4, 1)
+    torch.testing.assert_close(td["next", MEASURED_DRIFT], running_mean, atol=1e-4, rtol=0)
+    assert torch.equal(td[MEASURED_DRIFT][:, 0], torch.zeros(4, 2))  # nothing flown yet: nothing measured
+    # The gusts average out: the estimate's error is below the gust bound, and it is not the last drift alone.
+    assert (torch.linalg.vector_norm(running_mean - td["wind"], dim=-1) <= 2.0 + 1e-5).all()
+    assert not torch.allclose(td["next", MEASURED_DRIFT][:, -1], drifts[:, -1])
+    calm = UAVEnv(make_map(), num_envs=1, seed=3, initial_heading=0.0, disturbance={"delay": 1})
+    assert MEASURED_DRIFT not in calm.reset().keys()  # nothing drifts: nothing to measure
+
+
+def test_a_shield_predicting_in_the_measured_drift_sees_the_wind(make_map) -> None:
+    # The case the nominal shield misses (the test above): straight on, blown into the circle on the second step.
+    env = UAVEnv(make_map(circles=[BLOWN_INTO]), num_envs=1, seed=0, initial_heading=0.0, disturbance={"wind": 5.0})
+    td = env.reset()
+    td["wind"] = torch.tensor([[0.0, 5.0]])
+    td["action"] = torch.zeros(1, 1)
+    lookahead = Lookahead(env.config, drift=True)
+    assert lookahead(td)[0].tolist() == [[0.0]]  # no decision flown: no drift measured, the nominal prediction
+    td[MEASURED_DRIFT] = torch.tensor([[0.0, 5.0]])  # the wind as measured over the decisions before
+    action, shielded = lookahead(td)
+    assert bool(shielded) and float(action) != 0.0
+    td["action"] = action
+    flown = env.step(td.clone())["next"]
+    assert not bool(flown["collision"])  # the yaw rate the shield chose clears it in this wind
+    flown["action"] = torch.zeros(1, 1)
+    assert not bool(env.step(flown)["next", "collision"])
+
+
+def test_shield_drift_needs_the_shield() -> None:
+    with pytest.raises(ConfigError, match=r"^shield=False: must be true or null with shield_drift=true"):
+        FlyConfig(map="simple", shield=False, shield_drift=True)
 
 
 # ------------------------------------------------------------------ refusals

@@ -71,8 +71,8 @@ class Planner:
 
     @classmethod
     def load(cls, source: str | Path | None = DEFAULT, *, shield: bool | None = None, refine: bool = False,
-             refine_slack: float = 3.0, shield_margin: float = 0.0, device: str = "cpu", seed: int = 0,
-             changes: Mapping[str, Any] | None = None) -> Planner:
+             refine_slack: float = 3.0, shield_margin: float = 0.0, shield_drift: bool = False, device: str = "cpu",
+             seed: int = 0, changes: Mapping[str, Any] | None = None) -> Planner:
         """The policy of ``source`` ("default" or None: the shipped default; a shipped name such as
         ``generalist_charge``; a run dir; a checkpoint file), flown as asked (``shield=None``: as it was trained).
 
@@ -84,7 +84,7 @@ class Planner:
             ConfigError: a flight option out of range (``refine=True`` with ``shield=False``, a device not here).
         """
         flight = FlightAppConfig(checkpoint=source, seed=seed, device=device, shield=shield, refine=refine,
-                                 refine_slack=refine_slack, shield_margin=shield_margin)
+                                 refine_slack=refine_slack, shield_margin=shield_margin, shield_drift=shield_drift)
         resolve_device(device)
         record = load_policy(None if source in (None, DEFAULT) else source)
         return cls(record.with_changes(dict(changes)) if changes else record, flight)

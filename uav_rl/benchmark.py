@@ -227,6 +227,7 @@ def run_settings(cfg: BenchmarkConfig, maps: list[Path], records: list[ckpt.Poli
             # The body radius given (absent: none, as a partial benchmark written before the field reads).
             **({"uav_radius": cfg.env.uav_radius} if cfg.env.uav_radius is not None else {}),
             **({"shield_margin": cfg.shield_margin} if cfg.shield_margin else {}),
+            **({"shield_drift": True} if cfg.shield_drift else {}),
             "maps": [[path.name, hashlib.sha256(path.read_bytes()).hexdigest()[:16]] for path in maps],
             "checkpoints": [[str(record.source), weights(record)] for record in records]}
 

@@ -92,7 +92,7 @@ def load_actor(record: PolicyCheckpoint, env: UAVEnv) -> ProbabilisticActor:
     return actor
 
 
-def refiner_for(env: UAVEnv, *, slack: float, config: EnvConfig | None = None) -> Refiner:
+def refiner_for(env: UAVEnv, *, slack: float, config: EnvConfig | None = None, drift: bool = False) -> Refiner:
     """The refiner over ``env``: on a fixed map's field marched with ``REFINE_FIELD``, or a random pool's own, or a
     sensed map's known fields;
     ``config``: the model it plans with (default the env's).
@@ -106,28 +106,29 @@ def refiner_for(env: UAVEnv, *, slack: float, config: EnvConfig | None = None) -
             raise ConfigError("refine=true: on env.map_knowledge=sensed the refiner plans on the known map's field, "
                               "which only a policy with env.observation=sensor_geodesic has")
         known_field = known.field
-        return Refiner(env.config if config is None else config, lambda: known_field, slack=slack)
+        return Refiner(env.config if config is None else config, lambda: known_field, slack=slack, drift=drift)
     source = env.layout_source
     try:
         planned = source.planning_field(REFINE_FIELD)
     except ValueError as error:
         raise ConfigError(f"refine=true: {error}") from None
     field = (lambda: source.field) if source.is_random else (lambda: planned)  # a pool's field changes in place
-    return Refiner(env.config if config is None else config, field, slack=slack)
+    return Refiner(env.config if config is None else config, field, slack=slack, drift=drift)
 
 
 def flight_policy(actor: TensorDictModuleBase, env: UAVEnv, *, shield: bool, refine: bool = False,
-                  slack: float = 3.0, margin: float = 0.0) -> TensorDictModuleBase:
+                  slack: float = 3.0, margin: float = 0.0, drift: bool = False) -> TensorDictModuleBase:
     """``actor`` as it flies ``env``: inside the :class:`~uav_rl.planners.shield.Refiner` (``refine``, with its
     ``slack`` in m; it keeps the shield's safety test), else inside the lookahead
     :class:`~uav_rl.planners.shield.Shield` (``shield``), else bare. ``margin``: metres the lookahead keeps clear
-    beyond the body (it plans for a body of ``env.uav_radius + margin``: its nominal model does not know the wind)."""
+    beyond the body (it plans for a body of ``env.uav_radius + margin``: its nominal model does not know the wind);
+    ``drift``: the lookahead predicts in the wind the UAV measured along its track (the env's ``measured_drift``)."""
     if not (refine or shield):
         return actor
     config = env.config if margin == 0 else replace(env.config, uav_radius=env.config.uav_radius + margin)
     if refine:
-        return Shield(actor, config, lookahead=refiner_for(env, slack=slack, config=config))
-    return Shield(actor, config)
+        return Shield(actor, config, lookahead=refiner_for(env, slack=slack, config=config, drift=drift))
+    return Shield(actor, config, drift=drift)
 
 
 def resolve_shield(requested: bool | None, trained: TrainConfig) -> bool:
@@ -137,6 +138,6 @@ def resolve_shield(requested: bool | None, trained: TrainConfig) -> bool:
 
 def flown_policy(record: PolicyCheckpoint, env: UAVEnv, app: FlightAppConfig) -> TensorDictModuleBase:
     """The record's actor on ``env``, flown as a flying app's config asks (``shield``, ``refine``,
-    ``refine_slack``, ``shield_margin``; ``shield=null``: as the policy was trained)."""
+    ``refine_slack``, ``shield_margin``, ``shield_drift``; ``shield=null``: as the policy was trained)."""
     return flight_policy(load_actor(record, env), env, shield=resolve_shield(app.shield, record.config),
-                         refine=app.refine, slack=app.refine_slack, margin=app.shield_margin)
+                         refine=app.refine, slack=app.refine_slack, margin=app.shield_margin, drift=app.shield_drift)

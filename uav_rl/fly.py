@@ -102,7 +102,8 @@ def _torch_planner(cfg: FlyConfig) -> Planner:
 
     resolve_device(cfg.device)
     return Planner.load(cfg.checkpoint, shield=cfg.shield, refine=cfg.refine, refine_slack=cfg.refine_slack,
-                        shield_margin=cfg.shield_margin, device=cfg.device, seed=cfg.seed, changes=cfg.env.changes())
+                        shield_margin=cfg.shield_margin, shield_drift=cfg.shield_drift, device=cfg.device, seed=cfg.seed,
+                        changes=cfg.env.changes())
 
 
 def check_fly(cfg: FlyConfig) -> tuple[Planner | runtime.ExportedPlanner, MapSpec]:

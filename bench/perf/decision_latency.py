@@ -28,7 +28,9 @@ from bench.common import write_section
 from uav_rl.api import Planner
 from uav_rl.benchmark import SUITES_DIR
 from uav_rl.checkpoint import load_policy
+from uav_rl.export import flight as numpy_flight
 from uav_rl.export import observation as numpy_observation
+from uav_rl.export import transition as numpy_transition
 from uav_rl.export.writer import deterministic_policy, export
 
 
@@ -64,8 +66,11 @@ def main() -> None:
         session = onnxruntime.InferenceSession(str(Path(folder) / "policy.onnx"), options,
                                                providers=["CPUExecutionProvider"])
         settings = numpy_observation.Settings.load(Path(folder) / "policy.json")
+        _, _, kinematics = numpy_flight.load(folder)
     world = numpy_observation.World.from_map(yaml.safe_load(map_file.read_text()))
     field = numpy_observation.geodesic_field(world, settings)
+    patrols = numpy_transition.Patrols.of(world.moving, kinematics)
+    lookahead = numpy_flight.Lookahead(kinematics, numpy_transition.Body.of(world, patrols, kinematics.uav_radius))
     inputs = [numpy_observation.observe(settings, world, pose, field=field)[None] for pose in poses]
     tensors = [torch.from_numpy(x) for x in inputs]
     compiled = torch.compile(module)
@@ -83,6 +88,12 @@ def main() -> None:
         obs = numpy_observation.observe(settings, world, poses[i % n], field=field)
         return float(session.run(None, {"observation": obs[None]})[0][0, 0])
 
+    def deployed_shielded(i: int) -> float:  # flight.fly's decision: the numpy shield's veto of the ONNX yaw rate
+        x, y, heading = poses[i % n]
+        action = np.float32(deployed(i))
+        rate, _ = lookahead(action, np.array([x, y], np.float32), np.float32(heading), i % n)
+        return float(rate)
+
     rows = [
         ("policy alone", "torch eager (`DeterministicPolicy`)", "no", timed(eager, args.calls)),
         ("policy alone", "torch compiled (`torch.compile`, inductor)", "no", timed(compiled_call, args.calls)),
@@ -91,6 +102,8 @@ def main() -> None:
         ("observation alone", "numpy (`uav_rl.export.observation`)", "no",
          timed(lambda i: numpy_observation.observe(settings, world, poses[i % n], field=field), args.calls)),
         ("one decision", "numpy observation + ONNX Runtime (no torch)", "no", timed(deployed, args.calls)),
+        ("one decision", "numpy observation + ONNX Runtime + numpy shield (`flight.Lookahead`; no torch)",
+         "yes (lookahead shield)", timed(deployed_shielded, args.calls)),
         ("one decision", "torch eager (`Planner.decide`: the env's observation and actor)", "no",
          timed(lambda i: bare.decide(poses[i % n], flight.map, t=float(i % n)), args.calls)),
         ("one decision", "torch eager (`Planner.decide`)", "yes (lookahead shield)",
@@ -104,8 +117,8 @@ def main() -> None:
         print(lines[-1], flush=True)
     body = "\n".join(lines) + (
         "\n\nThe shielded decision flies 5 rollouts of 4 decisions for the policy's yaw rate (and 9 x 5 more where "
-        "it fails); the exported files carry the policy alone, so a vehicle that wants the shield keeps it in torch "
-        "(`Planner.decide`). The machine is shared with other jobs: medians, not minima.")
+        "it fails), in torch (`Planner.decide`) or in the exported numpy (`flight.py`'s `Lookahead`, what "
+        "`python -m uav_rl.fly` flies). The machine is shared with other jobs: medians, not minima.")
     if not args.no_write:
         write_section("decision-latency", body)
 

@@ -18,6 +18,15 @@ wind_margin:
   label: wind 5 m/s, gusts 2 m/s, shield margin 7 m
   overrides: {env.disturbance.wind: 5.0, env.disturbance.gust: 2.0}
   shield_margin: 7.0  # (wind + gust) x dt: one decision's drift
+wind_drift:
+  label: wind 5 m/s, gusts 2 m/s, the shield predicting in the measured drift
+  overrides: {env.disturbance.wind: 5.0, env.disturbance.gust: 2.0}
+  shield_drift: true  # the mean drift measured along the track (the steady wind's estimate), held over the lookahead
+wind_drift_margin:
+  label: wind 5 m/s, gusts 2 m/s, measured drift and a 3 m shield margin
+  overrides: {env.disturbance.wind: 5.0, env.disturbance.gust: 2.0}
+  shield_drift: true
+  shield_margin: 3.0  # the next gust, unknown: up to gust x dt over one decision
 lidar:
   label: range noise 1 m, 10 % dropout
   overrides: {env.disturbance.range_noise: 1.0, env.disturbance.dropout: 0.1}

@@ -15,6 +15,12 @@ import torch
 from uav_rl.env.config import DisturbanceConfig
 from uav_rl.env.dynamics import TWO_PI
 
+MEASURED_DRIFT = "measured_drift"
+"""The env's key ``[N, 2]`` (m/s, with a wind or gusts): the wind as the vehicle estimates it from its own track, the
+mean over the decisions flown this episode of each one's drift (its displacement less the nominal model's, over dt:
+the steady wind plus that decision's gust); zero before the first decision. The shield may predict with it
+(``shield_drift``); the policy does not observe it."""
+
 
 class Disturbance(NamedTuple):
     """What the real world adds to one decision: each entry None when its knob is off.

@@ -21,7 +21,7 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import make_composite_from_td
 
 from uav_rl.env.config import EnvConfig
-from uav_rl.env.disturbance import Disturbance, draw_decision, draw_rays, draw_wind
+from uav_rl.env.disturbance import MEASURED_DRIFT, Disturbance, draw_decision, draw_rays, draw_wind
 from uav_rl.env.dynamics import TWO_PI, wrap_heading
 from uav_rl.env.known_map import KnownMap, world_rows
 from uav_rl.env.layouts import LayoutSource, layout_source
@@ -61,8 +61,9 @@ class UAVEnv(EnvBase):
         patrol's, a static obstacle's surface during the step, m; inf without any), ``path_length`` (whole decisions
         flown x speed x dt, the paper's count) and ``flown_path_length`` (the same, but the last decision counted only
         up to where the goal circle was entered). With ``disturbance.wind > 0`` it carries the episode's steady
-        ``wind [N, 2]`` (m/s), with ``disturbance.delay=d > 0`` the commands not yet flown, ``action_queue [N, d]``
-        (docs/guide/disturbances.md). ``state_dict()`` holds the generator and the layout pool (an exact resume with
+        ``wind [N, 2]`` (m/s), with a wind or gusts the drift measured over the last decision, ``measured_drift
+        [N, 2]`` (m/s: :data:`~uav_rl.env.disturbance.MEASURED_DRIFT`), with ``disturbance.delay=d > 0`` the commands
+        not yet flown, ``action_queue [N, d]`` (docs/guide/disturbances.md). ``state_dict()`` holds the generator and the layout pool (an exact resume with
         the collector's tensordict).
 
         TorchRL's own ``compile=`` keyword (handled by ``EnvBase``'s metaclass) compiles
@@ -173,6 +174,8 @@ class UAVEnv(EnvBase):
         disturbance = self.config.disturbance
         if disturbance.wind > 0:
             observation["wind"] = Unbounded((*n, 2), device=dev)
+        if disturbance.drifts:
+            observation[MEASURED_DRIFT] = Unbounded((*n, 2), device=dev)
         if disturbance.delay:
             observation["action_queue"] = Unbounded((*n, disturbance.delay), device=dev)
         if self.write_clearance:
@@ -267,6 +270,8 @@ class UAVEnv(EnvBase):
             out["reward_terms"] = {key: torch.zeros(n, 1, device=dev) for key in REWARD_TERM_KEYS}
         if wind is not None:
             out["wind"] = wind
+        if disturbance.drifts:
+            out[MEASURED_DRIFT] = torch.zeros(n, 2, device=dev)  # nothing flown yet: nothing measured
         if disturbance.delay:
             out["action_queue"] = torch.zeros(n, disturbance.delay, device=dev)  # the first decisions fly straight
         return TensorDict(out, batch_size=self.batch_size, device=dev)
@@ -351,6 +356,12 @@ class UAVEnv(EnvBase):
             out["reward_terms"] = result.terms._asdict()
         if disturbance.wind > 0:
             out["wind"] = tensordict.get("wind")
+        if drawn is not None and drawn.drift is not None:
+            # What the vehicle measures of the wind: each decision's displacement less the nominal model's, over dt,
+            # is the drift flown exactly (eq. 15 plus a constant drift: dynamics.integrate); their running mean over
+            # the episode is its estimate of the steady wind (the gusts, of uniform direction, average out).
+            measured = tensordict.get(MEASURED_DRIFT)
+            out[MEASURED_DRIFT] = measured + (drawn.drift - measured) / decisions.to(measured.dtype)
         if queue is not None:
             out["action_queue"] = queue
         if self._curriculum is not None:

@@ -191,8 +191,8 @@ def fly(policy: OnnxPolicy, settings: observation.Settings, kinematics: transiti
         new_position, new_heading = transition.integrate(position, pointing, omega, k)
         step_start = np.array([steps], F32) * F32(k.dt)
         centres = patrols.centres_at(step_start + F32(k.dt))
-        events = transition.swept_events(position, pointing, omega, new_position, step_start, body, k, moving_centres=centres,
-                              report_clearance=True)
+        events = transition.swept_events(position, pointing, omega, new_position, step_start, body, k,
+                                         moving_centres=centres, report_clearance=True)
         assert events.static_separation is not None
         decision_length = decision_length + step_length
         length = length + events.goal_crossing[0] * step_length

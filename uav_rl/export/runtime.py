@@ -64,6 +64,8 @@ def unsupported(cfg: FlyConfig) -> str | None:
         return "heading=null: the heading is drawn from torch's generator"
     if cfg.refine:
         return "refine=true: the refiner flies in the env"
+    if cfg.shield_drift:
+        return "shield_drift=true: the measured drift is the env's (a wind or gusts)"
     if cfg.device not in ("cpu", "auto"):
         return f"device={cfg.device!r}: the exported runtime flies on the CPU"
     changes = cfg.env.changes()

@@ -32,6 +32,7 @@ from torchrl.envs import Transform
 
 from uav_rl.env import fields
 from uav_rl.env.config import EnvConfig, GeodesicConfig
+from uav_rl.env.disturbance import MEASURED_DRIFT
 from uav_rl.env.dynamics import integrate
 from uav_rl.env.fields import GeodesicField
 from uav_rl.env.known_map import planning_world
@@ -67,14 +68,15 @@ class Lookaheads(NamedTuple):
 
 def rollouts(position: torch.Tensor, heading: torch.Tensor, start_time: torch.Tensor, world: World,
              first: torch.Tensor, continuations: torch.Tensor, horizon: int, params: StepParams, *,
-             record: int | None = None) -> Lookaheads:
+             record: int | None = None, drift: torch.Tensor | None = None) -> Lookaheads:
     """Fly each candidate first yaw rate ``first [N, K]`` for one decision, then each constant yaw rate of
     ``continuations [C]`` for ``horizon - 1``, with the env's own swept test.
 
     ``position [N, 2]``, ``heading [N, 1]``, ``start_time [N, 1]`` s: the UAVs now; ``world``: theirs (as they are:
     grown here by ``params.config.uav_radius``).
     ``record``: the decision after which ``Lookaheads.position`` is taken (default ``horizon``; safety is always
-    over all ``horizon``).
+    over all ``horizon``). ``drift [N, 2]``: a wind (m/s) every rollout of a UAV flies in, held over the horizon
+    (None: the nominal model, still air).
     """
     record = horizon if record is None else record
     if not 1 <= record <= horizon:
@@ -86,6 +88,8 @@ def rollouts(position: torch.Tensor, heading: torch.Tensor, start_time: torch.Te
     position = position.repeat_interleave(count, dim=0)
     heading = heading.repeat_interleave(count, dim=0)
     time = start_time.repeat_interleave(count, dim=0)
+    if drift is not None:
+        drift = drift.repeat_interleave(count, dim=0)
     world = _repeat_world(world.grown(config.uav_radius), n, count)  # the obstacles the body meets
     rates = [first.unsqueeze(-1).expand(n, k, c).reshape(-1, 1),
              continuations.expand(n, k, c).reshape(-1, 1)]
@@ -95,9 +99,10 @@ def rollouts(position: torch.Tensor, heading: torch.Tensor, start_time: torch.Te
     for decision in range(horizon):
         omega = rates[min(decision, 1)]
         new_position, new_heading = integrate(position, heading, omega, speed=config.speed, dt=config.dt,
-                                              integrator=config.integrator)
+                                              integrator=config.integrator, drift=drift)
         events = swept_events(position, heading, omega, new_position, time, world, speed=config.speed,
-                              substep_times=params.substep_times, chord=config.dt / config.collision_substeps)
+                              substep_times=params.substep_times, chord=config.dt / config.collision_substeps,
+                              drift=drift)
         alive &= arrived | ~(events.collision | events.out_of_bounds)
         reached = events.success & alive & ~arrived
         arrival = torch.where(reached, decision + 1, arrival)
@@ -111,10 +116,12 @@ def rollouts(position: torch.Tensor, heading: torch.Tensor, start_time: torch.Te
 
 
 def viable(position: torch.Tensor, heading: torch.Tensor, start_time: torch.Tensor, world: World,
-           first: torch.Tensor, continuations: torch.Tensor, horizon: int, params: StepParams) -> torch.Tensor:
+           first: torch.Tensor, continuations: torch.Tensor, horizon: int, params: StepParams, *,
+           drift: torch.Tensor | None = None) -> torch.Tensor:
     """Whether each candidate first yaw rate has a safe continuation: ``[N, K]`` bool for ``first [N, K]``
     (arguments: those of :func:`rollouts`)."""
-    return rollouts(position, heading, start_time, world, first, continuations, horizon, params).safe.any(-1)
+    return rollouts(position, heading, start_time, world, first, continuations, horizon, params,
+                    drift=drift).safe.any(-1)
 
 
 class Lookahead:
@@ -126,14 +133,19 @@ class Lookahead:
             heading into a pocket can be shown a way out; 3 misses some, e.g. 2 % of the episodes on one trap map).
         fan: yaw rates tried when the policy's fails, evenly over ``[-omega_max, omega_max]``.
         continuations: constant yaw rates a rollout may continue with, evenly over the same range.
+        drift: predict in the wind as the UAV estimates it from its track (the env's ``measured_drift``, with a wind
+            or gusts: the mean drift of the decisions flown), held over the horizon, instead of in still air (it
+            cannot know the next gust).
     """
 
     in_keys = ("action", "position", "heading", "step_count", "world")  # (+ the known map's keys on a sensed map)
 
-    def __init__(self, config: EnvConfig, *, horizon: int = 4, fan: int = 9, continuations: int = 5) -> None:
+    def __init__(self, config: EnvConfig, *, horizon: int = 4, fan: int = 9, continuations: int = 5,
+                 drift: bool = False) -> None:
         if horizon < 1 or fan < 2 or continuations < 1:
             raise ValueError(f"Shield(horizon={horizon}, fan={fan}, continuations={continuations}): "
                              "needs horizon >= 1, fan >= 2, continuations >= 1")
+        self.drift = drift
         self.config, self.horizon = config, horizon
         self.fan_size, self.continuation_count = fan, continuations
         self._constants: dict[torch.device, tuple[StepParams, torch.Tensor, torch.Tensor]] = {}
@@ -149,6 +161,11 @@ class Lookahead:
             self._constants[device] = (StepParams.of(self.config, device), rates, fan)
         return self._constants[device]
 
+    def measured_drift(self, td: TensorDictBase) -> torch.Tensor | None:
+        """The drift the rollouts fly in: ``td``'s ``measured_drift`` with ``drift=True`` (None without: still air,
+        or an env with no wind and no gusts)."""
+        return td.get(MEASURED_DRIFT, None) if self.drift else None
+
     def __call__(self, td: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
         """The yaw rate to fly ``[N, 1]`` and whether it replaced ``td["action"]`` ``[N, 1]`` bool."""
         config = self.config
@@ -158,7 +175,8 @@ class Lookahead:
         position, heading = td.get("position"), td.get("heading")
         start_time = td.get("step_count").to(position.dtype) * config.dt
         world = planning_world(td, config, decisions=self.horizon, boxes_of=self._boxes)  # sensed: what it knows
-        ok = viable(position, heading, start_time, world, wanted, rates, self.horizon, params).squeeze(-1)
+        drift = self.measured_drift(td)
+        ok = viable(position, heading, start_time, world, wanted, rates, self.horizon, params, drift=drift).squeeze(-1)
         done = td.get("done", None)
         if done is not None:  # a finished episode's decisions are not flown: nothing to check
             ok |= done.squeeze(-1)
@@ -168,7 +186,7 @@ class Lookahead:
             candidates = fan.expand(rows.numel(), -1)
             sub_world = _map_world(world, lambda t: t[rows] if t.shape[0] > 1 else t)
             safe = viable(position[rows], heading[rows], start_time[rows], sub_world, candidates, rates,
-                          self.horizon, params)
+                          self.horizon, params, drift=None if drift is None else drift[rows])
             distance = (candidates - wanted[rows]).abs().masked_fill(~safe, torch.inf)
             chosen = candidates.gather(1, distance.argmin(1, keepdim=True))
             fixable = safe.any(1)
@@ -194,14 +212,15 @@ class Refiner(Lookahead):
         config: the env's config.
         field: returns the geodesic field of the worlds flown now (``[N|1, X, Y]``, rows as the tensordict's;
             ``uav_rl.flight.refiner_for`` gives a fixed map's marched with :data:`REFINE_FIELD`, or a pool's own).
-        horizon, fan, continuations: those of :class:`Lookahead` (``fan``: the candidates besides the policy's).
+        horizon, fan, continuations, drift: those of :class:`Lookahead` (``fan``: the candidates besides the
+            policy's).
         slack: metres by which another rate must beat the policy's to replace it.
         margin: decisions flown beyond ``horizon`` for the safety test only.
     """
 
     def __init__(self, config: EnvConfig, field: Callable[[], GeodesicField | None], *, horizon: int = 4,
-                 fan: int = 17, continuations: int = 5, slack: float = 3.0, margin: int = 1) -> None:
-        super().__init__(config, horizon=horizon, fan=fan, continuations=continuations)
+                 fan: int = 17, continuations: int = 5, slack: float = 3.0, margin: int = 1, drift: bool = False) -> None:
+        super().__init__(config, horizon=horizon, fan=fan, continuations=continuations, drift=drift)
         if not slack >= 0 or margin < 0:
             raise ValueError(f"Refiner(slack={slack}, margin={margin}): needs slack >= 0 m and margin >= 0")
         self.field, self.slack, self.margin = field, slack, margin
@@ -221,7 +240,7 @@ class Refiner(Lookahead):
         start_time = td.get("step_count").to(position.dtype) * config.dt
         world = planning_world(td, config, decisions=self.horizon + self.margin, boxes_of=self._boxes)
         flown = rollouts(position, heading, start_time, world, candidates, rates, self.horizon + self.margin, params,
-                         record=self.horizon)
+                         record=self.horizon, drift=self.measured_drift(td))
         k, c = flown.safe.shape[1:]
         left = fields.sample(field, flown.position.reshape(n, k * c, 2), cap=config.geodesic.cap).reshape(n, k, c)
         step = config.speed * config.dt
@@ -249,15 +268,16 @@ class Shield(TensorDictModuleBase):
 
     Args:
         policy: writes ``action`` (the yaw rate) from the env's tensordict.
-        config, horizon, fan, continuations: those of :class:`Lookahead`.
+        config, horizon, fan, continuations, drift: those of :class:`Lookahead`.
     """
 
     def __init__(self, policy: TensorDictModuleBase, config: EnvConfig, *, horizon: int = 4, fan: int = 9,
-                 continuations: int = 5, lookahead: Lookahead | None = None) -> None:
+                 continuations: int = 5, drift: bool = False, lookahead: Lookahead | None = None) -> None:
         super().__init__()
-        self.lookahead = lookahead or Lookahead(config, horizon=horizon, fan=fan, continuations=continuations)
+        self.lookahead = lookahead or Lookahead(config, horizon=horizon, fan=fan, continuations=continuations,
+                                                drift=drift)
         self.policy, self.config = policy, config
-        self.in_keys = [*policy.in_keys, *Lookahead.in_keys[1:]]
+        self.in_keys = [*policy.in_keys, *Lookahead.in_keys[1:], *([MEASURED_DRIFT] if self.lookahead.drift else [])]
         self.out_keys = [*policy.out_keys, SHIELDED_KEY]
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
