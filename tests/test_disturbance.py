@@ -15,10 +15,12 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 import uav_rl
-from tests.helpers import Constant
+from tests.helpers import Constant, make_config
 from tests.test_hostile_cli import assert_one_line, case, run_children
 from uav_rl import benchmark as benchmark_app
 from uav_rl import fly as fly_app
+from uav_rl.build import make_training_env
+from uav_rl.checkpoint import load_policy
 from uav_rl.config import BenchmarkConfig, ConfigError, FlyConfig
 from uav_rl.config.apps import DisturbanceOverrides, FlownEnvConfig
 from uav_rl.env import EnvConfig, UAVEnv
@@ -26,7 +28,8 @@ from uav_rl.env.disturbance import MEASURED_DRIFT, Disturbance, draw_decision, p
 from uav_rl.env.dynamics import arc_points, integrate
 from uav_rl.env.step import StepParams, World, swept_events
 from uav_rl.evaluation import run_episodes
-from uav_rl.planners.shield import Lookahead, rollouts
+from uav_rl.flight import flown_policy, make_env
+from uav_rl.planners.shield import Lookahead, ShieldedActions, rollouts
 
 SPEED, DT = 15.0, 1.0
 RAYS = slice(5, 21)  # the sensor observation's 16 rays / ray_range
@@ -295,6 +298,21 @@ def test_a_shield_predicting_in_the_measured_drift_sees_the_wind(make_map) -> No
 def test_shield_drift_needs_the_shield() -> None:
     with pytest.raises(ConfigError, match=r"^shield=False: must be true or null with shield_drift=true"):
         FlyConfig(map="simple", shield=False, shield_drift=True)
+    with pytest.raises(ConfigError, match=r"^shield_drift=True: must be false without shield=true"):
+        make_config("shield_drift=true")
+
+
+def test_training_inside_the_drift_shield_flies_the_wind_it_measures() -> None:
+    cfg = make_config("env=simple", "env.num_envs=2", "shield=true", "shield_drift=true", "env.disturbance.wind=5")
+    env = make_training_env(cfg, torch.device("cpu"))
+    shield = env.transform[0]
+    assert isinstance(shield, ShieldedActions) and shield.lookahead.drift
+    td = env.rollout(3, Constant(0.0))
+    assert td["next", MEASURED_DRIFT].abs().sum() > 0  # what the shield predicts in, after the first decision
+    record = load_policy(None).with_changes({"shield_drift": True})  # as a run trained so stores it
+    flown = flown_policy(record, make_env(record.config, num_envs=1, seed=0, device=torch.device("cpu")),
+                         FlyConfig(map="simple"))
+    assert flown.lookahead.drift  # shield_drift=null flies it as it was trained
 
 
 # ------------------------------------------------------------------ refusals

@@ -71,7 +71,7 @@ class Planner:
 
     @classmethod
     def load(cls, source: str | Path | None = DEFAULT, *, shield: bool | None = None, refine: bool = False,
-             refine_slack: float = 3.0, shield_margin: float = 0.0, shield_drift: bool = False, device: str = "cpu",
+             refine_slack: float = 3.0, shield_margin: float = 0.0, shield_drift: bool | None = None, device: str = "cpu",
              seed: int = 0, changes: Mapping[str, Any] | None = None) -> Planner:
         """The policy of ``source`` ("default" or None: the shipped default; a shipped name such as
         ``generalist_charge``; a run dir; a checkpoint file), flown as asked (``shield=None``: as it was trained).

@@ -61,7 +61,8 @@ def make_training_env(cfg: TrainConfig, device: torch.device) -> TransformedEnv:
     (``shield``: flying inside the lookahead shield; ``env.compile``: the step compiled by ``torch.compile``, TorchRL's ``EnvBase.compile``)."""
     env = make_env(cfg, num_envs=cfg.env.num_envs, seed=cfg.seed, device=device, reward_terms=True, training=True)
     episode_reward = RewardSum(in_keys=["reward"], out_keys=["episode_reward"])
-    transformed = TransformedEnv(env, Compose(ShieldedActions(env.config, penalty=cfg.shield_penalty), episode_reward)
+    transformed = TransformedEnv(env, Compose(ShieldedActions(env.config, penalty=cfg.shield_penalty,
+                                                              drift=cfg.shield_drift), episode_reward)
                                  if cfg.shield else episode_reward)
     if cfg.env.compile:
         # The collector steps the transformed env: compiling the base env alone would never be called.
@@ -356,7 +357,7 @@ def training_parts(cfg: TrainConfig, device: torch.device, *, collector: str | N
     eval_env = make_env(cfg, num_envs=episode_envs(cfg.eval.episodes), seed=cfg.seed + cfg.eval.seed_offset,
                         device=device)  # eval.episodes flown in batches of at most this many
     actor = build_actor(env, algo).to(device)
-    eval_policy = flight_policy(actor, eval_env, shield=cfg.shield)
+    eval_policy = flight_policy(actor, eval_env, shield=cfg.shield, drift=cfg.shield_drift)
     critic = build_critic(env, algo).to(device)
     value_transform = build_value_transform(algo, critic, cfg.env.max_steps)
     if value_transform is not None:

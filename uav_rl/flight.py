@@ -140,4 +140,5 @@ def flown_policy(record: PolicyCheckpoint, env: UAVEnv, app: FlightAppConfig) ->
     """The record's actor on ``env``, flown as a flying app's config asks (``shield``, ``refine``,
     ``refine_slack``, ``shield_margin``, ``shield_drift``; ``shield=null``: as the policy was trained)."""
     return flight_policy(load_actor(record, env), env, shield=resolve_shield(app.shield, record.config),
-                         refine=app.refine, slack=app.refine_slack, margin=app.shield_margin, drift=app.shield_drift)
+                         refine=app.refine, slack=app.refine_slack, margin=app.shield_margin,
+                         drift=record.config.shield_drift if app.shield_drift is None else app.shield_drift)

@@ -70,11 +70,11 @@ class FlightAppConfig(PolicyAppConfig):
     """Metres the shield's (and the refiner's) lookahead keeps clear beyond the body: it plans for a body of
     ``env.uav_radius + shield_margin``. Its model is the nominal one, which knows no wind: about (wind + gust) x dt
     covers one decision's drift (ours; 0: the body only, as trained)."""
-    shield_drift: bool = False
+    shield_drift: bool | None = None
     """The shield's (and the refiner's) lookahead flies its rollouts in the wind as the UAV estimates it from its own
     track (the mean drift of the decisions flown so far: each one's displacement less the nominal model's), held over
     the horizon, instead of in still air. Changes nothing without ``env.disturbance.wind`` or ``gust``; the next gust
-    stays unknown (``shield_margin`` covers it)."""
+    stays unknown (``shield_margin`` covers it). null: as the policy was trained (its ``shield_drift``)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -355,6 +355,10 @@ class TrainConfig:
     ``evaluate`` then fly its checkpoints inside the shield too, unless given ``shield=false``."""
     shield_penalty: float = 0.0
     """With ``shield``: added to the reward of each decision the shield replaced (<= 0; 0: none)."""
+    shield_drift: bool = False
+    """With ``shield``: its lookahead predicts in the wind the UAV measures along its track (``measured_drift``, with
+    ``env.disturbance.wind`` or ``gust``), in training and in every evaluation; the flying apps then fly it so too
+    (``shield_drift=null``)."""
 
     def __post_init__(self) -> None:
         """The checks that span groups (each group has checked its own fields by now)."""
@@ -365,6 +369,7 @@ class TrainConfig:
         check_shaping_gamma(env)
         check(math.isfinite(self.shield_penalty) and self.shield_penalty <= 0, "shield_penalty", self.shield_penalty,
               "a finite number <= 0")
+        check(self.shield or not self.shield_drift, "shield_drift", self.shield_drift, "false without shield=true")
         check(self.shield or self.shield_penalty == 0, "shield_penalty", self.shield_penalty,
               "0 without shield=true (the penalty is paid only for decisions the shield replaced)")
         check_at_least("num_threads", self.num_threads, 1)

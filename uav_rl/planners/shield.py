@@ -300,9 +300,9 @@ class ShieldedActions(Transform):
     """
 
     def __init__(self, config: EnvConfig, *, penalty: float = 0.0, horizon: int = 4, fan: int = 9,
-                 continuations: int = 5) -> None:
+                 continuations: int = 5, drift: bool = False) -> None:
         super().__init__(in_keys=[], out_keys=[])
-        self.lookahead = Lookahead(config, horizon=horizon, fan=fan, continuations=continuations)
+        self.lookahead = Lookahead(config, horizon=horizon, fan=fan, continuations=continuations, drift=drift)
         self.penalty = penalty
 
     def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
