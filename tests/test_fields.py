@@ -270,6 +270,9 @@ def _marcher_process(marcher) -> multiprocessing.Process:
     env = UAVEnv("random", 4, seed=0, observation="sensor_geodesic", random={"batch": 32})
     env.reset()  # a fresh pool: its fields go to the background
     assert marcher._executor is not None, "the background marcher never started"
+    # Its initializer has run once it has taken a job: a signal sent before that would meet the handler the fork
+    # copied from this process (on a loaded machine the test then failed, and its teardown waited on the process).
+    marcher._executor.submit(int).result(timeout=120)
     return next(iter(marcher._executor._processes.values()))
 
 

@@ -19,6 +19,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
 from uav_rl.checkpoint import PolicyCheckpoint, policy_from_state, save_policy
 from uav_rl.env import UAVEnv
+from uav_rl.env.maps import MapSpec
 from uav_rl.env.sensing import discovered_share
 from uav_rl.env.world import World
 from uav_rl.planners.shield import SHIELDED_KEY
@@ -51,6 +52,8 @@ class EpisodeResults:
     known_priors: list[torch.Tensor] = field(default_factory=list)  # [C + R] bool each (sensed maps; kept as the
     # paths are): the obstacles known before the flight (the prior share drawn for the episode)
     decision_time_s: float | None = None  # the policy's wall time (its shield included) per UAV-decision, s (batched)
+    layout: MapSpec | None = None  # the layout env 0 flew (the first batch's): what a figure of its path draws, also
+    # where the episodes were flown in another process (eval.background), whose env this one is not
 
     def metrics(self) -> dict[str, float | int | None]:
         """Table-2 metrics; path length and steps are means over successful episodes (None if none).
@@ -309,6 +312,7 @@ def _fly_batch(env: UAVEnv, policy: TensorDictModuleBase, exploration: Explorati
         known_maps=[known[i].cpu() for i in range(count)] if known is not None else [],
         known_priors=[priors[i].cpu() for i in range(count)] if priors is not None else [],
         decision_time_s=deciding / max(decisions, 1),
+        layout=env.layout(0),
     )
 
 
@@ -318,11 +322,12 @@ def _merged(batches: list[EpisodeResults]) -> EpisodeResults:
         parts = [getattr(b, name) for b in batches]
         return None if any(p is None for p in parts) else torch.cat(parts)
 
-    kept = ("trajectories", "yaw_rates", "known_maps", "known_priors", "decision_time_s")
+    kept = ("trajectories", "yaw_rates", "known_maps", "known_priors", "decision_time_s", "layout")
     tensors = {f.name: cat(f.name) for f in dataclasses.fields(EpisodeResults) if f.name not in kept}
     timed = [b.decision_time_s for b in batches if b.decision_time_s is not None]
     return EpisodeResults(**tensors, trajectories=batches[0].trajectories, yaw_rates=batches[0].yaw_rates,
-                          known_maps=batches[0].known_maps, known_priors=batches[0].known_priors, decision_time_s=sum(timed) / len(timed) if timed else None)
+                          known_maps=batches[0].known_maps, known_priors=batches[0].known_priors,
+                          decision_time_s=sum(timed) / len(timed) if timed else None, layout=batches[0].layout)
 
 
 def flown_inside(metrics: dict[str, Any]) -> str:

@@ -30,6 +30,7 @@ import torch
 
 from uav_rl.cli import first_line
 from uav_rl.config import TrainConfig
+from uav_rl.env.maps import map_from_dict
 from uav_rl.evaluation import EpisodeResults, evaluation_episodes
 from uav_rl.flight import episode_envs, flight_policy, make_env
 from uav_rl.interrupt import RunFailed, resume_hint
@@ -114,7 +115,9 @@ class EvaluationProcess:
             if "error" in reply:
                 raise EvaluationFailed(f"the evaluation process failed on the evaluation of frame {snapshot.frames} "
                                        f"({reply['error']}) at frame {frames}; {resume_hint(self.last_checkpoint)}")
-            done.append((snapshot, EpisodeResults(**reply["episodes"])))
+            layout = reply.get("layout")
+            done.append((snapshot, EpisodeResults(**reply["episodes"], layout=None if layout is None else
+                                                  map_from_dict(layout, name=str(layout.pop("name"))))))
             if self.pending:
                 self._send(self.pending[0])
         return done
@@ -157,7 +160,7 @@ def serve(conn: Connection, cfg: TrainConfig) -> None:
     env = make_env(cfg, num_envs=episode_envs(cfg.eval.episodes), seed=cfg.seed + cfg.eval.seed_offset,
                    device=torch.device("cpu"))
     actor = build_actor(env, cfg.algo)
-    policy = flight_policy(actor, env, shield=cfg.shield)
+    policy = flight_policy(actor, env, shield=cfg.shield, drift=cfg.shield_drift)
     while True:
         try:
             message = conn.recv_bytes()
@@ -169,7 +172,10 @@ def serve(conn: Connection, cfg: TrainConfig) -> None:
         try:
             actor.load_state_dict(job["actor"])
             results = evaluation_episodes(env, policy, seed=cfg.seed + cfg.eval.seed_offset, episodes=cfg.eval.episodes)
-            reply: dict[str, Any] = {"episodes": {f.name: getattr(results, f.name) for f in fields(results)}}
+            reply: dict[str, Any] = {"episodes": {f.name: getattr(results, f.name) for f in fields(results)
+                                                  if f.name != "layout"}}
+            if results.layout is not None:  # plain containers through the pipe; a MapSpec again on the other side
+                reply["layout"] = {**results.layout.to_dict(), "name": results.layout.name}
         except Exception as error:  # a bug, memory: the trainer stops with this line
             reply = {"error": f"{type(error).__name__}: {first_line(error)[:300]}"}
         conn.send_bytes(_to_bytes(reply))

@@ -16,9 +16,11 @@ from uav_rl.plotting.training import plot_learning_curve
 
 def plot_flown_paths(env: UAVEnv, episodes: EpisodeResults, *, count: int, path: Path, title: str) -> Figure:
     """The first ``count`` paths of ``episodes`` on ``env``'s map; on a random map env 0's path on env 0's layout
-    only (every env flies its own)."""
+    only (every env flies its own: the one ``episodes`` kept, which is the layout flown also where the episodes were
+    flown in another process's env)."""
     count = 1 if env.is_random else count
-    return plot_episodes(env.layout(0), episodes.trajectories[:count], episodes.success[:count].tolist(), path=path,
+    layout = episodes.layout if episodes.layout is not None else env.layout(0)
+    return plot_episodes(layout, episodes.trajectories[:count], episodes.success[:count].tolist(), path=path,
                          title=title)
 
 
