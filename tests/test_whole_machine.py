@@ -141,6 +141,17 @@ def test_background_evaluations_are_the_in_process_ones_and_best_pt_holds_the_we
     assert any(not torch.equal(best["there"]["actor"][k], v) for k, v in last["actor"].items())
 
 
+def test_a_random_map_run_evaluated_in_the_background_draws_the_layout_it_flew(tmp_path: Path) -> None:
+    """trajectories.png of a random-map run is drawn on the layout the evaluation process flew (this process's
+    evaluation env never flies: its layouts are blank, and drawing one refused the run at its very end)."""
+    overrides = [*BACKGROUND, "env=random", "total_frames=512", "eval.episodes=4"]
+    summary = train(make_config(*overrides), tmp_path / "run")
+    assert summary["layout"]["evaluation"] == "background process"
+    assert (tmp_path / "run" / "trajectories.png").stat().st_size > 0
+    flown = load_checkpoint(tmp_path / "run/checkpoints/last.pt")
+    assert flown["frames"] == 512
+
+
 def test_a_dead_evaluation_process_stops_the_run_naming_it_and_the_last_checkpoint(tmp_path: Path) -> None:
     trainer = Trainer(make_config(*BACKGROUND, "total_frames=1024"), tmp_path / "run")
     trainer.save()
