@@ -43,7 +43,9 @@ def _run(module: str, *args: str) -> tuple[str, ...]:
 
 
 CASES = (
-    *(Case(f"fly-{policy}", (_run("uav_rl.fly", "map=mixed", "heading=0.5", f"checkpoint={policy}"),))
+    # runtime=torch: the env's flight, as recorded (fly's default flies a shipped policy's export, the same flight to
+    # float32 rounding: tests/test_export_runtime.py).
+    *(Case(f"fly-{policy}", (_run("uav_rl.fly", "map=mixed", "heading=0.5", f"checkpoint={policy}", "runtime=torch"),))
       for policy in ("generalist", "generalist_charge", "generalist_shielded", "generalist_distilled")),
     Case("fly-dense-refined", (_run("uav_rl.fly", "map=dense", "heading=-0.3", "refine=true"),)),
     Case("fly-unshielded", (_run("uav_rl.fly", "map=simple", "checkpoint=generalist_shielded", "shield=false",

@@ -27,7 +27,7 @@ from uav_rl.evaluation import CLEARANCE_KEYS
 RECORDED = json.loads(GOLDEN.read_text())
 # Config fields added after the recording (a new field stores its default; the behaviour then): dropped from a
 # replayed checkpoint's stored configs before comparing. Nothing else may differ.
-ADDED_FIELDS = ("env.geodesic.max_cells", "env.uav_radius", "env.map_knowledge", "eval.background",
+ADDED_FIELDS = ("env.geodesic.max_cells", "env.uav_radius", "env.map_knowledge", "eval.background", "shield_drift",
                 *(f"env.disturbance.{knob}" for knob in ("wind", "gust", "range_noise", "dropout", "delay")),
                 *(f"env.sensing.{knob}" for knob in ("prior", "prior_max", "rays", "range", "resolution", "refresh",
                                                      "refresh_slack")))
@@ -37,9 +37,9 @@ CHANGED_MEANING = ("path_length", "path_length_std", "path_ratio_lower_bound", "
 ``expansions``: hybrid A* now ranks a goal node by its flown length, so it may stop sooner (plan-simple: the same
 path and yaw rates after 1206 expansions instead of 1302)."""
 NEW_KEYS = ("decision_path_length", *CLEARANCE_KEYS, "static_clearance", "patrol_clearance", "flown_path_length",
-            "decision_time_ms", "discovered", "static_separation", "layout")
-"""Keys added after the recording by issues #33 and #35 (and summary.json's ``layout``, issue #34), wherever they
-appear."""
+            "decision_time_ms", "discovered", "static_separation", "layout", "runtime")
+"""Keys added after the recording by issues #33 and #35 (and summary.json's ``layout``, issue #34; path.json's
+``runtime``, issue #36), wherever they appear."""
 
 
 def _without_added_fields(files: dict[str, object]) -> dict[str, object]:
