@@ -79,7 +79,7 @@ def fly(source: str, suite: str, condition: str, flier: str, episodes: int, plan
         if flier in ("planner", "policy"):
             cfg = BenchmarkConfig(episodes=episodes, planner_episodes=0, shield=False if flier == "policy" else None,
                                   shield_margin=float(settings.get("shield_margin", 0.0)),
-                                  shield_drift=bool(settings.get("shield_drift", False)))
+                                  shield_drift=bool(settings.get("shield_drift", False)) and flier != "policy")
             _, results = fly_map(record.with_changes({"env.map": str(path)}), spec, cfg, torch.device("cpu"))
             if results.shielded is not None:
                 shielded += int(results.shielded.sum())

@@ -27,6 +27,11 @@ wind_drift_margin:
   overrides: {env.disturbance.wind: 5.0, env.disturbance.gust: 2.0}
   shield_drift: true
   shield_margin: 3.0  # the next gust, unknown: up to gust x dt over one decision
+wind_drift_margin_2:
+  label: wind 5 m/s, gusts 2 m/s, measured drift and a 2 m shield margin
+  overrides: {env.disturbance.wind: 5.0, env.disturbance.gust: 2.0}
+  shield_drift: true
+  shield_margin: 2.0
 lidar:
   label: range noise 1 m, 10 % dropout
   overrides: {env.disturbance.range_noise: 1.0, env.disturbance.dropout: 0.1}
