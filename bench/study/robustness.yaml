@@ -5,6 +5,9 @@
 nominal:
   label: nominal (point UAV, no disturbance)
   overrides: {}
+calm:
+  label: no wind (a policy trained in wind flown in still air)
+  overrides: {env.disturbance.wind: 0.0, env.disturbance.gust: 0.0}
 radius_1:
   label: body radius 1 m
   overrides: {env.uav_radius: 1.0}
