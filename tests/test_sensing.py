@@ -9,7 +9,7 @@ import torch
 
 from tests.helpers import Constant
 from uav_rl.benchmark import markdown_report
-from uav_rl.env import UAVEnv, geometry, sensing
+from uav_rl.env import UAVEnv, sensing
 from uav_rl.env.config import EnvConfig, GeodesicConfig, SensingConfig
 from uav_rl.env.fields import geodesic_field
 from uav_rl.env.known_map import planning_world
@@ -95,29 +95,6 @@ def test_a_planner_reads_only_the_known_boxes_within_its_reach() -> None:
     assert near.tolist() == [[[10.0, 0.0, 20.0, 10.0], [0.0, 40.0, 10.0, 50.0]], [[0.0, 0.0, 0.0, 0.0]] * 2]
     assert sensing.near_boxes(boxes, position, 20.0).tolist() == [[[10.0, 0.0, 20.0, 10.0]], [[0.0, 0.0, 0.0, 0.0]]]
     assert sensing.near_boxes(boxes, position, 1.0).shape == (2, 0, 4)
-
-
-def test_kept_cell_boxes_equal_the_boxes_made_from_scratch_as_rows_change() -> None:
-    grid = sensing.KnownGrid(torch.tensor([[0.0, 0.0]]), 10.0, (6, 8))
-    cells = torch.zeros(3, 6, 8, dtype=torch.bool)
-    cells[0, 1, 2:4] = cells[1, 4, 0] = True
-    boxes_of = sensing.CellBoxes()
-
-    def same(kept: torch.Tensor) -> None:
-        scratch = sensing.cell_boxes(sensing.close_gaps(cells), grid)
-        for row in range(cells.shape[0]):  # the real boxes of each row, in order (padding aside)
-            mine, theirs = kept[row], scratch[row]
-            real = geometry.real_rectangles
-            assert torch.equal(mine[real(mine)], theirs[real(theirs)])
-
-    same(boxes_of(cells, grid))
-    cells[2, :, ::2] = True  # row 2 sees many runs: the kept boxes grow wider
-    same(boxes_of(cells, grid))
-    cells[0] = False  # row 0 starts a new episode
-    cells[1, 4, 1] = True  # row 1's dot grows into a run
-    same(boxes_of(cells, grid))
-    cells = cells[:2].clone()  # another batch: made anew
-    same(boxes_of(cells, grid))
 
 
 def test_the_shield_decides_the_same_with_the_cells_out_of_its_reach_left_out() -> None:

@@ -42,13 +42,11 @@ def world_rows(world: World, rows: torch.Tensor) -> World:
                  take(world.goal_radius), MovingTensors(*(take(t) for t in world.moving)))
 
 
-def planning_world(td: TensorDictBase, config: EnvConfig, *, decisions: int | None = None,
-                   boxes_of: sensing.CellBoxes | None = None) -> World:
+def planning_world(td: TensorDictBase, config: EnvConfig, *, decisions: int | None = None) -> World:
     """The world a planner on board may use (the shield, the refiner): the true ``world`` of a full map; the known
     map (:func:`~uav_rl.env.sensing.known_world`, unknown cells free) of a sensed one. ``decisions``: how many the
-    planner's rollouts fly; the known cells beyond their reach (``decisions x speed x dt`` plus the body and a
-    metre) are left out, which changes no answer and spares most of the swept tests. ``boxes_of``: the caller's
-    :class:`~uav_rl.env.sensing.CellBoxes`, which keeps the boxes of the rows whose known cells did not change."""
+    planner's rollouts fly; the known obstacles and cells beyond their reach (``decisions x speed x dt`` plus the
+    body and a metre) are left out, which changes no answer and spares most of the swept tests."""
     world = World.from_tensordict(td.get("world"))
     if not config.sensed:
         return world
@@ -56,8 +54,7 @@ def planning_world(td: TensorDictBase, config: EnvConfig, *, decisions: int | No
     near = None
     if decisions is not None:
         near = (td.get("position"), decisions * config.speed * config.dt + config.uav_radius + 1.0)
-    return sensing.known_world(world, td.get("known_obstacles"), td.get("known_cells"), grid, near=near,
-                               boxes_of=boxes_of)
+    return sensing.known_world(world, td.get("known_obstacles"), td.get("known_cells"), grid, near=near)
 
 
 class KnownMap:

@@ -17,6 +17,7 @@ not mapped; the sensors see them where they are, as with a full map.
 
 from __future__ import annotations
 
+import math
 from typing import Any, NamedTuple
 
 import torch
@@ -135,25 +136,42 @@ def mark(cells: torch.Tensor, found: Scan, heading: torch.Tensor, grid: KnownGri
     return out.reshape(cells.shape), newly
 
 
-def cell_boxes(cells: torch.Tensor, grid: KnownGrid) -> torch.Tensor:
-    """Each run of marked cells along y, per column of the grid, as a box: ``[N, B, 4]`` (x_lo, y_lo, x_hi, y_hi),
-    padded with degenerate boxes to the batch's most runs ``B`` (0 when nothing is marked)."""
-    n = cells.shape[0]
+def cell_boxes(cells: torch.Tensor, grid: KnownGrid, *, offset: torch.Tensor | None = None) -> torch.Tensor:
+    """The marked cells as boxes: each run of marked cells along y, per column of the grid, and the runs of the same
+    extent in neighbouring columns as one box (a wall seen face on along x is one box, not one a column), ``[N, B,
+    4]`` (x_lo, y_lo, x_hi, y_hi), padded with degenerate boxes to the batch's most ``B`` (0 when nothing is marked).
+    The boxes do not overlap and their union is the marked cells, exactly: a segment meets one of them iff it meets a
+    marked cell (the slab test of a merged box is the union of its columns' tests, bit for bit, its faces being
+    theirs). ``offset [N, 2]`` (cells): ``cells`` is a part of the grid, its cell (0, 0) being cell ``offset`` of the
+    grid (:func:`cells_near`)."""
+    n, nx, ny = cells.shape
     before = torch.nn.functional.pad(cells[:, :, :-1], (1, 0))  # the cell below each, False off the grid
     after = torch.nn.functional.pad(cells[:, :, 1:], (0, 1))
-    row, column, first = (cells & ~before).nonzero(as_tuple=True)  # ordered by (env, column, y): runs in order
-    last = (cells & ~after).nonzero(as_tuple=True)[2]
+    row, column, first = (cells & ~before).nonzero(as_tuple=True)  # ordered by (env, column, y): each run's first cell
+    last = (cells & ~after).nonzero(as_tuple=True)[2]  # the same order: its last
+    if not row.numel():
+        return torch.zeros(n, 0, 4, device=cells.device)
+    # A run continues the previous column's when that column holds a run of the same extent. The runs' keys are
+    # in ascending order (a column's runs are disjoint), so the look-up is a binary search.
+    key = ((row * nx + column) * ny + first) * ny + last
+    left = key - ny * ny  # the same extent one column to the left
+    continues = (column > 0) & (key[torch.searchsorted(key, left).clamp(max=key.numel() - 1)] == left)
+    # The runs of one extent in order of column: each box is a chain of continuing runs, from its head to its tail.
+    order = torch.argsort(((row * ny + first) * ny + last) * nx + column)
+    heads = (~continues[order]).nonzero().squeeze(-1)
+    tails = torch.cat([heads[1:] - 1, heads.new_tensor([order.numel() - 1])])
+    row, first, last = row[order[heads]], first[order[heads]], last[order[heads]]
+    x_lo, x_hi = column[order[heads]], column[order[tails]]
     runs = torch.bincount(row, minlength=n)
-    most = int(runs.max()) if n else 0
-    boxes = torch.zeros(n, most, 4, device=cells.device)
-    if most == 0:
-        return boxes
+    boxes = torch.zeros(n, int(runs.max()), 4, device=cells.device)
     rank = torch.arange(row.numel(), device=cells.device) - (torch.cumsum(runs, 0) - runs)[row]
-    res = grid.resolution
-    x_lo = grid.origin[0, 0] + column.to(boxes.dtype) * res
-    y_lo = grid.origin[0, 1] + first.to(boxes.dtype) * res
-    y_hi = grid.origin[0, 1] + (last + 1).to(boxes.dtype) * res
-    boxes[row, rank] = torch.stack([x_lo, y_lo, x_lo + res, y_hi], dim=-1)
+    if offset is not None:
+        x_lo, x_hi, first, last = x_lo + offset[row, 0], x_hi + offset[row, 0], first + offset[row, 1], last + offset[row, 1]
+    res, (x0, y0) = grid.resolution, grid.origin[0]
+    # (x_hi as the last column's own far face, its x_lo plus a cell: a box's faces are its runs' faces, to the bit)
+    corners = [x0 + x_lo.to(boxes.dtype) * res, y0 + first.to(boxes.dtype) * res,
+               x0 + x_hi.to(boxes.dtype) * res + res, y0 + (last + 1).to(boxes.dtype) * res]
+    boxes[row, rank] = torch.stack(corners, dim=-1)
     return boxes
 
 
@@ -172,43 +190,45 @@ def close_gaps(cells: torch.Tensor) -> torch.Tensor:
     return cells | between
 
 
-class CellBoxes:
-    """:func:`cell_boxes` of :func:`close_gaps` for a batch whose known maps change a few rows at a time (a planner
-    asked at every decision): the boxes of the rows whose cells are those of the last call are kept, the others
-    made anew. The same boxes per row as made from scratch (padding aside, which never counts)."""
-
-    def __init__(self) -> None:
-        self._cells: torch.Tensor | None = None
-        self._boxes = torch.zeros(0, 0, 4)
-
-    def __call__(self, cells: torch.Tensor, grid: KnownGrid) -> torch.Tensor:
-        if self._cells is None or self._cells.shape != cells.shape or self._cells.device != cells.device:
-            rows = torch.arange(cells.shape[0], device=cells.device)
-            self._boxes = torch.zeros(cells.shape[0], 0, 4, device=cells.device)
-        else:
-            rows = (self._cells != cells).flatten(1).any(1).nonzero().squeeze(-1)
-        if rows.numel():
-            new = cell_boxes(close_gaps(cells[rows]), grid)
-            width = max(new.shape[1], self._boxes.shape[1])
-            self._boxes = torch.nn.functional.pad(self._boxes, (0, 0, 0, width - self._boxes.shape[1]))
-            self._boxes[rows] = torch.nn.functional.pad(new, (0, 0, 0, width - new.shape[1]))
-        self._cells = cells.clone()
-        return self._boxes
+def cells_near(cells: torch.Tensor, grid: KnownGrid, position: torch.Tensor,
+               reach: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """The part of each env's grid around ``position [N, 2]`` that holds every cell within ``reach`` m, its gaps closed
+    as :func:`close_gaps` closes the whole grid's: ``(cells [N, W, W], offset [N, 2])``, the part's cell (0, 0) being
+    the grid's cell ``offset`` (off the grid: unmarked). A planner whose rollouts stay within ``reach`` meets the
+    boxes of this part (:func:`cell_boxes`) where it would meet the whole grid's: the faces a run is cut at lie a cell
+    or more beyond its reach."""
+    half = math.ceil(reach / grid.resolution) + 1
+    width, (nx, ny) = 2 * half + 1, grid.shape
+    centre = torch.floor((position - grid.origin) / grid.resolution).long()
+    limit = torch.tensor([nx - 1 + half, ny - 1 + half], device=cells.device)
+    offset = torch.minimum(centre.clamp(min=-half), limit) - half  # a UAV off the grid: the part at its edge
+    border = half + 2  # the part and one cell around it (for close_gaps) lie inside the padded grid
+    padded = torch.nn.functional.pad(cells, (border, border, border, border))
+    steps = torch.arange(width + 2, device=cells.device)
+    i = (offset[:, :1] + border - 1 + steps).unsqueeze(-1)  # [N, W + 2, 1]
+    j = (offset[:, 1:] + border - 1 + steps).unsqueeze(1)  # [N, 1, W + 2]
+    rows = torch.arange(cells.shape[0], device=cells.device)[:, None, None]
+    return close_gaps(padded[rows, i, j])[:, 1:-1, 1:-1], offset
 
 
 def known_world(world: World, known_obstacles: torch.Tensor, cells: torch.Tensor, grid: KnownGrid, *,
-                near: tuple[torch.Tensor, float] | None = None, boxes_of: CellBoxes | None = None) -> World:
-    """The world as the UAV knows it: its known obstacles (the others as padding), then the runs of marked cells as
-    boxes (:func:`cell_boxes`, after :func:`close_gaps`), with the true bounds, goal and patrols; leading dim N.
-    ``near=(position [N, 2], reach)``: only the boxes within ``reach`` m of each position (:func:`near_boxes`), for a
-    planner whose rollouts never fly farther: the same answers at a fraction of the swept tests. ``boxes_of``: a
-    :class:`CellBoxes` that keeps the boxes of unchanged rows between calls."""
+                near: tuple[torch.Tensor, float] | None = None) -> World:
+    """The world as the UAV knows it: its known obstacles (the others as padding), then the marked cells as boxes
+    (:func:`cell_boxes`, after :func:`close_gaps`), with the true bounds, goal and patrols; leading dim N.
+    ``near=(position [N, 2], reach)``: only the obstacles and boxes within ``reach`` m of each position, packed
+    (:func:`cells_near`, :func:`near_boxes`, :func:`near_circles`), for a planner whose rollouts never fly farther:
+    the same answers at a fraction of the swept tests."""
     prior = prior_world(world, known_obstacles)
-    boxes = (boxes_of(cells, grid) if boxes_of is not None else cell_boxes(close_gaps(cells), grid))
-    boxes = boxes.to(prior.rectangles.dtype)
+    if near is None:
+        boxes = cell_boxes(close_gaps(cells), grid)
+    else:
+        part, offset = cells_near(cells, grid, *near)
+        boxes = cell_boxes(part, grid, offset=offset)
+    rectangles = torch.cat([prior.rectangles, boxes.to(prior.rectangles.dtype)], dim=1)
+    circles = prior.circles
     if near is not None:
-        boxes = near_boxes(boxes, *near)
-    return prior._replace(rectangles=torch.cat([prior.rectangles, boxes], dim=1))
+        rectangles, circles = near_boxes(rectangles, *near), near_circles(circles, *near)
+    return prior._replace(circles=circles, rectangles=rectangles)
 
 
 def near_boxes(boxes: torch.Tensor, position: torch.Tensor, reach: float) -> torch.Tensor:
@@ -217,12 +237,24 @@ def near_boxes(boxes: torch.Tensor, position: torch.Tensor, reach: float) -> tor
     low, high = boxes[..., :2], boxes[..., 2:]
     point = position.unsqueeze(1)
     gap = torch.maximum(low - point, point - high).clamp(min=0)  # per axis, 0 inside the box's extent
-    keep = (torch.linalg.vector_norm(gap, dim=-1) <= reach) & (high > low).all(-1)
+    return _packed(boxes, (torch.linalg.vector_norm(gap, dim=-1) <= reach) & geometry.real_rectangles(boxes))
+
+
+def near_circles(circles: torch.Tensor, position: torch.Tensor, reach: float) -> torch.Tensor:
+    """``circles [N, C, 3]`` whose nearest point lies within ``reach`` m of ``position [N, 2]``, packed as
+    :func:`near_boxes` packs boxes (padding: radius 0): ``[N, C', 3]``."""
+    apart = torch.linalg.vector_norm(circles[..., :2] - position.unsqueeze(1), dim=-1) - circles[..., 2]
+    return _packed(circles, (apart <= reach) & geometry.real_circles(circles))
+
+
+def _packed(items: torch.Tensor, keep: torch.Tensor) -> torch.Tensor:
+    """The rows of ``items [N, K, D]`` that ``keep [N, K]`` holds, in their order, packed to the front and padded with
+    zeros (padding, whatever the shape) to the batch's most kept."""
     counts = keep.sum(1)
-    most = int(counts.max()) if boxes.shape[0] else 0
+    most = int(counts.max()) if items.shape[0] else 0
     order = torch.argsort((~keep).to(torch.int8), dim=1, stable=True)[:, :most]
-    packed = boxes.gather(1, order.unsqueeze(-1).expand(-1, -1, 4))
-    return packed.masked_fill((torch.arange(most, device=boxes.device) >= counts.unsqueeze(1)).unsqueeze(-1), 0.0)
+    packed = items.gather(1, order.unsqueeze(-1).expand(-1, -1, items.shape[-1]))
+    return packed.masked_fill((torch.arange(most, device=items.device) >= counts.unsqueeze(1)).unsqueeze(-1), 0.0)
 
 
 def prior_world(world: World, known_obstacles: torch.Tensor) -> World:
@@ -258,6 +290,6 @@ def discovered_share(seen: torch.Tensor, world: World) -> torch.Tensor:
     return torch.where(count > 0, known / count.clamp(min=1), torch.ones_like(count, dtype=torch.float32)).float()
 
 
-__all__ = ["INSIDE", "CellBoxes", "KnownCells", "KnownGrid", "Scan", "beam_directions", "cell_boxes", "cells_of",
-           "close_gaps", "discovered_share", "draw_prior", "known_grid", "known_world", "mark", "obstacle_slots",
-           "prior_world", "scan", "stale"]
+__all__ = ["INSIDE", "KnownCells", "KnownGrid", "Scan", "beam_directions", "cell_boxes", "cells_near", "cells_of",
+           "close_gaps", "discovered_share", "draw_prior", "known_grid", "known_world", "mark", "near_boxes",
+           "near_circles", "obstacle_slots", "prior_world", "scan", "stale"]

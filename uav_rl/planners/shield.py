@@ -36,7 +36,6 @@ from uav_rl.env.dynamics import integrate
 from uav_rl.env.fields import GeodesicField
 from uav_rl.env.known_map import planning_world
 from uav_rl.env.moving import MovingTensors
-from uav_rl.env.sensing import CellBoxes
 from uav_rl.env.step import StepParams, World, swept_events
 
 SHIELDED_KEY = "shielded"  # [N, 1] bool: the shield replaced the policy's yaw rate this decision
@@ -137,7 +136,6 @@ class Lookahead:
         self.config, self.horizon = config, horizon
         self.fan_size, self.continuation_count = fan, continuations
         self._constants: dict[torch.device, tuple[StepParams, torch.Tensor, torch.Tensor]] = {}
-        self._boxes = CellBoxes()  # a sensed map: the known cells' boxes, kept for the rows that saw nothing new
 
     def constants(self, device: torch.device) -> tuple[StepParams, torch.Tensor, torch.Tensor]:
         """The env's step constants, the continuation rates and the fan on ``device`` (made once per device)."""
@@ -157,7 +155,7 @@ class Lookahead:
         params, rates, fan = self.constants(action.device)
         position, heading = td.get("position"), td.get("heading")
         start_time = td.get("step_count").to(position.dtype) * config.dt
-        world = planning_world(td, config, decisions=self.horizon, boxes_of=self._boxes)  # sensed: what it knows
+        world = planning_world(td, config, decisions=self.horizon)  # sensed: what it knows
         ok = viable(position, heading, start_time, world, wanted, rates, self.horizon, params).squeeze(-1)
         done = td.get("done", None)
         if done is not None:  # a finished episode's decisions are not flown: nothing to check
@@ -219,7 +217,7 @@ class Refiner(Lookahead):
         candidates = torch.cat([wanted, fan.expand(n, -1).to(wanted.dtype)], dim=1)  # [N, 1 + F]: the policy's first
         position, heading = td.get("position"), td.get("heading")
         start_time = td.get("step_count").to(position.dtype) * config.dt
-        world = planning_world(td, config, decisions=self.horizon + self.margin, boxes_of=self._boxes)
+        world = planning_world(td, config, decisions=self.horizon + self.margin)
         flown = rollouts(position, heading, start_time, world, candidates, rates, self.horizon + self.margin, params,
                          record=self.horizon)
         k, c = flown.safe.shape[1:]
