@@ -84,7 +84,6 @@ def geodesic_field(
     *,
     window: tuple[torch.Tensor, float] | None = None,
     uav_radius: float = 0.0,
-    cells: CellObstacles | None = None,
 ) -> GeodesicField:
     """The field of each layout of a batch (around the obstacles grown by ``uav_radius``).
 
@@ -101,12 +100,28 @@ def geodesic_field(
         uav_radius: the body's radius, m: the field is marched around the obstacles it meets
             (:func:`~uav_rl.env.geometry.grow`), ``inflation`` counted from their grown surfaces; the grid stays on
             ``bounds``.
-        cells: obstacles that are whole cells of a grid on this field's lattice (a sensed map's known cells,
-            :class:`CellObstacles`): covered as the same cells as boxes would be, by a dilation rather than a test per
-            box.
     """
     circles, rectangles, _ = geometry.grow(circles, rectangles, bounds, uav_radius)
-    device, resolution = goal.device, config.resolution
+    grid = field_grid(circles, rectangles, goal, goal_radius, bounds, config, window=window)
+    blocked, slow = covered_cells(grid, circles, rectangles, config)
+    return march(grid, goal_level(grid, goal, goal_radius), blocked, slow, config)
+
+
+class FieldGrid(NamedTuple):
+    """The lattice a batch of fields is marched on: cell ``(i, j)`` of layout ``b`` centred at ``(xs[b, i], ys[b, j])``."""
+
+    origin: torch.Tensor  # [1|B, 2]: each grid's (x_lo, y_lo), m
+    xs: torch.Tensor  # [1|B, NX]: cell centres, m
+    ys: torch.Tensor  # [1|B, NY]
+
+
+def field_grid(circles: torch.Tensor, rectangles: torch.Tensor, goal: torch.Tensor, goal_radius: torch.Tensor,
+               bounds: torch.Tensor, config: GeodesicConfig, *,
+               window: tuple[torch.Tensor, float] | None = None) -> FieldGrid:
+    """The grid :func:`geodesic_field` marches on (its arguments, the obstacles grown): the bounds' grid, a window of
+    it per layout, or, for one layout on bounds of more than ``config.max_cells`` cells, the part around its
+    obstacles."""
+    resolution = config.resolution
     if window is None:
         nx, ny = grid_shape(bounds, resolution)
         origin = bounds[:, :2]
@@ -121,61 +136,63 @@ def geodesic_field(
         lo, room = bounds[:, :2], (bounds[:, 2:] - bounds[:, :2]) / resolution - nx
         origin = lo + resolution * torch.minimum(torch.round((centres - resolution * nx / 2 - lo) / resolution).clamp(min=0),
                                                  room.floor().clamp(min=0))
-    xs = origin[:, :1] + resolution * (torch.arange(nx, device=device) + 0.5)  # cell centres [1|B, NX]
-    ys = origin[:, 1:] + resolution * (torch.arange(ny, device=device) + 0.5)
-    batch = goal.shape[0]
-    blocked = _covered(xs, ys, circles, rectangles, 0.0)  # [B, NX, NY]
-    slow = _covered(xs, ys, circles, rectangles, config.inflation)
-    if cells is not None:
-        occupied = cells.on(origin, (nx, ny), resolution)
-        blocked |= _dilated(occupied, resolution, uav_radius, 0.0)
-        slow |= _dilated(occupied, resolution, uav_radius, config.inflation)
-    to_goal = torch.sqrt((xs[:, :, None] - goal[:, None, None, 0]) ** 2 + (ys[:, None, :] - goal[:, None, None, 1]) ** 2)
-    level = (to_goal - goal_radius.reshape(-1, 1, 1)).double().cpu().numpy()  # zero on the goal circle
+    return grid_at(origin, (nx, ny), resolution)
+
+
+def grid_at(origin: torch.Tensor, shape: tuple[int, int], resolution: float) -> FieldGrid:
+    """The grid of ``shape`` cells of ``resolution`` m from ``origin [1|B, 2]``."""
+    steps = [resolution * (torch.arange(n, device=origin.device) + 0.5) for n in shape]
+    return FieldGrid(origin, origin[:, :1] + steps[0], origin[:, 1:] + steps[1])  # cell centres [1|B, NX], [1|B, NY]
+
+
+def covered_cells(grid: FieldGrid, circles: torch.Tensor, rectangles: torch.Tensor,
+                  config: GeodesicConfig) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(blocked, slow)``, ``[B, NX, NY]`` bool: the cells of ``grid`` whose centre lies inside an obstacle (as given,
+    grown already), and those within ``config.inflation`` of one, where the front slows to ``inflation_speed``."""
+    return (_covered(grid.xs, grid.ys, circles, rectangles, 0.0),
+            _covered(grid.xs, grid.ys, circles, rectangles, config.inflation))
+
+
+def covered_by_cells(occupied: torch.Tensor, resolution: float, uav_radius: float,
+                     config: GeodesicConfig) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`covered_cells` of obstacles that are whole cells of the field's own grid, ``occupied [B, NX, NY]``, each
+    grown by a body of ``uav_radius`` (as :func:`~uav_rl.env.geometry.grow` grows a box): the same masks as the cells
+    tested as boxes, by a dilation. The test is made once, on a kernel of offsets around one cell, and applied to every
+    occupied cell by a convolution."""
+    def dilated(margin: float) -> torch.Tensor:
+        reach = math.ceil((uav_radius + margin) / resolution) + 1
+        offsets = torch.arange(-reach, reach + 1, dtype=torch.float32, device=occupied.device)
+        centres = (offsets + 0.5) * resolution  # the kernel's cell centres, the occupied cell spanning [0, resolution)
+        cell = torch.tensor([[[0.0, 0.0, resolution, resolution]]], device=occupied.device)
+        circles, boxes, _ = geometry.grow(cell.new_zeros(1, 0, 3), cell, cell.new_zeros(1, 4), uav_radius)
+        kernel = _covered_one(centres, centres, circles[0], boxes[0], margin).float()
+        hits = torch.nn.functional.conv2d(occupied.unsqueeze(1).float(), kernel.flip(0, 1)[None, None], padding=reach)
+        return hits.squeeze(1) > 0
+
+    return dilated(0.0), dilated(config.inflation)
+
+
+def goal_level(grid: FieldGrid, goal: torch.Tensor, goal_radius: torch.Tensor) -> torch.Tensor:
+    """The level set the front starts from: each cell centre's distance to the goal circle, ``[B, NX, NY]`` (zero on
+    it, negative inside)."""
+    xs, ys = grid.xs[:, :, None], grid.ys[:, None, :]
+    to_goal = torch.sqrt((xs - goal[:, None, None, 0]) ** 2 + (ys - goal[:, None, None, 1]) ** 2)
+    return to_goal - goal_radius.reshape(-1, 1, 1)
+
+
+def march(grid: FieldGrid, level: torch.Tensor, blocked: torch.Tensor, slow: torch.Tensor,
+          config: GeodesicConfig) -> GeodesicField:
+    """The fields of a batch from :func:`goal_level` and :func:`covered_cells`' masks (``[B, NX, NY]``): fast
+    marching, layout by layout (scikit-fmm, on the CPU)."""
+    batch = level.shape[0]
+    level_np = level.double().cpu().numpy()
     speed = torch.where(slow, config.inflation_speed, 1.0).double().cpu().numpy()
     blocked_np = blocked.cpu().numpy()
-    out = np.full((batch, nx, ny), np.inf)
+    out = np.full(level_np.shape, np.inf)
     for b in range(batch):
-        out[b] = _travel_time(level[b], speed[b], blocked_np[b], resolution)
-    return GeodesicField(torch.as_tensor(out, dtype=torch.float32, device=device), origin.expand(batch, 2).float().clone(), resolution)
-
-
-class CellObstacles(NamedTuple):
-    """Obstacles that are whole cells of a grid: ``occupied [B, GX, GY]`` bool, cell ``(i, j)`` spanning
-    ``origin + [i, i + 1) x [j, j + 1) x resolution`` (``origin [1, 2]``), on a field's lattice (the same resolution,
-    origins a whole number of cells apart)."""
-
-    occupied: torch.Tensor
-    origin: torch.Tensor
-    resolution: float
-
-    def on(self, origin: torch.Tensor, shape: tuple[int, int], resolution: float) -> torch.Tensor:
-        """The cells of a field's grid at ``origin [1|B, 2]`` of ``shape``: ``[B, NX, NY]`` (off the grid: free)."""
-        if abs(resolution - self.resolution) > 1e-9 * resolution:
-            raise ValueError(f"CellObstacles: a {self.resolution:g} m grid on a {resolution:g} m field")
-        b, nx, ny = self.occupied.shape[0], *shape
-        offset = torch.round((origin - self.origin) / resolution).long().expand(b, 2)  # [B, 2] cells
-        i = offset[:, :1, None] + torch.arange(nx, device=offset.device)[None, :, None]  # [B, NX, 1]
-        j = offset[:, 1:, None] + torch.arange(ny, device=offset.device)[None, None, :]  # [B, 1, NY]
-        gx, gy = self.occupied.shape[1:]
-        inside = (i >= 0) & (i < gx) & (j >= 0) & (j < gy)
-        rows = torch.arange(b, device=offset.device)[:, None, None]
-        cells = self.occupied[rows, i.clamp(0, gx - 1), j.clamp(0, gy - 1)]
-        return cells & inside
-
-
-def _dilated(occupied: torch.Tensor, resolution: float, uav_radius: float, margin: float) -> torch.Tensor:
-    """The cells whose centre lies within ``margin`` of an occupied cell grown by a body of ``uav_radius`` (as
-    :func:`_covered` tests a box, the box grown by :func:`~uav_rl.env.geometry.grow`): ``[B, X, Y]``. The test is
-    made once, on a kernel of offsets around one cell, and applied to every occupied cell by a convolution."""
-    reach = math.ceil((uav_radius + margin) / resolution) + 1
-    offsets = torch.arange(-reach, reach + 1, dtype=torch.float32, device=occupied.device)
-    centres = (offsets + 0.5) * resolution  # the kernel's cell centres, the occupied cell spanning [0, resolution)
-    cell = torch.tensor([[[0.0, 0.0, resolution, resolution]]], device=occupied.device)
-    circles, boxes, _ = geometry.grow(cell.new_zeros(1, 0, 3), cell, cell.new_zeros(1, 4), uav_radius)
-    kernel = _covered_one(centres, centres, circles[0], boxes[0], margin).float()
-    hits = torch.nn.functional.conv2d(occupied.unsqueeze(1).float(), kernel.flip(0, 1)[None, None], padding=reach)
-    return hits.squeeze(1) > 0
+        out[b] = _travel_time(level_np[b], speed[b], blocked_np[b], config.resolution)
+    return GeodesicField(torch.as_tensor(out, dtype=torch.float32, device=level.device),
+                         grid.origin.expand(batch, 2).float().clone(), config.resolution)
 
 
 def _obstacle_window(circles: torch.Tensor, rectangles: torch.Tensor, goal: torch.Tensor, goal_radius: torch.Tensor,

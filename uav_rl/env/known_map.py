@@ -17,7 +17,6 @@ layout's window).
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import torch
@@ -26,7 +25,8 @@ from torchrl.data import Categorical, Unbounded
 
 from uav_rl.env import sensing
 from uav_rl.env.config import EnvConfig
-from uav_rl.env.fields import CellObstacles, GeodesicField, field_shape, geodesic_field
+from uav_rl.env.fields import GeodesicField
+from uav_rl.env.known_fields import KnownFields
 from uav_rl.env.layouts import LayoutSource
 from uav_rl.env.moving import MovingTensors
 from uav_rl.env.world import World
@@ -73,11 +73,12 @@ class KnownMap:
                              f"{self.grid.shape[0]} x {self.grid.shape[1]} cells, more than geodesic.max_cells="
                              f"{config.geodesic.max_cells}; raise sensing.resolution")
         self.slots = sensing.obstacle_slots(World.from_tensordict(source.blank()))
-        self.field: GeodesicField | None = None
-        if config.needs_field:
-            shape = field_shape(source.bounds, config.geodesic, side=source.field_side)
-            self.field = GeodesicField(torch.full((num_envs, *shape), math.inf, device=device),
-                                       source.bounds[:, :2].repeat(num_envs, 1), config.geodesic.resolution)
+        self.fields = KnownFields(config, source, self.grid, num_envs, device) if config.needs_field else None
+
+    @property
+    def field(self) -> GeodesicField | None:
+        """Each env's field (None: the env observes none)."""
+        return None if self.fields is None else self.fields.field
 
     def specs(self) -> dict[str, Any]:
         """The observation-spec entries of the keys above."""
@@ -101,6 +102,8 @@ class KnownMap:
         cells = torch.zeros(count, *self.grid.shape, dtype=torch.bool, device=self.device)
         found = sensing.scan(position, heading, world, known, sensed)
         cells, _ = sensing.mark(cells, found, heading, self.grid, rays=sensed.rays)
+        if self.fields is not None:
+            self.fields.forget(rows)  # a new episode: a new grid, goal and prior
         self._march(rows, world, known, cells)
 
         def full(part: torch.Tensor) -> torch.Tensor:
@@ -137,31 +140,13 @@ class KnownMap:
 
     def _march(self, rows: torch.Tensor, world: World, known: torch.Tensor, cells: torch.Tensor) -> None:
         """March the fields of envs ``rows`` from their known maps (``world``, ``known``, ``cells``: their rows)."""
-        if self.field is None or not rows.numel():
-            return
-        # Only the obstacle slots some row knows a priori (none at prior 0): the others would be tested as padding.
-        slots = known.any(0)
-        c = world.circles.shape[1]
-        seen = sensing.prior_world(world._replace(circles=world.circles[:, slots[:c]],
-                                                  rectangles=world.rectangles[:, slots[c:]]), known[:, slots])
-        geodesic = self.config.geodesic
-        marked = sensing.close_gaps(cells)
-        if self.grid.resolution == geodesic.resolution:  # on the field's lattice: covered by a dilation
-            extra, rectangles = CellObstacles(marked, self.grid.origin, self.grid.resolution), seen.rectangles
-        else:  # another lattice: the cells as boxes
-            extra = None
-            rectangles = torch.cat([seen.rectangles, sensing.cell_boxes(marked, self.grid)], dim=1)
-        marched = geodesic_field(seen.circles, rectangles, seen.goal, world.goal_radius[:1], self.source.bounds,
-                                 geodesic, window=self.source.field_window(seen.goal),
-                                 uav_radius=self.config.uav_radius, cells=extra)
-        self.field.distance[rows] = marched.distance
-        self.field.origin[rows] = marched.origin
+        if self.fields is not None and rows.numel():
+            self.fields.march(rows, world, known, cells)
 
     def state_dict(self) -> dict[str, Any]:
         """The fields (the known maps themselves travel in the tensordict)."""
-        return {} if self.field is None else {"distance": self.field.distance.clone(), "origin": self.field.origin.clone()}
+        return {} if self.fields is None else self.fields.state_dict()
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        if self.field is not None and state:
-            self.field.distance.copy_(state["distance"])
-            self.field.origin.copy_(state["origin"])
+        if self.fields is not None and state:
+            self.fields.load_state_dict(state)
