@@ -19,6 +19,7 @@ which holds every way around them, and one that still needs more is refused with
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 from typing import NamedTuple
@@ -157,19 +158,26 @@ def covered_by_cells(occupied: torch.Tensor, resolution: float, uav_radius: floa
                      config: GeodesicConfig) -> tuple[torch.Tensor, torch.Tensor]:
     """:func:`covered_cells` of obstacles that are whole cells of the field's own grid, ``occupied [B, NX, NY]``, each
     grown by a body of ``uav_radius`` (as :func:`~uav_rl.env.geometry.grow` grows a box): the same masks as the cells
-    tested as boxes, by a dilation. The test is made once, on a kernel of offsets around one cell, and applied to every
-    occupied cell by a convolution."""
+    tested as boxes, by a dilation. The test is made once, on a kernel of offsets around one cell
+    (:func:`_cell_kernel`), and applied to every occupied cell by a convolution."""
     def dilated(margin: float) -> torch.Tensor:
-        reach = math.ceil((uav_radius + margin) / resolution) + 1
-        offsets = torch.arange(-reach, reach + 1, dtype=torch.float32, device=occupied.device)
-        centres = (offsets + 0.5) * resolution  # the kernel's cell centres, the occupied cell spanning [0, resolution)
-        cell = torch.tensor([[[0.0, 0.0, resolution, resolution]]], device=occupied.device)
-        circles, boxes, _ = geometry.grow(cell.new_zeros(1, 0, 3), cell, cell.new_zeros(1, 4), uav_radius)
-        kernel = _covered_one(centres, centres, circles[0], boxes[0], margin).float()
-        hits = torch.nn.functional.conv2d(occupied.unsqueeze(1).float(), kernel.flip(0, 1)[None, None], padding=reach)
+        kernel = _cell_kernel(resolution, uav_radius, margin, occupied.device)
+        hits = torch.nn.functional.conv2d(occupied.unsqueeze(1).float(), kernel, padding=kernel.shape[-1] // 2)
         return hits.squeeze(1) > 0
 
     return dilated(0.0), dilated(config.inflation)
+
+
+@functools.lru_cache(maxsize=16)
+def _cell_kernel(resolution: float, uav_radius: float, margin: float, device: torch.device) -> torch.Tensor:
+    """Which cells around an occupied cell :func:`covered_by_cells` covers, as a convolution's (flipped) kernel
+    ``[1, 1, K, K]``: those whose centre lies within ``margin`` of the cell grown by ``uav_radius``."""
+    reach = math.ceil((uav_radius + margin) / resolution) + 1
+    offsets = torch.arange(-reach, reach + 1, dtype=torch.float32, device=device)
+    centres = (offsets + 0.5) * resolution  # the kernel's cell centres, the occupied cell spanning [0, resolution)
+    cell = torch.tensor([[[0.0, 0.0, resolution, resolution]]], device=device)
+    circles, boxes, _ = geometry.grow(cell.new_zeros(1, 0, 3), cell, cell.new_zeros(1, 4), uav_radius)
+    return _covered_one(centres, centres, circles[0], boxes[0], margin).float().flip(0, 1)[None, None]
 
 
 def goal_level(grid: FieldGrid, goal: torch.Tensor, goal_radius: torch.Tensor) -> torch.Tensor:

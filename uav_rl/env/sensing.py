@@ -272,12 +272,18 @@ def stale(field: fields.GeodesicField, position: torch.Tensor, ends: torch.Tenso
     cell (``newly``) counts when a way from the UAV through it is within ``slack`` m of the field's shortest (its field
     value plus its distance to the UAV at most the UAV's own plus ``slack``): it may block the way the field
     shows; a cell off every such way changes nothing near the UAV."""
-    if not bool(newly.any()):
-        return torch.zeros(position.shape[0], dtype=torch.bool, device=position.device)
-    here = fields.sample(field, position.unsqueeze(1), cap=cap)  # [N, 1]
-    there = fields.sample(field, ends, cap=cap)  # [N, K]
+    blocking = torch.zeros(position.shape[0], dtype=torch.bool, device=position.device)
+    rows = newly.any(-1).nonzero().squeeze(-1)  # only the envs that marked a new cell: the others' fields stay
+    if not rows.numel():
+        return blocking
+    if field.distance.shape[0] > 1:  # one field per env
+        field = field._replace(distance=field.distance[rows],
+                               origin=field.origin[rows] if field.origin.shape[0] > 1 else field.origin)
+    position, ends = position[rows], ends[rows]
+    here = fields.sample(field, position.unsqueeze(1), cap=cap)  # [R, 1]
+    there = fields.sample(field, ends, cap=cap)  # [R, K]
     through = there + torch.linalg.vector_norm(ends - position.unsqueeze(1), dim=-1)
-    blocking: torch.Tensor = (newly & (through <= here + slack)).any(-1)
+    blocking[rows] = (newly[rows] & (through <= here + slack)).any(-1)
     return blocking
 
 
