@@ -1,13 +1,18 @@
 """A sensed map's fields (``uav_rl.env.known_fields``): the part fixed for an episode (grid, goal level set, the
-prior obstacles' cover) is made once and kept, yet every march equals marching the whole known map from scratch."""
+prior obstacles' cover) is made once and kept, yet every march equals marching the whole known map from scratch;
+the share marched by the partner process (``uav_rl.env.field_partner``) flies as the fields marched here."""
 
 from __future__ import annotations
+
+import os
+import signal
 
 import pytest
 import torch
 from torchrl.envs.utils import step_mdp
 
 from uav_rl.env import UAVEnv, sensing
+from uav_rl.env.field_partner import FieldPartner
 from uav_rl.env.fields import geodesic_field
 from uav_rl.env.world import World
 
@@ -71,3 +76,72 @@ def test_a_restored_env_marches_as_the_one_it_was_saved_from() -> None:
         assert env.known_map.field is not None and other.known_map.field is not None
         assert torch.equal(env.known_map.field.distance, other.known_map.field.distance)
         td = step_mdp(a)
+
+
+def _fly_sensed(steps: int = 40, kill_partner_at: int | None = None):
+    """A sensed random-map rollout, steering fixed; the field partner killed on request."""
+    from tensordict.nn import TensorDictModule
+
+    env = UAVEnv("random", 16, seed=5, observation="sensor_geodesic", map_knowledge="sensed",
+                 reward={"shaping": "geodesic"}, geodesic={"inflation": 10, "inflation_speed": 0.1},  # type: ignore[arg-type]
+                 sensing={"prior": 0.0, "prior_max": 1.0})  # type: ignore[arg-type]
+    steer = TensorDictModule(lambda s: 0.4 * torch.sin(0.3 * s.float() + torch.arange(16.0)[:, None]),
+                             in_keys=["step_count"], out_keys=["action"])
+    if kill_partner_at is None:
+        return env.rollout(steps, steer, break_when_any_done=False)
+    first = env.rollout(kill_partner_at, steer, break_when_any_done=False)
+    process = FieldPartner._process
+    assert process is not None and process.pid is not None, "the partner never started"
+    os.kill(process.pid, signal.SIGKILL)
+    process.join(timeout=30)
+    rest = env.rollout(steps - kill_partner_at, steer, auto_reset=False, tensordict=step_mdp(first[..., -1]),
+                       break_when_any_done=False)
+    return torch.cat([first, rest], dim=-1)
+
+
+@pytest.fixture
+def partner(monkeypatch: pytest.MonkeyPatch):
+    """A fresh FieldPartner for the test (stopped after it, and the old one back)."""
+    monkeypatch.setattr(FieldPartner, "_process", None)
+    monkeypatch.setattr(FieldPartner, "_connection", None)
+    monkeypatch.setattr(FieldPartner, "_broken", False)
+    yield FieldPartner
+    if FieldPartner._process is not None:
+        FieldPartner._give_up()
+
+
+def test_fields_shared_with_the_partner_fly_exactly_as_those_marched_here(partner) -> None:
+    partner._broken = True  # everything marched here
+    alone = _fly_sensed()
+    partner._broken = False
+    shared = _fly_sensed()
+    assert partner._process is not None and partner._process.is_alive()  # the partner marched its share
+    assert shared["next", "field_age"].eq(0).sum() > 20  # marches on the way, besides those at the resets
+    for key in (("next", "observation"), ("next", "reward"), ("next", "position"), ("next", "known_cells")):
+        assert torch.equal(shared[key], alone[key])
+
+
+def test_a_dead_partner_falls_back_to_marching_here_with_the_same_numbers(partner) -> None:
+    partner._broken = True
+    alone = _fly_sensed()
+    partner._broken = False
+    survived = _fly_sensed(kill_partner_at=15)
+    assert partner._broken and partner._process is None  # noticed, and given up
+    for key in (("next", "observation"), ("next", "reward")):
+        assert torch.equal(survived[key], alone[key])
+
+
+def test_the_partner_takes_the_default_sigterm_and_ignores_ctrl_c(partner) -> None:
+    previous = signal.signal(signal.SIGTERM, lambda signum, frame: None)  # the trainer's handler
+    try:
+        _fly_sensed(steps=2)
+        process = partner._process
+        assert process is not None and process.pid is not None
+        os.kill(process.pid, signal.SIGINT)  # Ctrl-C reaches the whole group: the trainer's to handle
+        process.join(timeout=1)
+        assert process.is_alive()
+        os.kill(process.pid, signal.SIGTERM)
+        process.join(timeout=30)
+        assert process.exitcode == -signal.SIGTERM
+    finally:
+        signal.signal(signal.SIGTERM, previous)

@@ -190,17 +190,21 @@ def goal_level(grid: FieldGrid, goal: torch.Tensor, goal_radius: torch.Tensor) -
 
 def march(grid: FieldGrid, level: torch.Tensor, blocked: torch.Tensor, slow: torch.Tensor,
           config: GeodesicConfig) -> GeodesicField:
-    """The fields of a batch from :func:`goal_level` and :func:`covered_cells`' masks (``[B, NX, NY]``): fast
-    marching, layout by layout (scikit-fmm, on the CPU)."""
-    batch = level.shape[0]
+    """The fields of a batch from :func:`goal_level` and :func:`covered_cells`' masks (``[B, NX, NY]``) on ``grid``."""
+    return GeodesicField(travel_times(level, blocked, slow, config), grid.origin.expand(level.shape[0], 2).float().clone(),
+                         config.resolution)
+
+
+def travel_times(level: torch.Tensor, blocked: torch.Tensor, slow: torch.Tensor, config: GeodesicConfig) -> torch.Tensor:
+    """The distances of :func:`march`, ``[B, NX, NY]`` float32 on ``level``'s device: fast marching, layout by layout
+    (scikit-fmm, on the CPU)."""
     level_np = level.double().cpu().numpy()
     speed = torch.where(slow, config.inflation_speed, 1.0).double().cpu().numpy()
     blocked_np = blocked.cpu().numpy()
     out = np.full(level_np.shape, np.inf)
-    for b in range(batch):
+    for b in range(level_np.shape[0]):
         out[b] = _travel_time(level_np[b], speed[b], blocked_np[b], config.resolution)
-    return GeodesicField(torch.as_tensor(out, dtype=torch.float32, device=level.device),
-                         grid.origin.expand(batch, 2).float().clone(), config.resolution)
+    return torch.as_tensor(out, dtype=torch.float32, device=level.device)
 
 
 def _obstacle_window(circles: torch.Tensor, rectangles: torch.Tensor, goal: torch.Tensor, goal_radius: torch.Tensor,

@@ -6,6 +6,8 @@ layout's window around its start and goal; the level set of the goal circle; the
 before the flight) and the known cells, which only grow. :class:`KnownFields` makes the fixed part once, at the
 episode's first march, and covers only the known cells at each march: the same masks, hence the same fields bit for
 bit, as covering the whole known map anew (a cell is covered when some obstacle covers it, whichever are tested first).
+With ``geodesic.background`` the last half of the fields a step marches at once go to a partner process on the other
+core (:mod:`uav_rl.env.field_partner`), the same numbers either way.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import torch
 
 from uav_rl.env import geometry, sensing
 from uav_rl.env.config import EnvConfig
+from uav_rl.env.field_partner import FieldPartner
 from uav_rl.env.fields import (
     FieldGrid,
     GeodesicField,
@@ -25,7 +28,7 @@ from uav_rl.env.fields import (
     field_shape,
     goal_level,
     grid_at,
-    march,
+    travel_times,
 )
 from uav_rl.env.layouts import LayoutSource
 from uav_rl.env.world import World
@@ -65,6 +68,7 @@ class KnownFields:
         self.ready = torch.zeros(num_envs, dtype=torch.bool, device=device)
         self.origin = torch.zeros(num_envs, 2, device=device)
         self.level = torch.zeros(num_envs, *self.shape, device=device)
+        self.goal, self.goal_radius = torch.zeros(num_envs, 2, device=device), torch.zeros(1, 1, device=device)
         self.blocked = torch.zeros(num_envs, *self.shape, dtype=torch.bool, device=device)
         self.slow = torch.zeros_like(self.blocked)
 
@@ -89,9 +93,27 @@ class KnownFields:
             boxes = sensing.cell_boxes(marked, self.grid)
             circles, boxes, _ = geometry.grow(boxes.new_zeros(boxes.shape[0], 0, 3), boxes, self.source.bounds, radius)
             blocked, slow = covered_cells(grid, circles, boxes, geodesic)
-        marched = march(grid, self.level[rows], blocked | self.blocked[rows], slow | self.slow[rows], geodesic)
-        self.field.distance[rows] = marched.distance
-        self.field.origin[rows] = marched.origin
+        self.field.distance[rows] = self._travel_times(rows, blocked | self.blocked[rows], slow | self.slow[rows])
+        self.field.origin[rows] = self.origin[rows]
+
+    def _travel_times(self, rows: torch.Tensor, blocked: torch.Tensor, slow: torch.Tensor) -> torch.Tensor:
+        """:func:`~uav_rl.env.fields.travel_times` of envs ``rows`` given their masks; with ``geodesic.background``,
+        the last half marched by the :class:`~uav_rl.env.field_partner.FieldPartner` while this process marches the
+        first (the same numbers either way)."""
+        geodesic = self.config.geodesic
+        there = rows.numel() // 2
+        sent = False
+        if there and geodesic.background and FieldPartner.available():
+            far = rows[-there:]
+            codes = blocked[-there:].to(torch.uint8) | (slow[-there:].to(torch.uint8) << 1)
+            sent = FieldPartner.send(self.origin[far], self.goal[far], self.goal_radius, codes, geodesic)
+        if not sent:
+            return travel_times(self.level[rows], blocked, slow, geodesic)
+        here = travel_times(self.level[rows[:-there]], blocked[:-there], slow[:-there], geodesic)
+        done = FieldPartner.receive()
+        rest = (travel_times(self.level[rows[-there:]], blocked[-there:], slow[-there:], geodesic) if done is None
+                else torch.as_tensor(done, device=blocked.device))
+        return torch.cat([here, rest])
 
     def _prepare(self, rows: torch.Tensor, world: World, known: torch.Tensor) -> None:
         """The fixed part of the episodes of envs ``rows`` (``world``, ``known``: their rows)."""
@@ -104,6 +126,7 @@ class KnownFields:
         grid = field_grid(circles, rectangles, goal, goal_radius, bounds, geodesic, window=self.source.field_window(goal))
         self.blocked[rows], self.slow[rows] = covered_cells(grid, circles, rectangles, geodesic)
         self.level[rows] = goal_level(grid, goal, goal_radius)
+        self.goal[rows], self.goal_radius = goal, goal_radius
         self.origin[rows] = grid.origin.expand(rows.numel(), 2).float()
         self.ready[rows] = True
 

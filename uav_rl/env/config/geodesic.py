@@ -34,8 +34,9 @@ class GeodesicConfig:
     """Distance between neighbouring patch points, m (one decision's flight at the paper's speed)."""
     background: bool = True
     """Random maps: march the pool's fields in one background process while the env steps and the trainer
-    learns (``uav_rl.env.layouts.FieldMarcher``; the same numbers as marching them in the env's process, which
-    is what false does, and what happens where ``fork`` or children are not available)."""
+    learns (``uav_rl.env.layouts.FieldMarcher``); sensed maps: march half of the fields a step needs at once in a
+    partner process (``uav_rl.env.field_partner``). The same numbers as marching them all in the env's process,
+    which is what false does, and what happens where ``fork`` or children are not available."""
     max_cells: int = 4_000_000
     """Most grid cells of one layout's field, cells (ours: marching takes ~70 bytes a cell at its peak, so
     ~300 MB and ~1 s on one core at this budget; the paper's bounds at 5 m need 48,400). A fixed map whose bounds
