@@ -159,25 +159,23 @@ def covered_by_cells(occupied: torch.Tensor, resolution: float, uav_radius: floa
     """:func:`covered_cells` of obstacles that are whole cells of the field's own grid, ``occupied [B, NX, NY]``, each
     grown by a body of ``uav_radius`` (as :func:`~uav_rl.env.geometry.grow` grows a box): the same masks as the cells
     tested as boxes, by a dilation. The test is made once, on a kernel of offsets around one cell
-    (:func:`_cell_kernel`), and applied to every occupied cell by a convolution."""
-    def dilated(margin: float) -> torch.Tensor:
-        kernel = _cell_kernel(resolution, uav_radius, margin, occupied.device)
-        hits = torch.nn.functional.conv2d(occupied.unsqueeze(1).float(), kernel, padding=kernel.shape[-1] // 2)
-        return hits.squeeze(1) > 0
-
-    return dilated(0.0), dilated(config.inflation)
+    (:func:`_cell_kernels`), and applied to every occupied cell by one convolution."""
+    kernels = _cell_kernels(resolution, uav_radius, config.inflation, occupied.device)
+    hits = torch.nn.functional.conv2d(occupied.unsqueeze(1).float(), kernels, padding=kernels.shape[-1] // 2)
+    return hits[:, 0] > 0, hits[:, 1] > 0
 
 
 @functools.lru_cache(maxsize=16)
-def _cell_kernel(resolution: float, uav_radius: float, margin: float, device: torch.device) -> torch.Tensor:
-    """Which cells around an occupied cell :func:`covered_by_cells` covers, as a convolution's (flipped) kernel
-    ``[1, 1, K, K]``: those whose centre lies within ``margin`` of the cell grown by ``uav_radius``."""
-    reach = math.ceil((uav_radius + margin) / resolution) + 1
+def _cell_kernels(resolution: float, uav_radius: float, inflation: float, device: torch.device) -> torch.Tensor:
+    """Which cells around an occupied cell :func:`covered_by_cells` covers, as a convolution's (flipped) kernels
+    ``[2, 1, K, K]``: those whose centre lies inside the cell grown by ``uav_radius``, and within ``inflation`` of it."""
+    reach = math.ceil((uav_radius + inflation) / resolution) + 1
     offsets = torch.arange(-reach, reach + 1, dtype=torch.float32, device=device)
     centres = (offsets + 0.5) * resolution  # the kernel's cell centres, the occupied cell spanning [0, resolution)
     cell = torch.tensor([[[0.0, 0.0, resolution, resolution]]], device=device)
     circles, boxes, _ = geometry.grow(cell.new_zeros(1, 0, 3), cell, cell.new_zeros(1, 4), uav_radius)
-    return _covered_one(centres, centres, circles[0], boxes[0], margin).float().flip(0, 1)[None, None]
+    kernels = [_covered_one(centres, centres, circles[0], boxes[0], margin) for margin in (0.0, inflation)]
+    return torch.stack(kernels).float().flip(1, 2).unsqueeze(1)
 
 
 def goal_level(grid: FieldGrid, goal: torch.Tensor, goal_radius: torch.Tensor) -> torch.Tensor:
@@ -313,7 +311,7 @@ def _travel_time(level: np.ndarray, speed: np.ndarray, blocked: np.ndarray, reso
         times = skfmm.travel_time(np.ma.MaskedArray(level, blocked), speed, dx=resolution, order=1)
     except ValueError:  # every free cell at the goal is cut off by the mask: nothing to march from
         return np.full(level.shape, np.inf)
-    result = np.ma.filled(times.astype(np.float64), np.inf)
+    result = np.ma.filled(times, np.inf).astype(np.float64, copy=False)
     result[level <= 0] = 0.0  # on or inside the goal circle
     result[blocked] = np.inf
     return result
