@@ -15,18 +15,21 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 import uav_rl
-from tests.helpers import Constant
+from tests.helpers import Constant, make_config
 from tests.test_hostile_cli import assert_one_line, case, run_children
 from uav_rl import benchmark as benchmark_app
 from uav_rl import fly as fly_app
+from uav_rl.build import make_training_env
+from uav_rl.checkpoint import load_policy
 from uav_rl.config import BenchmarkConfig, ConfigError, FlyConfig
 from uav_rl.config.apps import DisturbanceOverrides, FlownEnvConfig
 from uav_rl.env import EnvConfig, UAVEnv
-from uav_rl.env.disturbance import Disturbance, draw_decision, perturb_rays
+from uav_rl.env.disturbance import MEASURED_DRIFT, Disturbance, draw_decision, perturb_rays
 from uav_rl.env.dynamics import arc_points, integrate
 from uav_rl.env.step import StepParams, World, swept_events
 from uav_rl.evaluation import run_episodes
-from uav_rl.planners.shield import Lookahead, rollouts
+from uav_rl.flight import flown_policy, make_env
+from uav_rl.planners.shield import Lookahead, ShieldedActions, rollouts
 
 SPEED, DT = 15.0, 1.0
 RAYS = slice(5, 21)  # the sensor observation's 16 rays / ray_range
@@ -257,6 +260,59 @@ def test_the_shield_predicts_the_nominal_step_and_misses_the_wind(make_map) -> N
     # looks ahead, while this wind blows a straight flight into it on the second (the test above).
     action, shielded = lookahead(td)
     assert action.tolist() == [[0.0]] and not bool(shielded)
+
+
+def test_the_measured_drift_is_the_mean_drift_of_the_decisions_flown(make_map) -> None:
+    env = UAVEnv(make_map(), num_envs=4, seed=3, initial_heading=0.0, disturbance={"wind": 5.0, "gust": 2.0})
+    td = env.rollout(4, Constant(0.0), break_when_any_done=False)
+    # Each decision's drift as the vehicle measures it: its displacement less the nominal 15 m along +x, over dt.
+    drifts = (td["next", "position"] - td["position"] - torch.tensor([SPEED, 0.0])) / DT  # [N, T, 2]
+    running_mean = drifts.cumsum(1) / torch.arange(1, 5).view(1, 4, 1)
+    torch.testing.assert_close(td["next", MEASURED_DRIFT], running_mean, atol=1e-4, rtol=0)
+    assert torch.equal(td[MEASURED_DRIFT][:, 0], torch.zeros(4, 2))  # nothing flown yet: nothing measured
+    # The gusts average out: the estimate's error is below the gust bound, and it is not the last drift alone.
+    assert (torch.linalg.vector_norm(running_mean - td["wind"], dim=-1) <= 2.0 + 1e-5).all()
+    assert not torch.allclose(td["next", MEASURED_DRIFT][:, -1], drifts[:, -1])
+    calm = UAVEnv(make_map(), num_envs=1, seed=3, initial_heading=0.0, disturbance={"delay": 1})
+    assert MEASURED_DRIFT not in calm.reset().keys()  # nothing drifts: nothing to measure
+
+
+def test_a_shield_predicting_in_the_measured_drift_sees_the_wind(make_map) -> None:
+    # The case the nominal shield misses (the test above): straight on, blown into the circle on the second step.
+    env = UAVEnv(make_map(circles=[BLOWN_INTO]), num_envs=1, seed=0, initial_heading=0.0, disturbance={"wind": 5.0})
+    td = env.reset()
+    td["wind"] = torch.tensor([[0.0, 5.0]])
+    td["action"] = torch.zeros(1, 1)
+    lookahead = Lookahead(env.config, drift=True)
+    assert lookahead(td)[0].tolist() == [[0.0]]  # no decision flown: no drift measured, the nominal prediction
+    td[MEASURED_DRIFT] = torch.tensor([[0.0, 5.0]])  # the wind as measured over the decisions before
+    action, shielded = lookahead(td)
+    assert bool(shielded) and float(action) != 0.0
+    td["action"] = action
+    flown = env.step(td.clone())["next"]
+    assert not bool(flown["collision"])  # the yaw rate the shield chose clears it in this wind
+    flown["action"] = torch.zeros(1, 1)
+    assert not bool(env.step(flown)["next", "collision"])
+
+
+def test_shield_drift_needs_the_shield() -> None:
+    with pytest.raises(ConfigError, match=r"^shield=False: must be true or null with shield_drift=true"):
+        FlyConfig(map="simple", shield=False, shield_drift=True)
+    with pytest.raises(ConfigError, match=r"^shield_drift=True: must be false without shield=true"):
+        make_config("shield_drift=true")
+
+
+def test_training_inside_the_drift_shield_flies_the_wind_it_measures() -> None:
+    cfg = make_config("env=simple", "env.num_envs=2", "shield=true", "shield_drift=true", "env.disturbance.wind=5")
+    env = make_training_env(cfg, torch.device("cpu"))
+    shield = env.transform[0]
+    assert isinstance(shield, ShieldedActions) and shield.lookahead.drift
+    td = env.rollout(3, Constant(0.0))
+    assert td["next", MEASURED_DRIFT].abs().sum() > 0  # what the shield predicts in, after the first decision
+    record = load_policy(None).with_changes({"shield_drift": True})  # as a run trained so stores it
+    flown = flown_policy(record, make_env(record.config, num_envs=1, seed=0, device=torch.device("cpu")),
+                         FlyConfig(map="simple"))
+    assert flown.lookahead.drift  # shield_drift=null flies it as it was trained
 
 
 # ------------------------------------------------------------------ refusals

@@ -25,7 +25,7 @@ from uav_rl.config.checks import (
 )
 from uav_rl.config.train import EvalConfig, TrainEnvConfig, check_shaping_gamma
 from uav_rl.env.config import MAP_KNOWLEDGE, DisturbanceConfig, SensingConfig
-from uav_rl.planners.hybrid_astar import PlannerConfig
+from uav_rl.planners.config import PlannerConfig
 
 
 @dataclass
@@ -70,11 +70,18 @@ class FlightAppConfig(PolicyAppConfig):
     """Metres the shield's (and the refiner's) lookahead keeps clear beyond the body: it plans for a body of
     ``env.uav_radius + shield_margin``. Its model is the nominal one, which knows no wind: about (wind + gust) x dt
     covers one decision's drift (ours; 0: the body only, as trained)."""
+    shield_drift: bool | None = None
+    """The shield's (and the refiner's) lookahead flies its rollouts in the wind as the UAV estimates it from its own
+    track (the mean drift of the decisions flown so far: each one's displacement less the nominal model's), held over
+    the horizon, instead of in still air. Changes nothing without ``env.disturbance.wind`` or ``gust``; the next gust
+    stays unknown (``shield_margin`` covers it). null: as the policy was trained (its ``shield_drift``)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
         check_slack(self.refine_slack)
         check_finite_at_least("shield_margin", self.shield_margin, 0)
+        check(not (self.shield_drift and self.shield is False), "shield", False,
+              "true or null with shield_drift=true (the drift is the shield's prediction)")
         check(not (self.refine and self.shield is False), "shield", False,
               "true or null with refine=true (the refiner keeps the shield's safety test)")
 
@@ -199,6 +206,10 @@ class BenchmarkConfig(FlightAppConfig):
         check_at_least("planner_episodes", self.planner_episodes, 0)
 
 
+RUNTIMES = ("auto", "exported", "torch")
+"""``fly``'s ``runtime``: see :attr:`FlyConfig.runtime`."""
+
+
 @dataclass
 class FlyConfig(FlightAppConfig):
     """Top level of ``python -m uav_rl.fly``: one episode of a policy on one map."""
@@ -208,9 +219,15 @@ class FlyConfig(FlightAppConfig):
     heading: float | None = None
     """Initial heading, rad; null draws one from ``seed``."""
     env: FlownEnvConfig = field(default_factory=FlownEnvConfig)
+    runtime: str = "auto"
+    """What flies the policy: ``exported`` (its exported files, ``policy.onnx`` through ONNX Runtime with the numpy
+    observation and shield of :mod:`uav_rl.export`: no torch, the flight a fraction of a second), ``torch`` (the
+    env and the checkpoint), or ``auto``: exported where that flies the same flight (a shipped policy or an export
+    dir, a given heading, the whole map known, no refiner, no env changes), else torch."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        check(self.runtime in RUNTIMES, "runtime", self.runtime, f"one of {list(RUNTIMES)}")
         if self.map == "random":
             raise ConfigError("map='random': fly needs a fixed layout (a YAML file or simple, mixed, dense)")
         check(self.heading is None or math.isfinite(self.heading), "heading", self.heading,
