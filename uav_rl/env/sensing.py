@@ -141,8 +141,8 @@ def cell_boxes(cells: torch.Tensor, grid: KnownGrid, *, offset: torch.Tensor | N
     extent in neighbouring columns as one box (a wall seen face on along x is one box, not one a column), ``[N, B,
     4]`` (x_lo, y_lo, x_hi, y_hi), padded with degenerate boxes to the batch's most ``B`` (0 when nothing is marked).
     The boxes do not overlap and their union is the marked cells, exactly: a segment meets one of them iff it meets a
-    marked cell (the slab test of a merged box is the union of its columns' tests, bit for bit, its faces being
-    theirs). ``offset [N, 2]`` (cells): ``cells`` is a part of the grid, its cell (0, 0) being cell ``offset`` of the
+    marked cell (a merged box's slab test is the union of its columns' tests, its outer faces being theirs to the
+    bit; tests/test_known_boxes.py). ``offset [N, 2]`` (cells): ``cells`` is a part of the grid, its cell (0, 0) being cell ``offset`` of the
     grid (:func:`cells_near`)."""
     n, nx, ny = cells.shape
     before = torch.nn.functional.pad(cells[:, :, :-1], (1, 0))  # the cell below each, False off the grid
