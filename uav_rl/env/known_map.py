@@ -17,7 +17,6 @@ layout's window).
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import torch
@@ -26,7 +25,8 @@ from torchrl.data import Categorical, Unbounded
 
 from uav_rl.env import sensing
 from uav_rl.env.config import EnvConfig
-from uav_rl.env.fields import CellObstacles, GeodesicField, field_shape, geodesic_field
+from uav_rl.env.fields import GeodesicField
+from uav_rl.env.known_fields import KnownFields
 from uav_rl.env.layouts import LayoutSource
 from uav_rl.env.moving import MovingTensors
 from uav_rl.env.world import World
@@ -42,13 +42,11 @@ def world_rows(world: World, rows: torch.Tensor) -> World:
                  take(world.goal_radius), MovingTensors(*(take(t) for t in world.moving)))
 
 
-def planning_world(td: TensorDictBase, config: EnvConfig, *, decisions: int | None = None,
-                   boxes_of: sensing.CellBoxes | None = None) -> World:
+def planning_world(td: TensorDictBase, config: EnvConfig, *, decisions: int | None = None) -> World:
     """The world a planner on board may use (the shield, the refiner): the true ``world`` of a full map; the known
     map (:func:`~uav_rl.env.sensing.known_world`, unknown cells free) of a sensed one. ``decisions``: how many the
-    planner's rollouts fly; the known cells beyond their reach (``decisions x speed x dt`` plus the body and a
-    metre) are left out, which changes no answer and spares most of the swept tests. ``boxes_of``: the caller's
-    :class:`~uav_rl.env.sensing.CellBoxes`, which keeps the boxes of the rows whose known cells did not change."""
+    planner's rollouts fly; the known obstacles and cells beyond their reach (``decisions x speed x dt`` plus the
+    body and a metre) are left out, which changes no answer and spares most of the swept tests."""
     world = World.from_tensordict(td.get("world"))
     if not config.sensed:
         return world
@@ -56,8 +54,7 @@ def planning_world(td: TensorDictBase, config: EnvConfig, *, decisions: int | No
     near = None
     if decisions is not None:
         near = (td.get("position"), decisions * config.speed * config.dt + config.uav_radius + 1.0)
-    return sensing.known_world(world, td.get("known_obstacles"), td.get("known_cells"), grid, near=near,
-                               boxes_of=boxes_of)
+    return sensing.known_world(world, td.get("known_obstacles"), td.get("known_cells"), grid, near=near)
 
 
 class KnownMap:
@@ -76,11 +73,12 @@ class KnownMap:
                              f"{self.grid.shape[0]} x {self.grid.shape[1]} cells, more than geodesic.max_cells="
                              f"{config.geodesic.max_cells}; raise sensing.resolution")
         self.slots = sensing.obstacle_slots(World.from_tensordict(source.blank()))
-        self.field: GeodesicField | None = None
-        if config.needs_field:
-            shape = field_shape(source.bounds, config.geodesic, side=source.field_side)
-            self.field = GeodesicField(torch.full((num_envs, *shape), math.inf, device=device),
-                                       source.bounds[:, :2].repeat(num_envs, 1), config.geodesic.resolution)
+        self.fields = KnownFields(config, source, self.grid, num_envs, device) if config.needs_field else None
+
+    @property
+    def field(self) -> GeodesicField | None:
+        """Each env's field (None: the env observes none)."""
+        return None if self.fields is None else self.fields.field
 
     def specs(self) -> dict[str, Any]:
         """The observation-spec entries of the keys above."""
@@ -104,6 +102,8 @@ class KnownMap:
         cells = torch.zeros(count, *self.grid.shape, dtype=torch.bool, device=self.device)
         found = sensing.scan(position, heading, world, known, sensed)
         cells, _ = sensing.mark(cells, found, heading, self.grid, rays=sensed.rays)
+        if self.fields is not None:
+            self.fields.forget(rows)  # a new episode: a new grid, goal and prior
         self._march(rows, world, known, cells)
 
         def full(part: torch.Tensor) -> torch.Tensor:
@@ -140,31 +140,13 @@ class KnownMap:
 
     def _march(self, rows: torch.Tensor, world: World, known: torch.Tensor, cells: torch.Tensor) -> None:
         """March the fields of envs ``rows`` from their known maps (``world``, ``known``, ``cells``: their rows)."""
-        if self.field is None or not rows.numel():
-            return
-        # Only the obstacle slots some row knows a priori (none at prior 0): the others would be tested as padding.
-        slots = known.any(0)
-        c = world.circles.shape[1]
-        seen = sensing.prior_world(world._replace(circles=world.circles[:, slots[:c]],
-                                                  rectangles=world.rectangles[:, slots[c:]]), known[:, slots])
-        geodesic = self.config.geodesic
-        marked = sensing.close_gaps(cells)
-        if self.grid.resolution == geodesic.resolution:  # on the field's lattice: covered by a dilation
-            extra, rectangles = CellObstacles(marked, self.grid.origin, self.grid.resolution), seen.rectangles
-        else:  # another lattice: the cells as boxes
-            extra = None
-            rectangles = torch.cat([seen.rectangles, sensing.cell_boxes(marked, self.grid)], dim=1)
-        marched = geodesic_field(seen.circles, rectangles, seen.goal, world.goal_radius[:1], self.source.bounds,
-                                 geodesic, window=self.source.field_window(seen.goal),
-                                 uav_radius=self.config.uav_radius, cells=extra)
-        self.field.distance[rows] = marched.distance
-        self.field.origin[rows] = marched.origin
+        if self.fields is not None and rows.numel():
+            self.fields.march(rows, world, known, cells)
 
     def state_dict(self) -> dict[str, Any]:
         """The fields (the known maps themselves travel in the tensordict)."""
-        return {} if self.field is None else {"distance": self.field.distance.clone(), "origin": self.field.origin.clone()}
+        return {} if self.fields is None else self.fields.state_dict()
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        if self.field is not None and state:
-            self.field.distance.copy_(state["distance"])
-            self.field.origin.copy_(state["origin"])
+        if self.fields is not None and state:
+            self.fields.load_state_dict(state)
