@@ -8,6 +8,7 @@ files hold and re-exports these.
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import os
 import re
@@ -42,6 +43,19 @@ class WriteError(OSError):
         return str(self.strerror)
 
 
+FILE_MODE = 0o666
+"""The mode a new file asks for before the umask (as ``open(path, "w")`` does)."""
+
+
+@functools.cache
+def _umask() -> int:
+    """The process's umask, read once (by setting it and setting it back: there is no other portable way, and doing
+    it on every write would race with other threads creating files)."""
+    mask = os.umask(0o077)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write_bytes(path: str | Path, write: Any) -> None:
     """Call ``write(file)`` on a temporary file beside ``path``, fsync it, then rename it onto ``path``.
 
@@ -58,6 +72,9 @@ def atomic_write_bytes(path: str | Path, write: Any) -> None:
         with os.fdopen(fd, "wb") as handle:
             write(handle)
             handle.flush()
+            # mkstemp makes the file 0600; a file written in place would get the umask's mode (0644 by default),
+            # which other users of a shared machine (and a cluster's other jobs) expect of a run's outputs.
+            os.fchmod(handle.fileno(), FILE_MODE & ~_umask())
             os.fsync(handle.fileno())
         os.replace(tmp, path)
     except BaseException as error:
