@@ -11,7 +11,7 @@ import pytest
 import torchrl_fd
 from tests.helpers import CONF, ROOT, make_config
 from uav_rl.config import ConfigError, register_configs
-from uav_rl.config import train as train_config
+from uav_rl.config import algo as algo_config
 
 _ = CONF
 register_configs()  # make_config composes from the schemas (the apps store them as they are imported)
@@ -116,5 +116,5 @@ def test_a_refused_command_leaves_no_outputs_folder(tmp_path: Path) -> None:
 
 def test_the_fd_choices_are_torchrl_fds() -> None:
     # The config spells them itself so that reading a config imports no torchrl_fd (start-up cost, issue #36).
-    assert train_config.CRITIC_HEADS == torchrl_fd.CRITIC_MODES
-    assert train_config.WEIGHT_SCHEMES == torchrl_fd.WEIGHT_SCHEMES
+    assert algo_config.CRITIC_HEADS == torchrl_fd.CRITIC_MODES
+    assert algo_config.WEIGHT_SCHEMES == torchrl_fd.WEIGHT_SCHEMES

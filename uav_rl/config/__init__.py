@@ -2,8 +2,8 @@
 
 The YAML files under ``conf/`` start from these schemas (``defaults: [base_..., _self_]``), so a mistyped key or a
 wrong type fails at start with Hydra's own message, and a value out of range fails as the dataclass is built,
-with :class:`ConfigError` (``FIELD=VALUE: must be ...``). ``train`` holds the training config's groups, ``apps``
-the configs of the apps that fly a trained policy and of the planner.
+with :class:`ConfigError` (``FIELD=VALUE: must be ...``). ``train`` holds the training config's groups (the
+``algo`` group in ``algo``), ``apps`` the configs of the apps that fly a trained policy and of the planner.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ from pathlib import Path
 
 from hydra.core.config_store import ConfigStore
 
+from uav_rl.config.algo import ALGORITHMS, CRITIC_LOSSES, POLICIES, AlgoConfig, FDConfig
 from uav_rl.config.apps import (
     BenchmarkConfig,
     DistilConfig,
@@ -24,19 +25,14 @@ from uav_rl.config.apps import (
 )
 from uav_rl.config.checks import ConfigError
 from uav_rl.config.train import (
-    ALGORITHMS,
     BOOKKEEPING_FIELDS,
     COLLECTORS,
-    CRITIC_LOSSES,
     LAYOUT_FIELDS,
     LOGGERS,
-    POLICIES,
     RENDER_MODES,
-    AlgoConfig,
     CheckpointConfig,
     CollectorConfig,
     EvalConfig,
-    FDConfig,
     LoggerConfig,
     TrainConfig,
     TrainEnvConfig,
