@@ -98,9 +98,7 @@ def _plan(cfg: FlyConfig, pilot: Planner | runtime.ExportedPlanner,
 
 def _torch_planner(cfg: FlyConfig) -> Planner:
     from uav_rl.api import Planner  # torch, TorchRL: seconds of start-up the exported runtime does without
-    from uav_rl.flight import resolve_device
 
-    resolve_device(cfg.device)
     return Planner.load(cfg.checkpoint, shield=cfg.shield, refine=cfg.refine, refine_slack=cfg.refine_slack,
                         shield_margin=cfg.shield_margin, shield_drift=cfg.shield_drift, device=cfg.device, seed=cfg.seed,
                         changes=cfg.env.changes())
@@ -108,7 +106,7 @@ def _torch_planner(cfg: FlyConfig) -> Planner:
 
 def check_fly(cfg: FlyConfig) -> tuple[Planner | runtime.ExportedPlanner, MapSpec]:
     """The files: the map (a fixed layout) and the policy, each read once and returned (the exported files where
-    ``cfg.runtime`` and the flight allow, else the checkpoint, device checked)."""
+    ``cfg.runtime`` and the flight allow, else the checkpoint, its device checked by ``Planner.load``)."""
     spec = load_map(cfg.map)
     assert isinstance(spec, MapSpec)  # FlyConfig refuses map=random
     if cfg.runtime != "torch":

@@ -61,10 +61,10 @@ class UAVEnv(EnvBase):
         patrol's, a static obstacle's surface during the step, m; inf without any), ``path_length`` (whole decisions
         flown x speed x dt, the paper's count) and ``flown_path_length`` (the same, but the last decision counted only
         up to where the goal circle was entered). With ``disturbance.wind > 0`` it carries the episode's steady
-        ``wind [N, 2]`` (m/s), with a wind or gusts the drift measured over the last decision, ``measured_drift
-        [N, 2]`` (m/s: :data:`~uav_rl.env.disturbance.MEASURED_DRIFT`), with ``disturbance.delay=d > 0`` the commands
-        not yet flown, ``action_queue [N, d]`` (docs/guide/disturbances.md). ``state_dict()`` holds the generator and the layout pool (an exact resume with
-        the collector's tensordict).
+        ``wind [N, 2]`` (m/s), with a wind or gusts the wind as the vehicle measures it along its track,
+        ``measured_drift [N, 2]`` (m/s: :data:`~uav_rl.env.disturbance.MEASURED_DRIFT`), with ``disturbance.delay=d
+        > 0`` the commands not yet flown, ``action_queue [N, d]`` (docs/guide/disturbances.md). ``state_dict()`` holds
+        the generator and the layout pool (an exact resume with the collector's tensordict).
 
         TorchRL's own ``compile=`` keyword (handled by ``EnvBase``'s metaclass) compiles
         ``step_and_maybe_reset`` with ``torch.compile``: ``UAVEnv("dense", 1024, compile={"warmup": 4})``

@@ -11,7 +11,6 @@ command asks exactly as the env would (then ``auto`` flies the torch env).
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 from pathlib import Path
@@ -20,7 +19,7 @@ from typing import Any
 from uav_rl.config import FlyConfig
 from uav_rl.env.maps import MapSpec
 from uav_rl.export import flight, observation
-from uav_rl.files import PRETRAINED_DIR, CheckpointError, resolve_checkpoint
+from uav_rl.files import PRETRAINED_DIR, CheckpointError, file_digest, resolve_checkpoint
 from uav_rl.flight_path import FlightPath
 
 __all__ = ["EXPORTED_DIR", "ExportedPlanner", "Unsupported", "export_dir", "unsupported"]
@@ -53,7 +52,7 @@ def export_dir(checkpoint: Any) -> Path:
         raise Unsupported(f"checkpoint={str(checkpoint)!r} has no exported files (python -m uav_rl.export "
                           f"checkpoint=... out=DIR, then checkpoint=DIR)")
     stored = json.loads((directory / MANIFEST).read_text())["checkpoint"]["sha256"]
-    if stored != _sha256(source):
+    if stored != file_digest(source):
         raise Unsupported(f"{directory} was exported from another {source.name} than the one shipped (make exports)")
     return directory
 
@@ -145,8 +144,4 @@ class ExportedPlanner:
 
 def _finite(value: float | None) -> float | None:
     return None if value is None or not math.isfinite(value) else float(value)
-
-
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 

@@ -12,7 +12,6 @@ and ONNX Runtime only). See docs/guide/api.md, "Export".
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import io
 import sys
 import warnings
@@ -26,6 +25,7 @@ from uav_rl.checkpoint import PRETRAINED_DIR, PolicyCheckpoint, atomic_write_byt
 from uav_rl.config import ConfigError
 from uav_rl.env.config import EnvConfig
 from uav_rl.export import flight, observation, transition
+from uav_rl.files import file_digest
 from uav_rl.flight import load_actor, make_env
 from uav_rl.models import policy_mean
 
@@ -107,15 +107,6 @@ def _source_name(source: Path | None) -> str | None:
     if source.resolve().parent == PRETRAINED_DIR:
         return f"uav_rl/pretrained/{source.name}"
     return str(source)
-
-
-def file_digest(path: Path) -> str:
-    """SHA-256 of a file's bytes."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def manifest(record: PolicyCheckpoint, config: EnvConfig, *, model: str, fmt: str) -> dict[str, Any]:
