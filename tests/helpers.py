@@ -16,7 +16,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from uav_rl.cli import to_dataclass
-from uav_rl.config import TrainConfig
+from uav_rl.config import TrainConfig, register_configs
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"
@@ -44,6 +44,7 @@ TINY_SWEEP = [o for o in TINY if not o.startswith(("logger=", "progress="))] + [
 
 def make_config(*overrides: str) -> TrainConfig:
     """The training config ``conf/config.yaml`` composes to with ``overrides``, as the app's dataclass."""
+    register_configs()  # the schemas the YAML files start from (the apps store them at import)
     with initialize_config_dir(config_dir=str(CONF), version_base=None):
         cfg = compose("config", overrides=list(overrides))
     return to_dataclass(cfg, TrainConfig)

@@ -5,6 +5,7 @@ refused in one line naming the field (the config and the command lines)."""
 
 from __future__ import annotations
 
+import math
 import shutil
 from pathlib import Path
 from typing import Any
@@ -24,11 +25,12 @@ from uav_rl.checkpoint import load_policy
 from uav_rl.config import BenchmarkConfig, ConfigError, FlyConfig
 from uav_rl.config.apps import DisturbanceOverrides, FlownEnvConfig
 from uav_rl.env import EnvConfig, UAVEnv
-from uav_rl.env.disturbance import MEASURED_DRIFT, Disturbance, draw_decision, perturb_rays
+from uav_rl.env.disturbance import MEASURED_DRIFT, Disturbance, draw_decision, draw_wind, perturb_rays
 from uav_rl.env.dynamics import arc_points, integrate
 from uav_rl.env.step import StepParams, World, swept_events
 from uav_rl.evaluation import run_episodes
 from uav_rl.flight import flown_policy, make_env
+from uav_rl.planners.hybrid_astar import search_params
 from uav_rl.planners.shield import Lookahead, ShieldedActions, rollouts
 
 SPEED, DT = 15.0, 1.0
@@ -295,6 +297,54 @@ def test_a_shield_predicting_in_the_measured_drift_sees_the_wind(make_map) -> No
     assert not bool(env.step(flown)["next", "collision"])
 
 
+def test_observe_drift_appends_the_measured_drift_in_the_body_frame(make_map) -> None:
+    # Heading pi/2 (+y) in a 5 m/s wind along +x: a crosswind from the left's opposite side, i.e. (forward 0, left -5).
+    env = UAVEnv(make_map(), num_envs=3, seed=3, initial_heading=math.pi / 2, observation="sensor",
+                 observe_drift=True, disturbance={"wind": 5.0, "gust": 2.0})
+    calm = UAVEnv(make_map(), num_envs=3, seed=3, initial_heading=math.pi / 2, observation="sensor")
+    assert env.observation_size == calm.observation_size + 2
+    td = env.reset()
+    assert torch.equal(td["observation"][:, -2:], torch.zeros(3, 2))  # nothing flown yet: nothing measured
+    td = env.rollout(3, Constant(0.0), tensordict=td, auto_reset=False, break_when_any_done=False)
+    measured, heading = td["next", MEASURED_DRIFT], td["next", "heading"]
+    c, s = torch.cos(heading), torch.sin(heading)
+    forward = measured[..., :1] * c + measured[..., 1:] * s
+    left = measured[..., 1:] * c - measured[..., :1] * s
+    torch.testing.assert_close(td["next", "observation"][..., -2:], torch.cat([forward, left], dim=-1) / SPEED)
+    # The rest of the observation is the env's without the entry, as the same seed flies it.
+    plain = calm.rollout(3, Constant(0.0), break_when_any_done=False)
+    assert plain["next", "observation"].shape[-1] == td["next", "observation"].shape[-1] - 2
+    # In still air the entries stay zero (a policy trained in wind flies calm air with the same input size).
+    still = UAVEnv(make_map(), num_envs=2, seed=0, observation="sensor", observe_drift=True).rollout(
+        3, Constant(0.0), break_when_any_done=False)
+    assert torch.equal(still["next", "observation"][..., -2:], torch.zeros(2, 3, 2))
+
+
+def test_a_straight_flight_in_a_pure_headwind_observes_minus_w_over_speed_forward(make_map) -> None:
+    env = UAVEnv(make_map(), num_envs=1, seed=0, initial_heading=0.0, observation="sensor", observe_drift=True,
+                 disturbance={"wind": 5.0})
+    td = env.reset()
+    td["wind"] = torch.tensor([[-5.0, 0.0]])  # against +x
+    td["action"] = torch.zeros(1, 1)
+    after = env.step(td)["next"]
+    torch.testing.assert_close(after["observation"][0, -2:], torch.tensor([-5.0 / SPEED, 0.0]), atol=1e-5, rtol=0)
+
+
+def test_wind_low_draws_each_episodes_speed_between_it_and_wind() -> None:
+    config = EnvConfig(disturbance={"wind": 5.0, "wind_low": 1.0}).disturbance
+    speeds = torch.linalg.vector_norm(draw_wind(config, 4000, torch.Generator().manual_seed(0), "cpu"), dim=-1)
+    assert 1.0 - 1e-5 <= float(speeds.min()) < 1.05 and 4.95 < float(speeds.max()) <= 5.0 + 1e-5
+    assert abs(float(speeds.mean()) - 3.0) < 0.05  # uniform in [1, 5]
+    fixed = EnvConfig(disturbance={"wind": 5.0}).disturbance
+    torch.testing.assert_close(torch.linalg.vector_norm(draw_wind(fixed, 8, torch.Generator(), "cpu"), dim=-1),
+                               torch.full((8,), 5.0))
+
+
+def test_observe_drift_needs_a_range_finder_observation() -> None:
+    with pytest.raises(ValueError, match=r"^observe_drift=True: needs observation='sensor' or 'sensor_geodesic'"):
+        EnvConfig(observation="paper", observe_drift=True)
+
+
 def test_shield_drift_needs_the_shield() -> None:
     with pytest.raises(ConfigError, match=r"^shield=False: must be true or null with shield_drift=true"):
         FlyConfig(map="simple", shield=False, shield_drift=True)
@@ -326,6 +376,8 @@ def test_training_inside_the_drift_shield_flies_the_wind_it_measures() -> None:
     ({"dropout": 1.5}, "disturbance.dropout=1.5: must be in [0, 1]"),
     ({"dropout": -0.1}, "disturbance.dropout=-0.1: must be in [0, 1]"),
     ({"delay": 1.5}, "disturbance.delay=1.5: must be an integer >= 0"),
+    ({"wind": 5.0, "wind_low": 6.0}, "disturbance.wind_low=6.0: must be null or a number in [0, wind=5.0]"),
+    ({"wind": 5.0, "wind_low": -1.0}, "disturbance.wind_low=-1.0: must be null or a number in [0, wind=5.0]"),
     ({"delay": -1}, "disturbance.delay=-1: must be an integer >= 0"),
     ({"delay": True}, "disturbance.delay=True: must be an integer >= 0"),
     ({"speed_up": 1}, "disturbance: unknown parameter(s) ['speed_up']; allowed: "),
@@ -408,3 +460,22 @@ def test_shield_margin_is_checked_and_reaches_the_planner() -> None:
         FlyConfig(map="simple", shield_margin=-1.0)
     planner = uav_rl.Planner.load("default", shield_margin=3.0)
     assert planner.flight.shield_margin == 3.0
+
+
+def test_hybrid_astar_plans_for_a_policy_that_observes_its_drift() -> None:
+    # The search flies the paper observation (no rays, no drift entries): a drift-observing config is planned for too.
+    params = search_params(EnvConfig(observation="sensor", observe_drift=True, disturbance={"wind": 5.0}))
+    assert params.config.observation == "paper" and not params.config.observe_drift
+
+
+def test_a_wind_given_alone_flies_that_wind_and_drops_the_stored_range() -> None:
+    trained = load_policy(None).with_changes({"env.disturbance.wind": 5.0, "env.disturbance.wind_low": 0.0})
+    assert trained.config.env.disturbance.wind_low == 0.0  # given together: the range
+    flown = trained.with_changes({"env.disturbance.wind": 4.0})
+    assert (flown.config.env.disturbance.wind, flown.config.env.disturbance.wind_low) == (4.0, None)
+    kept = trained.with_changes({"env.disturbance.gust": 1.0})  # no wind given: the stored range stays
+    assert kept.config.env.disturbance.wind_low == 0.0
+    # benchmark / fly: wind_low alone is checked against the stored wind, not against a wind of 0
+    overrides = DisturbanceOverrides(wind_low=2.0)
+    given = {f"env.disturbance.{name}": value for name, value in overrides.given().items()}
+    assert trained.with_changes(given).config.env.disturbance.wind_low == 2.0

@@ -19,6 +19,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from tests.helpers import ROOT, cli
 from uav_rl.api import Planner
 from uav_rl.checkpoint import PRETRAINED_DIR, load_policy
+from uav_rl.env.disturbance import MEASURED_DRIFT
 from uav_rl.export import observation as numpy_observation
 from uav_rl.export.writer import OPSET, export
 from uav_rl.flight import load_actor, make_env
@@ -29,9 +30,16 @@ RECORDED_MAPS = ("03_sparse", "09_medium", "14_dense", "20_trap")  # 4 maps x 50
 TOLERANCE = 1e-5
 
 
-def recorded_decisions(name: str) -> tuple[list[tuple[str, np.ndarray, np.ndarray]], np.ndarray]:
+def width(name: str) -> int:
+    """Entries of the shipped policy's observation: 48 (sensor_geodesic, 16 rays, a 5 x 5 patch), and 2 more with
+    ``observe_drift`` (generalist_wind)."""
+    return 48 + (2 if load_policy(name).config.env.observe_drift else 0)
+
+
+def recorded_decisions(name: str) -> tuple[list[tuple[str, np.ndarray, np.ndarray, np.ndarray]], np.ndarray]:
     """1,000 decisions of the torch policy flown deterministically on held-out maps: per map its name, the poses
-    ``[K, 3]`` and the env's observations ``[K, D]``; and the torch policy's yaw rates ``[1000]``."""
+    ``[K, 3]``, the env's observations ``[K, D]`` and the drift measured ``[K, 2]`` (zeros unless the policy flies in
+    wind, as it was trained); and the torch policy's yaw rates ``[1000]``."""
     record = load_policy(name)
     recorded, yaw_rates = [], []
     for map_name in RECORDED_MAPS:
@@ -40,15 +48,16 @@ def recorded_decisions(name: str) -> tuple[list[tuple[str, np.ndarray, np.ndarra
         env = make_env(flying.config, num_envs=50, seed=7, device=torch.device("cpu"))
         actor = load_actor(flying, env)
         td = env.reset()
-        poses, observations = [], []
+        poses, observations, drifts = [], [], []
         with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
             for _ in range(5):
                 td = actor(td)
                 poses.append(torch.cat([td["position"], td["heading"]], dim=-1).numpy())
                 observations.append(td["observation"].numpy())
+                drifts.append(td.get(MEASURED_DRIFT, torch.zeros(50, 2)).numpy())
                 yaw_rates.append(td["action"].squeeze(-1).numpy())
                 td = env.step(td)["next"]
-        recorded.append((map_name, np.concatenate(poses), np.concatenate(observations)))
+        recorded.append((map_name, np.concatenate(poses), np.concatenate(observations), np.concatenate(drifts)))
     return recorded, np.concatenate(yaw_rates)
 
 
@@ -64,8 +73,8 @@ def exported(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFa
 def test_onnx_runtime_and_torch_export_give_the_torch_policy_yaw_rates(exported: tuple[str, Path]) -> None:
     name, out = exported
     recorded, torch_yaw = recorded_decisions(name)
-    observations = np.concatenate([obs for _, _, obs in recorded])
-    assert observations.shape == (1000, 48)
+    observations = np.concatenate([obs for _, _, obs, _ in recorded])
+    assert observations.shape == (1000, width(name))
     session = onnxruntime.InferenceSession(str(out / "policy.onnx"), providers=["CPUExecutionProvider"])
     onnx_yaw = session.run(None, {"observation": observations})[0][:, 0]
     assert np.abs(onnx_yaw - torch_yaw).max() <= TOLERANCE
@@ -87,10 +96,12 @@ def test_the_numpy_observation_is_the_env_s(exported: tuple[str, Path]) -> None:
     settings = numpy_observation.Settings.load(out / "policy.json")
     recorded, torch_yaw = recorded_decisions(name)
     built, expected = [], []
-    for map_name, poses, observations in recorded:
+    for map_name, poses, observations, drifts in recorded:
         world = numpy_observation.World.from_map(yaml.safe_load((HELDOUT / f"{map_name}.yaml").read_text()))
         field = numpy_observation.geodesic_field(world, settings)
-        built += [numpy_observation.observe(settings, world, tuple(pose.tolist()), field=field) for pose in poses]
+        built += [numpy_observation.observe(settings, world, tuple(pose.tolist()), field=field,
+                                            drift=tuple(drift.tolist()) if settings.observe_drift else None)
+                  for pose, drift in zip(poses, drifts, strict=True)]
         expected.append(observations)
     difference = np.abs(np.stack(built) - np.concatenate(expected)).max(-1)  # [1000]: the worst entry of each
     assert (difference <= TOLERANCE).mean() >= 0.99 and difference.max() <= 10 * TOLERANCE
@@ -102,12 +113,13 @@ def test_the_numpy_observation_is_the_env_s(exported: tuple[str, Path]) -> None:
 def test_a_flight_by_onnx_runtime_and_numpy_follows_the_torch_flight(exported: tuple[str, Path]) -> None:
     name, out = exported
     map_file = HELDOUT / "16_dense.yaml"
-    planned = Planner.load(name, shield=False, changes={"env.map_knowledge": "full"}).plan(map_file, heading=1.0)
+    calm = {"env.disturbance.wind": 0.0, "env.disturbance.gust": 0.0}  # the numpy flight's still air
+    planned = Planner.load(name, shield=False, changes={"env.map_knowledge": "full", **calm}).plan(map_file, heading=1.0)
     settings = numpy_observation.Settings.load(out / "policy.json")
     world = numpy_observation.World.from_map(yaml.safe_load(map_file.read_text()))
     field = numpy_observation.geodesic_field(world, settings)
     session = onnxruntime.InferenceSession(str(out / "policy.onnx"), providers=["CPUExecutionProvider"])
-    record = load_policy(name).with_changes({"env.map": str(map_file), "env.initial_heading": 1.0})
+    record = load_policy(name).with_changes({"env.map": str(map_file), "env.initial_heading": 1.0, **calm})
     env = make_env(record.config, num_envs=1, seed=0, device=torch.device("cpu"))  # the env flies the yaw rates
     td = env.reset()
     flown = []
@@ -130,10 +142,12 @@ def test_a_flight_by_onnx_runtime_and_numpy_follows_the_torch_flight(exported: t
 def test_policy_json_describes_the_layout(exported: tuple[str, Path]) -> None:
     name, out = exported
     layout = json.loads((out / "policy.json").read_text())
-    assert layout["model"]["opset"] == OPSET and layout["model"]["input"]["shape"] == ["batch", 48]
+    assert layout["model"]["opset"] == OPSET and layout["model"]["input"]["shape"] == ["batch", width(name)]
     names = [entry["name"] for entry in layout["observation"]]
     assert names[:6] == ["goal_distance", "goal_forward", "goal_left", "heading_cos", "heading_sin", "ray_00"]
-    assert names[21:24] == ["geodesic_distance", "descent_forward", "descent_left"] and len(names) == 48
+    assert names[21:24] == ["geodesic_distance", "descent_forward", "descent_left"] and len(names) == width(name)
+    if width(name) == 50:
+        assert names[48:] == ["drift_forward", "drift_left"] and layout["observation"][48]["divided_by"] == 15.0
     assert layout["observation"][5]["divided_by"] == 150.0 and layout["observation"][0]["divided_by"] == 300.0
     assert layout["action"] == {"name": "yaw_rate", "unit": "rad/s", "low": -1.0, "high": 1.0, "held_for_s": 1.0}
     assert layout["checkpoint"]["name"] == name and len(layout["checkpoint"]["sha256"]) == 64

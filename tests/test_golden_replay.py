@@ -28,7 +28,8 @@ RECORDED = json.loads(GOLDEN.read_text())
 # Config fields added after the recording (a new field stores its default; the behaviour then): dropped from a
 # replayed checkpoint's stored configs before comparing. Nothing else may differ.
 ADDED_FIELDS = ("env.geodesic.max_cells", "env.uav_radius", "env.map_knowledge", "eval.background", "shield_drift",
-                *(f"env.disturbance.{knob}" for knob in ("wind", "gust", "range_noise", "dropout", "delay")),
+                "env.observe_drift",
+                *(f"env.disturbance.{knob}" for knob in ("wind", "wind_low", "gust", "range_noise", "dropout", "delay")),
                 *(f"env.sensing.{knob}" for knob in ("prior", "prior_max", "rays", "range", "resolution", "refresh",
                                                      "refresh_slack")))
 CHANGED_MEANING = ("path_length", "path_length_std", "path_ratio_lower_bound", "path_ratio_planner", "spl",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import torch
 
+from tests.helpers import make_config
 from uav_rl import build
 from uav_rl.checkpoint import PRETRAINED, PRETRAINED_DIR, load_checkpoint, load_policy, resolve_checkpoint
 from uav_rl.config import DistilConfig, FlyConfig
@@ -77,3 +78,20 @@ def test_the_sensed_generalist_is_shipped_by_name_and_flies_a_map_it_has_to_disc
     results = run_episodes(env, flown_policy(flown, env, FlyConfig(map="mixed")))
     assert results.success.all()  # 4 seeded headings (the study measures the rates: docs/studies/sensed-maps.md)
     assert results.discovered is not None and bool((results.discovered > 0).all())
+
+
+def test_the_wind_generalist_is_its_recipe_and_flies_a_paper_map_in_wind() -> None:
+    # Made by ``python -m uav_rl.train experiment=generalist_wind`` (seed 0, its checkpoints/last.pt;
+    # uav_rl/pretrained/README.md): the stored config is the recipe's, key for key (the logger aside).
+    path = resolve_checkpoint("generalist_wind")
+    assert path == PRETRAINED_DIR / "generalist_wind.pt" and path.stat().st_size < 2_000_000
+    record = load_policy("generalist_wind")
+    recipe = make_config("experiment=generalist_wind", "logger=csv")
+    assert record.config == recipe and record.frames == 301056
+    assert record.config.env.observe_drift and record.config.shield_drift
+    flown = record.with_changes({"env.map": "mixed", "env.disturbance.wind": 5.0})  # every episode at 5 m/s
+    env = build.make_env(flown.config, num_envs=4, seed=1, device=torch.device("cpu"))
+    policy = flown_policy(flown, env, FlyConfig(map="mixed", shield_margin=2.0))
+    assert isinstance(policy, Shield) and policy.lookahead.drift  # in the shield predicting the measured wind
+    results = run_episodes(env, policy)
+    assert results.success.all()  # 4 seeded headings (docs/studies/robustness.md measures the rates)

@@ -31,6 +31,7 @@ from uav_rl.checkpoint import PolicyCheckpoint, load_policy
 from uav_rl.config import ConfigError, FlightAppConfig
 from uav_rl.env import UAVEnv
 from uav_rl.env.config import EnvConfig
+from uav_rl.env.disturbance import drift_observation
 from uav_rl.env.dynamics import integrate, wrap_heading
 from uav_rl.env.maps import MapError, MapSpec, load_map
 from uav_rl.env.sensing import KnownCells
@@ -186,9 +187,11 @@ class Planner:
         step_count = torch.full((1, 1), round(t / env.config.dt), dtype=torch.int64, device=device)
         world_now = World.from_tensordict(td.get("world"))
         uav = UAVState(position, angle, step_count)
-        td.update({"position": position, "heading": angle, "step_count": step_count,
-                   "observation": observe(uav, world_now, advance_world(world_now, step_count.to(position.dtype)
-                                                                        * env.config.dt), flight.params)})
+        observation = observe(uav, world_now, advance_world(world_now, step_count.to(position.dtype) * env.config.dt),
+                              flight.params)
+        if env.config.observe_drift:  # one pose, no track flown: no drift measured
+            observation = torch.cat([observation, drift_observation(None, angle, env.config.speed)], dim=-1)
+        td.update({"position": position, "heading": angle, "step_count": step_count, "observation": observation})
         with set_exploration_type(ExplorationType.DETERMINISTIC):
             action = flight.policy(td).get("action")
         return float(action.clamp(-env.config.omega_max, env.config.omega_max))

@@ -106,6 +106,9 @@ def config_as_dict(config: TrainConfig) -> dict[str, Any]:
     return stored  # type: ignore[return-value]
 
 
+WIND, WIND_LOW = "env.disturbance.wind", "env.disturbance.wind_low"
+
+
 @dataclass(frozen=True)
 class PolicyCheckpoint:
     """A trained policy as every app reads it: the config it was trained with and its networks' weights.
@@ -131,7 +134,12 @@ class PolicyCheckpoint:
     def with_changes(self, changes: Mapping[str, Any]) -> PolicyCheckpoint:
         """This policy with ``changes`` (dotted key -> value) applied to its training config and validated: the
         one place an app's overrides (a map to fly, a heading, the command line's ``env.*`` / ``eval.*``) meet a
-        stored config. The weights are shared, not copied."""
+        stored config. The weights are shared, not copied.
+
+        A wind given without ``env.disturbance.wind_low`` is that wind: the stored ``wind_low`` (a policy trained on
+        a range of wind speeds) is dropped, so ``env.disturbance.wind=5`` flies 5 m/s in every episode."""
+        if WIND in changes and WIND_LOW not in changes:
+            changes = {**changes, WIND_LOW: None}
         config = OmegaConf.structured(self.config)
         for key, value in changes.items():
             OmegaConf.update(config, key, value, merge=False)

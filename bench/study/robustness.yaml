@@ -41,3 +41,7 @@ lidar:
 delay:
   label: one decision of command delay
   overrides: {env.disturbance.delay: 1}
+radius_1_margin_1:
+  label: body radius 1 m, shield margin 1 m
+  overrides: {env.uav_radius: 1.0}
+  shield_margin: 1.0  # the clearance kept beyond the body: the patrols' 5th percentile at >= 1 m

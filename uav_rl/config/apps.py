@@ -94,6 +94,9 @@ class DisturbanceOverrides:
 
     wind: float | None = None
     """Steady wind, m/s (direction drawn per episode)."""
+    wind_low: float | None = None
+    """Slowest steady wind, m/s: each episode's speed uniform in [wind_low, wind] (null with ``wind`` given: that
+    wind in every episode)."""
     gust: float | None = None
     """Largest gust, m/s (drawn per decision)."""
     range_noise: float | None = None
@@ -104,7 +107,10 @@ class DisturbanceOverrides:
     """Command latency, decisions."""
 
     def __post_init__(self) -> None:
-        DisturbanceConfig(**self.given())  # each given knob refused here in one line, as train's are
+        given = self.given()
+        if "wind" not in given:  # wind_low alone is checked against the stored wind (PolicyCheckpoint.with_changes)
+            given.pop("wind_low", None)
+        DisturbanceConfig(**given)  # each given knob refused here in one line, as train's are
 
     def given(self) -> dict[str, Any]:
         """The knobs set on the command line."""

@@ -19,7 +19,7 @@ MEASURED_DRIFT = "measured_drift"
 """The env's key ``[N, 2]`` (m/s, with a wind or gusts): the wind as the vehicle estimates it from its own track, the
 mean over the decisions flown this episode of each one's drift (its displacement less the nominal model's, over dt:
 the steady wind plus that decision's gust); zero before the first decision. The shield may predict with it
-(``shield_drift``); the policy does not observe it."""
+(``shield_drift``); the policy observes it with ``env.observe_drift`` (:func:`drift_observation`)."""
 
 
 class Disturbance(NamedTuple):
@@ -54,10 +54,15 @@ def _planar(magnitude: torch.Tensor, generator: torch.Generator) -> torch.Tensor
 
 def draw_wind(config: DisturbanceConfig, n: int, generator: torch.Generator,
               device: torch.device | str) -> torch.Tensor | None:
-    """The episodes' steady winds ``[N, 2]`` (m/s): speed ``wind``, direction uniform; None without wind."""
+    """The episodes' steady winds ``[N, 2]`` (m/s): speed ``wind`` (or uniform in [``wind_low``, ``wind``]),
+    direction uniform; None without wind."""
     if config.wind <= 0:
         return None
-    return _planar(torch.full((n, 1), float(config.wind), device=device), generator)
+    speed = torch.full((n, 1), float(config.wind), device=device)
+    if config.wind_low is not None:
+        low = float(config.wind_low)
+        speed = low + (speed - low) * torch.rand(n, 1, generator=generator, device=device)
+    return _planar(speed, generator)
 
 
 def draw_rays(config: DisturbanceConfig, n: int, n_rays: int, generator: torch.Generator,
@@ -81,3 +86,13 @@ def draw_decision(config: DisturbanceConfig, wind: torch.Tensor | None, n: int, 
         gust = _planar(torch.rand(n, 1, generator=generator, device=device) * config.gust, generator)
         drift = gust if drift is None else drift + gust
     return draw_rays(config, n, n_rays, generator, device)._replace(drift=drift)
+
+
+def drift_observation(measured: torch.Tensor | None, heading: torch.Tensor, speed: float) -> torch.Tensor:
+    """The ``observe_drift`` entries ``[N, 2]``: the measured drift ``[N, 2]`` (m/s; None: still air, zeros) in the
+    body frame of ``heading [N, 1]`` (forward, left), over the airspeed ``speed``."""
+    if measured is None:
+        return heading.new_zeros(heading.shape[0], 2)
+    cos_h, sin_h = torch.cos(heading), torch.sin(heading)
+    dx, dy = measured[:, :1], measured[:, 1:]
+    return torch.cat([dx * cos_h + dy * sin_h, dy * cos_h - dx * sin_h], dim=-1) / speed

@@ -21,7 +21,14 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import make_composite_from_td
 
 from uav_rl.env.config import EnvConfig
-from uav_rl.env.disturbance import MEASURED_DRIFT, Disturbance, draw_decision, draw_rays, draw_wind
+from uav_rl.env.disturbance import (
+    MEASURED_DRIFT,
+    Disturbance,
+    draw_decision,
+    draw_rays,
+    draw_wind,
+    drift_observation,
+)
 from uav_rl.env.dynamics import TWO_PI, wrap_heading
 from uav_rl.env.known_map import KnownMap, world_rows
 from uav_rl.env.layouts import LayoutSource, layout_source
@@ -152,7 +159,8 @@ class UAVEnv(EnvBase):
         cfg = self.config
         if cfg.observation in ("sensor", "sensor_geodesic"):
             geodesic = 3 + max(cfg.geodesic.patch**2 - 1, 0) if cfg.observation == "sensor_geodesic" else 0
-            return 5 + cfg.n_rays + geodesic + MOVING_FEATURES * cfg.observed_moving
+            drift = 2 if cfg.observe_drift else 0
+            return 5 + cfg.n_rays + geodesic + MOVING_FEATURES * cfg.observed_moving + drift
         world = World.from_tensordict(self.layout_source.blank())
         circles, rectangles = world.circles.shape[1], world.rectangles.shape[1]
         return 5 + 3 * circles + 4 * rectangles + 5 * world.moving.slots + 3
@@ -272,6 +280,8 @@ class UAVEnv(EnvBase):
             out["wind"] = wind
         if disturbance.drifts:
             out[MEASURED_DRIFT] = torch.zeros(n, 2, device=dev)  # nothing flown yet: nothing measured
+        if cfg.observe_drift:
+            out["observation"] = torch.cat([observation, drift_observation(None, heading, cfg.speed)], dim=-1)
         if disturbance.delay:
             out["action_queue"] = torch.zeros(n, disturbance.delay, device=dev)  # the first decisions fly straight
         return TensorDict(out, batch_size=self.batch_size, device=dev)
@@ -362,6 +372,9 @@ class UAVEnv(EnvBase):
             # the episode is its estimate of the steady wind (the gusts, of uniform direction, average out).
             measured = tensordict.get(MEASURED_DRIFT)
             out[MEASURED_DRIFT] = measured + (drawn.drift - measured) / decisions.to(measured.dtype)
+        if cfg.observe_drift:
+            out["observation"] = torch.cat(
+                [observation, drift_observation(out.get(MEASURED_DRIFT), result.uav.heading, cfg.speed)], dim=-1)
         if queue is not None:
             out["action_queue"] = queue
         if self._curriculum is not None:

@@ -10,6 +10,8 @@ copies this file beside the model and a deployment takes the three files. The ar
 operations in the same order, so the vector matches the env's within 1e-5 (tests/test_export.py checks it on
 1,000 recorded decisions per shipped policy).
 
+With ``observe_drift`` the vector ends with the measured wind in the body frame (``observe(..., drift=)``).
+
 Limits (refused with one line): the ``paper`` observation and ``observed_moving`` > 0 (the shipped policies use
 neither); a map whose field would exceed ``geodesic.max_cells`` cells (the env then marches a window around the
 obstacles). :func:`observe` casts its rays on the world's static ``circles`` and ``rectangles``: a world's patrols
@@ -50,6 +52,8 @@ class Settings:
     ray_range: float
     observed_moving: int
     geodesic: dict[str, float]
+    observe_drift: bool = False
+    speed: float = 15.0
 
     @classmethod
     def load(cls, path: str | Path) -> Settings:
@@ -63,7 +67,8 @@ class Settings:
     @classmethod
     def from_dict(cls, env: dict[str, Any]) -> Settings:
         settings = cls(str(env["observation"]), float(env["position_scale"]), int(env["n_rays"]),
-                       float(env["ray_range"]), int(env.get("observed_moving", 0)), dict(env.get("geodesic", {})))
+                       float(env["ray_range"]), int(env.get("observed_moving", 0)), dict(env.get("geodesic", {})),
+                       bool(env.get("observe_drift", False)), float(env.get("speed", 15.0)))
         if settings.observation not in ("sensor", "sensor_geodesic"):
             raise ValueError(f"observation={settings.observation!r}: the numpy reference builds 'sensor' and "
                              "'sensor_geodesic' only")
@@ -112,13 +117,21 @@ class Settings:
                 entries.append({"name": f"slope_{ahead:+g}_{aside:+g}", "unit": "m/m", "clipped_to": list(SLOPE_CLIP),
                                 "what": f"(field at {ahead:g} m ahead, {aside:g} m left - field here) / "
                                         f"{math.hypot(ahead, aside):.6g} m"})
+        if self.observe_drift:
+            entries += [
+                {"name": "drift_forward", "unit": "m/s", "divided_by": self.speed,
+                 "what": "the wind measured along the track (the mean over the decisions flown of each one's "
+                         "displacement less the still-air model's, over dt), body frame, along the heading; 0 before "
+                         "the first decision"},
+                {"name": "drift_left", "unit": "m/s", "divided_by": self.speed, "what": "the same, to the left"},
+            ]
         return [{"index": i, **entry} for i, entry in enumerate(entries)]
 
     @property
     def size(self) -> int:
         """Entries of the observation vector."""
         geodesic = 3 + len(self.patch) if self.observation == "sensor_geodesic" else 0
-        return 5 + self.n_rays + geodesic
+        return 5 + self.n_rays + geodesic + (2 if self.observe_drift else 0)
 
 
 @dataclass(frozen=True)
@@ -330,7 +343,7 @@ def axis_interval(start: np.float32 | np.ndarray, delta: np.ndarray, low: np.nda
 
 
 def observe(settings: Settings, world: World, pose: tuple[float, float, float], *, field: Field | None = None,
-            scan: np.ndarray | None = None) -> np.ndarray:
+            scan: np.ndarray | None = None, drift: tuple[float, float] | None = None) -> np.ndarray:
     """The observation vector ``[D]`` float32 for a UAV at ``pose`` (x m, y m, heading rad, counterclockwise from
     +x), in ``policy.json``'s order: goal distance / position_scale, the goal's body-frame bearing (forward, left),
     heading (cos, sin), each ray / ray_range; with ``sensor_geodesic`` the geodesic distance / position_scale, its
@@ -343,6 +356,8 @@ def observe(settings: Settings, world: World, pose: tuple[float, float, float], 
         scan: the vehicle's own ranges ``[n_rays]`` m (ray i at heading + i · 2π / n_rays), used instead of casting
             rays on ``world``; capped at ray_range.
         field: :func:`geodesic_field` of ``world`` (``sensor_geodesic`` needs it).
+        drift: with ``observe_drift``, the wind the vehicle measured along its track (x, y) m/s (the mean over the
+            decisions flown of each one's displacement less the still-air model's, over dt); None: still air.
 
     Raises:
         ValueError: ``sensor_geodesic`` without ``field``, or a ``scan`` of the wrong length.
@@ -368,6 +383,10 @@ def observe(settings: Settings, world: World, pose: tuple[float, float, float], 
         if field is None:
             raise ValueError("field: observation='sensor_geodesic' needs the map's geodesic_field(world, settings)")
         parts.append(_geodesic_cue(settings, field, position, cos_h, sin_h))
+    if settings.observe_drift:
+        dx, dy = (F32(0), F32(0)) if drift is None else (F32(drift[0]), F32(drift[1]))
+        speed = F32(settings.speed)
+        parts.append(np.array([(dx * cos_h + dy * sin_h) / speed, (dy * cos_h - dx * sin_h) / speed], F32))
     return np.concatenate(parts).astype(F32)
 
 

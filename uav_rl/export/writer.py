@@ -80,6 +80,7 @@ def env_entry(config: EnvConfig) -> dict[str, Any]:
             "dt": config.dt, "omega_max": config.omega_max, "integrator": config.integrator,
             "collision_substeps": config.collision_substeps, "max_steps": config.max_steps,
             "uav_radius": config.uav_radius, "map_knowledge": config.map_knowledge,
+            **({"observe_drift": True} if config.observe_drift else {}),
             "disturbance": dataclasses.asdict(config.disturbance),
             "geodesic": {key: value for key, value in dataclasses.asdict(config.geodesic).items()
                          if key not in ("window", "background")}}

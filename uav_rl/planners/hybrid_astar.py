@@ -52,7 +52,7 @@ def search_params(env_config: EnvConfig) -> StepParams:
     paper observation (the cheapest: a search needs events, not observations) and no shaping (no geodesic field)."""
     reward = dataclasses.replace(env_config.reward, shaping="none")
     # The search is handed the world it plans in (the known one of a sensed map): it knows no other.
-    changes = {"observation": "paper", "reward": reward, "map_knowledge": "full"}
+    changes = {"observation": "paper", "observe_drift": False, "reward": reward, "map_knowledge": "full"}
     return StepParams.of(EnvConfig(**{**vars(env_config), **changes}))
 
 

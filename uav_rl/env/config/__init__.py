@@ -58,6 +58,10 @@ class EnvConfig:
     """Nearest moving obstacles (within ``ray_range``) appended to the ``sensor`` observations, 5 entries each:
     body-frame offset / position_scale, body-frame relative velocity / speed, radius / position_scale; empty
     slots are 0 (ours, after NavRL). 0 keeps the observation of static maps."""
+    observe_drift: bool = False
+    """Append to the ``sensor`` observations the wind the UAV measured along its track (the env's
+    ``measured_drift``, :data:`uav_rl.env.disturbance.MEASURED_DRIFT`) in the body frame (forward, left) / speed:
+    2 entries, zero before the first decision and in still air (ours: a vehicle's odometry knows its drift)."""
     uav_radius: float = 0.0
     """Radius of the UAV's body, m (ours; 0: the paper's point UAV). Every collision and bounds test, the
     reachability check, the geodesic field, hybrid A*, the visibility bound, the shield and the refiner meet the
@@ -129,6 +133,9 @@ class EnvConfig:
         if self.sensed and self.observation == "paper":
             raise ValueError("map_knowledge='sensed': needs observation='sensor' or 'sensor_geodesic' (the paper "
                              "observation lists every obstacle of the map)")
+        if self.observe_drift and self.observation == "paper":
+            raise ValueError("observe_drift=True: needs observation='sensor' or 'sensor_geodesic' (the paper "
+                             "observation is the paper's, entry for entry)")
         if self.disturbance.perturbs_rays and self.observation == "paper":
             name = "range_noise" if self.disturbance.range_noise > 0 else "dropout"
             raise ValueError(f"disturbance.{name}={getattr(self.disturbance, name)!r}: must be 0 with "

@@ -20,6 +20,9 @@ class DisturbanceConfig:
     wind: float = 0.0
     """Speed of a steady wind, m/s: each episode draws its direction uniformly in [0, 2π) and the UAV drifts with
     it (x' = v cos ψ + w_x, y' = v sin ψ + w_y: the airspeed stays ``speed``). 0: no wind (ours)."""
+    wind_low: float | None = None
+    """Slowest steady wind, m/s: each episode draws its wind speed uniformly in [``wind_low``, ``wind``] (domain
+    randomisation for training); null: every episode's is ``wind`` (ours)."""
     gust: float = 0.0
     """Largest gust, m/s: each decision adds to the steady wind a vector of uniform direction and a magnitude
     uniform in [0, ``gust``], held over the decision. 0: no gusts (ours)."""
@@ -41,6 +44,8 @@ class DisturbanceConfig:
             value = getattr(self, name)
             if not _finite(value) or value < 0:
                 raise ValueError(f"disturbance.{name}={value!r}: must be a finite number >= 0")
+        if self.wind_low is not None and (not _finite(self.wind_low) or not 0 <= self.wind_low <= self.wind):
+            raise ValueError(f"disturbance.wind_low={self.wind_low!r}: must be null or a number in [0, wind={self.wind!r}]")
         if not _finite(self.dropout) or not 0 <= self.dropout <= 1:
             raise ValueError(f"disturbance.dropout={self.dropout!r}: must be in [0, 1]")
         if not _integer(self.delay) or self.delay < 0:
