@@ -167,6 +167,15 @@ def test_the_teacher_flies_what_it_labels_when_its_share_is_one(run_dir: Path, t
     assert parts.share(0) == 1.0 and distiller(run_dir, tmp_path, teacher_decay=0.5).share(2) == 0.25
 
 
+def test_the_teacher_plans_for_the_body_grown_by_the_shield_margin(run_dir: Path, tmp_path: Path) -> None:
+    plain, kept = distiller(run_dir, tmp_path), distiller(run_dir, tmp_path, shield_margin=2.0)
+    assert plain.teacher.config.uav_radius == 0.0 and kept.teacher.config.uav_radius == 2.0
+    assert kept.env.config.uav_radius == 0.0  # the flight itself meets the true body
+    td = kept.env.reset()
+    td["action"] = torch.zeros(td.shape[0], 1)
+    assert kept.teacher(td)[0].shape == (td.shape[0], 1)
+
+
 def test_with_no_teacher_share_the_policy_flies_and_the_buffer_keeps_the_newest(run_dir: Path, tmp_path: Path) -> None:
     parts = distiller(run_dir, tmp_path, buffer=20)
     flown: list[torch.Tensor] = []
@@ -250,6 +259,7 @@ def test_distil_cli_writes_a_checkpoint_the_other_apps_fly(run_dir: Path, tmp_pa
     ("teacher_decay", -0.5, "teacher_decay=-0.5: must be in [0, 1]"),
     ("lr", 0.0, "lr=0.0: must be a finite number > 0"),
     ("refine_slack", float("nan"), "refine_slack=nan: must be a finite number of metres >= 0"),
+    ("shield_margin", -1.0, "shield_margin=-1.0: must be a finite number >= 0"),
 ])
 def test_bad_distil_settings_are_refused_by_name(field: str, value: object, message: str) -> None:
     with pytest.raises(ConfigError, match=f"^{re.escape(message)}$"):

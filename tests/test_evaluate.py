@@ -49,7 +49,7 @@ def test_missing_checkpoint_is_one_line_exit_2(tmp_path: Path) -> None:
     assert result.returncode == 2
     assert result.stderr.strip().splitlines() == [f"error: checkpoint='{tmp_path / 'none.pt'}': file not found "
                                                   "(shipped policies, by name: generalist, generalist_charge, generalist_distilled, generalist_sensed, "
-                                                  "generalist_shielded)"]
+                                                  "generalist_shielded, generalist_wind)"]
 
 
 def test_foreign_file_is_a_clear_error(tmp_path: Path) -> None:

@@ -93,12 +93,13 @@ class Distiller:
         # was trained, and the refiner over a second copy of the starting policy (the teacher's own evaluation).
         self.env = build.make_env(config, num_envs=cfg.num_envs, seed=cfg.seed, device=device)
         self.actor = load_actor(record, self.env)
-        self.teacher = refiner_for(self.env, slack=cfg.refine_slack)
+        planned = replace(config.env, uav_radius=config.env.uav_radius + cfg.shield_margin) if cfg.shield_margin else None
+        self.teacher = refiner_for(self.env, slack=cfg.refine_slack, config=planned)
         self.eval_seed = config.seed + config.eval.seed_offset
         self.eval_env = build.make_env(config, num_envs=episode_envs(cfg.eval_episodes), seed=self.eval_seed,
                                        device=device)
         self.refined_start = flight_policy(load_actor(record, self.eval_env), self.eval_env, shield=True, refine=True,
-                                           slack=cfg.refine_slack)
+                                           slack=cfg.refine_slack, margin=cfg.shield_margin)
         self.eval_policy = flight_policy(self.actor, self.eval_env, shield=config.shield)
         self.optimizer = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr)
         self.labels = LabelRing(min(cfg.buffer, cfg.iterations * cfg.steps * cfg.num_envs))

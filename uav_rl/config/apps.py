@@ -276,6 +276,9 @@ class DistilConfig(PolicyAppConfig):
     refine_slack: float = 3.0
     """The teacher's slack (``uav_rl.planners.shield.Refiner``): a label keeps the policy's own yaw rate unless
     another's lookahead is this many metres better."""
+    shield_margin: float = 0.0
+    """Metres the teacher's lookahead keeps clear beyond the body (it plans for a body of ``env.uav_radius +
+    shield_margin``): labels that keep that clearance, which the student then keeps without a shield (0: the body)."""
     eval_episodes: int = 100
     """Evaluation episodes after each iteration, flown as the policy is flown (inside the shield if it was trained
     in one) on the checkpoint's evaluation env; ``checkpoints/best.pt``: the best of them, the start included."""
@@ -295,6 +298,7 @@ class DistilConfig(PolicyAppConfig):
         check(0 <= self.teacher_decay <= 1, "teacher_decay", self.teacher_decay, "in [0, 1]")
         check_positive_finite("lr", self.lr)
         check_slack(self.refine_slack)
+        check_finite_at_least("shield_margin", self.shield_margin, 0)
 
 
 EXPORT_FORMATS = ("onnx", "pt2")
