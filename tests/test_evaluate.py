@@ -48,7 +48,8 @@ def test_missing_checkpoint_is_one_line_exit_2(tmp_path: Path) -> None:
     result = evaluate(f"checkpoint={tmp_path / 'none.pt'}", run_dir=tmp_path / "run")
     assert result.returncode == 2
     assert result.stderr.strip().splitlines() == [f"error: checkpoint='{tmp_path / 'none.pt'}': file not found "
-                                                  "(shipped policies, by name: generalist, generalist_charge, generalist_distilled, generalist_sensed, "
+                                                  "(shipped policies, by name: generalist, generalist_charge, generalist_distilled, generalist_patrols, "
+                                                  "generalist_sensed, "
                                                   "generalist_shielded, generalist_wind)"]
 
 

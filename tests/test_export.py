@@ -31,9 +31,10 @@ TOLERANCE = 1e-5
 
 
 def width(name: str) -> int:
-    """Entries of the shipped policy's observation: 48 (sensor_geodesic, 16 rays, a 5 x 5 patch), and 2 more with
-    ``observe_drift`` (generalist_wind)."""
-    return 48 + (2 if load_policy(name).config.env.observe_drift else 0)
+    """Entries of the shipped policy's observation: 48 (sensor_geodesic, 16 rays, a 5 x 5 patch), 5 more per observed
+    patrol (generalist_patrols: 4) and 2 more with ``observe_drift`` (generalist_wind)."""
+    env = load_policy(name).config.env
+    return 48 + 5 * env.observed_moving + (2 if env.observe_drift else 0)
 
 
 def recorded_decisions(name: str) -> tuple[list[tuple[str, np.ndarray, np.ndarray, np.ndarray]], np.ndarray]:
@@ -146,8 +147,12 @@ def test_policy_json_describes_the_layout(exported: tuple[str, Path]) -> None:
     names = [entry["name"] for entry in layout["observation"]]
     assert names[:6] == ["goal_distance", "goal_forward", "goal_left", "heading_cos", "heading_sin", "ray_00"]
     assert names[21:24] == ["geodesic_distance", "descent_forward", "descent_left"] and len(names) == width(name)
-    if width(name) == 50:
-        assert names[48:] == ["drift_forward", "drift_left"] and layout["observation"][48]["divided_by"] == 15.0
+    tail = names[48:]
+    if load_policy(name).config.env.observe_drift:
+        assert tail[-2:] == ["drift_forward", "drift_left"] and layout["observation"][-1]["divided_by"] == 15.0
+    if load_policy(name).config.env.observed_moving:
+        assert tail[:5] == ["patrol_0_forward", "patrol_0_left", "patrol_0_velocity_forward", "patrol_0_velocity_left",
+                            "patrol_0_radius"] and layout["observation"][50]["divided_by"] == 15.0
     assert layout["observation"][5]["divided_by"] == 150.0 and layout["observation"][0]["divided_by"] == 300.0
     assert layout["action"] == {"name": "yaw_rate", "unit": "rad/s", "low": -1.0, "high": 1.0, "held_for_s": 1.0}
     assert layout["checkpoint"]["name"] == name and len(layout["checkpoint"]["sha256"]) == 64

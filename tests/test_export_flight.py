@@ -13,14 +13,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 import yaml
 
 from tests.helpers import ROOT
 from uav_rl.api import Planner
 from uav_rl.checkpoint import load_policy
+from uav_rl.env.step import MOVING_FEATURES
 from uav_rl.export import flight, transition
 from uav_rl.export import observation as numpy_observation
-from uav_rl.export.writer import export
+from uav_rl.export.writer import env_entry, export
+from uav_rl.flight import make_env
 
 F32 = np.float32
 HELDOUT = ROOT / "uav_rl" / "benchmarks" / "heldout"
@@ -114,6 +117,43 @@ def test_a_patrol_is_where_its_cycle_puts_it_and_is_hit_in_relative_motion() -> 
     late = numpy_observation.Patrol(2.0, 15.0, ((7.5, -30.0), (7.5, 100.0)))  # nearest at the step's end: (7.5, 15)
     events = step(transition.Body.of(world_of(), transition.Patrols.of((late,), KINEMATICS), 0.0), (0.0, 0.0), (15.0, 0.0))
     assert not events.collision[0] and events.moving_separation[0] == pytest.approx(math.hypot(7.5, 15) - 2, abs=1e-4)
+
+
+def test_the_observed_patrols_are_the_env_s(tmp_path: Path) -> None:
+    """A policy observing the 4 nearest patrols (``observed_moving=4``), flown on two moving maps with drawn yaw
+    rates: every decision's numpy observation, patrol entries included, is the env's within 1e-5 (1e-4 for the
+    rays and slopes the env's float32 sqrt rounds differently, as in tests/test_export.py)."""
+    checked, valued = 0, False
+    for name in ("02_patrols_sparse", "09_patrols_medium"):
+        record = load_policy(None).with_changes({"env.map": str(MOVING / f"{name}.yaml"), "env.observed_moving": 4})
+        env = make_env(record.config, num_envs=8, seed=3, device=torch.device("cpu"))
+        settings = numpy_observation.Settings.from_dict(env_entry(env.config))
+        assert settings.size == env.observation_size == 48 + 4 * MOVING_FEATURES
+        world = numpy_observation.World.from_map(yaml.safe_load((MOVING / f"{name}.yaml").read_text()))
+        field = numpy_observation.geodesic_field(world, settings)
+        patrols = transition.Patrols.of(world.moving, KINEMATICS)
+        generator = torch.Generator().manual_seed(0)
+        td = env.reset()
+        for decision in range(12):
+            t = np.array([decision], F32)
+            seen = (patrols.centres_at(t)[0], patrols.velocities_at(t)[0], patrols.radius)
+            view = flight.world_at(world, patrols, seen[0])
+            for row in range(8):
+                if bool(td["done"][row]):
+                    continue
+                pose = (*td["position"][row].tolist(), float(td["heading"][row]))
+                built = numpy_observation.observe(settings, view, pose, field=field, patrols=seen)
+                expected = td["observation"][row].numpy()
+                patrol_entries = slice(48, 48 + 4 * MOVING_FEATURES)
+                assert np.abs(built[patrol_entries] - expected[patrol_entries]).max() <= 1e-5
+                assert np.abs(built - expected).max() <= 1e-4
+                checked += 1
+                valued |= bool((expected[patrol_entries] != 0).any())
+            td["action"] = torch.rand(8, 1, generator=generator) * 2 - 1
+            td = env.step(td)["next"]
+            if bool(td["done"].all()):
+                break
+    assert checked >= 100 and valued  # patrols were in view: the entries were tested on values, not on zeros
 
 
 def test_the_shield_vetoes_a_rate_into_a_wall_and_keeps_a_safe_one() -> None:
@@ -211,7 +251,6 @@ def edited_export(exported: Path, tmp_path: Path, **env: object) -> Path:
 
 
 @pytest.mark.parametrize(("env", "message"), [
-    ({"observed_moving": 2}, "observed_moving=2: the numpy reference does not observe patrols (0 only)"),
     ({"n_rays": 12}, "policy.onnx takes 48 observation entries but policy.json's env settings give 44"),
     ({"collision_substeps": None}, "policy.json env.collision_substeps: missing (exported before the numpy flight; "
                                    "export the policy again)"),

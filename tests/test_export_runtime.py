@@ -58,13 +58,18 @@ def fly(tmp_path: Path, *args: str) -> dict:
     return json.loads((tmp_path / "path.json").read_text())
 
 
-@pytest.mark.parametrize("map_file, heading", [(HELDOUT / "14_dense.yaml", 1.0), (MOVING / "12_patrols_trap.yaml", 4.5)])
-def test_fly_as_typed_flies_the_export_and_the_env_s_flight(tmp_path: Path, map_file: Path, heading: float) -> None:
-    exported = fly(tmp_path / "auto", f"map={map_file}", f"heading={heading}")
-    env = fly(tmp_path / "torch", f"map={map_file}", f"heading={heading}", "runtime=torch")
+@pytest.mark.parametrize("map_file, heading, policy", [
+    (HELDOUT / "14_dense.yaml", 1.0, None), (MOVING / "12_patrols_trap.yaml", 4.5, None),
+    (MOVING / "09_patrols_medium.yaml", 2.0, "generalist_patrols"),  # it observes the patrols: the numpy features
+])
+def test_fly_as_typed_flies_the_export_and_the_env_s_flight(tmp_path: Path, map_file: Path, heading: float,
+                                                            policy: str | None) -> None:
+    chosen = [] if policy is None else [f"checkpoint={policy}"]  # None: the default
+    exported = fly(tmp_path / "auto", f"map={map_file}", f"heading={heading}", *chosen)
+    env = fly(tmp_path / "torch", f"map={map_file}", f"heading={heading}", "runtime=torch", *chosen)
     assert (exported["runtime"], env["runtime"]) == ("exported", "torch")
     same = ("success", "outcome", "steps", "shielded", "decision_path_length", "lower_bound", "map")
-    assert {key: exported[key] for key in same} == {key: env[key] for key in same}
+    assert {key: exported.get(key) for key in same} == {key: env.get(key) for key in same}
     assert max(math.dist(p, q) for p, q in zip(exported["path"], env["path"], strict=True)) < POSITION_TOLERANCE
     assert exported["path_length"] == pytest.approx(env["path_length"], abs=POSITION_TOLERANCE)
     assert np.allclose(exported["yaw_rates"], env["yaw_rates"], atol=1e-4)

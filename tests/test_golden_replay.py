@@ -32,6 +32,9 @@ ADDED_FIELDS = ("env.geodesic.max_cells", "env.uav_radius", "env.map_knowledge",
                 *(f"env.disturbance.{knob}" for knob in ("wind", "wind_low", "gust", "range_noise", "dropout", "delay")),
                 *(f"env.sensing.{knob}" for knob in ("prior", "prior_max", "rays", "range", "resolution", "refresh",
                                                      "refresh_slack")))
+ADDED_DISTIL_FIELDS = {"distil.shield_margin", "config.shield_margin"}
+"""The distillation's setting added after the recording (the teacher's margin, issue #35): in a distilled
+checkpoint's ``distil`` record and in distil.json's ``config``."""
 CHANGED_MEANING = ("path_length", "path_length_std", "path_ratio_lower_bound", "path_ratio_planner", "spl",
                    "expansions")
 """Metrics whose meaning issue #35 changed (the flown length): not compared (their tensors, the env's, are).
@@ -85,6 +88,8 @@ def test_the_app_writes_what_it_wrote_before(case: Case, tmp_path: Path) -> None
     assert sorted(replayed) == sorted(recorded)  # the same files
     for name, expected in recorded.items():
         mine, theirs = _flat(replayed[name]), _flat(expected)
+        if case.name.startswith("distil"):
+            mine = {key: value for key, value in mine.items() if key not in ADDED_DISTIL_FIELDS}
         assert _compared(mine) == _compared(theirs), f"{case.name}: {name} differs"
         # The flights are the recorded ones: the whole-decision length is what path_length was.
         for key, value in theirs.items():

@@ -95,3 +95,20 @@ def test_the_wind_generalist_is_its_recipe_and_flies_a_paper_map_in_wind() -> No
     assert isinstance(policy, Shield) and policy.lookahead.drift  # in the shield predicting the measured wind
     results = run_episodes(env, policy)
     assert results.success.all()  # 4 seeded headings (docs/studies/robustness.md measures the rates)
+
+
+def test_the_patrol_generalist_is_its_recipe_and_flies_among_patrols_without_the_shield() -> None:
+    # Made by ``python -m uav_rl.train experiment=generalist_patrols`` (seed 0, its checkpoints/best.pt).
+    path = resolve_checkpoint("generalist_patrols")
+    assert path == PRETRAINED_DIR / "generalist_patrols.pt" and path.stat().st_size < 2_000_000
+    record = load_policy("generalist_patrols")
+    assert record.config == make_config("experiment=generalist_patrols", "logger=csv", "progress=false")
+    assert record.config.env.observed_moving == 4 and record.config.shield is False
+    flown = record.with_changes({"env.map": "mixed_moving"})
+    env = build.make_env(flown.config, num_envs=8, seed=1, device=torch.device("cpu"))
+    policy = flown_policy(flown, env, FlyConfig(map="mixed_moving"))
+    assert not isinstance(policy, Shield)  # alone, as it was trained
+    results = run_episodes(env, policy)
+    # 8 seeded headings among 4 patrols: it flies 96 % of mixed_moving's 100 benchmark episodes (the study measures
+    # the rates), so all but one of 8 here is what a working policy gives and a broken one does not.
+    assert int(results.success.sum()) >= 7

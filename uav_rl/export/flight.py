@@ -180,10 +180,12 @@ def fly(policy: OnnxPolicy, settings: observation.Settings, kinematics: transiti
     step_length = F32(k.speed * k.dt)
     length = decision_length = F32(0)
     static, patrol = F32(np.inf), F32(np.inf)
-    shielded, view, events = 0, world_at(world, patrols, patrols.centres_at(np.zeros(1, F32))[0]), None
+    now = np.zeros(1, F32)
+    shielded, view, events = 0, world_at(world, patrols, patrols.centres_at(now)[0]), None
+    seen = (patrols.centres_at(now)[0], patrols.velocities_at(now)[0], patrols.radius)  # the observed patrols
     for steps in range(k.max_steps):
         pose = (float(position[0, 0]), float(position[0, 1]), float(pointing[0]))
-        action = policy(observation.observe(settings, view, pose, field=field)[None])[0]
+        action = policy(observation.observe(settings, view, pose, field=field, patrols=seen)[None])[0]
         if lookahead is not None:
             action, vetoed = lookahead(action, position[0], pointing[0], steps)
             shielded += vetoed
@@ -204,6 +206,7 @@ def fly(policy: OnnxPolicy, settings: observation.Settings, kinematics: transiti
         if events.success[0] or events.collision[0] or events.out_of_bounds[0]:
             break
         view = world_at(world, patrols, centres[0])
+        seen = (centres[0], patrols.velocities_at(step_start + F32(k.dt))[0], patrols.radius)
     assert events is not None
     outcome = ("success" if events.success[0] else "collision" if events.collision[0]
                else "out_of_bounds" if events.out_of_bounds[0] else "timeout")

@@ -12,8 +12,9 @@ operations in the same order, so the vector matches the env's within 1e-5 (tests
 
 With ``observe_drift`` the vector ends with the measured wind in the body frame (``observe(..., drift=)``).
 
-Limits (refused with one line): the ``paper`` observation and ``observed_moving`` > 0 (the shipped policies use
-neither); a map whose field would exceed ``geodesic.max_cells`` cells (the env then marches a window around the
+With ``observed_moving`` it observes the nearest patrols (``observe(..., patrols=)``).
+
+Limits (refused with one line): the ``paper`` observation (no shipped policy uses it); a map whose field would exceed ``geodesic.max_cells`` cells (the env then marches a window around the
 obstacles). :func:`observe` casts its rays on the world's static ``circles`` and ``rectangles``: a world's patrols
 (``World.moving``) are seen where they are once their circles are added to ``circles`` (``flight.py`` does so each
 decision), or through the vehicle's own ``scan``.
@@ -72,9 +73,6 @@ class Settings:
         if settings.observation not in ("sensor", "sensor_geodesic"):
             raise ValueError(f"observation={settings.observation!r}: the numpy reference builds 'sensor' and "
                              "'sensor_geodesic' only")
-        if settings.observed_moving:
-            raise ValueError(f"observed_moving={settings.observed_moving}: the numpy reference does not observe "
-                             "patrols (0 only)")
         return settings
 
     @functools.cached_property
@@ -117,6 +115,18 @@ class Settings:
                 entries.append({"name": f"slope_{ahead:+g}_{aside:+g}", "unit": "m/m", "clipped_to": list(SLOPE_CLIP),
                                 "what": f"(field at {ahead:g} m ahead, {aside:g} m left - field here) / "
                                         f"{math.hypot(ahead, aside):.6g} m"})
+        for slot in range(self.observed_moving):
+            entries += [
+                {"name": f"patrol_{slot}_forward", "unit": "m", "divided_by": scale,
+                 "what": f"the {_ordinal(slot)} nearest patrol (by distance to its surface, within {reach:g} m; all 5 "
+                         "entries 0 when none): its centre's offset in the body frame, along the heading"},
+                {"name": f"patrol_{slot}_left", "unit": "m", "divided_by": scale, "what": "the same, to the left"},
+                {"name": f"patrol_{slot}_velocity_forward", "unit": "m/s", "divided_by": self.speed,
+                 "what": "its velocity less the UAV's (speed along the heading), body frame, along the heading"},
+                {"name": f"patrol_{slot}_velocity_left", "unit": "m/s", "divided_by": self.speed,
+                 "what": "the same, to the left"},
+                {"name": f"patrol_{slot}_radius", "unit": "m", "divided_by": scale, "what": "its radius"},
+            ]
         if self.observe_drift:
             entries += [
                 {"name": "drift_forward", "unit": "m/s", "divided_by": self.speed,
@@ -131,7 +141,7 @@ class Settings:
     def size(self) -> int:
         """Entries of the observation vector."""
         geodesic = 3 + len(self.patch) if self.observation == "sensor_geodesic" else 0
-        return 5 + self.n_rays + geodesic + (2 if self.observe_drift else 0)
+        return 5 + self.n_rays + geodesic + PATROL_FEATURES * self.observed_moving + (2 if self.observe_drift else 0)
 
 
 @dataclass(frozen=True)
@@ -343,7 +353,8 @@ def axis_interval(start: np.float32 | np.ndarray, delta: np.ndarray, low: np.nda
 
 
 def observe(settings: Settings, world: World, pose: tuple[float, float, float], *, field: Field | None = None,
-            scan: np.ndarray | None = None, drift: tuple[float, float] | None = None) -> np.ndarray:
+            scan: np.ndarray | None = None, drift: tuple[float, float] | None = None,
+            patrols: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """The observation vector ``[D]`` float32 for a UAV at ``pose`` (x m, y m, heading rad, counterclockwise from
     +x), in ``policy.json``'s order: goal distance / position_scale, the goal's body-frame bearing (forward, left),
     heading (cos, sin), each ray / ray_range; with ``sensor_geodesic`` the geodesic distance / position_scale, its
@@ -356,6 +367,8 @@ def observe(settings: Settings, world: World, pose: tuple[float, float, float], 
         scan: the vehicle's own ranges ``[n_rays]`` m (ray i at heading + i · 2π / n_rays), used instead of casting
             rays on ``world``; capped at ray_range.
         field: :func:`geodesic_field` of ``world`` (``sensor_geodesic`` needs it).
+        patrols: with ``observed_moving``, the patrols now: centres ``[M, 2]`` m, velocities ``[M, 2]`` m/s and radii
+            ``[M]`` m (``flight.fly`` passes them from the map's cycles); None: no patrol.
         drift: with ``observe_drift``, the wind the vehicle measured along its track (x, y) m/s (the mean over the
             decisions flown of each one's displacement less the still-air model's, over dt); None: still air.
 
@@ -383,6 +396,8 @@ def observe(settings: Settings, world: World, pose: tuple[float, float, float], 
         if field is None:
             raise ValueError("field: observation='sensor_geodesic' needs the map's geodesic_field(world, settings)")
         parts.append(_geodesic_cue(settings, field, position, cos_h, sin_h))
+    if settings.observed_moving:
+        parts.append(_nearest_patrols(settings, position, cos_h, sin_h, patrols))
     if settings.observe_drift:
         dx, dy = (F32(0), F32(0)) if drift is None else (F32(drift[0]), F32(drift[1]))
         speed = F32(settings.speed)
@@ -407,3 +422,39 @@ def _geodesic_cue(settings: Settings, field: Field, position: np.ndarray, cos_h:
            direction[1] * cos_h - direction[0] * sin_h]
     slopes = np.clip((values[5:] - distance) / np.linalg.norm(patch, axis=-1).astype(F32), *SLOPE_CLIP)
     return np.concatenate([np.array(cue, F32), slopes.astype(F32)])
+
+
+PATROL_FEATURES = 5
+"""Entries per observed patrol (the env's ``step.MOVING_FEATURES``)."""
+
+
+def _ordinal(slot: int) -> str:
+    return {0: "1st", 1: "2nd", 2: "3rd"}.get(slot, f"{slot + 1}th")
+
+
+def _nearest_patrols(settings: Settings, position: np.ndarray, cos_h: np.float32, sin_h: np.float32,
+                     patrols: tuple[np.ndarray, np.ndarray, np.ndarray] | None) -> np.ndarray:
+    """The ``observed_moving`` nearest patrols within ray_range, nearest surface first, zero-padded: ``[5 k]``
+    (``env/step.py: _nearest_moving``)."""
+    k = settings.observed_moving
+    out = np.zeros((k, PATROL_FEATURES), F32)
+    if patrols is None or not len(patrols[2]):
+        return out.reshape(-1)
+    centres, velocities, radius = (np.asarray(a, F32) for a in patrols)
+    offset = centres - position
+    surface = np.sqrt((offset * offset).sum(-1)) - radius
+    seen = (radius > 0) & (surface <= F32(settings.ray_range))
+    surface = np.where(seen, surface, np.inf)
+    take = min(k, len(radius))
+    order = np.argsort(surface, kind="stable")[:take]
+    speed = F32(settings.speed)
+    relative = velocities - speed * np.array([cos_h, sin_h], F32)
+
+    def body(v: np.ndarray) -> np.ndarray:  # world -> body frame (forward, left)
+        return np.stack([v[:, 0] * cos_h + v[:, 1] * sin_h, v[:, 1] * cos_h - v[:, 0] * sin_h], axis=-1)
+
+    scale = F32(settings.position_scale)
+    features = np.concatenate([body(offset) / scale, body(relative) / speed, (radius / scale)[:, None]], axis=-1)
+    out[:take] = np.where(seen[order, None], features[order], F32(0))
+    return out.reshape(-1)
+

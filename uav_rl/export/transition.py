@@ -216,6 +216,14 @@ class Patrols(NamedTuple):
         return np.stack([self.x[slot, here] + along * self.dx[slot, here],
                          self.y[slot, here] + along * self.dy[slot, here]], axis=-1)
 
+    def velocities_at(self, t: np.ndarray) -> np.ndarray:
+        """Velocities at times ``t [B]``: ``[B, M, 2]`` m/s (``moving.centres_at``'s second output)."""
+        if not len(self.radius):
+            return np.zeros((len(t), 0, 2), F32)
+        _, here, _, _ = self._locate(t[:, None])
+        slot = np.arange(len(self.radius))
+        return np.stack([self.speed * self.dx[slot, here], self.speed * self.dy[slot, here]], axis=-1)
+
     def swept_clearance(self, starts: np.ndarray, ends: np.ndarray, chord_start: np.ndarray,
                         duration: float) -> np.ndarray:
         """Least distance from each chord ``[B, S, 2]`` to each patrol's surface while both move, ``[B, S, M]``

@@ -62,13 +62,12 @@ def settings_of(config: EnvConfig) -> observation.Settings:
     """The env settings the observation depends on, as the numpy reference reads them.
 
     Raises:
-        ConfigError: an observation the export does not describe (``paper``, ``observed_moving`` > 0).
+        ConfigError: an observation the export does not describe (``paper``).
     """
     try:
         return observation.Settings.from_dict(env_entry(config))
     except ValueError as error:
-        raise ConfigError(f"env.{error}; export supports policies that observe 'sensor' or 'sensor_geodesic' "
-                          "without observed_moving") from None
+        raise ConfigError(f"env.{error}; export supports policies that observe 'sensor' or 'sensor_geodesic'") from None
 
 
 def env_entry(config: EnvConfig) -> dict[str, Any]:
