@@ -77,7 +77,8 @@ def fly(source: str, suite: str, condition: str, flier: str, episodes: int, plan
     for path in suite_maps(suite):
         spec = map_spec(path)
         if flier in ("planner", "policy"):
-            cfg = BenchmarkConfig(episodes=episodes, planner_episodes=0, shield=False if flier == "policy" else None,
+            # The planner inside its shield even for a policy trained without one (generalist_patrols), as labelled.
+            cfg = BenchmarkConfig(episodes=episodes, planner_episodes=0, shield=flier != "policy",
                                   shield_margin=float(settings.get("shield_margin", 0.0)),
                                   shield_drift=bool(settings.get("shield_drift", False)) and flier != "policy")
             _, results = fly_map(record.with_changes({"env.map": str(path)}), spec, cfg, torch.device("cpu"))
