@@ -11,13 +11,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
+from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 import uav_rl
 from tests.helpers import ROOT, cli
 from uav_rl.api import FlightPath, Planner, PoseError
-from uav_rl.checkpoint import CheckpointError
+from uav_rl.checkpoint import CheckpointError, load_policy
 from uav_rl.config import ConfigError
+from uav_rl.env.disturbance import MEASURED_DRIFT
 from uav_rl.env.maps import MapError, load_map
+from uav_rl.flight import load_actor, make_env
 
 HELDOUT = ROOT / "uav_rl" / "benchmarks" / "heldout"
 
@@ -116,3 +120,23 @@ def test_import_uav_rl_stays_light_and_a_flight_imports_no_trainer() -> None:
     assert uav_rl.Planner is Planner
     assert flown == []  # the planner as a library: no trainer, no figure
     assert fly == sorted(DRAWING)  # the app draws path.png: matplotlib, and still no trainer
+
+
+def test_decide_observes_the_drift_it_is_given_as_the_env_does() -> None:
+    planner = Planner.load("generalist_wind", shield=False)
+    record = load_policy("generalist_wind").with_changes(
+        {"env.map": "mixed", "env.initial_heading": 0.5, "env.disturbance.wind": 5.0})
+    env = make_env(record.config, num_envs=1, seed=0, device=torch.device("cpu"))
+    actor = load_actor(record, env)
+    td, changed = env.reset(), 0
+    for k in range(8):
+        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+            td = actor(td)
+        pose = (*td["position"][0].tolist(), float(td["heading"][0]))
+        drift = tuple(td[MEASURED_DRIFT][0].tolist())
+        assert planner.decide(pose, "mixed", t=float(k), drift=drift) == pytest.approx(float(td["action"]), abs=1e-5)
+        changed += abs(planner.decide(pose, "mixed", t=float(k)) - float(td["action"])) > 1e-4  # still air differs
+        td = env.step(td)["next"]
+    assert changed >= 1
+    with pytest.raises(PoseError, match=r"^drift=\(1.0, nan\): must be two finite numbers"):
+        planner.decide((0.0, 0.0, 0.0), "mixed", drift=(1.0, float("nan")))

@@ -298,7 +298,8 @@ def test_a_shield_predicting_in_the_measured_drift_sees_the_wind(make_map) -> No
 
 
 def test_observe_drift_appends_the_measured_drift_in_the_body_frame(make_map) -> None:
-    # Heading pi/2 (+y) in a 5 m/s wind along +x: a crosswind from the left's opposite side, i.e. (forward 0, left -5).
+    # Heading pi/2 (+y) in a 5 m/s wind of drawn direction with gusts: the entries are the measured drift rotated
+    # into the body frame, over the airspeed.
     env = UAVEnv(make_map(), num_envs=3, seed=3, initial_heading=math.pi / 2, observation="sensor",
                  observe_drift=True, disturbance={"wind": 5.0, "gust": 2.0})
     calm = UAVEnv(make_map(), num_envs=3, seed=3, initial_heading=math.pi / 2, observation="sensor")
@@ -311,9 +312,11 @@ def test_observe_drift_appends_the_measured_drift_in_the_body_frame(make_map) ->
     forward = measured[..., :1] * c + measured[..., 1:] * s
     left = measured[..., 1:] * c - measured[..., :1] * s
     torch.testing.assert_close(td["next", "observation"][..., -2:], torch.cat([forward, left], dim=-1) / SPEED)
-    # The rest of the observation is the env's without the entry, as the same seed flies it.
-    plain = calm.rollout(3, Constant(0.0), break_when_any_done=False)
-    assert plain["next", "observation"].shape[-1] == td["next", "observation"].shape[-1] - 2
+    # The entries come last: before them, the observation of the same pose without observe_drift.
+    position, heading = td["next", "position"][:, -1], td["next", "heading"][:, -1]
+    plain = calm._observe_reset(None, position, heading, torch.zeros(3, 1, dtype=torch.int64),
+                                calm.layout_source.blank())
+    torch.testing.assert_close(td["next", "observation"][:, -1, :-2], plain)
     # In still air the entries stay zero (a policy trained in wind flies calm air with the same input size).
     still = UAVEnv(make_map(), num_envs=2, seed=0, observation="sensor", observe_drift=True).rollout(
         3, Constant(0.0), break_when_any_done=False)
@@ -343,6 +346,8 @@ def test_wind_low_draws_each_episodes_speed_between_it_and_wind() -> None:
 def test_observe_drift_needs_a_range_finder_observation() -> None:
     with pytest.raises(ValueError, match=r"^observe_drift=True: needs observation='sensor' or 'sensor_geodesic'"):
         EnvConfig(observation="paper", observe_drift=True)
+    with pytest.raises(ValueError, match=r"^observe_drift='false': must be true or false$"):
+        EnvConfig(observation="sensor", observe_drift="false")  # type: ignore[arg-type]
 
 
 def test_shield_drift_needs_the_shield() -> None:

@@ -104,6 +104,8 @@ def test_an_export_dir_flies_as_the_checkpoint(tmp_path: Path) -> None:
      "runtime flies the policy's own env settings"),
     (["heading=1.0", "runtime=exported", "checkpoint=generalist_sensed"], "runtime=exported: "
      "env.map_knowledge='sensed' (the policy's): the exported runtime knows the whole map"),
+    (["heading=1.0", "runtime=exported", "checkpoint=generalist_wind"], "runtime=exported: "
+     "env.disturbance.wind=5.0 (the policy's): the exported runtime flies the nominal model"),
     (["heading=1.0", "runtime=tflite"], "runtime='tflite': must be one of ['auto', 'exported', 'torch']"),
 ])
 def test_what_the_export_cannot_fly_is_one_line_exit_2(tmp_path: Path, args: list[str], why: str) -> None:
@@ -113,8 +115,10 @@ def test_what_the_export_cannot_fly_is_one_line_exit_2(tmp_path: Path, args: lis
 
 
 def test_auto_flies_the_env_where_the_export_cannot(tmp_path: Path) -> None:
-    written = fly(tmp_path, f"map={HELDOUT / '03_sparse.yaml'}", "seed=3")  # heading drawn from the seed
+    written = fly(tmp_path / "drawn", f"map={HELDOUT / '03_sparse.yaml'}", "seed=3")  # heading drawn from the seed
     assert written["runtime"] == "torch"
+    windy = fly(tmp_path / "wind", f"map={HELDOUT / '03_sparse.yaml'}", "heading=1.0", "checkpoint=generalist_wind")
+    assert windy["runtime"] == "torch"  # trained in wind: its stored wind is the env's to fly
 
 
 def test_a_stale_shipped_export_is_not_flown(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

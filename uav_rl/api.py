@@ -31,7 +31,7 @@ from uav_rl.checkpoint import PolicyCheckpoint, load_policy
 from uav_rl.config import ConfigError, FlightAppConfig
 from uav_rl.env import UAVEnv
 from uav_rl.env.config import EnvConfig
-from uav_rl.env.disturbance import drift_observation
+from uav_rl.env.disturbance import MEASURED_DRIFT, drift_observation
 from uav_rl.env.dynamics import integrate, wrap_heading
 from uav_rl.env.maps import MapError, MapSpec, load_map
 from uav_rl.env.sensing import KnownCells
@@ -159,15 +159,19 @@ class Planner:
         return run_episodes(env, flown_policy(record, env, self.flight), episodes=episodes), env.config
 
     @torch.no_grad()
-    def decide(self, pose: Pose | tuple[float, float, float], world: MapSource, *, t: float = 0.0) -> float:
+    def decide(self, pose: Pose | tuple[float, float, float], world: MapSource, *, t: float = 0.0,
+               drift: tuple[float, float] | None = None) -> float:
         """The yaw rate (rad/s) to fly for ``pose`` (x m, y m, heading rad) in ``world``, ``t`` s into the flight
         (patrols move with it; the env's clock counts decisions, so ``t`` is taken to the nearest one), shield or
         refiner included. The world's env and field are built on the first call and kept while the same world is
-        passed (pass the :class:`MapSpec`, or the same file, in a loop).
+        passed (pass the :class:`MapSpec`, or the same file, in a loop). ``drift``: the wind the vehicle measured
+        along its track, (x, y) m/s, for a policy that observes it (``env.observe_drift``) and a shield that predicts
+        in it (``shield_drift``); None: still air.
 
         Raises:
             MapError: ``world`` fails validation.
-            PoseError: the pose is not finite or lies outside the world's bounds; ``t`` is negative or not finite.
+            PoseError: the pose is not finite or lies outside the world's bounds; ``t`` is negative or not finite;
+                ``drift`` is not two finite numbers.
         """
         flight = self._flight(world)
         x, y, heading = (float(v) for v in pose)
@@ -189,8 +193,16 @@ class Planner:
         uav = UAVState(position, angle, step_count)
         observation = observe(uav, world_now, advance_world(world_now, step_count.to(position.dtype) * env.config.dt),
                               flight.params)
-        if env.config.observe_drift:  # one pose, no track flown: no drift measured
-            observation = torch.cat([observation, drift_observation(None, angle, env.config.speed)], dim=-1)
+        measured = None
+        if drift is not None:
+            wind = tuple(float(v) for v in drift)
+            if len(wind) != 2 or not all(math.isfinite(v) for v in wind):
+                raise PoseError(f"drift={drift!r}: must be two finite numbers (x, y) m/s")
+            measured = torch.tensor([wind], device=device)
+            if MEASURED_DRIFT in td.keys():  # the drift-aware shield predicts in it
+                td.set(MEASURED_DRIFT, measured)
+        if env.config.observe_drift:
+            observation = torch.cat([observation, drift_observation(measured, angle, env.config.speed)], dim=-1)
         td.update({"position": position, "heading": angle, "step_count": step_count, "observation": observation})
         with set_exploration_type(ExplorationType.DETERMINISTIC):
             action = flight.policy(td).get("action")

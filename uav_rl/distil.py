@@ -94,12 +94,12 @@ class Distiller:
         self.env = build.make_env(config, num_envs=cfg.num_envs, seed=cfg.seed, device=device)
         self.actor = load_actor(record, self.env)
         planned = replace(config.env, uav_radius=config.env.uav_radius + cfg.shield_margin) if cfg.shield_margin else None
-        self.teacher = refiner_for(self.env, slack=cfg.refine_slack, config=planned)
+        self.teacher = refiner_for(self.env, slack=cfg.refine_slack, config=planned, drift=config.shield_drift)
         self.eval_seed = config.seed + config.eval.seed_offset
         self.eval_env = build.make_env(config, num_envs=episode_envs(cfg.eval_episodes), seed=self.eval_seed,
                                        device=device)
         self.refined_start = flight_policy(load_actor(record, self.eval_env), self.eval_env, shield=True, refine=True,
-                                           slack=cfg.refine_slack, margin=cfg.shield_margin)
+                                           slack=cfg.refine_slack, margin=cfg.shield_margin, drift=config.shield_drift)
         self.eval_policy = flight_policy(self.actor, self.eval_env, shield=config.shield)
         self.optimizer = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr)
         self.labels = LabelRing(min(cfg.buffer, cfg.iterations * cfg.steps * cfg.num_envs))

@@ -78,6 +78,9 @@ def unsupported(cfg: FlyConfig) -> str | None:
     knowledge = env.get("map_knowledge", "full")
     if knowledge != "full":
         return f"env.map_knowledge={knowledge!r} (the policy's): the exported runtime knows the whole map"
+    for name, value in env.get("disturbance", {}).items():
+        if value:
+            return f"env.disturbance.{name}={value!r} (the policy's): the exported runtime flies the nominal model"
     return None
 
 

@@ -133,9 +133,11 @@ class EnvConfig:
         if self.sensed and self.observation == "paper":
             raise ValueError("map_knowledge='sensed': needs observation='sensor' or 'sensor_geodesic' (the paper "
                              "observation lists every obstacle of the map)")
+        if not isinstance(self.observe_drift, bool):
+            raise ValueError(f"observe_drift={self.observe_drift!r}: must be true or false")
         if self.observe_drift and self.observation == "paper":
-            raise ValueError("observe_drift=True: needs observation='sensor' or 'sensor_geodesic' (the paper "
-                             "observation is the paper's, entry for entry)")
+            raise ValueError(f"observe_drift={self.observe_drift!r}: needs observation='sensor' or 'sensor_geodesic' "
+                             "(the paper observation is the paper's, entry for entry)")
         if self.disturbance.perturbs_rays and self.observation == "paper":
             name = "range_noise" if self.disturbance.range_noise > 0 else "dropout"
             raise ValueError(f"disturbance.{name}={getattr(self.disturbance, name)!r}: must be 0 with "
