@@ -189,3 +189,23 @@ def test_a_dead_worker_is_named_when_torchrls_own_check_fails_first(tmp_path: Pa
             trainer.run()
     finally:
         trainer.parts.collector.shutdown()
+
+
+def test_a_run_that_fails_mid_training_leaves_no_collector_worker(tmp_path: Path) -> None:
+    import multiprocessing
+
+    before = set(multiprocessing.active_children())
+    trainer = Trainer(make_config(*MULTI, "collector.num_workers=2", "total_frames=1024"), tmp_path / "run")
+    trainer.parts.collector.next_batch()  # the workers are up
+    workers = [p for p in multiprocessing.active_children() if p not in before]
+    assert workers  # the collector's processes, started with the trainer
+
+    def fail(batch):  # type: ignore[no-untyped-def]
+        raise FloatingPointError("non-finite loss (injected)")
+
+    trainer.update = fail  # type: ignore[method-assign]
+    with pytest.raises(FloatingPointError, match="injected"):
+        trainer.run()
+    for process in workers:
+        process.join(timeout=30)
+    assert not [p for p in workers if p.is_alive()]

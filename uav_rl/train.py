@@ -192,8 +192,7 @@ class Trainer:
         except BaseException:
             if self.evaluations is not None:
                 self.evaluations.close()
-            if self.layout.collector == "async":
-                self.parts.collector.shutdown()
+            self.parts.collector.shutdown()  # any kind: async's env process, multi_sync's and ray's workers
             raise
 
     def next_batch(self) -> TensorDictBase:
