@@ -4,6 +4,7 @@ worker stops the run with one line and a resumable checkpoint. The ray cases nee
 from __future__ import annotations
 
 import importlib.util
+import multiprocessing
 import os
 import signal
 from pathlib import Path
@@ -192,8 +193,6 @@ def test_a_dead_worker_is_named_when_torchrls_own_check_fails_first(tmp_path: Pa
 
 
 def test_a_run_that_fails_mid_training_leaves_no_collector_worker(tmp_path: Path) -> None:
-    import multiprocessing
-
     before = set(multiprocessing.active_children())
     trainer = Trainer(make_config(*MULTI, "collector.num_workers=2", "total_frames=1024"), tmp_path / "run")
     trainer.parts.collector.next_batch()  # the workers are up
