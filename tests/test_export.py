@@ -175,7 +175,8 @@ def test_an_unknown_format_is_one_line_exit_2(tmp_path: Path) -> None:
 def test_the_cli_exports_and_refuses_in_one_line(tmp_path: Path) -> None:
     done = cli("uav_rl.export", "checkpoint=generalist", f"out={tmp_path / 'out'}", f"hydra.run.dir={tmp_path / 'run'}")
     assert done.returncode == 0, done.stderr
-    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["flight.py", "observation.py", "policy.json", "policy.onnx", "transition.py"]
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["field.py", "flight.py", "observation.py", "policy.json",
+                                                                 "policy.onnx", "transition.py", "world.py"]
     shipped = ", ".join(SHIPPED)
     for args, line in (((f"out={tmp_path}", "checkpoint=nope"),
                         f"error: checkpoint='nope': file not found (shipped policies, by name: {shipped})"),

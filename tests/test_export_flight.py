@@ -178,8 +178,8 @@ def test_the_shield_vetoes_a_rate_into_a_wall_and_keeps_a_safe_one() -> None:
 def exported(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("default")
     written = export(load_policy(None), out, fmt="onnx")
-    assert [path.name for path in written] == ["policy.onnx", "policy.json", "observation.py", "transition.py",
-                                               "flight.py"]
+    assert [path.name for path in written] == ["policy.onnx", "policy.json", "world.py", "field.py", "observation.py",
+                                               "transition.py", "flight.py"]
     assert (out / "flight.py").read_bytes() == Path(flight.__file__).read_bytes()
     return out
 
@@ -276,7 +276,8 @@ def test_a_wrong_observation_width_and_a_patrol_too_fast_for_its_chords_are_one_
 # ---------------------------------------------------------------- standalone
 
 def test_the_copied_files_fly_without_this_repository_or_torch(exported: Path) -> None:
-    """flight.py beside policy.onnx finds observation.py and transition.py there when uav_rl cannot be imported."""
+    """flight.py beside policy.onnx finds its siblings (observation.py, transition.py, world.py, field.py) there when
+    uav_rl cannot be imported."""
     code = f"""
 import sys
 sys.modules["uav_rl"] = None  # as on a vehicle: no repository
@@ -284,6 +285,7 @@ sys.path.insert(0, {str(exported)!r})
 import flight, observation, yaml
 assert flight.observation is observation and observation.__file__.startswith({str(exported)!r})
 assert flight.transition.__file__.startswith({str(exported)!r})
+assert all(sys.modules[name].__file__.startswith({str(exported)!r}) for name in ("world", "field"))
 policy, settings, kinematics = flight.load({str(exported)!r})
 data = yaml.safe_load(open({str(HELDOUT / "14_dense.yaml")!r}))
 flown = flight.fly(policy, settings, kinematics, observation.World.from_map(data), tuple(data["start"]), 1.0)

@@ -1,7 +1,7 @@
 """``python -m uav_rl.export [checkpoint=NAME|RUN|FILE] [format=onnx|pt2] out=DIR``: a policy as deployable files.
 
-Writes ``DIR/policy.onnx`` (or ``policy.pt2``), ``DIR/policy.json``, ``DIR/observation.py`` and ``DIR/flight.py``
-(see :mod:`uav_rl.export`) and prints one line naming them. Refused input (an unknown policy, ``format=tflite``, a policy
+Writes ``DIR/policy.onnx`` (or ``policy.pt2``), ``DIR/policy.json`` and the numpy modules ``world.py``, ``field.py``,
+``observation.py``, ``transition.py`` and ``flight.py`` (see :mod:`uav_rl.export`) and prints one line naming them. Refused input (an unknown policy, ``format=tflite``, a policy
 whose observation cannot be exported) is one line, exit 2.
 """
 

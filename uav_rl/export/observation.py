@@ -2,11 +2,12 @@
 
 A reference for a vehicle: from its pose, its map and (optionally) its own range-finder scan, :func:`observe` builds
 the ``sensor`` / ``sensor_geodesic`` observation vector of the env (``uav_rl/env/step.py: observe``) in the order
-and with the scaling ``policy.json`` lists. The geodesic cue needs the map's distance-to-goal field: computed here by
-:func:`geodesic_field` with scikit-fmm, as the env marches it (``uav_rl/env/fields.py``), once per map.
+and with the scaling ``policy.json`` lists (:class:`Settings`). The map is its sibling ``world.py`` (:class:`World`,
+:func:`grow`); the geodesic cue needs the map's distance-to-goal field, its sibling ``field.py``
+(:func:`geodesic_field`, with scikit-fmm, as the env marches it, once per map). Both are re-exported here.
 
-Standalone on purpose: it imports numpy and scikit-fmm only (no torch, no uav_rl), so ``python -m uav_rl.export``
-copies this file beside the model and a deployment takes the three files. The arithmetic follows the env's float32
+Standalone on purpose: it imports numpy, scikit-fmm and its siblings only (no torch, no uav_rl), so ``python -m
+uav_rl.export`` copies these files beside the model and a deployment takes them. The arithmetic follows the env's float32
 operations in the same order, so the vector matches the env's within 1e-5 (tests/test_export.py checks it on
 1,000 recorded decisions per shipped policy).
 
@@ -30,9 +31,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import skfmm
 
-__all__ = ["Field", "Patrol", "Settings", "World", "geodesic_field", "grow", "observe"]
+try:  # as a package, or as the files copied beside the model
+    from uav_rl.export.field import Field, geodesic_field, sample
+    from uav_rl.export.world import Patrol, World, grow
+except ImportError:
+    from field import Field, geodesic_field, sample  # type: ignore[import-not-found,no-redef]
+    from world import Patrol, World, grow  # type: ignore[import-not-found,no-redef]
+
+__all__ = ["Field", "Patrol", "Settings", "World", "geodesic_field", "grow", "observe", "sample"]
 
 F32 = np.float32
 TWO_PI = 2 * math.pi
@@ -40,7 +47,6 @@ PARALLEL_EPS = 1e-12  # geometry._PARALLEL_EPS: a ray parallel to a slab or a bo
 DISTANCE_FLOOR = 1e-6  # step.observe: the goal distance the bearing divides by, m
 DESCENT_FLOOR = 1e-6  # fields.descent_of: a gradient below this has no direction
 SLOPE_CLIP = (-1.0, 3.0)  # step._geodesic_cue: the patch slopes' range
-FOLDED = 2  # the field's 4 x 4 search for a point whose 4 corners are all inside obstacles: -1 .. +2
 
 
 @dataclass(frozen=True)
@@ -142,176 +148,6 @@ class Settings:
         """Entries of the observation vector."""
         geodesic = 3 + len(self.patch) if self.observation == "sensor_geodesic" else 0
         return 5 + self.n_rays + geodesic + PATROL_FEATURES * self.observed_moving + (2 if self.observe_drift else 0)
-
-
-@dataclass(frozen=True)
-class Patrol:
-    """A circle patrolling its waypoints at constant speed (a map's ``moving`` entry; m, m/s): to the last waypoint
-    and back for ``pingpong``, around the closed polyline for ``loop``, ``offset`` m along that cycle at t = 0
-    (``uav_rl/env/maps/spec.py: MovingObstacle``)."""
-
-    radius: float
-    speed: float
-    waypoints: tuple[tuple[float, float], ...]
-    offset: float = 0.0
-    mode: str = "pingpong"
-
-    @classmethod
-    def from_map(cls, entry: dict[str, Any]) -> Patrol:
-        """One ``moving`` entry of a map dict; ``offset`` and ``mode`` take the format's defaults."""
-        return cls(float(entry["radius"]), float(entry["speed"]),
-                   tuple((float(x), float(y)) for x, y in entry["waypoints"]), float(entry.get("offset", 0.0)),
-                   str(entry.get("mode", "pingpong")))
-
-    def cycle(self) -> tuple[tuple[float, float], ...]:
-        """The closed cycle's vertices, the first repeated at the end (``MovingObstacle.cycle``)."""
-        points = self.waypoints
-        return (*points, points[0]) if self.mode == "loop" else (*points, *points[-2::-1])
-
-
-@dataclass(frozen=True)
-class World:
-    """One map's world as float32 arrays (the map format of docs/ARCHITECTURE.md; units m) and its patrols."""
-
-    circles: np.ndarray  # [C, 3]: x, y, r
-    rectangles: np.ndarray  # [R, 4]: x_min, y_min, x_max, y_max
-    bounds: np.ndarray  # [4]: x_lo, y_lo, x_hi, y_hi
-    goal: np.ndarray  # [2]
-    goal_radius: float
-    moving: tuple[Patrol, ...] = ()
-
-    @classmethod
-    def from_map(cls, data: dict[str, Any]) -> World:
-        """The world of a map dict (``yaml.safe_load`` of a map file); absent keys take the format's defaults."""
-        (x_lo, x_hi), (y_lo, y_hi) = data.get("bounds", [[-300.0, 800.0], [-300.0, 800.0]])
-        return cls(np.asarray(data.get("circles", []), F32).reshape(-1, 3),
-                   np.asarray(data.get("rectangles", []), F32).reshape(-1, 4),
-                   np.asarray([x_lo, y_lo, x_hi, y_hi], F32), np.asarray(data.get("goal", [250.0, 250.0]), F32),
-                   float(data.get("goal_radius", 12.0)),
-                   tuple(Patrol.from_map(entry) for entry in data.get("moving") or ()))
-
-
-def grow(circles: np.ndarray, rectangles: np.ndarray, bounds: np.ndarray,
-         radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The obstacles and bounds a body of ``radius`` m meets as a point meets these (``geometry.grow``, in its
-    float32 operations): each circle's radius grown; each box as the box grown along x, the box grown along y
-    (``[2R, 4]``: the x-grown ones first) and a circle of ``radius`` on each corner (``[C + 4R, 3]``: the circles,
-    then four corners per box); the bounds shrunk. The inputs themselves at 0."""
-    if radius == 0:
-        return circles, rectangles, bounds
-    r = F32(radius)
-    real_c = circles[:, 2] > 0
-    grown = np.concatenate([circles[:, :2], np.where(real_c, circles[:, 2] + r, circles[:, 2])[:, None]], axis=-1)
-    real_r = ((rectangles[:, 0] < rectangles[:, 2]) & (rectangles[:, 1] < rectangles[:, 3]))[:, None]
-    x0, y0, x1, y1 = rectangles.T
-    wide = np.where(real_r, np.stack([x0 - r, y0, x1 + r, y1], -1), rectangles)
-    tall = np.where(real_r, np.stack([x0, y0 - r, x1, y1 + r], -1), rectangles)
-    corner = real_r[:, 0].astype(F32) * r
-    corners = np.stack([np.stack([x, y, corner], -1) for x, y in ((x0, y0), (x1, y0), (x1, y1), (x0, y1))], axis=-2)
-    return (np.concatenate([grown, corners.reshape(-1, 3)]).astype(F32), np.concatenate([wide, tall]).astype(F32),
-            (bounds + np.array([r, r, -r, -r], F32)).astype(F32))
-
-
-@dataclass(frozen=True)
-class Field:
-    """Geodesic distance to the goal surface, ``distance[i, j]`` at ``origin + (i + ½, j + ½) · resolution`` (m;
-    inf inside obstacles and where the front cannot reach)."""
-
-    distance: np.ndarray  # [NX, NY] float32
-    origin: np.ndarray  # [2] float32
-    resolution: float
-
-
-def geodesic_field(world: World, settings: Settings, *, uav_radius: float = 0.0) -> Field:
-    """The field the env marches for a fixed map (``fields.geodesic_field``): fast marching from the goal circle,
-    the front at ``inflation_speed`` within ``inflation`` m of an obstacle, blocked inside one; for a body of
-    ``uav_radius`` m, around the obstacles grown by it (:func:`grow`; the grid stays on the bounds). The static
-    obstacles only: patrols are not in the field.
-
-    Raises:
-        ValueError: the grid would exceed ``geodesic.max_cells``.
-    """
-    g = settings.geodesic
-    resolution, inflation = float(g["resolution"]), float(g["inflation"])
-    x_lo, y_lo, x_hi, y_hi = (float(v) for v in world.bounds)
-    nx, ny = max(1, math.ceil((x_hi - x_lo) / resolution)), max(1, math.ceil((y_hi - y_lo) / resolution))
-    if nx * ny > int(g["max_cells"]):
-        raise ValueError(f"geodesic.max_cells={int(g['max_cells'])}: the field of this map needs {nx} x {ny} cells; "
-                         "the numpy reference marches whole bounds only")
-    origin = world.bounds[:2].copy()
-    xs = origin[0] + F32(resolution) * (np.arange(nx, dtype=F32) + F32(0.5))
-    ys = origin[1] + F32(resolution) * (np.arange(ny, dtype=F32) + F32(0.5))
-    circles, rectangles, _ = grow(world.circles, world.rectangles, world.bounds, uav_radius)
-    blocked, slow = _covered(xs, ys, circles, rectangles, 0.0), _covered(xs, ys, circles, rectangles, inflation)
-    to_goal = np.sqrt((xs[:, None] - world.goal[0]) ** 2 + (ys[None, :] - world.goal[1]) ** 2)
-    level = (to_goal - F32(world.goal_radius)).astype(np.float64)
-    speed = np.where(slow, F32(g["inflation_speed"]), F32(1.0)).astype(np.float64)
-    return Field(_travel_time(level, speed, blocked, resolution).astype(F32), origin, resolution)
-
-
-def _covered(xs: np.ndarray, ys: np.ndarray, circles: np.ndarray, rectangles: np.ndarray,
-             margin: float) -> np.ndarray:
-    """Cells whose centre lies within ``margin`` of an obstacle (inside one for 0): ``[NX, NY]`` bool."""
-    covered = np.zeros((len(xs), len(ys)), bool)
-    m = F32(margin)
-    for cx, cy, radius in circles[circles[:, 2] > 0]:
-        reach = (radius + m) ** 2
-        covered |= ((xs - cx) ** 2)[:, None] + ((ys - cy) ** 2)[None, :] < reach
-    real = (rectangles[:, 0] < rectangles[:, 2]) & (rectangles[:, 1] < rectangles[:, 3])
-    for x0, y0, x1, y1 in rectangles[real]:
-        covered |= ((xs > x0 - m) & (xs < x1 + m))[:, None] & ((ys > y0 - m) & (ys < y1 + m))[None, :]
-    return covered
-
-
-def _travel_time(level: np.ndarray, speed: np.ndarray, blocked: np.ndarray, resolution: float) -> np.ndarray:
-    """Fast-marching arrival times from the zero level of ``level`` (``fields._travel_time``)."""
-    if not ((level <= 0) & ~blocked).any():  # the goal circle within a cell or covered: start at the nearest free cell
-        candidates = np.where(blocked, np.inf, level)
-        if not np.isfinite(candidates).any():
-            return np.full(level.shape, np.inf)
-        level = level - level[np.unravel_index(np.argmin(candidates), level.shape)] - 1e-3 * resolution
-    try:
-        times = skfmm.travel_time(np.ma.MaskedArray(level, blocked), speed, dx=resolution, order=1)
-    except ValueError:  # every free cell at the goal is cut off
-        return np.full(level.shape, np.inf)
-    result = np.ma.filled(times.astype(np.float64), np.inf)
-    result[level <= 0] = 0.0
-    result[blocked] = np.inf
-    return result
-
-
-def sample(field: Field, points: np.ndarray, *, cap: float) -> np.ndarray:
-    """The field at ``points [P, 2]`` (``fields.sample``): bilinear over the finite corners, a point among four
-    obstacle corners the best free cell of the 4 x 4 around it plus the way there, ``cap`` if none, plus the
-    straight distance for points off the grid: ``[P]`` m."""
-    distance, h = field.distance, F32(field.resolution)
-    nx, ny = distance.shape
-    local = (points - field.origin) / h - F32(0.5)
-    clamped = np.stack([np.clip(local[:, 0], 0, nx - 1), np.clip(local[:, 1], 0, ny - 1)], axis=-1).astype(F32)
-    outside = np.linalg.norm(local - clamped, axis=-1).astype(F32) * h
-    i0 = np.minimum(np.floor(clamped[:, 0]), max(nx - 2, 0)).astype(np.int64)
-    j0 = np.minimum(np.floor(clamped[:, 1]), max(ny - 2, 0)).astype(np.int64)
-    fx, fy = clamped[:, 0] - i0.astype(F32), clamped[:, 1] - j0.astype(F32)
-    one = F32(1)
-    weights = np.stack([(one - fx) * (one - fy), fx * (one - fy), (one - fx) * fy, fx * fy])  # [4, P]
-    corners = distance[np.minimum(i0 + np.array([[0], [1], [0], [1]]), nx - 1),
-                       np.minimum(j0 + np.array([[0], [0], [1], [1]]), ny - 1)]  # [4, P]
-    finite = np.isfinite(corners)
-    terms, shares = np.where(finite, corners, F32(0)) * weights, np.where(finite, weights, F32(0))
-    # Summed corner by corner in the env's order (float32 sums are not associative).
-    total = ((terms[0] + terms[1]) + terms[2]) + terms[3]
-    weight = ((shares[0] + shares[1]) + shares[2]) + shares[3]
-    inside = total / np.maximum(weight, F32(1e-9))
-    cornered = weight <= 1e-6
-    if cornered.any():
-        nearby = np.full(len(points), np.inf, F32)
-        for di in range(-1, FOLDED + 1):
-            for dj in range(-1, FOLDED + 1):
-                i, j = np.clip(i0 + di, 0, nx - 1), np.clip(j0 + dj, 0, ny - 1)
-                offset = np.stack([clamped[:, 0] - i, clamped[:, 1] - j], axis=-1).astype(F32)
-                nearby = np.minimum(nearby, distance[i, j] + np.linalg.norm(offset, axis=-1).astype(F32) * h)
-        inside = np.where(cornered, nearby, inside)
-    return (np.where(np.isfinite(inside), np.minimum(inside, F32(cap)), F32(cap)) + outside).astype(F32)
 
 
 def ray_distances(position: np.ndarray, directions: np.ndarray, world: World, max_range: float) -> np.ndarray:

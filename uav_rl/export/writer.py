@@ -24,7 +24,7 @@ from torch import nn
 from uav_rl.checkpoint import PRETRAINED_DIR, PolicyCheckpoint, atomic_write_bytes, load_policy, write_json
 from uav_rl.config import ConfigError
 from uav_rl.env.config import EnvConfig
-from uav_rl.export import flight, observation, transition
+from uav_rl.export import field, flight, observation, transition, world
 from uav_rl.files import file_digest
 from uav_rl.flight import load_actor, make_env
 from uav_rl.models import policy_mean
@@ -131,7 +131,7 @@ def manifest(record: PolicyCheckpoint, config: EnvConfig, *, model: str, fmt: st
 
 def export(record: PolicyCheckpoint, out: Path, *, fmt: str, sources: bool = True) -> list[Path]:
     """Write the record's policy into ``out`` as ``fmt`` (``onnx`` or ``pt2``), with ``policy.json``,
-    ``observation.py``, ``transition.py`` and ``flight.py`` (``sources=False``: without the modules, as the shipped exports that
+    ``world.py``, ``field.py``, ``observation.py``, ``transition.py`` and ``flight.py`` (``sources=False``: without the modules, as the shipped exports that
     :mod:`uav_rl.export.runtime` flies from inside the package); the files written.
 
     Raises:
@@ -156,7 +156,7 @@ def export(record: PolicyCheckpoint, out: Path, *, fmt: str, sources: bool = Tru
             atomic_write_bytes(model, lambda handle: torch.export.save(program, handle))
     write_json(out / "policy.json", manifest(record, config, model=model.name, fmt=fmt))
     written = [model, out / "policy.json"]
-    for module in (observation, transition, flight) if sources else ():  # standalone numpy modules: they run beside the model
+    for module in (world, field, observation, transition, flight) if sources else ():  # standalone numpy modules: they run beside the model
         source = Path(module.__file__).read_bytes()
         written.append(out / Path(module.__file__).name)
         atomic_write_bytes(written[-1], lambda handle, source=source: handle.write(source))
